@@ -1,0 +1,445 @@
+//! The TOML case file: serde records that mirror the file (syntax only, unknown keys rejected),
+//! and their conversion into a validated [`Grid`]. The format is specified in
+//! `../shared/design/interfaces.md` §1 and in the README.
+
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::error::{CaseError, ElementKind, ValidationError};
+use crate::model::{
+    Bus, BusKind, ControlledLine, Grid, Line, LineKind, Pfc, PfcMode, Resistance, DEFAULT_N_H_MAX,
+};
+use crate::units::{Bases, Configuration};
+
+/// The whole file, as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseFile {
+    /// `[grid]`.
+    pub grid: GridRecord,
+    /// `[[bus]]`.
+    #[serde(default)]
+    pub bus: Vec<BusRecord>,
+    /// `[[line]]`.
+    #[serde(default)]
+    pub line: Vec<LineRecord>,
+    /// `[[pfc]]`.
+    #[serde(default)]
+    pub pfc: Vec<PfcRecord>,
+}
+
+/// `[grid]` as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GridRecord {
+    /// Case name.
+    pub name: Option<String>,
+    /// `S_base`, MW.
+    pub base_power_mw: f64,
+    /// `V_base`, kV.
+    pub base_voltage_kv: f64,
+    /// `bipolar` | `symmetric_monopole` | `asymmetric_monopole`.
+    pub configuration: String,
+}
+
+/// `[[bus]]` as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BusRecord {
+    /// Bus id.
+    pub id: String,
+    /// `slack` | `p` | `droop`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// Slack voltage, pu.
+    pub v_pu: Option<f64>,
+    /// P-bus injection, MW.
+    pub p_mw: Option<f64>,
+    /// P-bus injection, pu.
+    pub p_pu: Option<f64>,
+    /// Droop voltage set-point, pu.
+    pub v_set_pu: Option<f64>,
+    /// Droop power set-point, MW.
+    pub p_set_mw: Option<f64>,
+    /// Droop power set-point, pu.
+    pub p_set_pu: Option<f64>,
+    /// Droop constant k, pu/pu.
+    pub droop_pu: Option<f64>,
+}
+
+/// `[[line]]` as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LineRecord {
+    /// Line id.
+    pub id: String,
+    /// From bus.
+    pub from: String,
+    /// To bus.
+    pub to: String,
+    /// `cable` | `overhead`.
+    pub kind: Option<String>,
+    /// Length, km.
+    pub length_km: Option<f64>,
+    /// Ω/km per conductor, per circuit.
+    pub r_ohm_per_km: Option<f64>,
+    /// Ω per conductor, per circuit.
+    pub r_ohm: Option<f64>,
+    /// Loop resistance, pu, all circuits.
+    pub r_pu: Option<f64>,
+    /// Parallel circuits.
+    pub circuits: Option<i64>,
+    /// Rating per circuit, kA.
+    pub rated_current_ka: Option<f64>,
+    /// Shunt conductance, µS/km per conductor.
+    pub g_us_per_km: Option<f64>,
+}
+
+/// `[[pfc]]` as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PfcRecord {
+    /// PFC id.
+    pub id: String,
+    /// Shunt terminal bus.
+    pub input: String,
+    /// Series terminal bus.
+    pub output: String,
+    /// `blocked` | `fixed` | `power`.
+    pub mode: String,
+    /// Ratio (fixed) or initial guess (power).
+    pub n_h: Option<f64>,
+    /// Limit on |n_H|.
+    pub n_h_max: Option<f64>,
+    /// Controlled line.
+    pub line: Option<String>,
+    /// Measuring end (default: output).
+    pub at: Option<String>,
+    /// Target, pu.
+    pub p_target_pu: Option<f64>,
+    /// Target, MW.
+    pub p_target_mw: Option<f64>,
+}
+
+/// Parses and validates a case from TOML text; `file` names it in error messages.
+pub fn parse_case(text: &str, file: &str) -> Result<Grid, CaseError> {
+    let raw: CaseFile = toml::from_str(text).map_err(|e| CaseError::Syntax {
+        file: file.to_string(),
+        message: e.to_string().trim_end().replace('\n', "\n    "),
+    })?;
+    raw.into_grid().map_err(|source| CaseError::Invalid {
+        file: file.to_string(),
+        source,
+    })
+}
+
+/// Reads, parses and validates a case file.
+pub fn load_case(path: impl AsRef<Path>) -> Result<Grid, CaseError> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|source| CaseError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_case(&text, &path.display().to_string())
+}
+
+/// Exactly one of a MW and a pu form of a power; converts pu to MW with the grid's base.
+fn one_power(
+    kind: ElementKind,
+    id: &str,
+    (mw_field, mw): (&'static str, Option<f64>),
+    (pu_field, pu): (&'static str, Option<f64>),
+    bases: &Bases,
+) -> Result<Option<f64>, ValidationError> {
+    match (mw, pu) {
+        (Some(_), Some(_)) => Err(ValidationError::Conflict {
+            kind,
+            id: id.to_string(),
+            field: pu_field,
+            reason: if mw_field == "p_mw" {
+                "give either p_mw or p_pu, not both"
+            } else if mw_field == "p_set_mw" {
+                "give either p_set_mw or p_set_pu, not both"
+            } else {
+                "give either p_target_mw or p_target_pu, not both"
+            },
+        }),
+        (Some(x), None) => Ok(Some(x)),
+        (None, Some(x)) => Ok(Some(bases.p_to_mw(x))),
+        (None, None) => Ok(None),
+    }
+}
+
+fn not_allowed(kind: ElementKind, id: &str, field: &'static str, reason: &'static str) -> ValidationError {
+    ValidationError::Conflict {
+        kind,
+        id: id.to_string(),
+        field,
+        reason,
+    }
+}
+
+fn required(kind: ElementKind, id: &str, field: &'static str, hint: &'static str) -> ValidationError {
+    ValidationError::MissingField {
+        kind,
+        id: id.to_string(),
+        field,
+        hint,
+    }
+}
+
+impl CaseFile {
+    /// Converts the records into a validated grid.
+    pub fn into_grid(self) -> Result<Grid, ValidationError> {
+        let g = &self.grid;
+        let configuration = match g.configuration.as_str() {
+            "bipolar" => Configuration::Bipolar,
+            "symmetric_monopole" => Configuration::SymmetricMonopole,
+            "asymmetric_monopole" => Configuration::AsymmetricMonopole,
+            other => {
+                return Err(ValidationError::BadKeyword {
+                    kind: ElementKind::Grid,
+                    id: "grid".into(),
+                    field: "configuration",
+                    value: other.into(),
+                    allowed: "bipolar, symmetric_monopole, asymmetric_monopole",
+                })
+            }
+        };
+        let bases = Bases {
+            power_mw: g.base_power_mw,
+            voltage_kv: g.base_voltage_kv,
+            configuration,
+        };
+        let buses = self
+            .bus
+            .iter()
+            .map(|b| b.to_bus(&bases))
+            .collect::<Result<Vec<_>, _>>()?;
+        let lines = self
+            .line
+            .iter()
+            .map(LineRecord::to_line)
+            .collect::<Result<Vec<_>, _>>()?;
+        let pfcs = self
+            .pfc
+            .iter()
+            .map(|p| p.to_pfc(&bases))
+            .collect::<Result<Vec<_>, _>>()?;
+        Grid::new(g.name.clone().unwrap_or_default(), bases, buses, lines, pfcs)
+    }
+}
+
+impl BusRecord {
+    fn to_bus(&self, bases: &Bases) -> Result<Bus, ValidationError> {
+        let k = ElementKind::Bus;
+        let id = self.id.as_str();
+        let p = one_power(k, id, ("p_mw", self.p_mw), ("p_pu", self.p_pu), bases)?;
+        let p_set = one_power(
+            k,
+            id,
+            ("p_set_mw", self.p_set_mw),
+            ("p_set_pu", self.p_set_pu),
+            bases,
+        )?;
+        let droop_fields = [
+            ("v_set_pu", self.v_set_pu.is_some()),
+            ("p_set_mw", p_set.is_some()),
+            ("droop_pu", self.droop_pu.is_some()),
+        ];
+        let no_droop_fields = |why| {
+            droop_fields
+                .iter()
+                .find(|(_, given)| *given)
+                .map_or(Ok(()), |(f, _)| Err(not_allowed(k, id, f, why)))
+        };
+        let kind = match self.kind.as_str() {
+            "slack" => {
+                no_droop_fields("only droop buses take droop settings")?;
+                if p.is_some() {
+                    return Err(not_allowed(
+                        k,
+                        id,
+                        "p_mw",
+                        "a slack bus's power is a result, not an input",
+                    ));
+                }
+                let v_pu = self
+                    .v_pu
+                    .ok_or_else(|| required(k, id, "v_pu", "a slack bus needs its voltage"))?;
+                BusKind::Slack { v_pu }
+            }
+            "p" => {
+                no_droop_fields("only droop buses take droop settings")?;
+                if self.v_pu.is_some() {
+                    return Err(not_allowed(
+                        k,
+                        id,
+                        "v_pu",
+                        "a P bus's voltage is a result; use type = \"slack\"",
+                    ));
+                }
+                BusKind::P {
+                    p_mw: p.unwrap_or(0.0),
+                }
+            }
+            "droop" => {
+                if p.is_some() {
+                    return Err(not_allowed(
+                        k,
+                        id,
+                        "p_mw",
+                        "a droop bus takes p_set_mw or p_set_pu",
+                    ));
+                }
+                if self.v_pu.is_some() {
+                    return Err(not_allowed(k, id, "v_pu", "a droop bus takes v_set_pu"));
+                }
+                BusKind::Droop {
+                    v_set_pu: self
+                        .v_set_pu
+                        .ok_or_else(|| required(k, id, "v_set_pu", "a droop bus needs v_set_pu"))?,
+                    p_set_mw: p_set.ok_or_else(|| {
+                        required(k, id, "p_set_mw", "a droop bus needs p_set_mw or p_set_pu")
+                    })?,
+                    droop_pu: self
+                        .droop_pu
+                        .ok_or_else(|| required(k, id, "droop_pu", "a droop bus needs droop_pu (k)"))?,
+                }
+            }
+            other => {
+                return Err(ValidationError::BadKeyword {
+                    kind: k,
+                    id: id.into(),
+                    field: "type",
+                    value: other.into(),
+                    allowed: "slack, p, droop",
+                })
+            }
+        };
+        Ok(Bus { id: id.into(), kind })
+    }
+}
+
+impl LineRecord {
+    fn to_line(&self) -> Result<Line, ValidationError> {
+        let k = ElementKind::Line;
+        let id = self.id.as_str();
+        let kind = match self.kind.as_deref() {
+            None => None,
+            Some("cable") => Some(LineKind::Cable),
+            Some("overhead") => Some(LineKind::Overhead),
+            Some(other) => {
+                return Err(ValidationError::BadKeyword {
+                    kind: k,
+                    id: id.into(),
+                    field: "kind",
+                    value: other.into(),
+                    allowed: "cable, overhead",
+                })
+            }
+        };
+        const ONE_OF: &str = "give exactly one of r_pu, r_ohm, or r_ohm_per_km with length_km";
+        let resistance = match (self.r_pu, self.r_ohm, self.r_ohm_per_km) {
+            (Some(r_pu), None, None) => Resistance::PerUnit { r_pu },
+            (None, Some(r_ohm), None) => Resistance::Ohm { r_ohm },
+            (None, None, Some(r_ohm_per_km)) => Resistance::PerKm { r_ohm_per_km },
+            (None, None, None) => return Err(required(k, id, "r_ohm_per_km", ONE_OF)),
+            (Some(_), _, _) => return Err(not_allowed(k, id, "r_pu", ONE_OF)),
+            (None, Some(_), Some(_)) => return Err(not_allowed(k, id, "r_ohm", ONE_OF)),
+        };
+        let circuits = match self.circuits {
+            None => 1,
+            Some(c) if (1..=i64::from(u32::MAX)).contains(&c) => c as u32,
+            Some(c) => {
+                return Err(ValidationError::BadValue {
+                    kind: k,
+                    id: id.into(),
+                    field: "circuits",
+                    value: c as f64,
+                    requirement: "must be a whole number of at least 1",
+                })
+            }
+        };
+        Ok(Line {
+            id: id.into(),
+            from: self.from.clone(),
+            to: self.to.clone(),
+            kind,
+            resistance,
+            length_km: self.length_km,
+            circuits,
+            rated_current_ka: self.rated_current_ka,
+            g_us_per_km: self.g_us_per_km.unwrap_or(0.0),
+        })
+    }
+}
+
+impl PfcRecord {
+    fn to_pfc(&self, bases: &Bases) -> Result<Pfc, ValidationError> {
+        let k = ElementKind::Pfc;
+        let id = self.id.as_str();
+        let target = one_power(
+            k,
+            id,
+            ("p_target_mw", self.p_target_mw),
+            ("p_target_pu", self.p_target_pu),
+            bases,
+        )?;
+        let control = match (&self.line, &self.at) {
+            (Some(line), at) => Some(ControlledLine {
+                line: line.clone(),
+                at: at.clone().unwrap_or_else(|| self.output.clone()),
+            }),
+            (None, Some(_)) => return Err(not_allowed(k, id, "at", "`at` needs `line`")),
+            (None, None) => None,
+        };
+        let mode = match self.mode.as_str() {
+            "blocked" => PfcMode::Blocked,
+            "fixed" => {
+                if self.n_h.is_none() {
+                    return Err(required(k, id, "n_h", "mode \"fixed\" needs n_h"));
+                }
+                PfcMode::Fixed
+            }
+            "power" => PfcMode::Power {
+                p_target_mw: target.ok_or_else(|| {
+                    required(
+                        k,
+                        id,
+                        "p_target_pu",
+                        "mode \"power\" needs p_target_pu or p_target_mw",
+                    )
+                })?,
+            },
+            other => {
+                return Err(ValidationError::BadKeyword {
+                    kind: k,
+                    id: id.into(),
+                    field: "mode",
+                    value: other.into(),
+                    allowed: "blocked, fixed, power",
+                })
+            }
+        };
+        // A target with another mode would be silently ignored: a typo must not pass unnoticed.
+        if target.is_some() && !matches!(mode, PfcMode::Power { .. }) {
+            return Err(not_allowed(
+                k,
+                id,
+                "p_target_pu",
+                "a power target needs mode = \"power\" (it would be ignored)",
+            ));
+        }
+        Ok(Pfc {
+            id: id.into(),
+            input: self.input.clone(),
+            output: self.output.clone(),
+            mode,
+            n_h: self.n_h.unwrap_or(0.0),
+            control,
+            n_h_max: self.n_h_max.unwrap_or(DEFAULT_N_H_MAX),
+        })
+    }
+}

@@ -1,0 +1,244 @@
+//! Typed errors: reading a case, validating a grid, and solving it.
+//!
+//! Every validation error names the element kind, its id, the field and the offending value, so that
+//! a message such as `line "B1-B4s": field r_ohm_per_km = -0.0114: must be positive` can be acted on
+//! without opening a debugger. The file name is added by [`CaseError`].
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// The kind of a grid element, used in error messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ElementKind {
+    /// The `[grid]` table.
+    Grid,
+    /// A `[[bus]]`.
+    Bus,
+    /// A `[[line]]`.
+    Line,
+    /// A `[[pfc]]` (SPDC power flow controller).
+    Pfc,
+}
+
+impl fmt::Display for ElementKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            ElementKind::Grid => "grid",
+            ElementKind::Bus => "bus",
+            ElementKind::Line => "line",
+            ElementKind::Pfc => "pfc",
+        })
+    }
+}
+
+/// Why a grid (from a case file or from the builder) is not a valid power flow problem.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ValidationError {
+    /// Two elements of the same kind share an id.
+    #[error("{kind} \"{id}\": duplicate id (ids must be unique among {kind}s)")]
+    DuplicateId {
+        /// Element kind.
+        kind: ElementKind,
+        /// The repeated id.
+        id: String,
+    },
+    /// An element refers to a bus that does not exist.
+    #[error("{kind} \"{id}\": field {field} = \"{bus}\": unknown bus")]
+    UnknownBus {
+        /// Element kind.
+        kind: ElementKind,
+        /// Element id.
+        id: String,
+        /// The field holding the reference.
+        field: &'static str,
+        /// The bus id that was not found.
+        bus: String,
+    },
+    /// A PFC refers to a line that does not exist.
+    #[error("pfc \"{pfc}\": field line = \"{line}\": unknown line")]
+    UnknownLine {
+        /// PFC id.
+        pfc: String,
+        /// The line id that was not found.
+        line: String,
+    },
+    /// A numeric field is outside its allowed range (zero or negative resistance, NaN, ...).
+    #[error("{kind} \"{id}\": field {field} = {value}: {requirement}")]
+    BadValue {
+        /// Element kind.
+        kind: ElementKind,
+        /// Element id.
+        id: String,
+        /// Field name as in the case file.
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What the value must satisfy, e.g. "must be positive".
+        requirement: &'static str,
+    },
+    /// A required field is missing.
+    #[error("{kind} \"{id}\": missing field {field} ({hint})")]
+    MissingField {
+        /// Element kind.
+        kind: ElementKind,
+        /// Element id.
+        id: String,
+        /// The missing field.
+        field: &'static str,
+        /// What is needed instead.
+        hint: &'static str,
+    },
+    /// Fields that exclude each other were given together, or a field that does not apply was given.
+    #[error("{kind} \"{id}\": field {field}: {reason}")]
+    Conflict {
+        /// Element kind.
+        kind: ElementKind,
+        /// Element id.
+        id: String,
+        /// The field at fault.
+        field: &'static str,
+        /// Why it conflicts.
+        reason: &'static str,
+    },
+    /// A string field holds a value that is not one of the allowed words.
+    #[error("{kind} \"{id}\": field {field} = \"{value}\": expected one of {allowed}")]
+    BadKeyword {
+        /// Element kind.
+        kind: ElementKind,
+        /// Element id.
+        id: String,
+        /// Field name.
+        field: &'static str,
+        /// The value given.
+        value: String,
+        /// The allowed values.
+        allowed: &'static str,
+    },
+    /// A line or PFC connects a bus to itself.
+    #[error("{kind} \"{id}\": both ends are bus \"{bus}\"")]
+    SelfLoop {
+        /// Element kind.
+        kind: ElementKind,
+        /// Element id.
+        id: String,
+        /// The bus at both ends.
+        bus: String,
+    },
+    /// A connected part of the grid has no slack or droop bus, so its voltage level is undefined.
+    #[error("island of buses [{}] has no slack or droop bus (each DC island needs one to set its voltage)", buses.join(", "))]
+    IslandWithoutSlack {
+        /// The ids of the buses in the island.
+        buses: Vec<String>,
+    },
+    /// The controlled end of a PFC's line is not one of the line's buses.
+    #[error("pfc \"{pfc}\": field at = \"{at}\": not an end of line \"{line}\"")]
+    ControlEndNotOnLine {
+        /// PFC id.
+        pfc: String,
+        /// Line id.
+        line: String,
+        /// The bus given as `at`.
+        at: String,
+    },
+    /// PFCs form a closed loop; the product of their ratios would be over-determined.
+    #[error("pfc \"{pfc}\": closes a loop of PFCs (PFCs must not form a cycle)")]
+    PfcLoop {
+        /// The PFC that closes the loop.
+        pfc: String,
+    },
+    /// Two fixed-voltage (slack) buses are tied by PFCs, which over-determines the ratios.
+    #[error("pfc \"{pfc}\": ties slack buses \"{a}\" and \"{b}\" together (at most one slack per group of PFC-connected buses)")]
+    SlacksTiedByPfc {
+        /// The PFC at fault.
+        pfc: String,
+        /// First slack bus.
+        a: String,
+        /// Second slack bus.
+        b: String,
+    },
+    /// The grid has no buses.
+    #[error("grid has no buses")]
+    EmptyGrid,
+    /// A `--pfc` override names a PFC that does not exist.
+    #[error("pfc \"{id}\": unknown PFC in override")]
+    UnknownPfc {
+        /// The id given.
+        id: String,
+    },
+}
+
+/// Errors from reading and validating a case file.
+#[derive(Debug, thiserror::Error)]
+pub enum CaseError {
+    /// The file could not be read.
+    #[error("{}: cannot read file: {source}", path.display())]
+    Io {
+        /// The path given.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed, a key is unknown, or a value has the wrong type.
+    #[error("{file}: {message}")]
+    Syntax {
+        /// The file name (or `<string>`).
+        file: String,
+        /// The parser's message, with line and column.
+        message: String,
+    },
+    /// The case parses but does not describe a valid grid.
+    #[error("{file}: {source}")]
+    Invalid {
+        /// The file name (or `<string>`).
+        file: String,
+        /// What is wrong.
+        source: ValidationError,
+    },
+}
+
+/// Why a valid case could not be solved.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolveError {
+    /// The iteration limit was reached before the mismatch fell below the tolerance.
+    #[error("Newton-Raphson did not converge in {iterations} iterations (largest mismatch {max_mismatch_pu:.3e} pu)")]
+    NotConverged {
+        /// Iterations performed.
+        iterations: usize,
+        /// Largest mismatch at the last iterate, per unit.
+        max_mismatch_pu: f64,
+    },
+    /// The iterates left the physical domain (non-finite values, a non-positive voltage).
+    #[error("Newton-Raphson diverged at iteration {iteration}: {reason} (largest mismatch before the step {max_mismatch_pu:.3e} pu)")]
+    Diverged {
+        /// The iteration whose step failed.
+        iteration: usize,
+        /// Largest mismatch before the failing step, per unit.
+        max_mismatch_pu: f64,
+        /// What went wrong.
+        reason: String,
+    },
+    /// The Jacobian has no usable pivot in a column.
+    #[error("singular Jacobian at iteration {iteration}: no pivot for unknown {unknown} (largest mismatch {max_mismatch_pu:.3e} pu)")]
+    SingularJacobian {
+        /// The iteration.
+        iteration: usize,
+        /// The unknown (matrix column) without a pivot, described by element id.
+        unknown: String,
+        /// Largest mismatch at that iterate, per unit.
+        max_mismatch_pu: f64,
+    },
+    /// A PFC in power mode cannot reach its target within its ratio limit.
+    #[error("pfc \"{pfc}\": target {target_pu} pu on line \"{line}\" is out of reach: it needs |n_h| > {n_h_max} (last n_h = {n_h:.6})")]
+    TargetOutOfReach {
+        /// PFC id.
+        pfc: String,
+        /// Controlled line id.
+        line: String,
+        /// The target, per unit.
+        target_pu: f64,
+        /// The ratio at the last iterate.
+        n_h: f64,
+        /// The PFC's ratio limit.
+        n_h_max: f64,
+    },
+}

@@ -1,0 +1,371 @@
+//! Renderers of a [`PowerFlow`]: an aligned text table, JSON and CSV. They return strings; printing
+//! is the binary's business.
+
+use std::fmt::Write;
+
+use serde::Serialize;
+
+use crate::error::SolveError;
+use crate::report::PowerFlow;
+
+/// Output format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// Aligned text tables with units in the headers.
+    Table,
+    /// One JSON document (interfaces.md §3).
+    Json,
+    /// CSV sections (buses, lines, pfcs, totals), each with a header row, separated by blank lines.
+    Csv,
+}
+
+/// Renders a solved power flow in the chosen format.
+pub fn render(pf: &PowerFlow, format: Format) -> String {
+    match format {
+        Format::Table => render_table(pf),
+        Format::Json => render_json(pf),
+        Format::Csv => render_csv(pf),
+    }
+}
+
+/// Pretty-printed JSON of the whole result.
+pub fn render_json(pf: &PowerFlow) -> String {
+    // Serializing plain structs of numbers and strings cannot fail.
+    serde_json::to_string_pretty(pf).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}
+
+#[derive(Serialize)]
+struct Failure<'a> {
+    case: &'a str,
+    converged: bool,
+    error: String,
+    iterations: Option<usize>,
+    max_mismatch_pu: Option<f64>,
+}
+
+/// The JSON document printed when a solve fails: `"converged": false` and an `"error"` string.
+pub fn render_failure_json(case: &str, err: &SolveError) -> String {
+    let (iterations, max_mismatch_pu) = match err {
+        SolveError::NotConverged {
+            iterations,
+            max_mismatch_pu,
+        } => (Some(*iterations), Some(*max_mismatch_pu)),
+        SolveError::Diverged {
+            iteration,
+            max_mismatch_pu,
+            ..
+        }
+        | SolveError::SingularJacobian {
+            iteration,
+            max_mismatch_pu,
+            ..
+        } => (Some(*iteration), Some(*max_mismatch_pu)),
+        SolveError::TargetOutOfReach { .. } => (None, None),
+    };
+    let doc = Failure {
+        case,
+        converged: false,
+        error: err.to_string(),
+        iterations,
+        max_mismatch_pu,
+    };
+    serde_json::to_string_pretty(&doc).unwrap_or_default()
+}
+
+/// Column alignment.
+#[derive(Clone, Copy)]
+enum Align {
+    Left,
+    Right,
+}
+
+/// A minimal aligned text table: a header row, a rule, and rows.
+struct Table {
+    headers: Vec<(&'static str, Align)>,
+    rows: Vec<Vec<String>>,
+}
+
+impl Table {
+    fn new(headers: &[(&'static str, Align)]) -> Self {
+        Table {
+            headers: headers.to_vec(),
+            rows: Vec::new(),
+        }
+    }
+
+    fn row(&mut self, cells: Vec<String>) {
+        self.rows.push(cells);
+    }
+
+    fn write(&self, out: &mut String) {
+        let mut widths: Vec<usize> = self.headers.iter().map(|(h, _)| h.chars().count()).collect();
+        for r in &self.rows {
+            for (w, c) in widths.iter_mut().zip(r) {
+                *w = (*w).max(c.chars().count());
+            }
+        }
+        let line = |cells: &mut dyn Iterator<Item = &str>, out: &mut String| {
+            let mut s = String::new();
+            for (k, c) in cells.enumerate() {
+                let pad = widths[k].saturating_sub(c.chars().count());
+                if k > 0 {
+                    s.push_str("  ");
+                }
+                match self.headers[k].1 {
+                    Align::Left => {
+                        s.push_str(c);
+                        s.extend(std::iter::repeat_n(' ', pad));
+                    }
+                    Align::Right => {
+                        s.extend(std::iter::repeat_n(' ', pad));
+                        s.push_str(c);
+                    }
+                }
+            }
+            out.push_str(s.trim_end());
+            out.push('\n');
+        };
+        line(&mut self.headers.iter().map(|(h, _)| *h), out);
+        let rule: Vec<String> = widths.iter().map(|&w| "-".repeat(w)).collect();
+        line(&mut rule.iter().map(String::as_str), out);
+        for r in &self.rows {
+            line(&mut r.iter().map(String::as_str), out);
+        }
+    }
+}
+
+fn f(x: f64, decimals: usize) -> String {
+    format!("{x:.decimals$}")
+}
+
+fn opt(x: Option<f64>, decimals: usize) -> String {
+    x.map_or_else(|| "-".to_string(), |x| f(x, decimals))
+}
+
+/// Aligned text tables: buses, lines, PFCs and totals, units in the headers.
+pub fn render_table(pf: &PowerFlow) -> String {
+    use Align::{Left as L, Right as R};
+    let mut out = String::new();
+    let name = if pf.case.is_empty() { "case" } else { &pf.case };
+    let _ = writeln!(
+        out,
+        "{name}: converged in {} Newton iterations, largest mismatch {:.1e} pu\n",
+        pf.iterations, pf.max_mismatch_pu
+    );
+    out.push_str("Buses (P: net injection into the DC grid, + = generation)\n");
+    let mut t = Table::new(&[
+        ("bus", L),
+        ("type", L),
+        ("V (pu)", R),
+        ("V (kV)", R),
+        ("P (pu)", R),
+        ("P (MW)", R),
+    ]);
+    for b in &pf.buses {
+        t.row(vec![
+            b.id.clone(),
+            b.kind.clone(),
+            f(b.v_pu, 7),
+            f(b.v_kv, 3),
+            f(b.p_pu, 7),
+            f(b.p_mw, 3),
+        ]);
+    }
+    t.write(&mut out);
+    out.push_str("\nLines (P from/to: power from that end's bus into the line; received at to = -P to)\n");
+    let mut t = Table::new(&[
+        ("line", L),
+        ("from", L),
+        ("to", L),
+        ("P from (pu)", R),
+        ("P to (pu)", R),
+        ("P from (MW)", R),
+        ("P to (MW)", R),
+        ("loss (MW)", R),
+        ("I (kA)", R),
+        ("loading (%)", R),
+    ]);
+    for l in &pf.lines {
+        t.row(vec![
+            l.id.clone(),
+            l.from.clone(),
+            l.to.clone(),
+            f(l.p_from_pu, 7),
+            f(l.p_to_pu, 7),
+            f(l.p_from_mw, 3),
+            f(l.p_to_mw, 3),
+            f(l.loss_mw, 4),
+            f(l.i_ka, 4),
+            opt(l.loading_percent, 1),
+        ]);
+    }
+    t.write(&mut out);
+    if !pf.pfcs.is_empty() {
+        out.push_str(
+            "\nPFCs (V_output = (1 + n_H) V_input; P: through the device, output -> input; converter: |dV I|)\n",
+        );
+        let mut t = Table::new(&[
+            ("pfc", L),
+            ("mode", L),
+            ("input", L),
+            ("output", L),
+            ("n_H", R),
+            ("dV (kV)", R),
+            ("P (MW)", R),
+            ("converter (MW)", R),
+            ("line", L),
+            ("at", L),
+            ("target (pu)", R),
+            ("achieved (pu)", R),
+        ]);
+        for p in &pf.pfcs {
+            t.row(vec![
+                p.id.clone(),
+                p.mode.clone(),
+                p.input.clone(),
+                p.output.clone(),
+                f(p.n_h, 7),
+                f(p.dv_kv, 4),
+                f(p.p_mw, 3),
+                f(p.converter_mw, 4),
+                p.line.clone().unwrap_or_else(|| "-".into()),
+                p.at.clone().unwrap_or_else(|| "-".into()),
+                opt(p.p_target_pu, 7),
+                opt(p.p_line_pu, 7),
+            ]);
+        }
+        t.write(&mut out);
+    }
+    out.push_str("\nTotals\n");
+    let mut t = Table::new(&[("quantity", L), ("pu", R), ("MW", R)]);
+    t.row(vec![
+        "line losses (series + shunt)".into(),
+        f(pf.losses_pu, 7),
+        f(pf.losses_mw, 4),
+    ]);
+    t.row(vec![
+        "  of which shunt".into(),
+        f(pf.shunt_losses_pu, 7),
+        f(pf.shunt_losses_mw, 4),
+    ]);
+    let inj_mw: f64 = pf.buses.iter().map(|b| b.p_mw).sum();
+    t.row(vec![
+        "sum of bus injections".into(),
+        f(pf.total_injection_pu(), 7),
+        f(inj_mw, 4),
+    ]);
+    t.write(&mut out);
+    out
+}
+
+/// Quotes a CSV field when needed (RFC 4180).
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+fn num(x: f64) -> String {
+    format!("{x}")
+}
+
+fn opt_num(x: Option<f64>) -> String {
+    x.map(num).unwrap_or_default()
+}
+
+/// CSV: four sections (`bus`, `line`, `pfc`, `total`), each a header row and data rows whose first
+/// column names the section, separated by a blank line. Numbers at full precision.
+pub fn render_csv(pf: &PowerFlow) -> String {
+    let mut out = String::new();
+    let mut rows = |header: &str, rows: Vec<Vec<String>>| {
+        out.push_str(header);
+        out.push('\n');
+        for r in rows {
+            let cells: Vec<String> = r.iter().map(|c| csv_field(c)).collect();
+            out.push_str(&cells.join(","));
+            out.push('\n');
+        }
+        out.push('\n');
+    };
+    rows(
+        "section,id,type,v_pu,v_kv,p_pu,p_mw",
+        pf.buses
+            .iter()
+            .map(|b| {
+                vec![
+                    "bus".into(),
+                    b.id.clone(),
+                    b.kind.clone(),
+                    num(b.v_pu),
+                    num(b.v_kv),
+                    num(b.p_pu),
+                    num(b.p_mw),
+                ]
+            })
+            .collect(),
+    );
+    rows(
+        "section,id,from,to,p_from_pu,p_to_pu,p_from_mw,p_to_mw,loss_pu,loss_mw,i_ka,loading_percent",
+        pf.lines
+            .iter()
+            .map(|l| {
+                vec![
+                    "line".into(),
+                    l.id.clone(),
+                    l.from.clone(),
+                    l.to.clone(),
+                    num(l.p_from_pu),
+                    num(l.p_to_pu),
+                    num(l.p_from_mw),
+                    num(l.p_to_mw),
+                    num(l.loss_pu),
+                    num(l.loss_mw),
+                    num(l.i_ka),
+                    opt_num(l.loading_percent),
+                ]
+            })
+            .collect(),
+    );
+    rows(
+        "section,id,mode,input,output,n_h,dv_kv,p_pu,p_mw,converter_mw,line,at,p_target_pu,p_line_pu",
+        pf.pfcs
+            .iter()
+            .map(|p| {
+                vec![
+                    "pfc".into(),
+                    p.id.clone(),
+                    p.mode.clone(),
+                    p.input.clone(),
+                    p.output.clone(),
+                    num(p.n_h),
+                    num(p.dv_kv),
+                    num(p.p_pu),
+                    num(p.p_mw),
+                    num(p.converter_mw),
+                    p.line.clone().unwrap_or_default(),
+                    p.at.clone().unwrap_or_default(),
+                    opt_num(p.p_target_pu),
+                    opt_num(p.p_line_pu),
+                ]
+            })
+            .collect(),
+    );
+    rows(
+        "section,case,converged,iterations,max_mismatch_pu,losses_pu,losses_mw,shunt_losses_pu,shunt_losses_mw",
+        vec![vec![
+            "total".into(),
+            pf.case.clone(),
+            pf.converged.to_string(),
+            pf.iterations.to_string(),
+            num(pf.max_mismatch_pu),
+            num(pf.losses_pu),
+            num(pf.losses_mw),
+            num(pf.shunt_losses_pu),
+            num(pf.shunt_losses_mw),
+        ]],
+    );
+    out.pop(); // no blank line at the very end
+    out
+}

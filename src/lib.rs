@@ -1,0 +1,55 @@
+//! # hvdcflow
+//!
+//! Static power flow of multi-terminal HVDC grids with serial-parallel DC power flow controllers
+//! (SPDC-PFC), after "Power Flow Control in Multi-Terminal HVDC Grids using a Serial-Parallel DC
+//! Power Flow Controller" (Sections II-B, III, IV). A PFC in power mode puts its transformation
+//! ratio `n_H` into the Newton–Raphson Jacobian as an extra unknown, with one row and one column
+//! per controller (eqs. 15–24), so the solver finds the `n_H` that holds a line's power at its
+//! set-point.
+//!
+//! Data flows one way:
+//!
+//! ```text
+//! case file (TOML) → case records → Grid (engineering units, ids) → Network (per unit, G matrix)
+//!   → Problem / Newton–Raphson (pure numerics) → Outcome → PowerFlow (engineering units, ids)
+//!   → table / JSON / CSV
+//! ```
+//!
+//! ```
+//! use hvdcflow::{parse_case, PfcOverride, SolveOptions};
+//!
+//! let grid = parse_case(include_str!("../data/cigre_dcs3.toml"), "cigre_dcs3.toml")?;
+//! // Table III: SPDC-1 holds 0.5 pu received at Bb-B4s.
+//! let pf = grid.solve(&SolveOptions::default())?;
+//! let pfc = pf.pfc("SPDC-1").unwrap();
+//! assert!((pfc.n_h - (-0.0019749)).abs() < 1e-6);
+//! // Table II: the same case with the PFC blocked.
+//! let blocked = grid.with_override(&"SPDC-1=blocked".parse::<PfcOverride>()?)?;
+//! let pf2 = blocked.solve(&SolveOptions::default())?;
+//! assert!((pf2.bus("Bb-B1").unwrap().v_pu - 1.0010572).abs() < 1e-6);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+#![deny(missing_docs)]
+
+pub mod case;
+pub mod error;
+pub mod format;
+pub mod linalg;
+pub mod model;
+pub mod network;
+pub mod pfc;
+pub mod report;
+pub mod solver;
+pub mod units;
+
+pub use case::{load_case, parse_case};
+pub use error::{CaseError, ElementKind, SolveError, ValidationError};
+pub use format::{render, render_failure_json, Format};
+pub use model::{
+    Bus, BusKind, ControlledLine, Grid, GridBuilder, Line, LineKind, Pfc, PfcMode, PfcOverride, PfcSetting,
+    Resistance, DEFAULT_N_H_MAX,
+};
+pub use network::Network;
+pub use report::{solve, BusResult, LineResult, PfcResult, PowerFlow};
+pub use solver::{Outcome, Problem, SolveOptions, Termination};
+pub use units::{Bases, Configuration};

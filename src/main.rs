@@ -1,0 +1,120 @@
+//! `hvdcflow`: the command line. Parses arguments, calls the library, prints, and turns the result
+//! into an exit status: 0 solved, 1 case unreadable or invalid, 2 bad usage, 3 solve failed.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use hvdcflow::{load_case, render, render_failure_json, Format, PfcOverride, SolveOptions};
+
+const EXAMPLES: &str = "\
+Examples:
+  hvdcflow solve data/cigre_dcs3.toml                        # Table III: SPDC-1 holds 0.5 pu
+  hvdcflow solve data/cigre_dcs3.toml --pfc SPDC-1=blocked   # Table II: base case, n_H = 0
+  hvdcflow solve data/cigre_dcs3.toml --pfc SPDC-1=p_pu:0.4 --format json";
+
+#[derive(Parser)]
+#[command(
+    name = "hvdcflow",
+    version,
+    about = "Static power flow of multi-terminal HVDC grids with SPDC power flow controllers",
+    after_help = EXAMPLES
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Solve a case file and print bus voltages, powers, line flows, losses and PFC states.
+    #[command(after_help = EXAMPLES)]
+    Solve {
+        /// The case file (TOML).
+        case: PathBuf,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = OutputFormat::Table)]
+        format: OutputFormat,
+        /// Override a PFC for this run: ID=blocked, ID=n_h:VALUE, ID=p_pu:VALUE or ID=p_mw:VALUE.
+        #[arg(long = "pfc", value_name = "ID=SETTING")]
+        pfc: Vec<PfcOverride>,
+        /// Convergence tolerance on the largest power mismatch, pu.
+        #[arg(long, default_value_t = 1e-10, value_parser = positive_f64)]
+        tolerance: f64,
+        /// Newton iteration limit.
+        #[arg(long, default_value_t = 20)]
+        max_iterations: usize,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum OutputFormat {
+    Table,
+    Json,
+    Csv,
+}
+
+fn positive_f64(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!("`{s}` is not a positive number")),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    match cli.command {
+        Command::Solve {
+            case,
+            format,
+            pfc,
+            tolerance,
+            max_iterations,
+        } => {
+            let format = match format {
+                OutputFormat::Table => Format::Table,
+                OutputFormat::Json => Format::Json,
+                OutputFormat::Csv => Format::Csv,
+            };
+            let mut grid = match load_case(&case) {
+                Ok(g) => g,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(1);
+                }
+            };
+            for ov in &pfc {
+                grid = match grid.with_override(ov) {
+                    Ok(g) => g,
+                    Err(e) => {
+                        eprintln!("error: --pfc {ov}: {e}");
+                        return ExitCode::from(2);
+                    }
+                };
+            }
+            let options = SolveOptions {
+                tolerance_pu: tolerance,
+                max_iterations,
+            };
+            match grid.solve(&options) {
+                Ok(pf) => {
+                    println!("{}", render(&pf, format));
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {}: {e}", case.display());
+                    if matches!(format, Format::Json) {
+                        println!("{}", render_failure_json(&grid.name, &e));
+                    }
+                    ExitCode::from(3)
+                }
+            }
+        }
+    }
+}

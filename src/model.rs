@@ -1,0 +1,744 @@
+//! The validated grid, in engineering units, with element ids.
+//!
+//! A [`Grid`] is built either from a case file ([`crate::case`]) or in code with [`GridBuilder`];
+//! both end in [`Grid::new`], which checks every reference, sign and range and the island structure,
+//! so that everything downstream (per-unit network, solver, report) can assume a well-posed problem.
+//!
+//! Sign convention: a bus power is the net injection **into the DC grid**, positive for generation.
+
+use std::collections::{HashMap, HashSet};
+use std::fmt;
+use std::str::FromStr;
+
+use crate::error::{ElementKind, ValidationError};
+use crate::units::{Bases, Configuration};
+
+/// What a bus holds fixed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BusKind {
+    /// Fixed voltage; its power balances the island.
+    Slack {
+        /// Voltage set-point, pu.
+        v_pu: f64,
+    },
+    /// Fixed net injection (0 for a junction).
+    P {
+        /// Net injection into the grid, MW (+ = generation).
+        p_mw: f64,
+    },
+    /// Voltage droop: `P = P_set − (V − V_set) / k`.
+    Droop {
+        /// `V_set`, pu.
+        v_set_pu: f64,
+        /// `P_set`, MW, injection into the grid.
+        p_set_mw: f64,
+        /// `k`, pu voltage per pu power.
+        droop_pu: f64,
+    },
+}
+
+impl BusKind {
+    /// The keyword used in case files and output: `slack`, `p`, `droop`.
+    pub fn keyword(&self) -> &'static str {
+        match self {
+            BusKind::Slack { .. } => "slack",
+            BusKind::P { .. } => "p",
+            BusKind::Droop { .. } => "droop",
+        }
+    }
+}
+
+/// A DC bus.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bus {
+    /// Unique id.
+    pub id: String,
+    /// Bus type and set-points.
+    pub kind: BusKind,
+}
+
+/// How a line's resistance is given.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Resistance {
+    /// Loop resistance in per unit of all circuits together (as in MATACDC's `r`).
+    PerUnit {
+        /// r, pu.
+        r_pu: f64,
+    },
+    /// Resistance of one conductor of one circuit, Ω.
+    Ohm {
+        /// R, Ω.
+        r_ohm: f64,
+    },
+    /// Resistance per km of one conductor of one circuit.
+    PerKm {
+        /// R', Ω/km.
+        r_ohm_per_km: f64,
+    },
+}
+
+/// Cable or overhead line (informational).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LineKind {
+    /// Cable.
+    Cable,
+    /// Overhead line.
+    Overhead,
+}
+
+/// A DC line (one or several identical parallel circuits).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Line {
+    /// Unique id.
+    pub id: String,
+    /// From bus id.
+    pub from: String,
+    /// To bus id.
+    pub to: String,
+    /// Cable or overhead, if given.
+    pub kind: Option<LineKind>,
+    /// Resistance as given.
+    pub resistance: Resistance,
+    /// Length, km (required with `r_ohm_per_km` and with a shunt conductance).
+    pub length_km: Option<f64>,
+    /// Identical parallel circuits, ≥ 1.
+    pub circuits: u32,
+    /// Rating per circuit, kA.
+    pub rated_current_ka: Option<f64>,
+    /// Shunt conductance to ground per conductor and km, µS/km (eq. 6's `g_si`).
+    pub g_us_per_km: f64,
+}
+
+/// Operating mode of a PFC.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PfcMode {
+    /// `n_H = 0`: the output follows the input voltage.
+    Blocked,
+    /// `n_H` fixed at [`Pfc::n_h`].
+    Fixed,
+    /// `n_H` is an unknown chosen so that the controlled line carries `p_target_mw` into its `at` end.
+    Power {
+        /// Power flowing out of the controlled line into its `at` bus, MW.
+        p_target_mw: f64,
+    },
+}
+
+impl PfcMode {
+    /// The keyword used in case files and output.
+    pub fn keyword(&self) -> &'static str {
+        match self {
+            PfcMode::Blocked => "blocked",
+            PfcMode::Fixed => "fixed",
+            PfcMode::Power { .. } => "power",
+        }
+    }
+}
+
+/// The line a PFC controls and the end where its power is measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlledLine {
+    /// Line id.
+    pub line: String,
+    /// Bus id of the measuring end.
+    pub at: String,
+}
+
+/// A serial-parallel DC power flow controller (SPDC-PFC): an ideal lossless two-port with
+/// `V_output = (1 + n_H) · V_input` (eqs. 1–2, 18) and power in = power out (eq. 17).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pfc {
+    /// Unique id.
+    pub id: String,
+    /// Shunt-connected terminal (bus id).
+    pub input: String,
+    /// Series terminal (bus id).
+    pub output: String,
+    /// Mode.
+    pub mode: PfcMode,
+    /// Fixed mode: the ratio; power mode: the initial guess.
+    pub n_h: f64,
+    /// The controlled line (required in power mode, kept in the others for `--pfc` overrides).
+    pub control: Option<ControlledLine>,
+    /// Largest `|n_H|` the device can insert; a power target needing more is out of reach.
+    pub n_h_max: f64,
+}
+
+/// Default [`Pfc::n_h_max`]: a series voltage of a quarter of the bus voltage is far beyond any
+/// fractionally rated device, so hitting it means the target cannot be reached by a real SPDC-PFC.
+pub const DEFAULT_N_H_MAX: f64 = 0.25;
+
+/// A validated grid in engineering units. Construct with [`Grid::new`] or [`GridBuilder`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    /// Case name.
+    pub name: String,
+    /// Per-unit bases and configuration.
+    pub bases: Bases,
+    /// Buses in file order.
+    pub buses: Vec<Bus>,
+    /// Lines in file order.
+    pub lines: Vec<Line>,
+    /// PFCs in file order.
+    pub pfcs: Vec<Pfc>,
+}
+
+fn bad(
+    kind: ElementKind,
+    id: &str,
+    field: &'static str,
+    value: f64,
+    requirement: &'static str,
+) -> ValidationError {
+    ValidationError::BadValue {
+        kind,
+        id: id.to_string(),
+        field,
+        value,
+        requirement,
+    }
+}
+
+fn check_positive(
+    kind: ElementKind,
+    id: &str,
+    field: &'static str,
+    value: f64,
+) -> Result<(), ValidationError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(bad(kind, id, field, value, "must be a positive finite number"))
+    }
+}
+
+fn check_finite(kind: ElementKind, id: &str, field: &'static str, value: f64) -> Result<(), ValidationError> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(bad(kind, id, field, value, "must be a finite number"))
+    }
+}
+
+/// A small union-find over bus indices, for islands and PFC groups.
+struct Dsu(Vec<usize>);
+
+impl Dsu {
+    fn new(n: usize) -> Self {
+        Dsu((0..n).collect())
+    }
+    fn find(&mut self, mut a: usize) -> usize {
+        while self.0[a] != a {
+            self.0[a] = self.0[self.0[a]];
+            a = self.0[a];
+        }
+        a
+    }
+    /// Joins the sets of `a` and `b`; false if they were already one.
+    fn union(&mut self, a: usize, b: usize) -> bool {
+        let (ra, rb) = (self.find(a), self.find(b));
+        self.0[ra] = rb;
+        ra != rb
+    }
+}
+
+impl Grid {
+    /// Validates the elements and returns the grid.
+    ///
+    /// Checks, in order: bases; bus ids unique and set-points finite and in range; line ids unique,
+    /// ends known and distinct, resistance positive, circuits ≥ 1, ratings positive; PFC ids unique,
+    /// terminals known and distinct, controlled line known and `at` one of its ends, `1 + n_H > 0`;
+    /// PFCs free of loops and of two slacks tied together; every island has a slack or droop bus.
+    pub fn new(
+        name: impl Into<String>,
+        bases: Bases,
+        buses: Vec<Bus>,
+        lines: Vec<Line>,
+        pfcs: Vec<Pfc>,
+    ) -> Result<Grid, ValidationError> {
+        let grid = Grid {
+            name: name.into(),
+            bases,
+            buses,
+            lines,
+            pfcs,
+        };
+        grid.validate()?;
+        Ok(grid)
+    }
+
+    /// Index of a bus by id.
+    pub fn bus_index(&self, id: &str) -> Option<usize> {
+        self.buses.iter().position(|b| b.id == id)
+    }
+
+    /// Index of a line by id.
+    pub fn line_index(&self, id: &str) -> Option<usize> {
+        self.lines.iter().position(|l| l.id == id)
+    }
+
+    /// Index of a PFC by id.
+    pub fn pfc_index(&self, id: &str) -> Option<usize> {
+        self.pfcs.iter().position(|p| p.id == id)
+    }
+
+    fn validate(&self) -> Result<(), ValidationError> {
+        let g = "grid";
+        check_positive(ElementKind::Grid, g, "base_power_mw", self.bases.power_mw)?;
+        check_positive(ElementKind::Grid, g, "base_voltage_kv", self.bases.voltage_kv)?;
+        if self.buses.is_empty() {
+            return Err(ValidationError::EmptyGrid);
+        }
+        let mut bus_ix: HashMap<&str, usize> = HashMap::new();
+        for (k, b) in self.buses.iter().enumerate() {
+            if bus_ix.insert(b.id.as_str(), k).is_some() {
+                return Err(ValidationError::DuplicateId {
+                    kind: ElementKind::Bus,
+                    id: b.id.clone(),
+                });
+            }
+            let kind = ElementKind::Bus;
+            match b.kind {
+                BusKind::Slack { v_pu } => check_positive(kind, &b.id, "v_pu", v_pu)?,
+                BusKind::P { p_mw } => check_finite(kind, &b.id, "p_mw", p_mw)?,
+                BusKind::Droop {
+                    v_set_pu,
+                    p_set_mw,
+                    droop_pu,
+                } => {
+                    check_positive(kind, &b.id, "v_set_pu", v_set_pu)?;
+                    check_finite(kind, &b.id, "p_set_mw", p_set_mw)?;
+                    check_positive(kind, &b.id, "droop_pu", droop_pu)?;
+                }
+            }
+        }
+        let find_bus = |kind, id: &str, field, bus: &str| {
+            bus_ix
+                .get(bus)
+                .copied()
+                .ok_or_else(|| ValidationError::UnknownBus {
+                    kind,
+                    id: id.to_string(),
+                    field,
+                    bus: bus.to_string(),
+                })
+        };
+        let mut islands = Dsu::new(self.buses.len());
+        let mut line_ids = HashSet::new();
+        for l in &self.lines {
+            let kind = ElementKind::Line;
+            if !line_ids.insert(l.id.as_str()) {
+                return Err(ValidationError::DuplicateId {
+                    kind,
+                    id: l.id.clone(),
+                });
+            }
+            let f = find_bus(kind, &l.id, "from", &l.from)?;
+            let t = find_bus(kind, &l.id, "to", &l.to)?;
+            if f == t {
+                return Err(ValidationError::SelfLoop {
+                    kind,
+                    id: l.id.clone(),
+                    bus: l.from.clone(),
+                });
+            }
+            match l.resistance {
+                Resistance::PerUnit { r_pu } => check_positive(kind, &l.id, "r_pu", r_pu)?,
+                Resistance::Ohm { r_ohm } => check_positive(kind, &l.id, "r_ohm", r_ohm)?,
+                Resistance::PerKm { r_ohm_per_km } => {
+                    check_positive(kind, &l.id, "r_ohm_per_km", r_ohm_per_km)?;
+                    if l.length_km.is_none() {
+                        return Err(ValidationError::MissingField {
+                            kind,
+                            id: l.id.clone(),
+                            field: "length_km",
+                            hint: "r_ohm_per_km needs length_km",
+                        });
+                    }
+                }
+            }
+            if let Some(len) = l.length_km {
+                check_positive(kind, &l.id, "length_km", len)?;
+            }
+            if l.circuits == 0 {
+                return Err(bad(kind, &l.id, "circuits", 0.0, "must be at least 1"));
+            }
+            if let Some(r) = l.rated_current_ka {
+                check_positive(kind, &l.id, "rated_current_ka", r)?;
+            }
+            if !(l.g_us_per_km.is_finite() && l.g_us_per_km >= 0.0) {
+                return Err(bad(
+                    kind,
+                    &l.id,
+                    "g_us_per_km",
+                    l.g_us_per_km,
+                    "must be zero or positive",
+                ));
+            }
+            if l.g_us_per_km > 0.0 && l.length_km.is_none() {
+                return Err(ValidationError::MissingField {
+                    kind,
+                    id: l.id.clone(),
+                    field: "length_km",
+                    hint: "g_us_per_km needs length_km",
+                });
+            }
+            islands.union(f, t);
+        }
+        let mut pfc_ids = HashSet::new();
+        let mut groups = Dsu::new(self.buses.len());
+        for p in &self.pfcs {
+            let kind = ElementKind::Pfc;
+            if !pfc_ids.insert(p.id.as_str()) {
+                return Err(ValidationError::DuplicateId {
+                    kind,
+                    id: p.id.clone(),
+                });
+            }
+            let i = find_bus(kind, &p.id, "input", &p.input)?;
+            let o = find_bus(kind, &p.id, "output", &p.output)?;
+            if i == o {
+                return Err(ValidationError::SelfLoop {
+                    kind,
+                    id: p.id.clone(),
+                    bus: p.input.clone(),
+                });
+            }
+            check_positive(kind, &p.id, "n_h_max", p.n_h_max)?;
+            check_finite(kind, &p.id, "n_h", p.n_h)?;
+            if p.n_h <= -1.0 {
+                return Err(bad(
+                    kind,
+                    &p.id,
+                    "n_h",
+                    p.n_h,
+                    "must be greater than -1 (1 + n_h > 0)",
+                ));
+            }
+            if p.mode == PfcMode::Fixed && p.n_h.abs() > p.n_h_max {
+                return Err(bad(
+                    kind,
+                    &p.id,
+                    "n_h",
+                    p.n_h,
+                    "must not exceed n_h_max in magnitude",
+                ));
+            }
+            if let PfcMode::Power { p_target_mw } = p.mode {
+                check_finite(kind, &p.id, "p_target_mw", p_target_mw)?;
+            }
+            match (&p.control, p.mode) {
+                (None, PfcMode::Power { .. }) => {
+                    return Err(ValidationError::MissingField {
+                        kind,
+                        id: p.id.clone(),
+                        field: "line",
+                        hint: "mode \"power\" needs the controlled line",
+                    })
+                }
+                (Some(c), _) => {
+                    let li = self
+                        .line_index(&c.line)
+                        .ok_or_else(|| ValidationError::UnknownLine {
+                            pfc: p.id.clone(),
+                            line: c.line.clone(),
+                        })?;
+                    let line = &self.lines[li];
+                    if c.at != line.from && c.at != line.to {
+                        return Err(ValidationError::ControlEndNotOnLine {
+                            pfc: p.id.clone(),
+                            line: c.line.clone(),
+                            at: c.at.clone(),
+                        });
+                    }
+                }
+                (None, _) => {}
+            }
+            if !groups.union(i, o) {
+                return Err(ValidationError::PfcLoop { pfc: p.id.clone() });
+            }
+            islands.union(i, o);
+            // At most one slack per PFC group: two fixed voltages tied by ratios over-determine them.
+            let slacks: Vec<usize> = (0..self.buses.len())
+                .filter(|&b| matches!(self.buses[b].kind, BusKind::Slack { .. }))
+                .filter(|&b| groups.find(b) == groups.find(i))
+                .collect();
+            if slacks.len() > 1 {
+                return Err(ValidationError::SlacksTiedByPfc {
+                    pfc: p.id.clone(),
+                    a: self.buses[slacks[0]].id.clone(),
+                    b: self.buses[slacks[1]].id.clone(),
+                });
+            }
+        }
+        // Every island needs a bus that sets its voltage level.
+        let mut has_ref: HashMap<usize, bool> = HashMap::new();
+        for (k, b) in self.buses.iter().enumerate() {
+            let r = islands.find(k);
+            let sets_voltage = !matches!(b.kind, BusKind::P { .. });
+            *has_ref.entry(r).or_insert(false) |= sets_voltage;
+        }
+        let mut orphan_roots: Vec<usize> = has_ref.iter().filter(|(_, &ok)| !ok).map(|(&r, _)| r).collect();
+        orphan_roots.sort_unstable();
+        if let Some(&root) = orphan_roots.first() {
+            let buses = (0..self.buses.len())
+                .filter(|&k| islands.find(k) == root)
+                .map(|k| self.buses[k].id.clone())
+                .collect();
+            return Err(ValidationError::IslandWithoutSlack { buses });
+        }
+        Ok(())
+    }
+
+    /// Returns a copy of the grid with one PFC's mode replaced (the CLI's `--pfc`), validated again.
+    pub fn with_override(&self, ov: &PfcOverride) -> Result<Grid, ValidationError> {
+        let k = self
+            .pfc_index(&ov.id)
+            .ok_or_else(|| ValidationError::UnknownPfc { id: ov.id.clone() })?;
+        let mut grid = self.clone();
+        let pfc = &mut grid.pfcs[k];
+        match ov.setting {
+            PfcSetting::Blocked => pfc.mode = PfcMode::Blocked,
+            PfcSetting::FixedNh(n) => {
+                pfc.mode = PfcMode::Fixed;
+                pfc.n_h = n;
+            }
+            PfcSetting::TargetPu(p) => {
+                pfc.mode = PfcMode::Power {
+                    p_target_mw: self.bases.p_to_mw(p),
+                }
+            }
+            PfcSetting::TargetMw(p) => pfc.mode = PfcMode::Power { p_target_mw: p },
+        }
+        grid.validate()?;
+        Ok(grid)
+    }
+}
+
+/// A new setting for one PFC, as given by `--pfc ID=...`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PfcSetting {
+    /// `ID=blocked`.
+    Blocked,
+    /// `ID=n_h:VALUE`.
+    FixedNh(f64),
+    /// `ID=p_pu:VALUE`.
+    TargetPu(f64),
+    /// `ID=p_mw:VALUE`.
+    TargetMw(f64),
+}
+
+/// An override of one PFC's mode: `ID=blocked`, `ID=n_h:VALUE`, `ID=p_pu:VALUE` or `ID=p_mw:VALUE`.
+///
+/// ```
+/// use hvdcflow::{PfcOverride, PfcSetting};
+/// let ov: PfcOverride = "SPDC-1=p_pu:0.4".parse().unwrap();
+/// assert_eq!(ov.id, "SPDC-1");
+/// assert_eq!(ov.setting, PfcSetting::TargetPu(0.4));
+/// assert!("SPDC-1=fast".parse::<PfcOverride>().is_err());
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct PfcOverride {
+    /// PFC id.
+    pub id: String,
+    /// The new setting.
+    pub setting: PfcSetting,
+}
+
+impl FromStr for PfcOverride {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        const FORMS: &str = "expected ID=blocked, ID=n_h:VALUE, ID=p_pu:VALUE or ID=p_mw:VALUE";
+        let (id, rest) = s.rsplit_once('=').ok_or_else(|| format!("`{s}`: {FORMS}"))?;
+        if id.is_empty() {
+            return Err(format!("`{s}`: empty PFC id; {FORMS}"));
+        }
+        let setting = if rest == "blocked" {
+            PfcSetting::Blocked
+        } else {
+            let (key, val) = rest.split_once(':').ok_or_else(|| format!("`{s}`: {FORMS}"))?;
+            let x: f64 = val
+                .parse()
+                .ok()
+                .filter(|x: &f64| x.is_finite())
+                .ok_or_else(|| format!("`{s}`: `{val}` is not a finite number"))?;
+            match key {
+                "n_h" => PfcSetting::FixedNh(x),
+                "p_pu" => PfcSetting::TargetPu(x),
+                "p_mw" => PfcSetting::TargetMw(x),
+                _ => return Err(format!("`{s}`: unknown setting `{key}`; {FORMS}")),
+            }
+        };
+        Ok(PfcOverride {
+            id: id.to_string(),
+            setting,
+        })
+    }
+}
+
+impl fmt::Display for PfcOverride {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.setting {
+            PfcSetting::Blocked => write!(f, "{}=blocked", self.id),
+            PfcSetting::FixedNh(x) => write!(f, "{}=n_h:{x}", self.id),
+            PfcSetting::TargetPu(x) => write!(f, "{}=p_pu:{x}", self.id),
+            PfcSetting::TargetMw(x) => write!(f, "{}=p_mw:{x}", self.id),
+        }
+    }
+}
+
+/// Builds a [`Grid`] in code, without a case file.
+///
+/// ```
+/// use hvdcflow::{Configuration, GridBuilder};
+/// let grid = GridBuilder::new("two buses", 500.0, 800.0, Configuration::Bipolar)
+///     .slack("A", 1.0)
+///     .p_bus("B", -250.0)
+///     .line_per_km("A-B", "A", "B", 0.0114, 100.0, 1)
+///     .build()
+///     .unwrap();
+/// assert_eq!(grid.buses.len(), 2);
+/// ```
+#[derive(Debug, Clone)]
+pub struct GridBuilder {
+    name: String,
+    bases: Bases,
+    buses: Vec<Bus>,
+    lines: Vec<Line>,
+    pfcs: Vec<Pfc>,
+}
+
+impl GridBuilder {
+    /// Starts a grid with its bases: `S_base` in MW, `V_base` in kV, and the configuration.
+    pub fn new(
+        name: impl Into<String>,
+        base_power_mw: f64,
+        base_voltage_kv: f64,
+        configuration: Configuration,
+    ) -> Self {
+        GridBuilder {
+            name: name.into(),
+            bases: Bases {
+                power_mw: base_power_mw,
+                voltage_kv: base_voltage_kv,
+                configuration,
+            },
+            buses: Vec::new(),
+            lines: Vec::new(),
+            pfcs: Vec::new(),
+        }
+    }
+
+    /// Adds a bus of any kind.
+    pub fn bus(mut self, id: impl Into<String>, kind: BusKind) -> Self {
+        self.buses.push(Bus { id: id.into(), kind });
+        self
+    }
+
+    /// Adds a slack bus at `v_pu`.
+    pub fn slack(self, id: impl Into<String>, v_pu: f64) -> Self {
+        self.bus(id, BusKind::Slack { v_pu })
+    }
+
+    /// Adds a P bus injecting `p_mw` into the grid (negative for a load, 0 for a junction).
+    pub fn p_bus(self, id: impl Into<String>, p_mw: f64) -> Self {
+        self.bus(id, BusKind::P { p_mw })
+    }
+
+    /// Adds a droop bus: `P = P_set − (V − V_set) / k`.
+    pub fn droop_bus(self, id: impl Into<String>, v_set_pu: f64, p_set_mw: f64, droop_pu: f64) -> Self {
+        self.bus(
+            id,
+            BusKind::Droop {
+                v_set_pu,
+                p_set_mw,
+                droop_pu,
+            },
+        )
+    }
+
+    /// Adds a fully specified line.
+    pub fn line(mut self, line: Line) -> Self {
+        self.lines.push(line);
+        self
+    }
+
+    /// Adds a line from its per-conductor resistance per km, length and number of circuits.
+    pub fn line_per_km(
+        self,
+        id: impl Into<String>,
+        from: impl Into<String>,
+        to: impl Into<String>,
+        r_ohm_per_km: f64,
+        length_km: f64,
+        circuits: u32,
+    ) -> Self {
+        self.line(Line {
+            id: id.into(),
+            from: from.into(),
+            to: to.into(),
+            kind: None,
+            resistance: Resistance::PerKm { r_ohm_per_km },
+            length_km: Some(length_km),
+            circuits,
+            rated_current_ka: None,
+            g_us_per_km: 0.0,
+        })
+    }
+
+    /// Adds a line from its loop resistance in per unit.
+    pub fn line_pu(
+        self,
+        id: impl Into<String>,
+        from: impl Into<String>,
+        to: impl Into<String>,
+        r_pu: f64,
+    ) -> Self {
+        self.line(Line {
+            id: id.into(),
+            from: from.into(),
+            to: to.into(),
+            kind: None,
+            resistance: Resistance::PerUnit { r_pu },
+            length_km: None,
+            circuits: 1,
+            rated_current_ka: None,
+            g_us_per_km: 0.0,
+        })
+    }
+
+    /// Adds a fully specified PFC.
+    pub fn pfc(mut self, pfc: Pfc) -> Self {
+        self.pfcs.push(pfc);
+        self
+    }
+
+    /// Adds a PFC in power mode holding `p_target_mw` flowing out of `line` into its end `at`.
+    pub fn pfc_power(
+        self,
+        id: impl Into<String>,
+        input: impl Into<String>,
+        output: impl Into<String>,
+        line: impl Into<String>,
+        at: impl Into<String>,
+        p_target_mw: f64,
+    ) -> Self {
+        self.pfc(Pfc {
+            id: id.into(),
+            input: input.into(),
+            output: output.into(),
+            mode: PfcMode::Power { p_target_mw },
+            n_h: 0.0,
+            control: Some(ControlledLine {
+                line: line.into(),
+                at: at.into(),
+            }),
+            n_h_max: DEFAULT_N_H_MAX,
+        })
+    }
+
+    /// Validates and returns the grid.
+    pub fn build(self) -> Result<Grid, ValidationError> {
+        Grid::new(self.name, self.bases, self.buses, self.lines, self.pfcs)
+    }
+}

@@ -1,0 +1,365 @@
+//! Results in engineering units, by element id: per unit back to MW, kV and kA.
+//!
+//! Sign conventions (as pandapower):
+//! - a bus's `p` is its net injection into the DC grid (+ = generation);
+//! - a line's `p_from` is the power flowing from its `from` bus into the line, `p_to` the power
+//!   flowing from its `to` bus into the line, so `loss = p_from + p_to` and the power received at
+//!   `to` is `−p_to`;
+//! - `i_ka` is the series current per circuit from `from` to `to`;
+//! - a PFC's `p` is the power flowing through it from its output (series) terminal to its input
+//!   (shunt) terminal, positive in CIGRE DCS3 where line B1–B4s feeds bus B4 through SPDC-1;
+//!   `converter_mw = |ΔV · I|` is the part its own converter handles (`ΔV = V_out − V_in`,
+//!   `I` the current through the series terminal).
+
+use serde::Serialize;
+
+use crate::error::SolveError;
+use crate::model::{Grid, PfcMode};
+use crate::network::{Network, PuPfcControl};
+use crate::pfc::{Layout, Unknown};
+use crate::solver::{Outcome, Problem, SolveOptions, Termination};
+
+/// One bus's result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BusResult {
+    /// Bus id.
+    pub id: String,
+    /// `slack` | `p` | `droop`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// Voltage, pu.
+    pub v_pu: f64,
+    /// Voltage, kV (on the loop base: pole to pole for a bipole).
+    pub v_kv: f64,
+    /// Net injection into the grid, pu.
+    pub p_pu: f64,
+    /// Net injection into the grid, MW.
+    pub p_mw: f64,
+}
+
+/// One line's result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LineResult {
+    /// Line id.
+    pub id: String,
+    /// From bus id.
+    pub from: String,
+    /// To bus id.
+    pub to: String,
+    /// Power from `from` into the line, pu.
+    pub p_from_pu: f64,
+    /// Power from `to` into the line, pu.
+    pub p_to_pu: f64,
+    /// Power from `from` into the line, MW.
+    pub p_from_mw: f64,
+    /// Power from `to` into the line, MW.
+    pub p_to_mw: f64,
+    /// Loss (series and shunt), pu.
+    pub loss_pu: f64,
+    /// Loss, MW.
+    pub loss_mw: f64,
+    /// Series current per circuit, `from` → `to`, kA.
+    pub i_ka: f64,
+    /// `|i_ka| / rated_current_ka · 100`, when rated.
+    pub loading_percent: Option<f64>,
+}
+
+/// One PFC's result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PfcResult {
+    /// PFC id.
+    pub id: String,
+    /// `blocked` | `fixed` | `power`.
+    pub mode: String,
+    /// Input (shunt) bus id.
+    pub input: String,
+    /// Output (series) bus id.
+    pub output: String,
+    /// Transformation ratio: `V_output = (1 + n_h) · V_input`.
+    pub n_h: f64,
+    /// Series voltage `ΔV = V_output − V_input = n_h · V_input`, kV.
+    pub dv_kv: f64,
+    /// Power through the device, output → input terminal, pu.
+    pub p_pu: f64,
+    /// Power through the device, output → input terminal, MW.
+    pub p_mw: f64,
+    /// `|ΔV · I|`, the power its converter handles, MW.
+    pub converter_mw: f64,
+    /// Controlled line id (power mode).
+    pub line: Option<String>,
+    /// Measuring end of the controlled line (power mode).
+    pub at: Option<String>,
+    /// Target: power out of the line into `at`, pu (power mode).
+    pub p_target_pu: Option<f64>,
+    /// Achieved power out of the line into `at`, pu (power mode).
+    pub p_line_pu: Option<f64>,
+}
+
+/// A solved power flow in engineering units.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PowerFlow {
+    /// Case name.
+    pub case: String,
+    /// Always true for a `PowerFlow` (failed solves are [`SolveError`]s); kept for the JSON contract.
+    pub converged: bool,
+    /// Newton iterations.
+    pub iterations: usize,
+    /// Largest mismatch at the solution, pu.
+    pub max_mismatch_pu: f64,
+    /// Largest mismatch at each iterate, pu, starting with the flat start.
+    pub mismatch_history_pu: Vec<f64>,
+    /// Buses, in case order.
+    pub buses: Vec<BusResult>,
+    /// Lines, in case order.
+    pub lines: Vec<LineResult>,
+    /// PFCs, in case order.
+    pub pfcs: Vec<PfcResult>,
+    /// Sum of all line losses, series and shunt, pu.
+    pub losses_pu: f64,
+    /// Sum of all line losses, MW.
+    pub losses_mw: f64,
+    /// Shunt part of the losses, pu.
+    pub shunt_losses_pu: f64,
+    /// Shunt part of the losses, MW.
+    pub shunt_losses_mw: f64,
+}
+
+impl PowerFlow {
+    /// The result of bus `id`.
+    pub fn bus(&self, id: &str) -> Option<&BusResult> {
+        self.buses.iter().find(|b| b.id == id)
+    }
+
+    /// The result of line `id`.
+    pub fn line(&self, id: &str) -> Option<&LineResult> {
+        self.lines.iter().find(|l| l.id == id)
+    }
+
+    /// The result of PFC `id`.
+    pub fn pfc(&self, id: &str) -> Option<&PfcResult> {
+        self.pfcs.iter().find(|p| p.id == id)
+    }
+
+    /// Sum of all bus injections, pu. Equals [`Self::losses_pu`] (PFCs are lossless).
+    pub fn total_injection_pu(&self) -> f64 {
+        self.buses.iter().map(|b| b.p_pu).sum()
+    }
+
+    /// Builds the report of a converged outcome.
+    pub fn from_outcome(grid: &Grid, net: &Network, layout: &Layout, out: &Outcome) -> PowerFlow {
+        let b = &net.bases;
+        let v = &out.v_pu;
+        let n = net.n_bus();
+        // Power each bus pushes into the lines: P_calc = V · (G·V) (eq. 7).
+        let p_calc: Vec<f64> = (0..n)
+            .map(|i| v[i] * (0..n).map(|j| net.g[(i, j)] * v[j]).sum::<f64>())
+            .collect();
+        // External injections: scheduled, except the slack of a group, which balances it.
+        let mut p_ext: Vec<f64> = (0..n).map(|i| net.buses[i].scheduled(v[i]).0).collect();
+        for g in &layout.groups {
+            if g.fixed_v_pu.is_some() {
+                let r = g.root.0;
+                p_ext[r] = g.members.iter().map(|m| p_calc[m.0]).sum::<f64>()
+                    - g.members
+                        .iter()
+                        .filter(|m| m.0 != r)
+                        .map(|m| p_ext[m.0])
+                        .sum::<f64>();
+            }
+        }
+        let buses = grid
+            .buses
+            .iter()
+            .enumerate()
+            .map(|(i, bus)| BusResult {
+                id: bus.id.clone(),
+                kind: bus.kind.keyword().into(),
+                v_pu: v[i],
+                v_kv: b.v_to_kv(v[i]),
+                p_pu: p_ext[i],
+                p_mw: b.p_to_mw(p_ext[i]),
+            })
+            .collect();
+        let mut losses_pu = 0.0;
+        let mut shunt_losses_pu = 0.0;
+        let lines = grid
+            .lines
+            .iter()
+            .zip(&net.lines)
+            .map(|(line, l)| {
+                let (vf, vt) = (v[l.from.0], v[l.to.0]);
+                let (pf, pt) = (l.p_into(vf, vt), l.p_into(vt, vf));
+                losses_pu += pf + pt;
+                shunt_losses_pu += 0.5 * l.g_shunt_pu * (vf * vf + vt * vt);
+                let i_ka = b.i_to_ka((vf - vt) * l.g_series_pu / f64::from(l.circuits));
+                LineResult {
+                    id: line.id.clone(),
+                    from: line.from.clone(),
+                    to: line.to.clone(),
+                    p_from_pu: pf,
+                    p_to_pu: pt,
+                    p_from_mw: b.p_to_mw(pf),
+                    p_to_mw: b.p_to_mw(pt),
+                    loss_pu: pf + pt,
+                    loss_mw: b.p_to_mw(pf + pt),
+                    i_ka,
+                    loading_percent: line.rated_current_ka.map(|r| i_ka.abs() / r * 100.0),
+                }
+            })
+            .collect();
+        let pfcs = grid
+            .pfcs
+            .iter()
+            .zip(&net.pfcs)
+            .enumerate()
+            .map(|(e, (pfc, p))| {
+                let (vi, vo) = (v[p.input.0], v[p.output.0]);
+                let nh = out.n_h[e];
+                // Device power input → output: what the side away from the group root draws from it.
+                let side_excess = |sign: f64| -> f64 {
+                    (0..n)
+                        .filter(|&c| layout.path[c].iter().any(|&(pe, s)| pe.0 == e && s == sign))
+                        .map(|c| p_calc[c] - p_ext[c])
+                        .sum()
+                };
+                let root_on_input_side = layout.path[p.output.0]
+                    .iter()
+                    .any(|&(pe, s)| pe.0 == e && s > 0.0);
+                let p_in_to_out = if root_on_input_side {
+                    side_excess(1.0)
+                } else {
+                    -side_excess(-1.0)
+                };
+                let p_through = -p_in_to_out;
+                let converter_pu = (nh / (1.0 + nh) * p_in_to_out).abs();
+                let (line, at, target, achieved) = match (p.control, &pfc.control) {
+                    (
+                        PuPfcControl::Power {
+                            line, at, target_pu, ..
+                        },
+                        Some(c),
+                    ) => {
+                        let l = &net.lines[line.0];
+                        let o = if l.from == at { l.to } else { l.from };
+                        let achieved = -l.p_into(v[at.0], v[o.0]);
+                        (
+                            Some(c.line.clone()),
+                            Some(c.at.clone()),
+                            Some(target_pu),
+                            Some(achieved),
+                        )
+                    }
+                    _ => (None, None, None, None),
+                };
+                PfcResult {
+                    id: pfc.id.clone(),
+                    mode: pfc.mode.keyword().into(),
+                    input: pfc.input.clone(),
+                    output: pfc.output.clone(),
+                    n_h: nh,
+                    dv_kv: b.v_to_kv(vo - vi),
+                    p_pu: p_through,
+                    p_mw: b.p_to_mw(p_through),
+                    converter_mw: b.p_to_mw(converter_pu),
+                    line,
+                    at,
+                    p_target_pu: target,
+                    p_line_pu: achieved,
+                }
+            })
+            .collect();
+        PowerFlow {
+            case: grid.name.clone(),
+            converged: out.converged(),
+            iterations: out.iterations,
+            max_mismatch_pu: out.max_mismatch_pu(),
+            mismatch_history_pu: out.mismatch_history.clone(),
+            buses,
+            lines,
+            pfcs,
+            losses_pu,
+            losses_mw: b.p_to_mw(losses_pu),
+            shunt_losses_pu,
+            shunt_losses_mw: b.p_to_mw(shunt_losses_pu),
+        }
+    }
+}
+
+/// Describes a Jacobian column by element id.
+fn describe_unknown(grid: &Grid, layout: &Layout, column: usize) -> String {
+    match layout.unknowns.get(column) {
+        Some(Unknown::Voltage(b)) => format!("voltage of bus \"{}\"", grid.buses[b.0].id),
+        Some(Unknown::Ratio(e)) => format!("n_h of pfc \"{}\"", grid.pfcs[e.0].id),
+        None => format!("column {column}"),
+    }
+}
+
+/// Turns a failed outcome into a [`SolveError`] naming elements by id.
+pub fn solve_error(grid: &Grid, layout: &Layout, out: &Outcome) -> Option<SolveError> {
+    let max_mismatch_pu = out.max_mismatch_pu();
+    Some(match &out.termination {
+        Termination::Converged => return None,
+        Termination::MaxIterations => SolveError::NotConverged {
+            iterations: out.iterations,
+            max_mismatch_pu,
+        },
+        Termination::Diverged { reason } => {
+            // Replace bus/pfc indices in the reason by ids.
+            let mut reason = reason.clone();
+            for (i, bus) in grid.buses.iter().enumerate().rev() {
+                reason = reason.replace(&format!("bus index {i}"), &format!("bus \"{}\"", bus.id));
+            }
+            for (i, pfc) in grid.pfcs.iter().enumerate().rev() {
+                reason = reason.replace(&format!("pfc index {i}"), &format!("pfc \"{}\"", pfc.id));
+            }
+            SolveError::Diverged {
+                iteration: out.iterations,
+                max_mismatch_pu,
+                reason,
+            }
+        }
+        Termination::SingularJacobian { column } => SolveError::SingularJacobian {
+            iteration: out.iterations,
+            unknown: describe_unknown(grid, layout, *column),
+            max_mismatch_pu,
+        },
+        Termination::TargetOutOfReach { pfc } => {
+            let p = &grid.pfcs[pfc.0];
+            SolveError::TargetOutOfReach {
+                pfc: p.id.clone(),
+                line: p.control.as_ref().map(|c| c.line.clone()).unwrap_or_default(),
+                target_pu: match p.mode {
+                    PfcMode::Power { p_target_mw } => grid.bases.p_to_pu(p_target_mw),
+                    _ => f64::NAN,
+                },
+                n_h: out.n_h[pfc.0],
+                n_h_max: p.n_h_max,
+            }
+        }
+    })
+}
+
+/// Solves a validated grid: per-unit conversion, Newton–Raphson, report.
+///
+/// ```
+/// let grid = hvdcflow::parse_case(include_str!("../data/cigre_dcs3.toml"), "cigre_dcs3.toml").unwrap();
+/// let pf = hvdcflow::solve(&grid, &hvdcflow::SolveOptions::default()).unwrap();
+/// let line = pf.line("B1-B4s").unwrap();
+/// assert!((-line.p_to_pu - 0.5).abs() < 1e-9); // 0.5 pu received at Bb-B4s (Table III)
+/// ```
+pub fn solve(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow, SolveError> {
+    let net = Network::from_grid(grid);
+    let problem = Problem::new(&net);
+    let out = problem.solve(options);
+    match solve_error(grid, problem.layout(), &out) {
+        Some(e) => Err(e),
+        None => Ok(PowerFlow::from_outcome(grid, &net, problem.layout(), &out)),
+    }
+}
+
+impl Grid {
+    /// Solves this grid; see [`solve`].
+    pub fn solve(&self, options: &SolveOptions) -> Result<PowerFlow, SolveError> {
+        solve(self, options)
+    }
+}
