@@ -40,6 +40,7 @@ pub mod network;
 pub mod pfc;
 pub mod report;
 pub mod solver;
+pub mod synthetic;
 pub mod units;
 
 pub use case::{load_case, parse_case};

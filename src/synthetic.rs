@@ -1,0 +1,144 @@
+//! Generated test grids: meshed DC grids of any size, optionally with PFCs, for benchmarks,
+//! invariant tests and scaling studies. Deterministic for a given seed (no external RNG).
+
+use crate::error::{SolveError, ValidationError};
+use crate::model::{ControlledLine, Grid, GridBuilder, Pfc, PfcMode, DEFAULT_N_H_MAX};
+use crate::report::solve;
+use crate::solver::SolveOptions;
+use crate::units::Configuration;
+
+/// A small deterministic pseudo-random generator (SplitMix64).
+#[derive(Debug, Clone)]
+pub struct SplitMix64(u64);
+
+impl SplitMix64 {
+    /// Seeds the generator.
+    pub fn new(seed: u64) -> Self {
+        SplitMix64(seed)
+    }
+
+    /// Next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in `[lo, hi)`.
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        let u = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        lo + (hi - lo) * u
+    }
+
+    /// Uniform integer in `0..n` (n > 0).
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % n as u64) as usize
+    }
+}
+
+/// A meshed ±400 kV bipolar grid of `n_buses` buses (at least 3) on 500 MW / 800 kV bases: a ring
+/// with `n_buses / 2` random chords, bus `N0` the slack, every tenth bus a droop bus, the others P
+/// buses with injections between −2 and +2 pu scaled so that they sum to −1 pu, lines of 50–400 km
+/// with the CIGRE cable and overhead resistances.
+pub fn meshed_grid(n_buses: usize, seed: u64) -> Result<Grid, ValidationError> {
+    let n = n_buses.max(3);
+    let mut rng = SplitMix64::new(seed);
+    let mut b = GridBuilder::new(
+        format!("meshed {n}-bus grid (seed {seed})"),
+        500.0,
+        800.0,
+        Configuration::Bipolar,
+    );
+    let p: Vec<f64> = (0..n).map(|_| rng.uniform(-2.0, 2.0)).collect();
+    let mean = p.iter().sum::<f64>() / n as f64;
+    for (k, &pk) in p.iter().enumerate() {
+        let id = format!("N{k}");
+        let p_mw = 500.0 * (pk - mean - 1.0 / n as f64);
+        b = if k == 0 {
+            b.slack(id, 1.0)
+        } else if k % 10 == 0 {
+            b.droop_bus(id, 1.0, p_mw, 0.05)
+        } else {
+            b.p_bus(id, p_mw)
+        };
+    }
+    let mut edges: Vec<(usize, usize)> = (0..n).map(|k| (k, (k + 1) % n)).collect();
+    let mut tries = 0;
+    while edges.len() < n + n / 2 && tries < 10 * n {
+        tries += 1;
+        let (a, c) = (rng.below(n), rng.below(n));
+        if a != c && !edges.iter().any(|&(x, y)| (x, y) == (a, c) || (x, y) == (c, a)) {
+            edges.push((a, c));
+        }
+    }
+    for (a, c) in edges {
+        let r = if rng.below(2) == 0 { 0.0095 } else { 0.0114 };
+        let len = rng.uniform(50.0, 400.0);
+        b = b.line_per_km(format!("L{a}-{c}"), format!("N{a}"), format!("N{c}"), r, len, 1);
+    }
+    b.build()
+}
+
+/// Inserts `count` PFCs into a grid, blocked: for each, a line's `to` end is moved to a new bus
+/// `<to>s<k>`, and the PFC ties the old `to` bus (input) to the new one (output).
+pub fn insert_pfcs(grid: &Grid, count: usize, seed: u64) -> Result<Grid, ValidationError> {
+    let mut rng = SplitMix64::new(seed ^ 0x5bd1_e995);
+    let mut g = grid.clone();
+    let mut used = Vec::new();
+    for k in 0..count.min(g.lines.len()) {
+        let mut li = rng.below(g.lines.len());
+        while used.contains(&li) {
+            li = (li + 1) % g.lines.len();
+        }
+        used.push(li);
+        let old_to = g.lines[li].to.clone();
+        let new_bus = format!("{old_to}s{k}");
+        g.buses.push(crate::model::Bus {
+            id: new_bus.clone(),
+            kind: crate::model::BusKind::P { p_mw: 0.0 },
+        });
+        g.lines[li].to = new_bus.clone();
+        g.pfcs.push(Pfc {
+            id: format!("PFC-{k}"),
+            input: old_to,
+            output: new_bus.clone(),
+            mode: PfcMode::Blocked,
+            n_h: 0.0,
+            control: Some(ControlledLine {
+                line: g.lines[li].id.clone(),
+                at: new_bus,
+            }),
+            n_h_max: DEFAULT_N_H_MAX,
+        });
+    }
+    Grid::new(g.name.clone(), g.bases, g.buses, g.lines, g.pfcs)
+}
+
+/// Puts every PFC that has a controlled line into power mode, with a target of `factor` times the
+/// power its line carries with all PFCs blocked (found by a blocked solve).
+pub fn targets_from_blocked(grid: &Grid, factor: f64) -> Result<Grid, SolveError> {
+    let mut blocked = grid.clone();
+    for p in &mut blocked.pfcs {
+        p.mode = PfcMode::Blocked;
+    }
+    let pf = solve(&blocked, &SolveOptions::default())?;
+    let mut g = grid.clone();
+    for p in &mut g.pfcs {
+        if let Some(c) = &p.control {
+            let line = pf
+                .line(&c.line)
+                .expect("controlled line exists in a validated grid");
+            let into_at_mw = if c.at == line.to {
+                -line.p_to_mw
+            } else {
+                -line.p_from_mw
+            };
+            p.mode = PfcMode::Power {
+                p_target_mw: factor * into_at_mw,
+            };
+        }
+    }
+    Ok(g)
+}
