@@ -156,6 +156,15 @@ pub enum ValidationError {
         /// Second slack bus.
         b: String,
     },
+    /// Buses joined to the rest of the grid only through PFCs in power mode, without a slack or
+    /// droop bus: their voltage level is undetermined.
+    #[error("buses [{}] are joined to the rest of the grid only through PFCs in power mode ({}) and have no slack or droop bus, so their voltage level is undetermined: give one of these PFCs mode \"fixed\" or \"blocked\", or add a slack or droop bus", buses.join(", "), pfcs.join(", "))]
+    FloatingSection {
+        /// Bus ids of the section.
+        buses: Vec<String>,
+        /// The PFCs around it.
+        pfcs: Vec<String>,
+    },
     /// The grid has no buses.
     #[error("grid has no buses")]
     EmptyGrid,

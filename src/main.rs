@@ -110,7 +110,7 @@ fn main() -> ExitCode {
                 Err(e) => {
                     eprintln!("error: {}: {e}", case.display());
                     if matches!(format, Format::Json) {
-                        println!("{}", render_failure_json(&grid.name, &e));
+                        println!("{}", render_failure_json(grid.name(), &e));
                     }
                     ExitCode::from(3)
                 }

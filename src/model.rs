@@ -168,18 +168,16 @@ pub struct Pfc {
 pub const DEFAULT_N_H_MAX: f64 = 0.25;
 
 /// A validated grid in engineering units. Construct with [`Grid::new`] or [`GridBuilder`].
+///
+/// The fields are private so that every `Grid` is valid: to change one, take it apart with
+/// [`Grid::into_parts`] and build it again with [`Grid::new`], which validates.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
-    /// Case name.
-    pub name: String,
-    /// Per-unit bases and configuration.
-    pub bases: Bases,
-    /// Buses in file order.
-    pub buses: Vec<Bus>,
-    /// Lines in file order.
-    pub lines: Vec<Line>,
-    /// PFCs in file order.
-    pub pfcs: Vec<Pfc>,
+    name: String,
+    bases: Bases,
+    buses: Vec<Bus>,
+    lines: Vec<Line>,
+    pfcs: Vec<Pfc>,
 }
 
 fn bad(
@@ -264,6 +262,36 @@ impl Grid {
         };
         grid.validate()?;
         Ok(grid)
+    }
+
+    /// Case name (may be empty).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Per-unit bases and configuration.
+    pub fn bases(&self) -> Bases {
+        self.bases
+    }
+
+    /// Buses in case order.
+    pub fn buses(&self) -> &[Bus] {
+        &self.buses
+    }
+
+    /// Lines in case order.
+    pub fn lines(&self) -> &[Line] {
+        &self.lines
+    }
+
+    /// PFCs in case order.
+    pub fn pfcs(&self) -> &[Pfc] {
+        &self.pfcs
+    }
+
+    /// Takes the grid apart: name, bases, buses, lines, PFCs (the arguments of [`Grid::new`]).
+    pub fn into_parts(self) -> (String, Bases, Vec<Bus>, Vec<Line>, Vec<Pfc>) {
+        (self.name, self.bases, self.buses, self.lines, self.pfcs)
     }
 
     /// Index of a bus by id.
@@ -485,6 +513,46 @@ impl Grid {
                 .map(|k| self.buses[k].id.clone())
                 .collect();
             return Err(ValidationError::IslandWithoutSlack { buses });
+        }
+        self.check_floating_sections()
+    }
+
+    /// A section of grid that is joined to the rest only through PFCs in power mode, and has no
+    /// slack or droop bus of its own, has no defined voltage level: every power into it is fixed,
+    /// so only its losses (∝ 1/V²) could set its level. Newton's Jacobian is singular at the flat
+    /// start and nearly so at any solution. Reject it, naming the section and its PFCs.
+    fn check_floating_sections(&self) -> Result<(), ValidationError> {
+        if self.pfcs.is_empty() {
+            return Ok(());
+        }
+        let ix = |id: &str| self.bus_index(id).unwrap_or(0);
+        let mut conductive = Dsu::new(self.buses.len());
+        for l in &self.lines {
+            conductive.union(ix(&l.from), ix(&l.to));
+        }
+        let roots: Vec<usize> = (0..self.buses.len()).map(|b| conductive.find(b)).collect();
+        let mut sections = roots.clone();
+        sections.sort_unstable();
+        sections.dedup();
+        for section in sections {
+            let members: Vec<usize> = (0..self.buses.len()).filter(|&b| roots[b] == section).collect();
+            if members
+                .iter()
+                .any(|&b| !matches!(self.buses[b].kind, BusKind::P { .. }))
+            {
+                continue;
+            }
+            let touching: Vec<&Pfc> = self
+                .pfcs
+                .iter()
+                .filter(|p| roots[ix(&p.input)] == section || roots[ix(&p.output)] == section)
+                .collect();
+            if !touching.is_empty() && touching.iter().all(|p| matches!(p.mode, PfcMode::Power { .. })) {
+                return Err(ValidationError::FloatingSection {
+                    buses: members.iter().map(|&b| self.buses[b].id.clone()).collect(),
+                    pfcs: touching.iter().map(|p| p.id.clone()).collect(),
+                });
+            }
         }
         Ok(())
     }

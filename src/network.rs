@@ -140,10 +140,10 @@ impl Network {
     /// Per line: `r_pu = conductors · r_ohm / circuits / Z_base` (or `r_pu` as given), and
     /// `g_sh = g_us_per_km · 1e-6 · length_km · circuits / conductors · Z_base`.
     pub fn from_grid(grid: &Grid) -> Network {
-        let b = grid.bases;
+        let b = grid.bases();
         let bus_ix = |id: &str| BusIx(grid.bus_index(id).expect("validated grid: bus exists"));
         let buses = grid
-            .buses
+            .buses()
             .iter()
             .map(|bus| match bus.kind {
                 BusKind::Slack { v_pu } => PuBus::Slack { v_pu },
@@ -162,7 +162,7 @@ impl Network {
             })
             .collect();
         let lines = grid
-            .lines
+            .lines()
             .iter()
             .map(|l| {
                 let r_pu = match l.resistance {
@@ -183,7 +183,7 @@ impl Network {
             })
             .collect();
         let pfcs = grid
-            .pfcs
+            .pfcs()
             .iter()
             .map(|p| {
                 let control = match (p.mode, &p.control) {

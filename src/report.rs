@@ -168,7 +168,7 @@ impl PowerFlow {
             }
         }
         let buses = grid
-            .buses
+            .buses()
             .iter()
             .enumerate()
             .map(|(i, bus)| BusResult {
@@ -183,7 +183,7 @@ impl PowerFlow {
         let mut losses_pu = 0.0;
         let mut shunt_losses_pu = 0.0;
         let lines = grid
-            .lines
+            .lines()
             .iter()
             .zip(&net.lines)
             .map(|(line, l)| {
@@ -208,7 +208,7 @@ impl PowerFlow {
             })
             .collect();
         let pfcs = grid
-            .pfcs
+            .pfcs()
             .iter()
             .zip(&net.pfcs)
             .enumerate()
@@ -269,7 +269,7 @@ impl PowerFlow {
             })
             .collect();
         PowerFlow {
-            case: grid.name.clone(),
+            case: grid.name().to_string(),
             converged: out.converged(),
             iterations: out.iterations,
             max_mismatch_pu: out.max_mismatch_pu(),
@@ -288,8 +288,8 @@ impl PowerFlow {
 /// Describes a Jacobian column by element id.
 fn describe_unknown(grid: &Grid, layout: &Layout, column: usize) -> String {
     match layout.unknowns.get(column) {
-        Some(Unknown::Voltage(b)) => format!("voltage of bus \"{}\"", grid.buses[b.0].id),
-        Some(Unknown::Ratio(e)) => format!("n_h of pfc \"{}\"", grid.pfcs[e.0].id),
+        Some(Unknown::Voltage(b)) => format!("voltage of bus \"{}\"", grid.buses()[b.0].id),
+        Some(Unknown::Ratio(e)) => format!("n_h of pfc \"{}\"", grid.pfcs()[e.0].id),
         None => format!("column {column}"),
     }
 }
@@ -306,10 +306,10 @@ pub fn solve_error(grid: &Grid, layout: &Layout, out: &Outcome) -> Option<SolveE
         Termination::Diverged { reason } => {
             // Replace bus/pfc indices in the reason by ids.
             let mut reason = reason.clone();
-            for (i, bus) in grid.buses.iter().enumerate().rev() {
+            for (i, bus) in grid.buses().iter().enumerate().rev() {
                 reason = reason.replace(&format!("bus index {i}"), &format!("bus \"{}\"", bus.id));
             }
-            for (i, pfc) in grid.pfcs.iter().enumerate().rev() {
+            for (i, pfc) in grid.pfcs().iter().enumerate().rev() {
                 reason = reason.replace(&format!("pfc index {i}"), &format!("pfc \"{}\"", pfc.id));
             }
             SolveError::Diverged {
@@ -324,12 +324,12 @@ pub fn solve_error(grid: &Grid, layout: &Layout, out: &Outcome) -> Option<SolveE
             max_mismatch_pu,
         },
         Termination::TargetOutOfReach { pfc } => {
-            let p = &grid.pfcs[pfc.0];
+            let p = &grid.pfcs()[pfc.0];
             SolveError::TargetOutOfReach {
                 pfc: p.id.clone(),
                 line: p.control.as_ref().map(|c| c.line.clone()).unwrap_or_default(),
                 target_pu: match p.mode {
-                    PfcMode::Power { p_target_mw } => grid.bases.p_to_pu(p_target_mw),
+                    PfcMode::Power { p_target_mw } => grid.bases().p_to_pu(p_target_mw),
                     _ => f64::NAN,
                 },
                 n_h: out.n_h[pfc.0],

@@ -2,7 +2,7 @@
 //! invariant tests and scaling studies. Deterministic for a given seed (no external RNG).
 
 use crate::error::{SolveError, ValidationError};
-use crate::model::{ControlledLine, Grid, GridBuilder, Pfc, PfcMode, DEFAULT_N_H_MAX};
+use crate::model::{Bus, BusKind, ControlledLine, Grid, GridBuilder, Pfc, PfcMode, DEFAULT_N_H_MAX};
 use crate::report::solve;
 use crate::solver::SolveOptions;
 use crate::units::Configuration;
@@ -85,47 +85,59 @@ pub fn meshed_grid(n_buses: usize, seed: u64) -> Result<Grid, ValidationError> {
 /// `<to>s<k>`, and the PFC ties the old `to` bus (input) to the new one (output).
 pub fn insert_pfcs(grid: &Grid, count: usize, seed: u64) -> Result<Grid, ValidationError> {
     let mut rng = SplitMix64::new(seed ^ 0x5bd1_e995);
-    let mut g = grid.clone();
+    let (name, bases, mut buses, mut lines, mut pfcs) = grid.clone().into_parts();
     let mut used = Vec::new();
-    for k in 0..count.min(g.lines.len()) {
-        let mut li = rng.below(g.lines.len());
+    for k in 0..count.min(lines.len()) {
+        let mut li = rng.below(lines.len());
         while used.contains(&li) {
-            li = (li + 1) % g.lines.len();
+            li = (li + 1) % lines.len();
         }
         used.push(li);
-        let old_to = g.lines[li].to.clone();
+        let old_to = lines[li].to.clone();
         let new_bus = format!("{old_to}s{k}");
-        g.buses.push(crate::model::Bus {
+        buses.push(Bus {
             id: new_bus.clone(),
-            kind: crate::model::BusKind::P { p_mw: 0.0 },
+            kind: BusKind::P { p_mw: 0.0 },
         });
-        g.lines[li].to = new_bus.clone();
-        g.pfcs.push(Pfc {
+        lines[li].to = new_bus.clone();
+        pfcs.push(Pfc {
             id: format!("PFC-{k}"),
             input: old_to,
             output: new_bus.clone(),
             mode: PfcMode::Blocked,
             n_h: 0.0,
             control: Some(ControlledLine {
-                line: g.lines[li].id.clone(),
+                line: lines[li].id.clone(),
                 at: new_bus,
             }),
             n_h_max: DEFAULT_N_H_MAX,
         });
     }
-    Grid::new(g.name.clone(), g.bases, g.buses, g.lines, g.pfcs)
+    Grid::new(name, bases, buses, lines, pfcs)
+}
+
+/// Why [`targets_from_blocked`] failed.
+#[derive(Debug, thiserror::Error)]
+pub enum TargetsError {
+    /// The blocked grid did not solve.
+    #[error("blocked solve: {0}")]
+    Solve(#[from] SolveError),
+    /// Power mode on every PFC makes the grid invalid (e.g. a floating section).
+    #[error("{0}")]
+    Invalid(#[from] ValidationError),
 }
 
 /// Puts every PFC that has a controlled line into power mode, with a target of `factor` times the
 /// power its line carries with all PFCs blocked (found by a blocked solve).
-pub fn targets_from_blocked(grid: &Grid, factor: f64) -> Result<Grid, SolveError> {
-    let mut blocked = grid.clone();
-    for p in &mut blocked.pfcs {
+pub fn targets_from_blocked(grid: &Grid, factor: f64) -> Result<Grid, TargetsError> {
+    let (name, bases, buses, lines, mut pfcs) = grid.clone().into_parts();
+    for p in &mut pfcs {
         p.mode = PfcMode::Blocked;
     }
+    let blocked = Grid::new(name, bases, buses, lines, pfcs)?;
     let pf = solve(&blocked, &SolveOptions::default())?;
-    let mut g = grid.clone();
-    for p in &mut g.pfcs {
+    let (name, bases, buses, lines, mut pfcs) = blocked.into_parts();
+    for p in &mut pfcs {
         if let Some(c) = &p.control {
             let line = pf
                 .line(&c.line)
@@ -140,5 +152,5 @@ pub fn targets_from_blocked(grid: &Grid, factor: f64) -> Result<Grid, SolveError
             };
         }
     }
-    Ok(g)
+    Ok(Grid::new(name, bases, buses, lines, pfcs)?)
 }

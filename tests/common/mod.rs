@@ -1,0 +1,254 @@
+//! Shared helpers for the integration tests: case loading and the invariants every solution must
+//! satisfy, checked from the report alone (engineering-unit results by element id).
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use hvdcflow::{load_case, BusKind, Grid, PfcMode, PowerFlow, SolveOptions};
+
+/// Path of a file relative to the crate root.
+pub fn path(rel: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+/// The shipped CIGRE DCS3 case (SPDC-1 in power mode, 0.5 pu at Bb-B4s).
+pub fn dcs3() -> Grid {
+    load_case(path("data/cigre_dcs3.toml")).expect("shipped case loads")
+}
+
+/// The shipped shunt-conductance variant.
+pub fn dcs3_shunt() -> Grid {
+    load_case(path("data/cigre_dcs3_shunt.toml")).expect("shipped case loads")
+}
+
+/// A grid with one PFC override applied, e.g. `"SPDC-1=blocked"`.
+pub fn with(grid: &Grid, ov: &str) -> Grid {
+    grid.with_override(&ov.parse().expect("valid override"))
+        .expect("override applies")
+}
+
+/// The grid with every PFC's terminals swapped: the paper's eqs. 21–23 put the input at the line
+/// end, the other orientation of the same device.
+pub fn reversed(grid: &Grid) -> Grid {
+    let (name, bases, buses, lines, mut pfcs) = grid.clone().into_parts();
+    for p in &mut pfcs {
+        std::mem::swap(&mut p.input, &mut p.output);
+    }
+    Grid::new(name, bases, buses, lines, pfcs).expect("reversed grid is valid")
+}
+
+/// Solves with default options and checks the invariants.
+pub fn solve_checked(grid: &Grid) -> PowerFlow {
+    let pf = grid.solve(&SolveOptions::default()).expect("solves");
+    check_invariants(grid, &pf);
+    pf
+}
+
+/// Tolerance of the invariants, pu power: the solver stops below 1e-10 pu mismatch per equation,
+/// so sums over a few dozen elements stay below 1e-9.
+pub const INVARIANT_TOL: f64 = 1e-9;
+
+/// Checks, from the report alone:
+/// - Σ bus injections = Σ line losses (PFCs are lossless);
+/// - every line's loss = p_from + p_to, and p_mw = p_pu · S_base consistently;
+/// - Kirchhoff at every bus: its injection plus what PFCs deliver there equals what it sends into
+///   its lines — with one PFC power used at both terminals, this is "PFC input power = output power";
+/// - every PFC's V_output = (1 + n_H) · V_input, ΔV and |ΔV·I|;
+/// - every set-point met: slack voltage, P, droop law, power-mode target.
+pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
+    let s_base = grid.bases().power_mw;
+    let v_base = grid.bases().voltage_kv;
+    let total = pf.total_injection_pu();
+    assert!(
+        (total - pf.losses_pu).abs() < INVARIANT_TOL,
+        "{}: sum of injections {total} != losses {}",
+        grid.name(),
+        pf.losses_pu
+    );
+    let line_sum: f64 = pf.lines.iter().map(|l| l.loss_pu).sum();
+    assert!((line_sum - pf.losses_pu).abs() < 1e-12);
+    assert!(pf.shunt_losses_pu >= 0.0 && pf.shunt_losses_pu <= pf.losses_pu + 1e-15);
+    for l in &pf.lines {
+        assert!(
+            (l.loss_pu - (l.p_from_pu + l.p_to_pu)).abs() < 1e-14,
+            "line {}",
+            l.id
+        );
+        assert!(
+            l.loss_pu > -1e-15,
+            "line {} has negative loss {}",
+            l.id,
+            l.loss_pu
+        );
+        assert!((l.p_from_mw - l.p_from_pu * s_base).abs() < 1e-9);
+        assert!((l.p_to_mw - l.p_to_pu * s_base).abs() < 1e-9);
+    }
+    for (bus, b) in grid.buses().iter().zip(&pf.buses) {
+        assert_eq!(bus.id, b.id);
+        assert!((b.p_mw - b.p_pu * s_base).abs() < 1e-9);
+        assert!((b.v_kv - b.v_pu * v_base).abs() < 1e-9);
+        assert!(b.v_pu > 0.0);
+        // Kirchhoff at the bus.
+        let into_lines: f64 = pf
+            .lines
+            .iter()
+            .map(|l| {
+                (if l.from == b.id { l.p_from_pu } else { 0.0 })
+                    + (if l.to == b.id { l.p_to_pu } else { 0.0 })
+            })
+            .sum();
+        // PFC power is reported output -> input: it arrives at the input bus, leaves the output bus.
+        let from_pfcs: f64 = pf
+            .pfcs
+            .iter()
+            .map(|p| {
+                (if p.input == b.id { p.p_pu } else { 0.0 }) - (if p.output == b.id { p.p_pu } else { 0.0 })
+            })
+            .sum();
+        assert!(
+            (b.p_pu + from_pfcs - into_lines).abs() < INVARIANT_TOL,
+            "{}: Kirchhoff at bus {}: {} + {} != {}",
+            grid.name(),
+            b.id,
+            b.p_pu,
+            from_pfcs,
+            into_lines
+        );
+        match bus.kind {
+            BusKind::Slack { v_pu } => assert!((b.v_pu - v_pu).abs() < 1e-15, "slack {}", b.id),
+            BusKind::P { p_mw } => assert!((b.p_mw - p_mw).abs() < 1e-9, "P bus {}", b.id),
+            BusKind::Droop {
+                v_set_pu,
+                p_set_mw,
+                droop_pu,
+            } => {
+                let p = p_set_mw / s_base - (b.v_pu - v_set_pu) / droop_pu;
+                assert!((b.p_pu - p).abs() < 1e-12, "droop bus {}", b.id);
+            }
+        }
+    }
+    for (pfc, p) in grid.pfcs().iter().zip(&pf.pfcs) {
+        let vi = pf.bus(&p.input).unwrap().v_pu;
+        let vo = pf.bus(&p.output).unwrap().v_pu;
+        assert!(
+            (vo - (1.0 + p.n_h) * vi).abs() < 1e-14,
+            "pfc {}: V_out != (1+n)V_in",
+            p.id
+        );
+        assert!((p.dv_kv - (vo - vi) * v_base).abs() < 1e-9);
+        // |ΔV · I| with I = P / V_out the current through the series terminal.
+        let conv = ((vo - vi) * p.p_pu / vo).abs() * s_base;
+        assert!(
+            (p.converter_mw - conv).abs() < 1e-9,
+            "pfc {} converter power",
+            p.id
+        );
+        match pfc.mode {
+            PfcMode::Blocked => assert_eq!(p.n_h, 0.0),
+            PfcMode::Fixed => assert_eq!(p.n_h, pfc.n_h),
+            PfcMode::Power { p_target_mw } => {
+                let c = pfc.control.as_ref().unwrap();
+                let l = pf.line(&c.line).unwrap();
+                let into_at = if c.at == l.to { -l.p_to_pu } else { -l.p_from_pu };
+                assert!(
+                    (into_at - p_target_mw / s_base).abs() < 1e-10,
+                    "pfc {}: line {} carries {into_at} pu into {}, target {}",
+                    p.id,
+                    c.line,
+                    c.at,
+                    p_target_mw / s_base
+                );
+                assert_eq!(p.p_line_pu, Some(into_at));
+            }
+        }
+    }
+    assert!(pf.converged && pf.max_mismatch_pu < SolveOptions::default().tolerance_pu);
+    assert_eq!(pf.mismatch_history_pu.len(), pf.iterations + 1);
+}
+
+use hvdcflow::synthetic::{insert_pfcs, meshed_grid, targets_from_blocked};
+use hvdcflow::{Configuration, GridBuilder};
+
+/// Grids built in code that exercise the PFC layout beyond DCS3: a PFC at the slack bus, a chain of
+/// two PFCs sharing a bus, a droop-controlled island with its own PFC next to a slack island, and a
+/// fixed-ratio PFC. Power targets are 1.1 × the blocked flow, so solutions exist.
+pub fn special_grids() -> Vec<Grid> {
+    let b = |name: &str| GridBuilder::new(name, 500.0, 800.0, Configuration::Bipolar);
+    let pfc_at_slack = b("pfc at slack")
+        .slack("S", 1.0)
+        .p_bus("Ss", 0.0)
+        .p_bus("A", -300.0)
+        .p_bus("B", 200.0)
+        .p_bus("C", 50.0)
+        .line_per_km("Ss-A", "Ss", "A", 0.0114, 300.0, 1)
+        .line_per_km("S-B", "S", "B", 0.0114, 200.0, 1)
+        .line_per_km("A-B", "A", "B", 0.0095, 150.0, 1)
+        .line_per_km("B-C", "B", "C", 0.0095, 100.0, 1)
+        .line_per_km("C-A", "C", "A", 0.0114, 250.0, 2)
+        .pfc_power("P1", "S", "Ss", "Ss-A", "A", 0.0)
+        .build()
+        .unwrap();
+    let chain = b("pfc chain")
+        .slack("S", 1.0)
+        .p_bus("X", 0.0)
+        .p_bus("Y", 0.0)
+        .p_bus("Z", 0.0)
+        .p_bus("A", -400.0)
+        .p_bus("B", -300.0)
+        .p_bus("W", 900.0)
+        .line_per_km("S-X", "S", "X", 0.0114, 200.0, 1)
+        .line_per_km("Z-A", "Z", "A", 0.0114, 300.0, 1)
+        .line_per_km("Y-B", "Y", "B", 0.0095, 150.0, 1)
+        .line_per_km("A-B", "A", "B", 0.0095, 200.0, 1)
+        .line_per_km("S-A", "S", "A", 0.0114, 400.0, 1)
+        .line_per_km("W-B", "W", "B", 0.0095, 250.0, 1)
+        .line_per_km("W-S", "W", "S", 0.0095, 300.0, 1)
+        .pfc_power("P1", "X", "Y", "Y-B", "B", 0.0)
+        .pfc_power("P2", "Y", "Z", "Z-A", "A", 0.0)
+        .build()
+        .unwrap();
+    let islands = b("slack island and droop island with a PFC")
+        .slack("S1", 1.0)
+        .p_bus("L1", -200.0)
+        .line_per_km("S1-L1", "S1", "L1", 0.0114, 100.0, 1)
+        .droop_bus("D1", 1.0, 300.0, 0.05)
+        .droop_bus("D2", 0.99, 150.0, 0.1)
+        .p_bus("L", -400.0)
+        .p_bus("J", 0.0)
+        .p_bus("Js", 0.0)
+        .line_per_km("D1-J", "D1", "J", 0.0095, 200.0, 1)
+        .line_per_km("Js-L", "Js", "L", 0.0095, 150.0, 1)
+        .line_per_km("D2-L", "D2", "L", 0.0114, 300.0, 1)
+        .line_per_km("D1-D2", "D1", "D2", 0.0114, 250.0, 1)
+        .pfc_power("P1", "J", "Js", "Js-L", "L", 0.0)
+        .build()
+        .unwrap();
+    let (_, bases, buses, lines, mut pfcs) = islands.clone().into_parts();
+    pfcs[0].mode = PfcMode::Fixed;
+    pfcs[0].n_h = 0.004;
+    let fixed = Grid::new("fixed-ratio PFC in a droop island", bases, buses, lines, pfcs).unwrap();
+    let mut grids: Vec<Grid> = [pfc_at_slack, chain, islands]
+        .iter()
+        .map(|g| targets_from_blocked(g, 1.1).unwrap())
+        .collect();
+    grids.push(fixed);
+    grids
+}
+
+/// Generated meshed grids with 0–3 PFCs in power mode (targets 0.9 × or 1.1 × the blocked flow).
+pub fn generated_grids() -> Vec<Grid> {
+    let mut out = Vec::new();
+    for (n, seed, pfcs) in [
+        (5, 1, 1),
+        (12, 2, 2),
+        (40, 7, 3),
+        (100, 4, 3),
+        (60, 5, 0),
+        (25, 6, 2),
+    ] {
+        let g = insert_pfcs(&meshed_grid(n, seed).unwrap(), pfcs, seed).unwrap();
+        let factor = if seed % 2 == 0 { 1.1 } else { 0.9 };
+        out.push(targets_from_blocked(&g, factor).unwrap());
+    }
+    out
+}
