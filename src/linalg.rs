@@ -35,10 +35,14 @@ impl LinearSolver for DenseLu {
         // A pivot this small relative to the matrix is numerical noise: the column is dependent.
         let scale = a.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
         let tiny = scale * f64::EPSILON * (n.max(1) as f64) * 16.0;
+        // Column-major storage: element (r, c) is at c·n + r, so every inner loop below runs down
+        // a column, contiguously.
+        let m = a.as_mut_slice();
         for k in 0..n {
-            let (mut p, mut best) = (k, a[(k, k)].abs());
+            let col_k = k * n;
+            let (mut p, mut best) = (k, m[col_k + k].abs());
             for r in k + 1..n {
-                let v = a[(r, k)].abs();
+                let v = m[col_k + r].abs();
                 if v > best {
                     best = v;
                     p = r;
@@ -48,30 +52,44 @@ impl LinearSolver for DenseLu {
                 return Err(SingularPivot { index: k });
             }
             if p != k {
-                a.swap_rows(p, k);
+                for c in 0..n {
+                    m.swap(c * n + p, c * n + k);
+                }
                 b.swap(p, k);
                 self.perm.swap(p, k);
             }
-            let pivot = a[(k, k)];
+            // Multipliers l_rk = a_rk / a_kk, stored in place of the eliminated entries.
+            let inv = 1.0 / m[col_k + k];
             for r in k + 1..n {
-                let factor = a[(r, k)] / pivot;
-                if factor != 0.0 {
-                    a[(r, k)] = factor;
-                    for c in k + 1..n {
-                        let u = a[(k, c)];
-                        a[(r, c)] -= factor * u;
+                m[col_k + r] *= inv;
+            }
+            let (left, right) = m.split_at_mut((k + 1) * n);
+            let l = &left[col_k + k + 1..col_k + n];
+            for col in right.chunks_exact_mut(n) {
+                let u = col[k];
+                if u != 0.0 {
+                    for (x, &lr) in col[k + 1..].iter_mut().zip(l) {
+                        *x -= lr * u;
                     }
-                    b[r] -= factor * b[k];
+                }
+            }
+            let bk = b[k];
+            if bk != 0.0 {
+                for (x, &lr) in b[k + 1..].iter_mut().zip(l) {
+                    *x -= lr * bk;
                 }
             }
         }
-        // Back substitution on U.
+        // Back substitution on U, column by column.
         for k in (0..n).rev() {
-            let mut s = b[k];
-            for c in k + 1..n {
-                s -= a[(k, c)] * b[c];
+            let col = &m[k * n..k * n + n];
+            b[k] /= col[k];
+            let bk = b[k];
+            if bk != 0.0 {
+                for (x, &u) in b[..k].iter_mut().zip(&col[..k]) {
+                    *x -= u * bk;
+                }
             }
-            b[k] = s / a[(k, k)];
         }
         Ok(())
     }
@@ -90,6 +108,28 @@ mod tests {
         DenseLu::default().solve_in_place(&mut a, &mut b).unwrap();
         for k in 0..3 {
             approx::assert_abs_diff_eq!(b[k], x[k], epsilon = 1e-14);
+        }
+    }
+
+    #[test]
+    fn agrees_with_nalgebra_on_random_systems() {
+        let mut rng = crate::synthetic::SplitMix64::new(99);
+        for n in [1usize, 2, 5, 17, 40] {
+            let a = DMatrix::from_fn(n, n, |_, _| rng.uniform(-1.0, 1.0));
+            let b: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let expect = a
+                .clone()
+                .lu()
+                .solve(&nalgebra::DVector::from_column_slice(&b))
+                .unwrap();
+            let (mut a2, mut x) = (a.clone(), b.clone());
+            DenseLu::default().solve_in_place(&mut a2, &mut x).unwrap();
+            let residual =
+                (&a * nalgebra::DVector::from_column_slice(&x)) - nalgebra::DVector::from_column_slice(&b);
+            assert!(residual.amax() < 1e-10, "n = {n}: residual {}", residual.amax());
+            for k in 0..n {
+                approx::assert_relative_eq!(x[k], expect[k], max_relative = 1e-8, epsilon = 1e-10);
+            }
         }
     }
 
