@@ -86,7 +86,7 @@ pub struct LineRecord {
     pub r_ohm_per_km: Option<f64>,
     /// Ω per conductor, per circuit.
     pub r_ohm: Option<f64>,
-    /// Loop resistance, pu, all circuits.
+    /// Loop resistance of one circuit, pu.
     pub r_pu: Option<f64>,
     /// Parallel circuits.
     pub circuits: Option<i64>,

@@ -60,7 +60,8 @@ pub struct Bus {
 /// How a line's resistance is given.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Resistance {
-    /// Loop resistance in per unit of all circuits together (as in MATACDC's `r`).
+    /// Loop resistance of one circuit in per unit (MATACDC's `r` with one circuit); like the
+    /// other forms it is divided by the number of parallel circuits.
     PerUnit {
         /// r, pu.
         r_pu: f64,

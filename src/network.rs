@@ -137,7 +137,8 @@ pub struct Network {
 impl Network {
     /// Converts a validated grid to per unit and builds G.
     ///
-    /// Per line: `r_pu = conductors · r_ohm / circuits / Z_base` (or `r_pu` as given), and
+    /// Per line: `r = conductors · r_ohm / circuits / Z_base`, or `r = r_pu / circuits` when the
+    /// loop resistance of one circuit is given in per unit, and
     /// `g_sh = g_us_per_km · 1e-6 · length_km · circuits / conductors · Z_base`.
     pub fn from_grid(grid: &Grid) -> Network {
         let b = grid.bases();
@@ -166,7 +167,7 @@ impl Network {
             .iter()
             .map(|l| {
                 let r_pu = match l.resistance {
-                    Resistance::PerUnit { r_pu } => r_pu,
+                    Resistance::PerUnit { r_pu } => r_pu / f64::from(l.circuits),
                     Resistance::Ohm { r_ohm } => b.loop_r_pu(r_ohm, l.circuits),
                     Resistance::PerKm { r_ohm_per_km } => {
                         b.loop_r_pu(r_ohm_per_km * l.length_km.unwrap_or(0.0), l.circuits)
