@@ -124,14 +124,55 @@ pub struct PfcRecord {
 
 /// Parses and validates a case from TOML text; `file` names it in error messages.
 pub fn parse_case(text: &str, file: &str) -> Result<Grid, CaseError> {
-    let raw: CaseFile = toml::from_str(text).map_err(|e| CaseError::Syntax {
-        file: file.to_string(),
-        message: e.to_string().trim_end().replace('\n', "\n    "),
+    let raw: CaseFile = toml::from_str(text).map_err(|e| {
+        let line = e
+            .span()
+            .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+        let quoted = line
+            .and_then(|l| text.lines().nth(l - 1))
+            .map(|src| format!(" (in `{}`)", src.trim()))
+            .unwrap_or_default();
+        CaseError::Syntax {
+            file: file.to_string(),
+            line,
+            element: locate_element(text),
+            message: format!("{}{quoted}", e.message().trim_end()),
+        }
     })?;
     raw.into_grid().map_err(|source| CaseError::Invalid {
         file: file.to_string(),
         source,
     })
+}
+
+/// Finds the first element whose record does not deserialize (unknown key, wrong type), so that
+/// a syntax error can name it: `line "A1-C2"`, or `bus #3` when it has no id.
+fn locate_element(text: &str) -> Option<String> {
+    let table: toml::Table = text.parse().ok()?;
+    if let Some(g) = table.get("grid") {
+        if g.clone().try_into::<GridRecord>().is_err() {
+            return Some("[grid]".into());
+        }
+    }
+    for kind in ["bus", "line", "pfc"] {
+        let Some(items) = table.get(kind).and_then(|v| v.as_array()) else {
+            continue;
+        };
+        for (k, v) in items.iter().enumerate() {
+            let ok = match kind {
+                "bus" => v.clone().try_into::<BusRecord>().is_ok(),
+                "line" => v.clone().try_into::<LineRecord>().is_ok(),
+                _ => v.clone().try_into::<PfcRecord>().is_ok(),
+            };
+            if !ok {
+                return Some(match v.get("id").and_then(|x| x.as_str()) {
+                    Some(id) => format!("{kind} \"{id}\""),
+                    None => format!("{kind} #{}", k + 1),
+                });
+            }
+        }
+    }
+    None
 }
 
 /// Reads, parses and validates a case file.
@@ -144,29 +185,48 @@ pub fn load_case(path: impl AsRef<Path>) -> Result<Grid, CaseError> {
     parse_case(&text, &path.display().to_string())
 }
 
-/// Exactly one of a MW and a pu form of a power; converts pu to MW with the grid's base.
+/// Exactly one of a MW and a pu form of a power, finite; converts pu to MW with the grid's base.
+/// Returns the value in MW and the name of the field it was given in.
 fn one_power(
     kind: ElementKind,
     id: &str,
     (mw_field, mw): (&'static str, Option<f64>),
     (pu_field, pu): (&'static str, Option<f64>),
     bases: &Bases,
-) -> Result<Option<f64>, ValidationError> {
+) -> Result<Option<(f64, &'static str)>, ValidationError> {
+    let finite = |field: &'static str, value: f64| {
+        if value.is_finite() {
+            Ok(())
+        } else {
+            Err(ValidationError::BadValue {
+                kind,
+                id: id.to_string(),
+                field,
+                value,
+                requirement: "must be a finite number",
+            })
+        }
+    };
     match (mw, pu) {
         (Some(_), Some(_)) => Err(ValidationError::Conflict {
             kind,
             id: id.to_string(),
             field: pu_field,
-            reason: if mw_field == "p_mw" {
-                "give either p_mw or p_pu, not both"
-            } else if mw_field == "p_set_mw" {
-                "give either p_set_mw or p_set_pu, not both"
-            } else {
-                "give either p_target_mw or p_target_pu, not both"
-            },
+            reason: "give the power in MW or in pu, not both",
         }),
-        (Some(x), None) => Ok(Some(x)),
-        (None, Some(x)) => Ok(Some(bases.p_to_mw(x))),
+        (Some(x), None) => finite(mw_field, x).map(|_| Some((x, mw_field))),
+        (None, Some(x)) => {
+            finite(pu_field, x)?;
+            let p_mw = bases.p_to_mw(x);
+            finite(pu_field, p_mw).map_err(|_| ValidationError::BadValue {
+                kind,
+                id: id.to_string(),
+                field: pu_field,
+                value: x,
+                requirement: "is too large to convert to MW",
+            })?;
+            Ok(Some((p_mw, pu_field)))
+        }
         (None, None) => Ok(None),
     }
 }
@@ -245,7 +305,7 @@ impl BusRecord {
         )?;
         let droop_fields = [
             ("v_set_pu", self.v_set_pu.is_some()),
-            ("p_set_mw", p_set.is_some()),
+            (p_set.map_or("p_set_mw", |(_, f)| f), p_set.is_some()),
             ("droop_pu", self.droop_pu.is_some()),
         ];
         let no_droop_fields = |why| {
@@ -257,11 +317,11 @@ impl BusRecord {
         let kind = match self.kind.as_str() {
             "slack" => {
                 no_droop_fields("only droop buses take droop settings")?;
-                if p.is_some() {
+                if let Some((_, field)) = p {
                     return Err(not_allowed(
                         k,
                         id,
-                        "p_mw",
+                        field,
                         "a slack bus's power is a result, not an input",
                     ));
                 }
@@ -281,15 +341,15 @@ impl BusRecord {
                     ));
                 }
                 BusKind::P {
-                    p_mw: p.unwrap_or(0.0),
+                    p_mw: p.map_or(0.0, |(x, _)| x),
                 }
             }
             "droop" => {
-                if p.is_some() {
+                if let Some((_, field)) = p {
                     return Err(not_allowed(
                         k,
                         id,
-                        "p_mw",
+                        field,
                         "a droop bus takes p_set_mw or p_set_pu",
                     ));
                 }
@@ -300,7 +360,7 @@ impl BusRecord {
                     v_set_pu: self
                         .v_set_pu
                         .ok_or_else(|| required(k, id, "v_set_pu", "a droop bus needs v_set_pu"))?,
-                    p_set_mw: p_set.ok_or_else(|| {
+                    p_set_mw: p_set.map(|(x, _)| x).ok_or_else(|| {
                         required(k, id, "p_set_mw", "a droop bus needs p_set_mw or p_set_pu")
                     })?,
                     droop_pu: self
@@ -352,6 +412,15 @@ impl LineRecord {
         let circuits = match self.circuits {
             None => 1,
             Some(c) if (1..=i64::from(u32::MAX)).contains(&c) => c as u32,
+            Some(c) if c > 0 => {
+                return Err(ValidationError::BadValue {
+                    kind: k,
+                    id: id.into(),
+                    field: "circuits",
+                    value: c as f64,
+                    requirement: "is too large (at most 4294967295)",
+                })
+            }
             Some(c) => {
                 return Err(ValidationError::BadValue {
                     kind: k,
@@ -404,7 +473,7 @@ impl PfcRecord {
                 PfcMode::Fixed
             }
             "power" => PfcMode::Power {
-                p_target_mw: target.ok_or_else(|| {
+                p_target_mw: target.map(|(x, _)| x).ok_or_else(|| {
                     required(
                         k,
                         id,
@@ -424,11 +493,11 @@ impl PfcRecord {
             }
         };
         // A target with another mode would be silently ignored: a typo must not pass unnoticed.
-        if target.is_some() && !matches!(mode, PfcMode::Power { .. }) {
+        if let (Some((_, field)), false) = (target, matches!(mode, PfcMode::Power { .. })) {
             return Err(not_allowed(
                 k,
                 id,
-                "p_target_pu",
+                field,
                 "a power target needs mode = \"power\" (it would be ignored)",
             ));
         }

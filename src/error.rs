@@ -31,11 +31,19 @@ impl fmt::Display for ElementKind {
     }
 }
 
+/// How an element is named in messages: `bus "Bb-B1"`, `line "A1-C2"`, `pfc "SPDC-1"`, `[grid]`.
+fn el(kind: &ElementKind, id: &str) -> String {
+    match kind {
+        ElementKind::Grid => "[grid]".to_string(),
+        _ => format!("{kind} \"{id}\""),
+    }
+}
+
 /// Why a grid (from a case file or from the builder) is not a valid power flow problem.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ValidationError {
     /// Two elements of the same kind share an id.
-    #[error("{kind} \"{id}\": duplicate id (ids must be unique among {kind}s)")]
+    #[error("{}: duplicate id (another {kind} has the same id)", el(kind, id))]
     DuplicateId {
         /// Element kind.
         kind: ElementKind,
@@ -43,7 +51,7 @@ pub enum ValidationError {
         id: String,
     },
     /// An element refers to a bus that does not exist.
-    #[error("{kind} \"{id}\": field {field} = \"{bus}\": unknown bus")]
+    #[error("{}: field {field} = \"{bus}\": unknown bus", el(kind, id))]
     UnknownBus {
         /// Element kind.
         kind: ElementKind,
@@ -63,7 +71,7 @@ pub enum ValidationError {
         line: String,
     },
     /// A numeric field is outside its allowed range (zero or negative resistance, NaN, ...).
-    #[error("{kind} \"{id}\": field {field} = {value}: {requirement}")]
+    #[error("{}: field {field} = {value}: {requirement}", el(kind, id))]
     BadValue {
         /// Element kind.
         kind: ElementKind,
@@ -77,7 +85,7 @@ pub enum ValidationError {
         requirement: &'static str,
     },
     /// A required field is missing.
-    #[error("{kind} \"{id}\": missing field {field} ({hint})")]
+    #[error("{}: missing field {field} ({hint})", el(kind, id))]
     MissingField {
         /// Element kind.
         kind: ElementKind,
@@ -89,7 +97,7 @@ pub enum ValidationError {
         hint: &'static str,
     },
     /// Fields that exclude each other were given together, or a field that does not apply was given.
-    #[error("{kind} \"{id}\": field {field}: {reason}")]
+    #[error("{}: field {field}: {reason}", el(kind, id))]
     Conflict {
         /// Element kind.
         kind: ElementKind,
@@ -101,7 +109,7 @@ pub enum ValidationError {
         reason: &'static str,
     },
     /// A string field holds a value that is not one of the allowed words.
-    #[error("{kind} \"{id}\": field {field} = \"{value}\": expected one of {allowed}")]
+    #[error("{}: field {field} = \"{value}\": expected one of {allowed}", el(kind, id))]
     BadKeyword {
         /// Element kind.
         kind: ElementKind,
@@ -115,7 +123,7 @@ pub enum ValidationError {
         allowed: &'static str,
     },
     /// A line or PFC connects a bus to itself.
-    #[error("{kind} \"{id}\": both ends are bus \"{bus}\"")]
+    #[error("{}: both ends are bus \"{bus}\"", el(kind, id))]
     SelfLoop {
         /// Element kind.
         kind: ElementKind,
@@ -188,11 +196,15 @@ pub enum CaseError {
         source: std::io::Error,
     },
     /// The TOML is malformed, a key is unknown, or a value has the wrong type.
-    #[error("{file}: {message}")]
+    #[error("{file}{}: {}{message}", line.map(|l| format!(":{l}")).unwrap_or_default(), element.as_ref().map(|e| format!("{e}: ")).unwrap_or_default())]
     Syntax {
         /// The file name (or `<string>`).
         file: String,
-        /// The parser's message, with line and column.
+        /// 1-based line of the error, when known.
+        line: Option<usize>,
+        /// The element at fault (`line "A1-C2"`), when it can be told.
+        element: Option<String>,
+        /// The parser's message.
         message: String,
     },
     /// The case parses but does not describe a valid grid.

@@ -666,7 +666,7 @@ impl fmt::Display for PfcOverride {
 ///     .line_per_km("A-B", "A", "B", 0.0114, 100.0, 1)
 ///     .build()
 ///     .unwrap();
-/// assert_eq!(grid.buses.len(), 2);
+/// assert_eq!(grid.buses().len(), 2);
 /// ```
 #[derive(Debug, Clone)]
 pub struct GridBuilder {

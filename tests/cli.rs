@@ -1,0 +1,1025 @@
+//! Integration tests of the `hvdcflow` binary: exit statuses, error messages and output formats, as
+//! fixed by `../shared/design/interfaces.md` §1–3.
+//!
+//! Bad-input tests start from [`BASE`], a small valid case, change one thing with [`variant`], and
+//! check the exit status (1 invalid case, 2 bad usage, 3 solve failed) and that standard error names
+//! the file, the element, the field and the value, and never shows a panic.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+/// A valid case: slack A, loads/generators B and C, a droop bus D, and PFC-1 between C and Cs
+/// holding the flow of line A-Cs. Each line gives its resistance in a different form.
+const BASE: &str = r#"[grid]
+name = "four-bus test"
+base_power_mw = 500.0
+base_voltage_kv = 800.0
+configuration = "bipolar"
+
+[[bus]]
+id = "A"
+type = "slack"
+v_pu = 1.0
+
+[[bus]]
+id = "B"
+type = "p"
+p_mw = -100.0
+
+[[bus]]
+id = "C"
+type = "p"
+p_mw = 50.0
+
+[[bus]]
+id = "Cs"
+type = "p"
+
+[[bus]]
+id = "D"
+type = "droop"
+v_set_pu = 1.0
+p_set_mw = 20.0
+droop_pu = 0.05
+
+[[line]]
+id = "A-B"
+from = "A"
+to = "B"
+length_km = 100.0
+r_ohm_per_km = 0.0114
+circuits = 2
+rated_current_ka = 3.5
+
+[[line]]
+id = "B-C"
+from = "B"
+to = "C"
+r_pu = 0.0025
+
+[[line]]
+id = "A-Cs"
+from = "A"
+to = "Cs"
+r_ohm = 1.14
+
+[[line]]
+id = "B-D"
+from = "B"
+to = "D"
+r_pu = 0.004
+
+[[pfc]]
+id = "PFC-1"
+input = "C"
+output = "Cs"
+mode = "power"
+line = "A-Cs"
+at = "Cs"
+p_target_pu = 0.05
+"#;
+
+/// Runs the binary from the crate root.
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run hvdcflow")
+}
+
+/// Absolute path of a file in `data/`.
+fn data(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("data")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+/// A case file in the temp directory, removed when dropped (also when the test fails).
+struct TempCase(PathBuf);
+
+impl TempCase {
+    fn path(&self) -> &str {
+        self.0.to_str().expect("temp path is UTF-8")
+    }
+}
+
+impl Drop for TempCase {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+/// Writes `toml` to a file whose name is unique to this test process and `name`.
+fn case_file(name: &str, toml: &str) -> TempCase {
+    let path = std::env::temp_dir().join(format!("hvdcflow-cli-{}-{name}.toml", std::process::id()));
+    std::fs::write(&path, toml).expect("write temp case");
+    TempCase(path)
+}
+
+/// [`BASE`] with each `(from, to)` replaced (each `from` must occur exactly once) and `extra` appended.
+fn variant(edits: &[(&str, &str)], extra: &str) -> String {
+    let mut text = BASE.to_string();
+    for (from, to) in edits {
+        assert_eq!(
+            text.matches(from).count(),
+            1,
+            "edit target {from:?} must occur once"
+        );
+        text = text.replacen(from, to, 1);
+    }
+    text.push_str(extra);
+    text
+}
+
+/// The 1-based line of `toml` that contains `needle`.
+fn line_of(toml: &str, needle: &str) -> usize {
+    toml.lines()
+        .position(|l| l.contains(needle))
+        .expect("needle in toml")
+        + 1
+}
+
+fn stdout(out: &Output) -> String {
+    String::from_utf8(out.stdout.clone()).expect("stdout is UTF-8")
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8(out.stderr.clone()).expect("stderr is UTF-8")
+}
+
+/// Checks the exit status, that stderr contains every fragment and no panic; returns stderr.
+fn assert_fails(out: &Output, code: i32, fragments: &[&str]) -> String {
+    let err = stderr(out);
+    assert_eq!(out.status.code(), Some(code), "exit status; stderr:\n{err}");
+    assert!(!err.contains("panicked"), "panic on stderr:\n{err}");
+    for f in fragments {
+        assert!(err.contains(f), "stderr lacks {f:?}:\n{err}");
+    }
+    err
+}
+
+/// Solves `toml` and expects exit 1, nothing on stdout, and stderr naming the file and `fragments`.
+fn assert_invalid(name: &str, toml: &str, fragments: &[&str]) {
+    let case = case_file(name, toml);
+    let out = run(&["solve", case.path()]);
+    assert_fails(&out, 1, &[&[case.path()], fragments].concat());
+    assert_eq!(stdout(&out), "", "nothing on stdout for an invalid case");
+}
+
+fn assert_success(out: &Output) -> String {
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "exit status; stderr:\n{}",
+        stderr(out)
+    );
+    assert!(!stderr(out).contains("panicked"));
+    stdout(out)
+}
+
+fn json(out: &Output) -> Value {
+    serde_json::from_str(&stdout(out)).expect("stdout is exactly one JSON document")
+}
+
+fn num(v: &Value, field: &str) -> f64 {
+    v[field]
+        .as_f64()
+        .unwrap_or_else(|| panic!("field {field} is not a number in {v}"))
+}
+
+/// The element of `array` with `"id": id`.
+fn by_id<'a>(array: &'a Value, id: &str) -> &'a Value {
+    array
+        .as_array()
+        .expect("an array")
+        .iter()
+        .find(|e| e["id"] == id)
+        .unwrap_or_else(|| panic!("no element {id}"))
+}
+
+// ---------------------------------------------------------------------------------------------
+// The base case itself is valid (otherwise every bad-input test below would prove nothing).
+
+#[test]
+fn base_case_solves() {
+    let case = case_file("base", BASE);
+    let out = run(&["solve", case.path()]);
+    let text = assert_success(&out);
+    for id in ["A", "B", "C", "Cs", "D", "A-B", "B-C", "A-Cs", "B-D", "PFC-1"] {
+        assert!(text.contains(id), "{id} missing from:\n{text}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Exit 1: the case cannot be read or is invalid.
+
+#[test]
+fn missing_file() {
+    let path = std::env::temp_dir().join(format!("hvdcflow-cli-{}-no-such-file.toml", std::process::id()));
+    let path = path.to_str().unwrap();
+    let out = run(&["solve", path]);
+    assert_fails(&out, 1, &[path, "cannot read file"]);
+}
+
+#[test]
+fn toml_syntax_error() {
+    let toml = variant(&[("r_pu = 0.0025", "r_pu = 0,0025")], "");
+    let line = format!(":{}:", line_of(&toml, "r_pu = 0,0025"));
+    assert_invalid("syntax", &toml, &[&line, "expected", "r_pu = 0,0025"]);
+}
+
+#[test]
+fn wrong_value_type() {
+    let toml = variant(&[("v_pu = 1.0", "v_pu = \"1.0\"")], "");
+    let line = format!(":{}:", line_of(&toml, "v_pu = \"1.0\""));
+    assert_invalid("wrong-type", &toml, &[&line, "invalid type", "\"1.0\""]);
+}
+
+// Unknown keys are reported with the file's line, the element id, the key and the keys allowed.
+
+#[test]
+fn unknown_key_in_line() {
+    let toml = variant(&[("r_ohm_per_km = 0.0114", "r_ohm_per_kn = 0.0114")], "");
+    let line = format!(":{}:", line_of(&toml, "r_ohm_per_kn"));
+    assert_invalid(
+        "typo-line",
+        &toml,
+        &[
+            &line,
+            "line \"A-B\"",
+            "unknown field `r_ohm_per_kn`",
+            "r_ohm_per_km",
+        ],
+    );
+}
+
+#[test]
+fn unknown_key_in_bus() {
+    let toml = variant(&[("p_mw = -100.0", "p_mv = -100.0")], "");
+    let line = format!(":{}:", line_of(&toml, "p_mv"));
+    assert_invalid(
+        "typo-bus",
+        &toml,
+        &[&line, "bus \"B\"", "unknown field `p_mv`", "p_mw"],
+    );
+}
+
+#[test]
+fn unknown_key_in_pfc() {
+    let toml = variant(&[("p_target_pu = 0.05", "p_traget_pu = 0.05")], "");
+    let line = format!(":{}:", line_of(&toml, "p_traget_pu"));
+    assert_invalid(
+        "typo-pfc",
+        &toml,
+        &[
+            &line,
+            "pfc \"PFC-1\"",
+            "unknown field `p_traget_pu`",
+            "p_target_pu",
+        ],
+    );
+}
+
+#[test]
+fn unknown_key_in_grid() {
+    let toml = variant(&[("base_power_mw = 500.0", "base_powr_mw = 500.0")], "");
+    let line = format!(":{}:", line_of(&toml, "base_powr_mw"));
+    assert_invalid(
+        "typo-grid",
+        &toml,
+        &[&line, "[grid]", "unknown field `base_powr_mw`", "base_power_mw"],
+    );
+}
+
+#[test]
+fn duplicate_bus_id() {
+    let toml = variant(&[], "\n[[bus]]\nid = \"B\"\ntype = \"p\"\n");
+    assert_invalid("dup-bus", &toml, &["bus \"B\"", "duplicate id"]);
+}
+
+#[test]
+fn duplicate_line_id() {
+    let toml = variant(
+        &[],
+        "\n[[line]]\nid = \"B-C\"\nfrom = \"A\"\nto = \"C\"\nr_pu = 0.01\n",
+    );
+    assert_invalid("dup-line", &toml, &["line \"B-C\"", "duplicate id"]);
+}
+
+#[test]
+fn duplicate_pfc_id() {
+    let extra = "\n[[pfc]]\nid = \"PFC-1\"\ninput = \"B\"\noutput = \"D\"\nmode = \"blocked\"\n";
+    assert_invalid(
+        "dup-pfc",
+        &variant(&[], extra),
+        &["pfc \"PFC-1\"", "duplicate id"],
+    );
+}
+
+#[test]
+fn line_from_unknown_bus() {
+    let toml = variant(
+        &[("id = \"B-C\"\nfrom = \"B\"", "id = \"B-C\"\nfrom = \"X9\"")],
+        "",
+    );
+    assert_invalid(
+        "unknown-from",
+        &toml,
+        &["line \"B-C\"", "field from = \"X9\"", "unknown bus"],
+    );
+}
+
+#[test]
+fn line_to_unknown_bus() {
+    let toml = variant(&[("to = \"C\"\n", "to = \"X9\"\n")], "");
+    assert_invalid(
+        "unknown-to",
+        &toml,
+        &["line \"B-C\"", "field to = \"X9\"", "unknown bus"],
+    );
+}
+
+#[test]
+fn pfc_input_unknown_bus() {
+    let toml = variant(&[("input = \"C\"", "input = \"X9\"")], "");
+    assert_invalid(
+        "unknown-input",
+        &toml,
+        &["pfc \"PFC-1\"", "field input = \"X9\"", "unknown bus"],
+    );
+}
+
+#[test]
+fn pfc_output_unknown_bus() {
+    let toml = variant(&[("output = \"Cs\"", "output = \"X9\"")], "");
+    assert_invalid(
+        "unknown-output",
+        &toml,
+        &["pfc \"PFC-1\"", "field output = \"X9\"", "unknown bus"],
+    );
+}
+
+#[test]
+fn pfc_unknown_line() {
+    let toml = variant(&[("line = \"A-Cs\"", "line = \"NO-LINE\"")], "");
+    assert_invalid(
+        "unknown-line",
+        &toml,
+        &["pfc \"PFC-1\"", "field line = \"NO-LINE\"", "unknown line"],
+    );
+}
+
+#[test]
+fn pfc_at_not_an_end_of_its_line() {
+    let toml = variant(&[("at = \"Cs\"", "at = \"B\"")], "");
+    assert_invalid(
+        "at-not-end",
+        &toml,
+        &["pfc \"PFC-1\"", "field at = \"B\"", "not an end of line \"A-Cs\""],
+    );
+}
+
+#[test]
+fn zero_r_ohm_per_km() {
+    let toml = variant(&[("r_ohm_per_km = 0.0114", "r_ohm_per_km = 0.0")], "");
+    assert_invalid(
+        "zero-r-per-km",
+        &toml,
+        &["line \"A-B\"", "field r_ohm_per_km = 0", "positive"],
+    );
+}
+
+#[test]
+fn negative_r_ohm_per_km() {
+    let toml = variant(&[("r_ohm_per_km = 0.0114", "r_ohm_per_km = -0.0114")], "");
+    assert_invalid(
+        "neg-r-per-km",
+        &toml,
+        &["line \"A-B\"", "field r_ohm_per_km = -0.0114", "positive"],
+    );
+}
+
+#[test]
+fn zero_r_ohm() {
+    let toml = variant(&[("r_ohm = 1.14", "r_ohm = 0.0")], "");
+    assert_invalid(
+        "zero-r-ohm",
+        &toml,
+        &["line \"A-Cs\"", "field r_ohm = 0", "positive"],
+    );
+}
+
+#[test]
+fn negative_r_ohm() {
+    let toml = variant(&[("r_ohm = 1.14", "r_ohm = -1.14")], "");
+    assert_invalid(
+        "neg-r-ohm",
+        &toml,
+        &["line \"A-Cs\"", "field r_ohm = -1.14", "positive"],
+    );
+}
+
+#[test]
+fn zero_r_pu() {
+    let toml = variant(&[("r_pu = 0.0025", "r_pu = 0.0")], "");
+    assert_invalid(
+        "zero-r-pu",
+        &toml,
+        &["line \"B-C\"", "field r_pu = 0", "positive"],
+    );
+}
+
+#[test]
+fn negative_r_pu() {
+    let toml = variant(&[("r_pu = 0.0025", "r_pu = -0.0025")], "");
+    assert_invalid(
+        "neg-r-pu",
+        &toml,
+        &["line \"B-C\"", "field r_pu = -0.0025", "positive"],
+    );
+}
+
+#[test]
+fn r_ohm_per_km_without_length() {
+    let toml = variant(&[("length_km = 100.0\n", "")], "");
+    assert_invalid(
+        "no-length",
+        &toml,
+        &[
+            "line \"A-B\"",
+            "missing field length_km",
+            "r_ohm_per_km needs length_km",
+        ],
+    );
+}
+
+#[test]
+fn two_resistance_forms() {
+    let toml = variant(&[("r_ohm = 1.14", "r_ohm = 1.14\nr_pu = 0.001")], "");
+    assert_invalid(
+        "two-r",
+        &toml,
+        &["line \"A-Cs\"", "field r_pu", "give exactly one of r_pu, r_ohm"],
+    );
+}
+
+#[test]
+fn no_resistance() {
+    let toml = variant(&[("r_ohm = 1.14\n", "")], "");
+    assert_invalid(
+        "no-r",
+        &toml,
+        &[
+            "line \"A-Cs\"",
+            "missing field",
+            "give exactly one of r_pu, r_ohm",
+        ],
+    );
+}
+
+#[test]
+fn both_p_mw_and_p_pu() {
+    let toml = variant(&[("p_mw = -100.0", "p_mw = -100.0\np_pu = -0.2")], "");
+    assert_invalid(
+        "p-both",
+        &toml,
+        &["bus \"B\"", "field p_pu", "in MW or in pu, not both"],
+    );
+}
+
+#[test]
+fn bad_bus_type() {
+    let toml = variant(
+        &[("type = \"p\"\np_mw = -100.0", "type = \"pq\"\np_mw = -100.0")],
+        "",
+    );
+    assert_invalid(
+        "bad-type",
+        &toml,
+        &["bus \"B\"", "field type = \"pq\"", "slack, p, droop"],
+    );
+}
+
+#[test]
+fn bad_configuration() {
+    let toml = variant(&[("\"bipolar\"", "\"tripolar\"")], "");
+    assert_invalid(
+        "bad-configuration",
+        &toml,
+        &[
+            "field configuration = \"tripolar\"",
+            "bipolar, symmetric_monopole, asymmetric_monopole",
+        ],
+    );
+}
+
+#[test]
+fn slack_without_v_pu() {
+    let toml = variant(&[("v_pu = 1.0\n", "")], "");
+    assert_invalid("slack-no-v", &toml, &["bus \"A\"", "missing field v_pu", "slack"]);
+}
+
+#[test]
+fn droop_without_droop_pu() {
+    let toml = variant(&[("droop_pu = 0.05\n", "")], "");
+    assert_invalid("droop-no-k", &toml, &["bus \"D\"", "missing field droop_pu"]);
+}
+
+#[test]
+fn zero_droop_pu() {
+    let toml = variant(&[("droop_pu = 0.05", "droop_pu = 0.0")], "");
+    assert_invalid(
+        "droop-zero-k",
+        &toml,
+        &["bus \"D\"", "field droop_pu = 0", "positive"],
+    );
+}
+
+#[test]
+fn negative_droop_pu() {
+    let toml = variant(&[("droop_pu = 0.05", "droop_pu = -0.05")], "");
+    assert_invalid(
+        "droop-neg-k",
+        &toml,
+        &["bus \"D\"", "field droop_pu = -0.05", "positive"],
+    );
+}
+
+#[test]
+fn zero_circuits() {
+    let toml = variant(&[("circuits = 2", "circuits = 0")], "");
+    assert_invalid(
+        "circuits-0",
+        &toml,
+        &["line \"A-B\"", "field circuits = 0", "at least 1"],
+    );
+}
+
+#[test]
+fn island_without_slack_or_droop() {
+    let extra = "\n[[bus]]\nid = \"X1\"\ntype = \"p\"\np_mw = 10.0\n\n[[bus]]\nid = \"X2\"\ntype = \"p\"\n\
+                 p_mw = -10.0\n\n[[line]]\nid = \"X1-X2\"\nfrom = \"X1\"\nto = \"X2\"\nr_pu = 0.01\n";
+    assert_invalid(
+        "island",
+        &variant(&[], extra),
+        &["island of buses [X1, X2]", "no slack or droop bus"],
+    );
+}
+
+#[test]
+fn line_from_a_bus_to_itself() {
+    let toml = variant(&[("to = \"C\"\n", "to = \"B\"\n")], "");
+    assert_invalid("self-loop", &toml, &["line \"B-C\"", "both ends are bus \"B\""]);
+}
+
+#[test]
+fn pfc_loop() {
+    let extra = "\n[[pfc]]\nid = \"PFC-2\"\ninput = \"Cs\"\noutput = \"C\"\nmode = \"blocked\"\n";
+    assert_invalid(
+        "pfc-loop",
+        &variant(&[], extra),
+        &["pfc \"PFC-2\"", "loop of PFCs"],
+    );
+}
+
+#[test]
+fn two_slacks_tied_by_a_pfc() {
+    let extra = "\n[[bus]]\nid = \"E\"\ntype = \"slack\"\nv_pu = 1.0\n\n\
+                 [[pfc]]\nid = \"PFC-2\"\ninput = \"A\"\noutput = \"E\"\nmode = \"blocked\"\n";
+    assert_invalid(
+        "slacks-tied",
+        &variant(&[], extra),
+        &["pfc \"PFC-2\"", "ties slack buses \"A\" and \"E\""],
+    );
+}
+
+#[test]
+fn power_mode_without_target() {
+    let toml = variant(&[("p_target_pu = 0.05\n", "")], "");
+    assert_invalid(
+        "no-target",
+        &toml,
+        &["pfc \"PFC-1\"", "missing field p_target_pu", "mode \"power\""],
+    );
+}
+
+#[test]
+fn nan_value() {
+    let toml = variant(&[("v_pu = 1.0", "v_pu = nan")], "");
+    assert_invalid("nan", &toml, &["bus \"A\"", "field v_pu = NaN", "finite"]);
+}
+
+#[test]
+fn infinite_value() {
+    let toml = variant(&[("r_ohm_per_km = 0.0114", "r_ohm_per_km = inf")], "");
+    assert_invalid(
+        "inf",
+        &toml,
+        &["line \"A-B\"", "field r_ohm_per_km = inf", "finite"],
+    );
+}
+
+#[test]
+fn negative_infinite_power() {
+    let toml = variant(&[("p_mw = -100.0", "p_mw = -inf")], "");
+    assert_invalid("neg-inf", &toml, &["bus \"B\"", "field p_mw = -inf", "finite"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Exit 3: the case is valid but the solve fails.
+
+#[test]
+fn target_out_of_reach() {
+    let case = data("cigre_dcs3.toml");
+    let out = run(&["solve", &case, "--pfc", "SPDC-1=p_pu:1000"]);
+    assert_fails(
+        &out,
+        3,
+        &[&case, "pfc \"SPDC-1\"", "line \"B1-B4s\"", "out of reach"],
+    );
+}
+
+#[test]
+fn not_converged() {
+    let case = data("cigre_dcs3.toml");
+    let out = run(&["solve", &case, "--max-iterations", "1"]);
+    assert_fails(&out, 3, &[&case, "did not converge in 1 iterations"]);
+}
+
+#[test]
+fn singular_jacobian() {
+    // PFC-1 now controls line Cs-L into the leaf bus L, whose fixed load alone sets that line's flow.
+    let toml = variant(
+        &[
+            ("line = \"A-Cs\"", "line = \"Cs-L\""),
+            ("at = \"Cs\"", "at = \"L\""),
+        ],
+        "\n[[bus]]\nid = \"L\"\ntype = \"p\"\np_mw = -30.0\n\n\
+         [[line]]\nid = \"Cs-L\"\nfrom = \"Cs\"\nto = \"L\"\nr_pu = 0.01\n",
+    );
+    let case = case_file("singular", &toml);
+    let out = run(&["solve", case.path()]);
+    assert_fails(&out, 3, &[case.path(), "singular Jacobian", "pfc \"PFC-1\""]);
+}
+
+#[test]
+fn failed_solve_json_document() {
+    let case = data("cigre_dcs3.toml");
+    let out = run(&["solve", &case, "--max-iterations", "1", "--format", "json"]);
+    assert_fails(&out, 3, &["did not converge"]);
+    let doc = json(&out);
+    assert_eq!(doc["converged"], false);
+    assert!(
+        doc["error"].as_str().unwrap().contains("did not converge"),
+        "{doc}"
+    );
+    assert_eq!(doc["case"], "CIGRE B4 DCS3 with SPDC-PFC");
+}
+
+#[test]
+fn out_of_reach_json_document() {
+    let case = data("cigre_dcs3.toml");
+    let out = run(&["solve", &case, "--pfc", "SPDC-1=p_pu:1000", "--format", "json"]);
+    assert_fails(&out, 3, &["SPDC-1"]);
+    let doc = json(&out);
+    assert_eq!(doc["converged"], false);
+    assert!(doc["error"].as_str().unwrap().contains("SPDC-1"), "{doc}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Exit 2: bad command-line usage.
+
+#[test]
+fn usage_unknown_format() {
+    let out = run(&["solve", &data("cigre_dcs3.toml"), "--format", "xml"]);
+    assert_fails(&out, 2, &["'xml'", "--format", "table, json, csv"]);
+}
+
+#[test]
+fn usage_bad_pfc_setting() {
+    let out = run(&["solve", &data("cigre_dcs3.toml"), "--pfc", "SPDC-1=fast"]);
+    assert_fails(&out, 2, &["SPDC-1=fast", "--pfc", "ID=blocked"]);
+}
+
+#[test]
+fn usage_bad_pfc_number() {
+    let out = run(&["solve", &data("cigre_dcs3.toml"), "--pfc", "SPDC-1=n_h:abc"]);
+    assert_fails(&out, 2, &["SPDC-1=n_h:abc", "`abc` is not a finite number"]);
+}
+
+#[test]
+fn usage_unknown_pfc() {
+    let out = run(&["solve", &data("cigre_dcs3.toml"), "--pfc", "NOPE=blocked"]);
+    assert_fails(&out, 2, &["--pfc NOPE=blocked", "pfc \"NOPE\"", "unknown PFC"]);
+}
+
+#[test]
+fn usage_pfc_override_out_of_range() {
+    let out = run(&["solve", &data("cigre_dcs3.toml"), "--pfc", "SPDC-1=n_h:-1.5"]);
+    assert_fails(&out, 2, &["pfc \"SPDC-1\"", "field n_h = -1.5"]);
+}
+
+#[test]
+fn usage_missing_case_argument() {
+    let out = run(&["solve"]);
+    assert_fails(&out, 2, &["<CASE>"]);
+}
+
+#[test]
+fn usage_bad_tolerance() {
+    let out = run(&["solve", &data("cigre_dcs3.toml"), "--tolerance", "0"]);
+    assert_fails(&out, 2, &["--tolerance", "`0` is not a positive number"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Exit 0: results.
+
+#[test]
+fn table_of_cigre_dcs3() {
+    let text = assert_success(&run(&["solve", &data("cigre_dcs3.toml")]));
+    for id in [
+        "Bb-A1", "Bb-B1", "Bb-B2", "Bb-B4", "Bb-B4s", "Bb-C2", "Bb-D1", "Bb-E1", "B1-B4s", "SPDC-1",
+    ] {
+        assert!(text.contains(id), "{id} missing from:\n{text}");
+    }
+    for header in [
+        "V (pu)",
+        "V (kV)",
+        "P (pu)",
+        "P (MW)",
+        "I (kA)",
+        "loading (%)",
+        "dV (kV)",
+    ] {
+        assert!(text.contains(header), "{header} missing from:\n{text}");
+    }
+    // Table III: V_B1 and n_H with SPDC-1 holding 0.5 pu into Bb-B4s.
+    let b1 = text.lines().find(|l| l.starts_with("Bb-B1 ")).expect("row Bb-B1");
+    assert!(b1.contains("1.0006926"), "{b1}");
+    let pfc = text
+        .lines()
+        .find(|l| l.starts_with("SPDC-1 "))
+        .expect("row SPDC-1");
+    assert!(pfc.contains("-0.0019749"), "{pfc}");
+}
+
+#[test]
+fn table_with_pfc_blocked() {
+    let text = assert_success(&run(&[
+        "solve",
+        &data("cigre_dcs3.toml"),
+        "--pfc",
+        "SPDC-1=blocked",
+    ]));
+    // Table II: the base case without control.
+    let b1 = text.lines().find(|l| l.starts_with("Bb-B1 ")).expect("row Bb-B1");
+    assert!(b1.contains("1.0010572"), "{b1}");
+    let pfc = text
+        .lines()
+        .find(|l| l.starts_with("SPDC-1 "))
+        .expect("row SPDC-1");
+    assert!(pfc.contains("blocked") && pfc.contains("0.0000000"), "{pfc}");
+}
+
+#[test]
+fn json_of_cigre_dcs3() {
+    let out = run(&["solve", &data("cigre_dcs3.toml"), "--format", "json"]);
+    assert_success(&out);
+    let doc = json(&out);
+    assert_eq!(doc["case"], "CIGRE B4 DCS3 with SPDC-PFC");
+    assert_eq!(doc["converged"], true);
+    assert!(doc["iterations"].as_u64().is_some());
+    assert!(num(&doc, "max_mismatch_pu") < 1e-9);
+    let losses_pu = num(&doc, "losses_pu");
+    assert!(losses_pu > 0.0);
+    assert!((num(&doc, "losses_mw") - 500.0 * losses_pu).abs() < 1e-9);
+    assert_eq!(num(&doc, "shunt_losses_pu"), 0.0);
+
+    let buses = doc["buses"].as_array().expect("buses");
+    assert_eq!(buses.len(), 8);
+    for b in buses {
+        for field in ["v_pu", "v_kv", "p_pu", "p_mw"] {
+            num(b, field);
+        }
+        assert!(b["id"].is_string() && b["type"].is_string(), "{b}");
+    }
+    assert_eq!(by_id(&doc["buses"], "Bb-A1")["type"], "slack");
+    assert!((num(by_id(&doc["buses"], "Bb-B1"), "v_pu") - 1.0006926).abs() < 1e-7);
+    let injections: f64 = buses.iter().map(|b| num(b, "p_pu")).sum();
+    assert!(
+        (injections - losses_pu).abs() < 1e-9,
+        "{injections} vs {losses_pu}"
+    );
+
+    let lines = doc["lines"].as_array().expect("lines");
+    assert_eq!(lines.len(), 8);
+    let mut line_losses = 0.0;
+    for l in lines {
+        for field in ["p_from_mw", "p_to_mw", "loss_mw", "i_ka", "loading_percent"] {
+            num(l, field);
+        }
+        let loss = num(l, "loss_pu");
+        assert!(
+            (loss - (num(l, "p_from_pu") + num(l, "p_to_pu"))).abs() < 1e-12,
+            "{l}"
+        );
+        assert!(
+            (num(l, "loss_mw") - (num(l, "p_from_mw") + num(l, "p_to_mw"))).abs() < 1e-9,
+            "{l}"
+        );
+        line_losses += loss;
+    }
+    assert!((line_losses - losses_pu).abs() < 1e-12);
+    assert!((-num(by_id(&doc["lines"], "B1-B4s"), "p_to_pu") - 0.5).abs() < 1e-9);
+
+    let spdc = by_id(&doc["pfcs"], "SPDC-1");
+    for field in ["dv_kv", "p_mw", "converter_mw"] {
+        num(spdc, field);
+    }
+    assert!((num(spdc, "n_h") - -0.0019749).abs() < 1e-7, "{spdc}");
+}
+
+/// Splits one CSV record (RFC 4180 quoting, no embedded newlines).
+fn csv_fields(line: &str) -> Vec<String> {
+    let (mut fields, mut field, mut quoted, mut chars) =
+        (Vec::new(), String::new(), false, line.chars().peekable());
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                field.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => fields.push(std::mem::take(&mut field)),
+            _ => field.push(c),
+        }
+    }
+    fields.push(field);
+    fields
+}
+
+/// Parses CSV output into sections: (header fields, data rows), checking every row's width.
+fn csv_sections(text: &str) -> Vec<(Vec<String>, Vec<Vec<String>>)> {
+    text.trim_end()
+        .split("\n\n")
+        .map(|section| {
+            let mut lines = section.lines();
+            let header = csv_fields(lines.next().expect("header row"));
+            assert_eq!(header[0], "section", "header row {header:?}");
+            let rows: Vec<Vec<String>> = lines.map(csv_fields).collect();
+            for r in &rows {
+                assert_eq!(r.len(), header.len(), "row {r:?} under {header:?}");
+            }
+            (header, rows)
+        })
+        .collect()
+}
+
+#[test]
+fn csv_of_cigre_dcs3() {
+    let text = assert_success(&run(&["solve", &data("cigre_dcs3.toml"), "--format", "csv"]));
+    let sections = csv_sections(&text);
+    let kinds: Vec<(&str, usize)> = sections
+        .iter()
+        .map(|(_, rows)| (rows[0][0].as_str(), rows.len()))
+        .collect();
+    assert_eq!(kinds, [("bus", 8), ("line", 8), ("pfc", 1), ("total", 1)]);
+    for (header, rows) in &sections {
+        assert!(
+            rows.iter().all(|r| r[0] == rows[0][0]),
+            "mixed section under {header:?}"
+        );
+    }
+    let (bus_header, buses) = &sections[0];
+    let v = bus_header.iter().position(|h| h == "v_pu").expect("v_pu column");
+    let b1 = buses.iter().find(|r| r[1] == "Bb-B1").expect("Bb-B1 row");
+    assert!((b1[v].parse::<f64>().unwrap() - 1.0006926).abs() < 1e-7);
+}
+
+#[test]
+fn csv_quotes_a_case_name_with_comma() {
+    let toml = variant(
+        &[(
+            "name = \"four-bus test\"",
+            "name = \"four-bus, \\\"quoted\\\" test\"",
+        )],
+        "",
+    );
+    let case = case_file("csv-quoting", &toml);
+    let text = assert_success(&run(&["solve", case.path(), "--format", "csv"]));
+    let sections = csv_sections(&text);
+    let (header, rows) = sections.last().unwrap();
+    let name = header.iter().position(|h| h == "case").expect("case column");
+    assert_eq!(rows[0][name], "four-bus, \"quoted\" test");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Help and its examples.
+
+const EXAMPLE: &str = "hvdcflow solve data/cigre_dcs3.toml";
+
+#[test]
+fn help_has_example() {
+    for args in [&["--help"][..], &["solve", "--help"]] {
+        let text = assert_success(&run(args));
+        assert!(text.contains(EXAMPLE), "{args:?}:\n{text}");
+    }
+}
+
+#[test]
+fn help_examples_work() {
+    let help = assert_success(&run(&["solve", "--help"]));
+    let examples: Vec<Vec<&str>> = help
+        .lines()
+        .map(str::trim)
+        .filter(|l| l.starts_with("hvdcflow "))
+        .map(|l| l.split(" #").next().unwrap().split_whitespace().skip(1).collect())
+        .collect();
+    assert!(examples.len() >= 3, "examples in help:\n{help}");
+    for args in examples {
+        let out = run(&args);
+        assert_success(&out);
+        if args.contains(&"json") {
+            assert_eq!(json(&out)["converged"], true, "{args:?}");
+        }
+    }
+}
+
+// ---- messages name the field as written (p_pu, p_set_pu, p_target_mw) and the element id ----
+
+#[test]
+fn nan_p_pu_names_p_pu() {
+    let toml = variant(&[("p_mw = -100.0", "p_pu = nan")], "");
+    assert_invalid("nan-p-pu", &toml, &["bus \"B\"", "field p_pu = NaN"]);
+}
+
+#[test]
+fn nan_p_target_pu_names_p_target_pu() {
+    let toml = variant(&[("p_target_pu = 0.05", "p_target_pu = nan")], "");
+    assert_invalid(
+        "nan-target-pu",
+        &toml,
+        &["pfc \"PFC-1\"", "field p_target_pu = NaN"],
+    );
+}
+
+#[test]
+fn nan_p_set_pu_names_p_set_pu() {
+    let toml = variant(&[("p_set_mw = 20.0", "p_set_pu = nan")], "");
+    assert_invalid("nan-p-set-pu", &toml, &["bus \"D\"", "field p_set_pu = NaN"]);
+}
+
+#[test]
+fn p_pu_on_slack_names_p_pu() {
+    let toml = variant(&[("v_pu = 1.0", "v_pu = 1.0\np_pu = 0.1")], "");
+    assert_invalid("slack-p-pu", &toml, &["bus \"A\"", "field p_pu"]);
+}
+
+#[test]
+fn p_pu_on_droop_names_p_pu() {
+    let toml = variant(&[("v_set_pu = 1.0", "v_set_pu = 1.0\np_pu = 0.1")], "");
+    assert_invalid("droop-p-pu", &toml, &["bus \"D\"", "field p_pu"]);
+}
+
+#[test]
+fn p_set_pu_on_slack_names_p_set_pu() {
+    let toml = variant(&[("v_pu = 1.0", "v_pu = 1.0\np_set_pu = 0.1")], "");
+    assert_invalid("slack-p-set-pu", &toml, &["bus \"A\"", "field p_set_pu"]);
+}
+
+#[test]
+fn p_target_mw_without_power_mode_names_p_target_mw() {
+    let toml = variant(
+        &[
+            ("mode = \"power\"", "mode = \"blocked\""),
+            ("p_target_pu = 0.05", "p_target_mw = 25.0"),
+        ],
+        "",
+    );
+    assert_invalid(
+        "blocked-target-mw",
+        &toml,
+        &["pfc \"PFC-1\"", "field p_target_mw"],
+    );
+}
+
+#[test]
+fn duplicate_bus_message_spells_buses() {
+    let case = case_file(
+        "dup-bus-plural",
+        &variant(&[], "\n[[bus]]\nid = \"B\"\ntype = \"p\"\n"),
+    );
+    let err = assert_fails(&run(&["solve", case.path()]), 1, &["bus \"B\"", "duplicate id"]);
+    assert!(!err.contains("buss"), "{err}");
+}
+
+#[test]
+fn unknown_key_names_element_id() {
+    let toml = variant(&[("r_ohm_per_km = 0.0114", "r_ohm_per_kn = 0.0114")], "");
+    assert_invalid("typo-line-id", &toml, &["line \"A-B\"", "r_ohm_per_kn"]);
+}
