@@ -95,6 +95,20 @@ impl Layout {
             if group_of[start] != usize::MAX {
                 continue;
             }
+            if adj[start].is_empty() {
+                // No PFC at this bus: a group of one, its own root, with an empty path.
+                group_of[start] = groups.len();
+                groups.push(Group {
+                    root: BusIx(start),
+                    members: vec![BusIx(start)],
+                    fixed_v_pu: match net.buses[start] {
+                        PuBus::Slack { v_pu } => Some(v_pu),
+                        _ => None,
+                    },
+                    voltage_unknown: None,
+                });
+                continue;
+            }
             // Collect the group by depth-first search, then pick the root and lay out the paths.
             let mut members = vec![start];
             let mut seen = vec![start];
