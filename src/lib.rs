@@ -43,6 +43,11 @@ pub mod solver;
 pub mod synthetic;
 pub mod units;
 
+/// The README's code blocks, compiled and run by `cargo test` so the README stays true.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
+
 pub use case::{load_case, parse_case};
 pub use error::{CaseError, ElementKind, SolveError, ValidationError};
 pub use format::{render, render_failure_json, Format};
