@@ -310,7 +310,7 @@ impl Grid {
         self.pfcs.iter().position(|p| p.id == id)
     }
 
-    fn validate(&self) -> Result<(), ValidationError> {
+    fn validate<'a>(&'a self) -> Result<(), ValidationError> {
         let g = "grid";
         check_positive(ElementKind::Grid, g, "base_power_mw", self.bases.power_mw)?;
         check_positive(ElementKind::Grid, g, "base_voltage_kv", self.bases.voltage_kv)?;
@@ -351,25 +351,33 @@ impl Grid {
                     bus: bus.to_string(),
                 })
         };
+        // A line or PFC: its id unique among its kind, both terminals known and distinct.
+        let two_terminals = |kind,
+                             id: &'a str,
+                             ids: &mut HashSet<&'a str>,
+                             (field_a, a): (&'static str, &str),
+                             (field_b, b): (&'static str, &str)| {
+            if !ids.insert(id) {
+                return Err(ValidationError::DuplicateId {
+                    kind,
+                    id: id.to_string(),
+                });
+            }
+            let (ia, ib) = (find_bus(kind, id, field_a, a)?, find_bus(kind, id, field_b, b)?);
+            if ia == ib {
+                return Err(ValidationError::SelfLoop {
+                    kind,
+                    id: id.to_string(),
+                    bus: a.to_string(),
+                });
+            }
+            Ok((ia, ib))
+        };
         let mut islands = Dsu::new(self.buses.len());
         let mut line_ids = HashSet::new();
         for l in &self.lines {
             let kind = ElementKind::Line;
-            if !line_ids.insert(l.id.as_str()) {
-                return Err(ValidationError::DuplicateId {
-                    kind,
-                    id: l.id.clone(),
-                });
-            }
-            let f = find_bus(kind, &l.id, "from", &l.from)?;
-            let t = find_bus(kind, &l.id, "to", &l.to)?;
-            if f == t {
-                return Err(ValidationError::SelfLoop {
-                    kind,
-                    id: l.id.clone(),
-                    bus: l.from.clone(),
-                });
-            }
+            let (f, t) = two_terminals(kind, &l.id, &mut line_ids, ("from", &l.from), ("to", &l.to))?;
             match l.resistance {
                 Resistance::PerUnit { r_pu } => check_positive(kind, &l.id, "r_pu", r_pu)?,
                 Resistance::Ohm { r_ohm } => check_positive(kind, &l.id, "r_ohm", r_ohm)?,
@@ -417,21 +425,13 @@ impl Grid {
         let mut groups = Dsu::new(self.buses.len());
         for p in &self.pfcs {
             let kind = ElementKind::Pfc;
-            if !pfc_ids.insert(p.id.as_str()) {
-                return Err(ValidationError::DuplicateId {
-                    kind,
-                    id: p.id.clone(),
-                });
-            }
-            let i = find_bus(kind, &p.id, "input", &p.input)?;
-            let o = find_bus(kind, &p.id, "output", &p.output)?;
-            if i == o {
-                return Err(ValidationError::SelfLoop {
-                    kind,
-                    id: p.id.clone(),
-                    bus: p.input.clone(),
-                });
-            }
+            let (i, o) = two_terminals(
+                kind,
+                &p.id,
+                &mut pfc_ids,
+                ("input", &p.input),
+                ("output", &p.output),
+            )?;
             check_positive(kind, &p.id, "n_h_max", p.n_h_max)?;
             check_finite(kind, &p.id, "n_h", p.n_h)?;
             if p.n_h <= -1.0 {
