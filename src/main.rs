@@ -1,6 +1,7 @@
 //! `hvdcflow`: the command line. Parses arguments, calls the library, prints, and turns the result
 //! into an exit status: 0 solved, 1 case unreadable or invalid, 2 bad usage, 3 solve failed.
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -39,7 +40,7 @@ enum Command {
         #[arg(long = "pfc", value_name = "ID=SETTING")]
         pfc: Vec<PfcOverride>,
         /// Convergence tolerance on the largest power mismatch, pu.
-        #[arg(long, default_value_t = 1e-10, value_parser = positive_f64)]
+        #[arg(long, default_value = "1e-10", value_parser = positive_f64)]
         tolerance: f64,
         /// Newton iteration limit.
         #[arg(long, default_value_t = 20)]
@@ -58,6 +59,20 @@ fn positive_f64(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
         _ => Err(format!("`{s}` is not a positive number")),
+    }
+}
+
+/// Writes the output; a closed pipe (`hvdcflow solve ... | head`) ends the program quietly with
+/// the status it would have had, any other write error is reported.
+fn print_stdout(text: &str, status: ExitCode) -> ExitCode {
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{text}").and_then(|_| out.flush()) {
+        Ok(()) => status,
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => status,
+        Err(e) => {
+            eprintln!("error: cannot write the output: {e}");
+            ExitCode::from(1)
+        }
     }
 }
 
@@ -103,14 +118,11 @@ fn main() -> ExitCode {
                 max_iterations,
             };
             match grid.solve(&options) {
-                Ok(pf) => {
-                    println!("{}", render(&pf, format));
-                    ExitCode::SUCCESS
-                }
+                Ok(pf) => print_stdout(&render(&pf, format), ExitCode::SUCCESS),
                 Err(e) => {
                     eprintln!("error: {}: {e}", case.display());
                     if matches!(format, Format::Json) {
-                        println!("{}", render_failure_json(grid.name(), &e));
+                        return print_stdout(&render_failure_json(grid.name(), &e), ExitCode::from(3));
                     }
                     ExitCode::from(3)
                 }

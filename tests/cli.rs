@@ -1023,3 +1023,21 @@ fn unknown_key_names_element_id() {
     let toml = variant(&[("r_ohm_per_km = 0.0114", "r_ohm_per_kn = 0.0114")], "");
     assert_invalid("typo-line-id", &toml, &["line \"A-B\"", "r_ohm_per_kn"]);
 }
+
+#[test]
+fn closed_stdout_pipe_is_not_a_panic() {
+    // `hvdcflow solve ... | head -1`: the reader goes away before the output is written.
+    use std::process::{Command, Stdio};
+    let case = format!("{}/data/cigre_dcs3.toml", env!("CARGO_MANIFEST_DIR"));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
+        .args(["solve", &case, "--format", "csv"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.code(), Some(0), "{err}");
+}
