@@ -465,7 +465,17 @@ impl PfcRecord {
             (None, None) => None,
         };
         let mode = match self.mode.as_str() {
-            "blocked" => PfcMode::Blocked,
+            "blocked" => {
+                if self.n_h.is_some() {
+                    return Err(not_allowed(
+                        k,
+                        id,
+                        "n_h",
+                        "a blocked PFC has n_h = 0 (it would be ignored)",
+                    ));
+                }
+                PfcMode::Blocked
+            }
             "fixed" => {
                 if self.n_h.is_none() {
                     return Err(required(k, id, "n_h", "mode \"fixed\" needs n_h"));

@@ -39,6 +39,15 @@ fn el(kind: &ElementKind, id: &str) -> String {
     }
 }
 
+/// A number as a person writes it: plain for ordinary magnitudes, in exponent form otherwise.
+fn num(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-4..1e9).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
 /// Why a grid (from a case file or from the builder) is not a valid power flow problem.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ValidationError {
@@ -71,7 +80,7 @@ pub enum ValidationError {
         line: String,
     },
     /// A numeric field is outside its allowed range (zero or negative resistance, NaN, ...).
-    #[error("{}: field {field} = {value}: {requirement}", el(kind, id))]
+    #[error("{}: field {field} = {}: {requirement}", el(kind, id), num(*value))]
     BadValue {
         /// Element kind.
         kind: ElementKind,
@@ -139,7 +148,7 @@ pub enum ValidationError {
         buses: Vec<String>,
     },
     /// The controlled end of a PFC's line is not one of the line's buses.
-    #[error("pfc \"{pfc}\": field at = \"{at}\": not an end of line \"{line}\"")]
+    #[error("pfc \"{pfc}\": field at = \"{at}\": not an end of line \"{line}\" (without `at`, the PFC's output is used)")]
     ControlEndNotOnLine {
         /// PFC id.
         pfc: String,
@@ -172,6 +181,28 @@ pub enum ValidationError {
         buses: Vec<String>,
         /// The PFCs around it.
         pfcs: Vec<String>,
+    },
+    /// Two PFCs in power mode control the same line.
+    #[error(
+        "pfc \"{b}\": line \"{line}\" is already controlled by pfc \"{a}\" (one power-mode PFC per line)"
+    )]
+    LineControlledTwice {
+        /// The line.
+        line: String,
+        /// The first PFC.
+        a: String,
+        /// The second PFC.
+        b: String,
+    },
+    /// A PFC in power mode controls a line whose flow it cannot change.
+    #[error("pfc \"{pfc}\": field line = \"{line}\": cannot be controlled: {reason}")]
+    UncontrollableLine {
+        /// The PFC.
+        pfc: String,
+        /// The line.
+        line: String,
+        /// Why.
+        reason: String,
     },
     /// The grid has no buses.
     #[error("grid has no buses")]
@@ -249,8 +280,10 @@ pub enum SolveError {
         max_mismatch_pu: f64,
     },
     /// A PFC in power mode cannot reach its target within its ratio limit.
-    #[error("pfc \"{pfc}\": target {target_pu} pu on line \"{line}\" is out of reach: it needs |n_h| > {n_h_max} (last n_h = {n_h:.6})")]
+    #[error("pfc \"{pfc}\": target {target_pu} pu on line \"{line}\" is out of reach: the iteration took |n_h| beyond its limit n_h_max = {n_h_max} (n_h = {n_h:.6} after {iterations} iterations)")]
     TargetOutOfReach {
+        /// Newton iterations performed.
+        iterations: usize,
         /// PFC id.
         pfc: String,
         /// Controlled line id.

@@ -60,7 +60,7 @@ pub fn render_failure_json(case: &str, err: &SolveError) -> String {
             max_mismatch_pu,
             ..
         } => (Some(*iteration), Some(*max_mismatch_pu)),
-        SolveError::TargetOutOfReach { .. } => (None, None),
+        SolveError::TargetOutOfReach { iterations, .. } => (Some(*iterations), None),
     };
     let doc = Failure {
         case,

@@ -23,6 +23,7 @@ pub trait LinearSolver {
 #[derive(Debug, Default, Clone)]
 pub struct DenseLu {
     perm: Vec<usize>,
+    tiny: Vec<f64>,
 }
 
 impl LinearSolver for DenseLu {
@@ -32,9 +33,15 @@ impl LinearSolver for DenseLu {
         debug_assert_eq!(a.ncols(), n);
         self.perm.clear();
         self.perm.extend(0..n);
-        // A pivot this small relative to the matrix is numerical noise: the column is dependent.
-        let scale = a.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
-        let tiny = scale * f64::EPSILON * (n.max(1) as f64) * 16.0;
+        // A pivot this small relative to its own column's original entries is numerical noise:
+        // the column depends on the others. (Relative to the column, not the whole matrix, so
+        // that a weakly connected bus with tiny conductances is not mistaken for a singular one.)
+        self.tiny.clear();
+        let noise = f64::EPSILON * (n.max(1) as f64) * 16.0;
+        self.tiny.extend(
+            a.column_iter()
+                .map(|c| noise * c.iter().fold(0.0_f64, |m, x| m.max(x.abs()))),
+        );
         // Column-major storage: element (r, c) is at c·n + r, so every inner loop below runs down
         // a column, contiguously.
         let m = a.as_mut_slice();
@@ -48,7 +55,7 @@ impl LinearSolver for DenseLu {
                     p = r;
                 }
             }
-            if best <= tiny || best.is_nan() {
+            if best <= self.tiny[k] || best.is_nan() {
                 return Err(SingularPivot { index: k });
             }
             if p != k {

@@ -42,9 +42,9 @@ enum Command {
         /// Convergence tolerance on the largest power mismatch, pu.
         #[arg(long, default_value = "1e-10", value_parser = positive_f64)]
         tolerance: f64,
-        /// Newton iteration limit.
-        #[arg(long, default_value_t = 20)]
-        max_iterations: usize,
+        /// Newton iteration limit (1 to 1000).
+        #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u16).range(1..=1000))]
+        max_iterations: u16,
     },
 }
 
@@ -115,7 +115,7 @@ fn main() -> ExitCode {
             }
             let options = SolveOptions {
                 tolerance_pu: tolerance,
-                max_iterations,
+                max_iterations: usize::from(max_iterations),
             };
             match grid.solve(&options) {
                 Ok(pf) => print_stdout(&render(&pf, format), ExitCode::SUCCESS),

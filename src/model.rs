@@ -60,8 +60,8 @@ pub struct Bus {
 /// How a line's resistance is given.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Resistance {
-    /// Loop resistance of one circuit in per unit (MATACDC's `r` with one circuit); like the
-    /// other forms it is divided by the number of parallel circuits.
+    /// Loop resistance of the whole line in per unit (MATACDC's `r`); only with `circuits = 1`,
+    /// since whether it covers one circuit or all of them would otherwise be a guess.
     PerUnit {
         /// r, pu.
         r_pu: f64,
@@ -314,6 +314,17 @@ impl Grid {
         let g = "grid";
         check_positive(ElementKind::Grid, g, "base_power_mw", self.bases.power_mw)?;
         check_positive(ElementKind::Grid, g, "base_voltage_kv", self.bases.voltage_kv)?;
+        let z = self.bases.impedance_ohm();
+        if !(z.is_finite() && z > 0.0 && self.bases.current_ka().is_finite() && self.bases.current_ka() > 0.0)
+        {
+            return Err(bad(
+                ElementKind::Grid,
+                g,
+                "base_voltage_kv",
+                self.bases.voltage_kv,
+                "with base_power_mw gives a base impedance or current that is not representable",
+            ));
+        }
         if self.buses.is_empty() {
             return Err(ValidationError::EmptyGrid);
         }
@@ -337,6 +348,15 @@ impl Grid {
                     check_positive(kind, &b.id, "v_set_pu", v_set_pu)?;
                     check_finite(kind, &b.id, "p_set_mw", p_set_mw)?;
                     check_positive(kind, &b.id, "droop_pu", droop_pu)?;
+                    if !(1.0 / droop_pu).is_finite() {
+                        return Err(bad(
+                            kind,
+                            &b.id,
+                            "droop_pu",
+                            droop_pu,
+                            "is too small (1/k overflows)",
+                        ));
+                    }
                 }
             }
         }
@@ -402,6 +422,14 @@ impl Grid {
             if let Some(r) = l.rated_current_ka {
                 check_positive(kind, &l.id, "rated_current_ka", r)?;
             }
+            if matches!(l.resistance, Resistance::PerUnit { .. }) && l.circuits != 1 {
+                return Err(ValidationError::Conflict {
+                    kind,
+                    id: l.id.clone(),
+                    field: "circuits",
+                    reason: "r_pu is the loop resistance of the whole line; with several circuits give r_ohm or r_ohm_per_km per circuit instead",
+                });
+            }
             if !(l.g_us_per_km.is_finite() && l.g_us_per_km >= 0.0) {
                 return Err(bad(
                     kind,
@@ -418,6 +446,21 @@ impl Grid {
                     field: "length_km",
                     hint: "g_us_per_km needs length_km",
                 });
+            }
+            let (g_series, g_shunt) = crate::network::line_conductances_pu(l, &self.bases);
+            if !(g_series.is_finite() && g_series > 0.0 && g_shunt.is_finite()) {
+                let (field, value) = match l.resistance {
+                    Resistance::PerUnit { r_pu } => ("r_pu", r_pu),
+                    Resistance::Ohm { r_ohm } => ("r_ohm", r_ohm),
+                    Resistance::PerKm { r_ohm_per_km } => ("r_ohm_per_km", r_ohm_per_km),
+                };
+                return Err(bad(
+                    kind,
+                    &l.id,
+                    field,
+                    value,
+                    "gives a per-unit conductance that is not representable (too small or too large)",
+                ));
             }
             islands.union(f, t);
         }
@@ -515,44 +558,120 @@ impl Grid {
                 .collect();
             return Err(ValidationError::IslandWithoutSlack { buses });
         }
-        self.check_floating_sections()
+        self.check_floating_sections()?;
+        self.check_controllable(&mut islands)
     }
 
-    /// A section of grid that is joined to the rest only through PFCs in power mode, and has no
-    /// slack or droop bus of its own, has no defined voltage level: every power into it is fixed,
-    /// so only its losses (∝ 1/V²) could set its level. Newton's Jacobian is singular at the flat
-    /// start and nearly so at any solution. Reject it, naming the section and its PFCs.
+    /// Buses whose voltage level is tied together: by lines, and by blocked or fixed PFCs (whose
+    /// ratio is known). Returns the set of each bus.
+    fn level_sets(&self, ix: &dyn Fn(&str) -> usize) -> Vec<usize> {
+        let mut sets = Dsu::new(self.buses.len());
+        for l in &self.lines {
+            sets.union(ix(&l.from), ix(&l.to));
+        }
+        for p in &self.pfcs {
+            if !matches!(p.mode, PfcMode::Power { .. }) {
+                sets.union(ix(&p.input), ix(&p.output));
+            }
+        }
+        (0..self.buses.len()).map(|b| sets.find(b)).collect()
+    }
+
+    /// A set of buses tied by lines and blocked/fixed PFCs, joined to the rest of its island only
+    /// through PFCs in power mode and without a slack or droop bus of its own, has no defined
+    /// voltage level: every power into it is fixed, so only its losses (∝ 1/V²) could set its
+    /// level. Newton's Jacobian is singular at the flat start and nearly so at any solution.
+    /// Reject it, naming the buses and the PFCs around them.
     fn check_floating_sections(&self) -> Result<(), ValidationError> {
         if self.pfcs.is_empty() {
             return Ok(());
         }
         let ix = |id: &str| self.bus_index(id).unwrap_or(0);
-        let mut conductive = Dsu::new(self.buses.len());
-        for l in &self.lines {
-            conductive.union(ix(&l.from), ix(&l.to));
-        }
-        let roots: Vec<usize> = (0..self.buses.len()).map(|b| conductive.find(b)).collect();
-        let mut sections = roots.clone();
-        sections.sort_unstable();
-        sections.dedup();
-        for section in sections {
-            let members: Vec<usize> = (0..self.buses.len()).filter(|&b| roots[b] == section).collect();
+        let set = self.level_sets(&ix);
+        let mut roots = set.clone();
+        roots.sort_unstable();
+        roots.dedup();
+        for root in roots {
+            let members: Vec<usize> = (0..self.buses.len()).filter(|&b| set[b] == root).collect();
             if members
                 .iter()
                 .any(|&b| !matches!(self.buses[b].kind, BusKind::P { .. }))
             {
                 continue;
             }
-            let touching: Vec<&Pfc> = self
+            // Power-mode PFCs with exactly one terminal in the set are its only ties to the rest.
+            let around: Vec<String> = self
                 .pfcs
                 .iter()
-                .filter(|p| roots[ix(&p.input)] == section || roots[ix(&p.output)] == section)
+                .filter(|p| (set[ix(&p.input)] == root) != (set[ix(&p.output)] == root))
+                .map(|p| p.id.clone())
                 .collect();
-            if !touching.is_empty() && touching.iter().all(|p| matches!(p.mode, PfcMode::Power { .. })) {
+            if !around.is_empty() {
                 return Err(ValidationError::FloatingSection {
                     buses: members.iter().map(|&b| self.buses[b].id.clone()).collect(),
-                    pfcs: touching.iter().map(|p| p.id.clone()).collect(),
+                    pfcs: around,
                 });
+            }
+        }
+        Ok(())
+    }
+
+    /// A power-mode PFC can only control a line whose flow it can change: the line must be in the
+    /// PFC's island, no other power-mode PFC may control it, and it must not be the only tie of a
+    /// part of the grid whose powers are all fixed (its flow is then fixed by those powers).
+    fn check_controllable(&self, islands: &mut Dsu) -> Result<(), ValidationError> {
+        let ix = |id: &str| self.bus_index(id).unwrap_or(0);
+        let mut controlled: HashMap<&str, &str> = HashMap::new();
+        for (e, p) in self.pfcs.iter().enumerate() {
+            let (PfcMode::Power { .. }, Some(c)) = (p.mode, &p.control) else {
+                continue;
+            };
+            if let Some(other) = controlled.insert(c.line.as_str(), p.id.as_str()) {
+                return Err(ValidationError::LineControlledTwice {
+                    line: c.line.clone(),
+                    a: other.to_string(),
+                    b: p.id.clone(),
+                });
+            }
+            let li = self.line_index(&c.line).unwrap_or(0);
+            let line = &self.lines[li];
+            if islands.find(ix(&line.from)) != islands.find(ix(&p.input)) {
+                return Err(ValidationError::UncontrollableLine {
+                    pfc: p.id.clone(),
+                    line: c.line.clone(),
+                    reason: "the line is in another DC island".into(),
+                });
+            }
+            // Remove the line: if it was a bridge, is one side without a voltage-setting bus?
+            let mut rest = Dsu::new(self.buses.len());
+            for (k, l) in self.lines.iter().enumerate() {
+                if k != li {
+                    rest.union(ix(&l.from), ix(&l.to));
+                }
+            }
+            for q in &self.pfcs {
+                rest.union(ix(&q.input), ix(&q.output));
+            }
+            let (f, t) = (rest.find(ix(&line.from)), rest.find(ix(&line.to)));
+            if f == t {
+                continue;
+            }
+            for side in [f, t] {
+                let buses: Vec<usize> = (0..self.buses.len()).filter(|&b| rest.find(b) == side).collect();
+                if buses
+                    .iter()
+                    .all(|&b| matches!(self.buses[b].kind, BusKind::P { .. }))
+                {
+                    let names: Vec<&str> = buses.iter().map(|&b| self.buses[b].id.as_str()).collect();
+                    return Err(ValidationError::UncontrollableLine {
+                        pfc: self.pfcs[e].id.clone(),
+                        line: c.line.clone(),
+                        reason: format!(
+                            "the line is the only tie of buses [{}], whose powers are all fixed, so its flow is fixed by them",
+                            names.join(", ")
+                        ),
+                    });
+                }
             }
         }
         Ok(())

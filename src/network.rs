@@ -6,7 +6,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::model::{BusKind, Grid, PfcMode, Resistance};
+use crate::model::{BusKind, Grid, Line, PfcMode, Resistance};
 use crate::units::Bases;
 
 /// Matrix index of a bus (row/column of G).
@@ -137,9 +137,7 @@ pub struct Network {
 impl Network {
     /// Converts a validated grid to per unit and builds G.
     ///
-    /// Per line: `r = conductors · r_ohm / circuits / Z_base`, or `r = r_pu / circuits` when the
-    /// loop resistance of one circuit is given in per unit, and
-    /// `g_sh = g_us_per_km · 1e-6 · length_km · circuits / conductors · Z_base`.
+    /// Lines by [`line_conductances_pu`].
     pub fn from_grid(grid: &Grid) -> Network {
         let b = grid.bases();
         let bus_ix = |id: &str| BusIx(grid.bus_index(id).expect("validated grid: bus exists"));
@@ -166,19 +164,12 @@ impl Network {
             .lines()
             .iter()
             .map(|l| {
-                let r_pu = match l.resistance {
-                    Resistance::PerUnit { r_pu } => r_pu / f64::from(l.circuits),
-                    Resistance::Ohm { r_ohm } => b.loop_r_pu(r_ohm, l.circuits),
-                    Resistance::PerKm { r_ohm_per_km } => {
-                        b.loop_r_pu(r_ohm_per_km * l.length_km.unwrap_or(0.0), l.circuits)
-                    }
-                };
-                let g_siemens = l.g_us_per_km * 1e-6 * l.length_km.unwrap_or(0.0);
+                let (g_series_pu, g_shunt_pu) = line_conductances_pu(l, &b);
                 PuLine {
                     from: bus_ix(&l.from),
                     to: bus_ix(&l.to),
-                    g_series_pu: 1.0 / r_pu,
-                    g_shunt_pu: b.shunt_g_pu(g_siemens, l.circuits),
+                    g_series_pu,
+                    g_shunt_pu,
                     circuits: l.circuits,
                 }
             })
@@ -221,6 +212,21 @@ impl Network {
     pub fn n_bus(&self) -> usize {
         self.buses.len()
     }
+}
+
+/// A line's series conductance (all circuits) and total shunt conductance, per unit:
+/// `r = conductors · r_ohm / circuits / Z_base` (or the line's `r_pu` as given), `g = 1/r`,
+/// `g_sh = g_us_per_km · 1e-6 · length_km · circuits / conductors · Z_base`.
+pub fn line_conductances_pu(l: &Line, b: &Bases) -> (f64, f64) {
+    let r_pu = match l.resistance {
+        Resistance::PerUnit { r_pu } => r_pu,
+        Resistance::Ohm { r_ohm } => b.loop_r_pu(r_ohm, l.circuits),
+        Resistance::PerKm { r_ohm_per_km } => {
+            b.loop_r_pu(r_ohm_per_km * l.length_km.unwrap_or(0.0), l.circuits)
+        }
+    };
+    let g_siemens = l.g_us_per_km * 1e-6 * l.length_km.unwrap_or(0.0);
+    (1.0 / r_pu, b.shunt_g_pu(g_siemens, l.circuits))
 }
 
 /// Builds the conductance matrix of eq. 6:

@@ -304,6 +304,14 @@ pub fn solve_error(grid: &Grid, layout: &Layout, out: &Outcome) -> Option<SolveE
             max_mismatch_pu,
         },
         Termination::Diverged { reason } => {
+            // The mismatch before the failing step: the last finite one.
+            let max_mismatch_pu = out
+                .mismatch_history
+                .iter()
+                .rev()
+                .copied()
+                .find(|m| m.is_finite())
+                .unwrap_or(max_mismatch_pu);
             // Replace bus/pfc indices in the reason by ids.
             let mut reason = reason.clone();
             for (i, bus) in grid.buses().iter().enumerate().rev() {
@@ -326,6 +334,7 @@ pub fn solve_error(grid: &Grid, layout: &Layout, out: &Outcome) -> Option<SolveE
         Termination::TargetOutOfReach { pfc } => {
             let p = &grid.pfcs()[pfc.0];
             SolveError::TargetOutOfReach {
+                iterations: out.iterations,
                 pfc: p.id.clone(),
                 line: p.control.as_ref().map(|c| c.line.clone()).unwrap_or_default(),
                 target_pu: match p.mode {

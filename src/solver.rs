@@ -45,6 +45,10 @@ use crate::pfc::{Equation, Layout, Unknown};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolveOptions {
     /// Converged when every equation's mismatch is below this, pu power. Default 1e-10.
+    ///
+    /// An equation whose mismatch is below its own round-off floor (64 ε times the size of the
+    /// terms it sums) also counts as converged: with very small resistances (large conductances)
+    /// a fixed tolerance can be below what double precision can resolve.
     pub tolerance_pu: f64,
     /// Newton iterations allowed. Default 20.
     pub max_iterations: usize,
@@ -113,6 +117,10 @@ impl Outcome {
     }
 }
 
+/// Multiple of machine epsilon below which a mismatch, relative to the size of its terms, is
+/// round-off (see [`SolveOptions::tolerance_pu`]).
+const ROUNDOFF: f64 = 64.0 * f64::EPSILON;
+
 /// Scratch space for one problem size; reused across iterations so that the loop does not allocate.
 #[derive(Debug, Clone)]
 pub struct Workspace {
@@ -131,6 +139,8 @@ pub struct Workspace {
 pub struct Problem<'a> {
     net: &'a Network,
     layout: Layout,
+    /// `Σ_j |G_bj|` per bus, for the round-off floor of the mismatch.
+    row_abs: Vec<f64>,
 }
 
 impl<'a> Problem<'a> {
@@ -139,6 +149,9 @@ impl<'a> Problem<'a> {
         Problem {
             net,
             layout: Layout::new(net),
+            row_abs: (0..net.n_bus())
+                .map(|b| net.g.column(b).iter().map(|x| x.abs()).sum())
+                .collect(),
         }
     }
 
@@ -224,27 +237,46 @@ impl<'a> Problem<'a> {
         }
     }
 
-    /// Residual at `x` into `ws.f`; returns its largest magnitude. Requires [`Self::state`].
-    fn residual_from_state(&self, ws: &mut Workspace) -> f64 {
+    /// Residual at `x` into `ws.f`. Requires [`Self::state`]. Returns the largest `|F_r|` and
+    /// whether every equation is converged: `|F_r| ≤ max(tol, ROUNDOFF · scale_r)`, where
+    /// `scale_r` bounds the magnitude of the terms that make up `F_r`: `Σ |V_b|·Σ_j |G_bj|·|V|_max
+    /// plus |P_sched|` for a balance, `|V_a|·(|V_a| + |V_o|)·g + g_sh·V_a²/2 + |P*|` for a control
+    /// row. Below that floor a mismatch is round-off, which very small resistances (large `G`)
+    /// push above a fixed tolerance.
+    fn residual_from_state(&self, ws: &mut Workspace, tol: f64) -> (f64, bool) {
         let mut worst = 0.0_f64;
+        let mut converged = true;
+        let v_max = ws.v.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
         for (r, eq) in self.layout.equations.iter().enumerate() {
-            let f = match *eq {
-                Equation::Balance(gi) => self.layout.groups[gi]
-                    .members
-                    .iter()
-                    .map(|&b| ws.v[b.0] * ws.gv[b.0] - self.net.buses[b.0].scheduled(ws.v[b.0]).0)
-                    .sum(),
+            let (f, scale) = match *eq {
+                Equation::Balance(gi) => {
+                    self.layout.groups[gi]
+                        .members
+                        .iter()
+                        .fold((0.0, 0.0), |(f, scale), &b| {
+                            let (v, sched) = (ws.v[b.0], self.net.buses[b.0].scheduled(ws.v[b.0]).0);
+                            (
+                                f + v * ws.gv[b.0] - sched,
+                                scale + v.abs() * self.row_abs[b.0] * v_max + sched.abs(),
+                            )
+                        })
+                }
                 Equation::Control(e) => {
                     let (line, at, target) = self.control(e);
                     let l = &self.net.lines[line];
                     let o = if l.from.0 == at { l.to.0 } else { l.from.0 };
-                    -l.p_into(ws.v[at], ws.v[o]) - target
+                    let (va, vo) = (ws.v[at], ws.v[o]);
+                    let scale = va.abs() * (va.abs() + vo.abs()) * l.g_series_pu
+                        + 0.5 * l.g_shunt_pu * va * va
+                        + target.abs();
+                    (-l.p_into(va, vo) - target, scale)
                 }
             };
             ws.f[r] = f;
             worst = if f.is_nan() { f64::NAN } else { worst.max(f.abs()) };
+            converged &= f.abs() <= tol.max(ROUNDOFF * scale);
         }
-        worst
+        (worst, converged && !worst.is_nan())
     }
 
     fn control(&self, e: PfcIx) -> (usize, usize, f64) {
@@ -305,7 +337,7 @@ impl<'a> Problem<'a> {
     pub fn residual(&self, x: &[f64]) -> Vec<f64> {
         let mut ws = self.workspace();
         self.state(x, &mut ws);
-        self.residual_from_state(&mut ws);
+        self.residual_from_state(&mut ws, 0.0);
         ws.f
     }
 
@@ -333,19 +365,19 @@ impl<'a> Problem<'a> {
 
     /// Runs Newton–Raphson from `x` with a caller-provided workspace.
     pub fn solve_from(&self, mut x: Vec<f64>, options: &SolveOptions, ws: &mut Workspace) -> Outcome {
-        let mut history = Vec::with_capacity(options.max_iterations + 1);
+        let mut history = Vec::with_capacity(options.max_iterations.min(64) + 1);
         let mut dx = vec![0.0; self.dim()];
         let mut iterations = 0;
         let termination = loop {
             self.state(&x, ws);
-            let worst = self.residual_from_state(ws);
+            let (worst, converged) = self.residual_from_state(ws, options.tolerance_pu);
             history.push(worst);
             if !worst.is_finite() {
                 break Termination::Diverged {
                     reason: "the mismatch is not finite".into(),
                 };
             }
-            if worst < options.tolerance_pu {
+            if converged {
                 break Termination::Converged;
             }
             if iterations == options.max_iterations {

@@ -652,8 +652,9 @@ fn not_converged() {
 }
 
 #[test]
-fn singular_jacobian() {
+fn pfc_on_a_radial_line_is_rejected() {
     // PFC-1 now controls line Cs-L into the leaf bus L, whose fixed load alone sets that line's flow.
+    // (Before validation caught it, this ended in a singular Jacobian; see tests/solver.rs.)
     let toml = variant(
         &[
             ("line = \"A-Cs\"", "line = \"Cs-L\""),
@@ -664,7 +665,17 @@ fn singular_jacobian() {
     );
     let case = case_file("singular", &toml);
     let out = run(&["solve", case.path()]);
-    assert_fails(&out, 3, &[case.path(), "singular Jacobian", "pfc \"PFC-1\""]);
+    assert_fails(
+        &out,
+        1,
+        &[
+            case.path(),
+            "pfc \"PFC-1\"",
+            "field line = \"Cs-L\"",
+            "cannot be controlled",
+            "[L]",
+        ],
+    );
 }
 
 #[test]
@@ -1040,4 +1051,102 @@ fn closed_stdout_pipe_is_not_a_panic() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(out.status.code(), Some(0), "{err}");
+}
+
+// ---- validation added after review: ill-posed PFC control, unrepresentable values ----
+
+#[test]
+fn r_pu_with_several_circuits_is_ambiguous() {
+    let toml = variant(&[("r_pu = 0.0025", "r_pu = 0.0025\ncircuits = 2")], "");
+    assert_invalid(
+        "rpu-circuits",
+        &toml,
+        &[
+            "line \"B-C\"",
+            "field circuits",
+            "r_pu is the loop resistance of the whole line",
+        ],
+    );
+}
+
+#[test]
+fn resistance_too_small_to_represent() {
+    let toml = variant(&[("r_pu = 0.0025", "r_pu = 1e-320")], "");
+    assert_invalid(
+        "tiny-r",
+        &toml,
+        &["line \"B-C\"", "field r_pu = 1e-320", "not representable"],
+    );
+}
+
+#[test]
+fn n_h_on_a_blocked_pfc_would_be_ignored() {
+    let toml = variant(
+        &[
+            ("mode = \"power\"", "mode = \"blocked\""),
+            ("p_target_pu = 0.05", "n_h = 0.01"),
+        ],
+        "",
+    );
+    assert_invalid("blocked-nh", &toml, &["pfc \"PFC-1\"", "field n_h", "blocked"]);
+}
+
+#[test]
+fn controlled_line_in_another_island() {
+    let toml = variant(
+        &[("line = \"A-Cs\"", "line = \"Y-Z\""), ("at = \"Cs\"", "at = \"Z\"")],
+        "\n[[bus]]\nid = \"Y\"\ntype = \"slack\"\nv_pu = 1.0\n\n[[bus]]\nid = \"Z\"\ntype = \"p\"\np_mw = -10.0\n\n\
+         [[line]]\nid = \"Y-Z\"\nfrom = \"Y\"\nto = \"Z\"\nr_pu = 0.01\n",
+    );
+    assert_invalid(
+        "other-island",
+        &toml,
+        &["pfc \"PFC-1\"", "field line = \"Y-Z\"", "another DC island"],
+    );
+}
+
+#[test]
+fn one_line_controlled_by_two_pfcs() {
+    let dcs3 = std::fs::read_to_string(data("cigre_dcs3.toml")).unwrap();
+    let toml = dcs3.replacen("to = \"Bb-E1\"\nkind = \"cable\"\nlength_km = 200.0\nr_ohm_per_km = 0.0095\ncircuits = 1\nrated_current_ka = 2.265\n\n[[line]]\nid = \"B1-B4s\"", "to = \"Bb-E1s\"\nkind = \"cable\"\nlength_km = 200.0\nr_ohm_per_km = 0.0095\ncircuits = 1\nrated_current_ka = 2.265\n\n[[line]]\nid = \"B1-B4s\"", 1)
+        + "\n[[bus]]\nid = \"Bb-E1s\"\ntype = \"p\"\n\n[[pfc]]\nid = \"SPDC-2\"\ninput = \"Bb-E1\"\noutput = \"Bb-E1s\"\n\
+           mode = \"power\"\nline = \"B1-B4s\"\nat = \"Bb-B1\"\np_target_mw = -251.0\n";
+    assert!(toml.contains("to = \"Bb-E1s\""));
+    assert_invalid(
+        "same-line",
+        &toml,
+        &[
+            "pfc \"SPDC-2\"",
+            "line \"B1-B4s\" is already controlled by pfc \"SPDC-1\"",
+        ],
+    );
+}
+
+#[test]
+fn floating_section_behind_a_fixed_pfc() {
+    // Two sections tied to each other by a fixed PFC, and to the slack only by a power-mode PFC.
+    let path = format!(
+        "{}/tests/cases/invalid/floating_through_fixed_pfc.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let out = run(&["solve", &path]);
+    assert_fails(
+        &out,
+        1,
+        &[
+            &path,
+            "buses [S1, S1b, S2, S2b]",
+            "only through PFCs in power mode (PFC-P)",
+            "voltage level is undetermined",
+        ],
+    );
+}
+
+#[test]
+fn iteration_limit_out_of_range_is_usage() {
+    let case = data("cigre_dcs3.toml");
+    for n in ["0", "5000", "many"] {
+        let out = run(&["solve", &case, "--max-iterations", n]);
+        assert_fails(&out, 2, &["--max-iterations"]);
+    }
 }

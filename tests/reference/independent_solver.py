@@ -95,8 +95,10 @@ def load(path):
         circuits = int(ln.get("circuits", 1))
         which = one_of(ln, ["r_pu", "r_ohm", "r_ohm_per_km"], ln["id"])
         if which == "r_pu":
-            # loop resistance of one circuit, per unit (README: divided by circuits like the others)
-            r_pu = float(ln["r_pu"]) / circuits
+            # loop resistance of the whole line, per unit; hvdcflow accepts it only with circuits = 1
+            if circuits != 1:
+                raise SystemExit(f"line {ln['id']}: r_pu with circuits = {circuits} is ambiguous")
+            r_pu = float(ln["r_pu"])
         else:
             r_ohm = float(ln["r_ohm"]) if which == "r_ohm" else float(ln["r_ohm_per_km"]) * float(ln["length_km"])
             r_pu = cond * r_ohm / circuits / z_base
