@@ -179,6 +179,10 @@ pub struct Grid {
     buses: Vec<Bus>,
     lines: Vec<Line>,
     pfcs: Vec<Pfc>,
+    /// Bus id → index, so that id look-ups stay O(1) on large grids.
+    bus_lookup: HashMap<String, usize>,
+    /// Line id → index.
+    line_lookup: HashMap<String, usize>,
 }
 
 fn bad(
@@ -254,12 +258,16 @@ impl Grid {
         lines: Vec<Line>,
         pfcs: Vec<Pfc>,
     ) -> Result<Grid, ValidationError> {
+        let bus_lookup = buses.iter().enumerate().map(|(k, b)| (b.id.clone(), k)).collect();
+        let line_lookup = lines.iter().enumerate().map(|(k, l)| (l.id.clone(), k)).collect();
         let grid = Grid {
             name: name.into(),
             bases,
             buses,
             lines,
             pfcs,
+            bus_lookup,
+            line_lookup,
         };
         grid.validate()?;
         Ok(grid)
@@ -297,12 +305,12 @@ impl Grid {
 
     /// Index of a bus by id.
     pub fn bus_index(&self, id: &str) -> Option<usize> {
-        self.buses.iter().position(|b| b.id == id)
+        self.bus_lookup.get(id).copied()
     }
 
     /// Index of a line by id.
     pub fn line_index(&self, id: &str) -> Option<usize> {
-        self.lines.iter().position(|l| l.id == id)
+        self.line_lookup.get(id).copied()
     }
 
     /// Index of a PFC by id.
