@@ -121,9 +121,19 @@ impl Outcome {
 /// round-off (see [`SolveOptions::tolerance_pu`]).
 const ROUNDOFF: f64 = 64.0 * f64::EPSILON;
 
+/// `x` does not have one entry per unknown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the vector has {got} entries, the problem has {expected} unknowns")]
+pub struct DimensionMismatch {
+    /// Number of unknowns.
+    pub expected: usize,
+    /// Length given.
+    pub got: usize,
+}
+
 /// Scratch space for one problem size; reused across iterations so that the loop does not allocate.
 #[derive(Debug, Clone)]
-pub struct Workspace {
+struct Workspace {
     n_h: Vec<f64>,
     v: Vec<f64>,
     m: Vec<f64>,
@@ -186,7 +196,7 @@ impl<'a> Problem<'a> {
     }
 
     /// A fresh workspace for this problem.
-    pub fn workspace(&self) -> Workspace {
+    fn workspace(&self) -> Workspace {
         let (n, m) = (self.net.n_bus(), self.dim());
         Workspace {
             n_h: vec![0.0; self.net.pfcs.len()],
@@ -333,27 +343,33 @@ impl<'a> Problem<'a> {
         }
     }
 
+    fn check_dim(&self, x: &[f64]) -> Result<(), DimensionMismatch> {
+        if x.len() == self.dim() {
+            Ok(())
+        } else {
+            Err(DimensionMismatch {
+                expected: self.dim(),
+                got: x.len(),
+            })
+        }
+    }
+
     /// The residual `F(x)` (allocates; for tests and inspection).
-    pub fn residual(&self, x: &[f64]) -> Vec<f64> {
+    pub fn residual(&self, x: &[f64]) -> Result<Vec<f64>, DimensionMismatch> {
+        self.check_dim(x)?;
         let mut ws = self.workspace();
         self.state(x, &mut ws);
         self.residual_from_state(&mut ws, 0.0);
-        ws.f
+        Ok(ws.f)
     }
 
     /// The analytic Jacobian `∂F/∂x` at `x` (allocates; for tests and inspection).
-    pub fn jacobian(&self, x: &[f64]) -> DMatrix<f64> {
+    pub fn jacobian(&self, x: &[f64]) -> Result<DMatrix<f64>, DimensionMismatch> {
+        self.check_dim(x)?;
         let mut ws = self.workspace();
         self.state(x, &mut ws);
         self.jacobian_from_state(&mut ws);
-        ws.j
-    }
-
-    /// Bus voltages and PFC ratios at `x`.
-    pub fn voltages_and_ratios(&self, x: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let mut ws = self.workspace();
-        self.state(x, &mut ws);
-        (ws.v, ws.n_h)
+        Ok(ws.j)
     }
 
     /// Runs Newton–Raphson from the flat start.
@@ -363,8 +379,8 @@ impl<'a> Problem<'a> {
         self.solve_from(x, options, &mut ws)
     }
 
-    /// Runs Newton–Raphson from `x` with a caller-provided workspace.
-    pub fn solve_from(&self, mut x: Vec<f64>, options: &SolveOptions, ws: &mut Workspace) -> Outcome {
+    /// Runs Newton–Raphson from `x` (of length [`Self::dim`]) with a workspace of this problem.
+    fn solve_from(&self, mut x: Vec<f64>, options: &SolveOptions, ws: &mut Workspace) -> Outcome {
         let mut history = Vec::with_capacity(options.max_iterations.min(64) + 1);
         let mut dx = vec![0.0; self.dim()];
         let mut iterations = 0;

@@ -40,13 +40,13 @@ fn check(grid: &Grid, states: usize, seed: u64) {
                 Unknown::Ratio(_) => rng.uniform(-0.05, 0.05),
             })
             .collect();
-        let j = problem.jacobian(&x);
+        let j = problem.jacobian(&x).unwrap();
         assert_eq!((j.nrows(), j.ncols()), (m, m));
         for c in 0..m {
             let (mut xp, mut xm) = (x.clone(), x.clone());
             xp[c] += H;
             xm[c] -= H;
-            let (fp, fm) = (problem.residual(&xp), problem.residual(&xm));
+            let (fp, fm) = (problem.residual(&xp).unwrap(), problem.residual(&xm).unwrap());
             for r in 0..m {
                 let fd = (fp[r] - fm[r]) / (2.0 * H);
                 let an = j[(r, c)];
@@ -95,18 +95,28 @@ fn generated_grids_with_pfcs() {
 }
 
 #[test]
+fn wrong_length_is_an_error_not_a_panic() {
+    let grid = dcs3();
+    let net = Network::from_grid(&grid);
+    let problem = Problem::new(&net);
+    let err = problem.residual(&[1.0]).unwrap_err();
+    assert_eq!((err.expected, err.got), (problem.dim(), 1));
+    assert!(problem.jacobian(&[]).is_err());
+}
+
+#[test]
 fn the_check_detects_a_wrong_entry() {
     // Guard against a test that cannot fail: a Jacobian with one PFC entry dropped must be caught.
     let grid = dcs3();
     let net = Network::from_grid(&grid);
     let problem = Problem::new(&net);
     let x = problem.initial_guess();
-    let mut j = problem.jacobian(&x);
+    let mut j = problem.jacobian(&x).unwrap();
     let last = problem.dim() - 1;
     j[(last, last)] = 0.0;
     let (mut xp, mut xm) = (x.clone(), x.clone());
     xp[last] += H;
     xm[last] -= H;
-    let fd = (problem.residual(&xp)[last] - problem.residual(&xm)[last]) / (2.0 * H);
+    let fd = (problem.residual(&xp).unwrap()[last] - problem.residual(&xm).unwrap()[last]) / (2.0 * H);
     assert!((j[(last, last)] - fd).abs() > TOL * fd.abs().max(1.0));
 }
