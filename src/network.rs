@@ -120,6 +120,10 @@ pub struct PuPfc {
 }
 
 /// The per-unit network and its conductance matrix.
+///
+/// Build it with [`Network::from_grid`]. The fields are public for inspection and numerical
+/// experiments; a network changed by hand must keep every index in range and `g` consistent with
+/// `lines` (see [`conductance_matrix`]), or the solver may index out of bounds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Network {
     /// Bases used for the conversion.

@@ -145,8 +145,8 @@ impl PowerFlow {
         self.buses.iter().map(|b| b.p_pu).sum()
     }
 
-    /// Builds the report of a converged outcome.
-    pub fn from_outcome(grid: &Grid, net: &Network, layout: &Layout, out: &Outcome) -> PowerFlow {
+    /// Builds the report of a converged outcome of `grid`'s own network and layout.
+    pub(crate) fn from_outcome(grid: &Grid, net: &Network, layout: &Layout, out: &Outcome) -> PowerFlow {
         let b = &net.bases;
         let v = &out.v_pu;
         let n = net.n_bus();
@@ -295,7 +295,7 @@ fn describe_unknown(grid: &Grid, layout: &Layout, column: usize) -> String {
 }
 
 /// Turns a failed outcome into a [`SolveError`] naming elements by id.
-pub fn solve_error(grid: &Grid, layout: &Layout, out: &Outcome) -> Option<SolveError> {
+pub(crate) fn solve_error(grid: &Grid, layout: &Layout, out: &Outcome) -> Option<SolveError> {
     let max_mismatch_pu = out.max_mismatch_pu();
     Some(match &out.termination {
         Termination::Converged => return None,
