@@ -171,7 +171,7 @@ use hvdcflow::{Configuration, GridBuilder};
 
 /// Grids built in code that exercise the PFC layout beyond DCS3: a PFC at the slack bus, a chain of
 /// two PFCs sharing a bus, a droop-controlled island with its own PFC next to a slack island, and a
-/// fixed-ratio PFC. Power targets are 1.1 × the blocked flow, so solutions exist.
+/// fixed-ratio PFC, and a droop bus as a PFC's input. Power targets are 1.1 × the blocked flow, so solutions exist.
 pub fn special_grids() -> Vec<Grid> {
     let b = |name: &str| GridBuilder::new(name, 500.0, 800.0, Configuration::Bipolar);
     let pfc_at_slack = b("pfc at slack")
@@ -227,7 +227,20 @@ pub fn special_grids() -> Vec<Grid> {
     pfcs[0].mode = PfcMode::Fixed;
     pfcs[0].n_h = 0.004;
     let fixed = Grid::new("fixed-ratio PFC in a droop island", bases, buses, lines, pfcs).unwrap();
-    let mut grids: Vec<Grid> = [pfc_at_slack, chain, islands]
+    let droop_terminal = b("droop bus as a PFC terminal")
+        .slack("S", 1.0)
+        .droop_bus("D", 1.0, -200.0, 0.05)
+        .p_bus("Ds", 0.0)
+        .p_bus("L", -300.0)
+        .p_bus("G", 400.0)
+        .line_per_km("S-L", "S", "L", 0.0114, 200.0, 1)
+        .line_per_km("Ds-L", "Ds", "L", 0.0095, 150.0, 1)
+        .line_per_km("D-G", "D", "G", 0.0114, 250.0, 1)
+        .line_per_km("G-S", "G", "S", 0.0095, 300.0, 1)
+        .pfc_power("P1", "D", "Ds", "Ds-L", "L", 0.0)
+        .build()
+        .unwrap();
+    let mut grids: Vec<Grid> = [pfc_at_slack, chain, islands, droop_terminal]
         .iter()
         .map(|g| targets_from_blocked(g, 1.1).unwrap())
         .collect();
