@@ -170,8 +170,9 @@ use hvdcflow::synthetic::{insert_pfcs, meshed_grid, targets_from_blocked};
 use hvdcflow::{Configuration, GridBuilder};
 
 /// Grids built in code that exercise the PFC layout beyond DCS3: a PFC at the slack bus, a chain of
-/// two PFCs sharing a bus, a droop-controlled island with its own PFC next to a slack island, and a
-/// fixed-ratio PFC, and a droop bus as a PFC's input. Power targets are 1.1 × the blocked flow, so solutions exist.
+/// two PFCs sharing a bus, a droop-controlled island with its own PFC next to a slack island, a
+/// droop bus as a PFC's input, and a fixed-ratio PFC. Power targets are 1.1 × the blocked flow, so
+/// solutions exist.
 pub fn special_grids() -> Vec<Grid> {
     let b = |name: &str| GridBuilder::new(name, 500.0, 800.0, Configuration::Bipolar);
     let pfc_at_slack = b("pfc at slack")
