@@ -164,7 +164,7 @@ pub fn render_table(pf: &PowerFlow) -> String {
     for b in &pf.buses {
         t.row(vec![
             b.id.clone(),
-            b.kind.clone(),
+            b.kind.to_string(),
             f(b.v_pu, 7),
             f(b.v_kv, 3),
             f(b.p_pu, 7),
@@ -221,7 +221,7 @@ pub fn render_table(pf: &PowerFlow) -> String {
         for p in &pf.pfcs {
             t.row(vec![
                 p.id.clone(),
-                p.mode.clone(),
+                p.mode.to_string(),
                 p.input.clone(),
                 p.output.clone(),
                 f(p.n_h, 7),
@@ -297,7 +297,7 @@ pub fn render_csv(pf: &PowerFlow) -> String {
                 vec![
                     "bus".into(),
                     b.id.clone(),
-                    b.kind.clone(),
+                    b.kind.to_string(),
                     num(b.v_pu),
                     num(b.v_kv),
                     num(b.p_pu),
@@ -336,7 +336,7 @@ pub fn render_csv(pf: &PowerFlow) -> String {
                 vec![
                     "pfc".into(),
                     p.id.clone(),
-                    p.mode.clone(),
+                    p.mode.to_string(),
                     p.input.clone(),
                     p.output.clone(),
                     num(p.n_h),

@@ -26,7 +26,7 @@ pub struct BusResult {
     pub id: String,
     /// `slack` | `p` | `droop`.
     #[serde(rename = "type")]
-    pub kind: String,
+    pub kind: &'static str,
     /// Voltage, pu.
     pub v_pu: f64,
     /// Voltage, kV (on the loop base: pole to pole for a bipole).
@@ -70,7 +70,7 @@ pub struct PfcResult {
     /// PFC id.
     pub id: String,
     /// `blocked` | `fixed` | `power`.
-    pub mode: String,
+    pub mode: &'static str,
     /// Input (shunt) bus id.
     pub input: String,
     /// Output (series) bus id.
@@ -173,7 +173,7 @@ impl PowerFlow {
             .enumerate()
             .map(|(i, bus)| BusResult {
                 id: bus.id.clone(),
-                kind: bus.kind.keyword().into(),
+                kind: bus.kind.keyword(),
                 v_pu: v[i],
                 v_kv: b.v_to_kv(v[i]),
                 p_pu: p_ext[i],
@@ -253,7 +253,7 @@ impl PowerFlow {
                 };
                 PfcResult {
                     id: pfc.id.clone(),
-                    mode: pfc.mode.keyword().into(),
+                    mode: pfc.mode.keyword(),
                     input: pfc.input.clone(),
                     output: pfc.output.clone(),
                     n_h: nh,
