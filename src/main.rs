@@ -66,7 +66,8 @@ fn positive_f64(s: &str) -> Result<f64, String> {
 /// the status it would have had, any other write error is reported.
 fn print_stdout(text: &str, status: ExitCode) -> ExitCode {
     let mut out = std::io::stdout().lock();
-    match writeln!(out, "{text}").and_then(|_| out.flush()) {
+    let newline = if text.ends_with('\n') { "" } else { "\n" };
+    match write!(out, "{text}{newline}").and_then(|_| out.flush()) {
         Ok(()) => status,
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => status,
         Err(e) => {
