@@ -17,7 +17,7 @@ use crate::error::SolveError;
 use crate::model::{Grid, PfcMode};
 use crate::network::{Network, PuPfcControl};
 use crate::pfc::{Layout, Unknown};
-use crate::solver::{Outcome, Problem, SolveOptions, Termination};
+use crate::solver::{Divergence, Outcome, Problem, SolveOptions, Termination};
 
 /// One bus's result.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -312,14 +312,16 @@ pub(crate) fn solve_error(grid: &Grid, layout: &Layout, out: &Outcome) -> Option
                 .copied()
                 .find(|m| m.is_finite())
                 .unwrap_or(max_mismatch_pu);
-            // Replace bus/pfc indices in the reason by ids.
-            let mut reason = reason.clone();
-            for (i, bus) in grid.buses().iter().enumerate().rev() {
-                reason = reason.replace(&format!("bus index {i}"), &format!("bus \"{}\"", bus.id));
-            }
-            for (i, pfc) in grid.pfcs().iter().enumerate().rev() {
-                reason = reason.replace(&format!("pfc index {i}"), &format!("pfc \"{}\"", pfc.id));
-            }
+            let reason = match *reason {
+                Divergence::NonFiniteMismatch => "the mismatch is not finite".to_string(),
+                Divergence::Voltage { bus, value } => {
+                    format!("voltage of bus \"{}\" became {value}", grid.buses()[bus.0].id)
+                }
+                Divergence::Ratio { pfc, value } => format!(
+                    "n_h of pfc \"{}\" became {value} (1 + n_h must be positive)",
+                    grid.pfcs()[pfc.0].id
+                ),
+            };
             SolveError::Diverged {
                 iteration: out.iterations,
                 max_mismatch_pu,

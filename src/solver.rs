@@ -38,7 +38,7 @@
 use nalgebra::DMatrix;
 
 use crate::linalg::{DenseLu, LinearSolver};
-use crate::network::{Network, PfcIx, PuPfcControl};
+use crate::network::{BusIx, Network, PfcIx, PuPfcControl};
 use crate::pfc::{Equation, Layout, Unknown};
 
 /// Solver settings.
@@ -73,7 +73,7 @@ pub enum Termination {
     /// The iterate left the domain (non-finite, non-positive voltage, `1 + n_H ≤ 0`).
     Diverged {
         /// What happened.
-        reason: String,
+        reason: Divergence,
     },
     /// The Jacobian had no pivot for this column (see [`Layout::unknowns`]).
     SingularJacobian {
@@ -85,6 +85,27 @@ pub enum Termination {
     TargetOutOfReach {
         /// The PFC.
         pfc: PfcIx,
+    },
+}
+
+/// How an iterate left the domain of the power flow equations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Divergence {
+    /// The mismatch became infinite or NaN.
+    NonFiniteMismatch,
+    /// A group root voltage became non-positive or non-finite.
+    Voltage {
+        /// The bus.
+        bus: BusIx,
+        /// Its value, pu.
+        value: f64,
+    },
+    /// A ratio left `1 + n_H > 0` or became non-finite.
+    Ratio {
+        /// The PFC.
+        pfc: PfcIx,
+        /// Its value.
+        value: f64,
     },
 }
 
@@ -390,7 +411,7 @@ impl<'a> Problem<'a> {
             history.push(worst);
             if !worst.is_finite() {
                 break Termination::Diverged {
-                    reason: "the mismatch is not finite".into(),
+                    reason: Divergence::NonFiniteMismatch,
                 };
             }
             if converged {
@@ -426,17 +447,14 @@ impl<'a> Problem<'a> {
         }
     }
 
-    fn out_of_domain(&self, x: &[f64]) -> Option<String> {
-        for (u, &xi) in self.layout.unknowns.iter().zip(x) {
+    fn out_of_domain(&self, x: &[f64]) -> Option<Divergence> {
+        for (u, &value) in self.layout.unknowns.iter().zip(x) {
             match *u {
-                Unknown::Voltage(b) if !(xi.is_finite() && xi > 0.0) => {
-                    return Some(format!("voltage of bus index {} became {xi}", b.0));
+                Unknown::Voltage(bus) if !(value.is_finite() && value > 0.0) => {
+                    return Some(Divergence::Voltage { bus, value });
                 }
-                Unknown::Ratio(e) if !(xi.is_finite() && xi > -1.0) => {
-                    return Some(format!(
-                        "n_h of pfc index {} became {xi} (1 + n_h must be positive)",
-                        e.0
-                    ));
+                Unknown::Ratio(pfc) if !(value.is_finite() && value > -1.0) => {
+                    return Some(Divergence::Ratio { pfc, value });
                 }
                 _ => {}
             }
