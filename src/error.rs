@@ -295,4 +295,28 @@ pub enum SolveError {
         /// The PFC's ratio limit.
         n_h_max: f64,
     },
+    /// The iteration cannot certify an equation because a line's resistance is too small for
+    /// double precision next to the grid's other lines.
+    #[error("{element}: r_pu = {} is too small to resolve in double precision against the grid's other lines (the power balance at its buses cannot be checked better than {floor_pu:.1e} pu; largest mismatch {max_mismatch_pu:.3e} pu after {iterations} iterations); merge its buses", num(*r_pu))]
+    IllConditioned {
+        /// Iterations performed.
+        iterations: usize,
+        /// The line, as `line "ID"`.
+        element: String,
+        /// Its loop resistance, pu.
+        r_pu: f64,
+        /// The round-off floor of the worst equation, pu.
+        floor_pu: f64,
+        /// Largest mismatch at the last iterate, pu.
+        max_mismatch_pu: f64,
+    },
+    /// The iteration converged but a reported quantity is not a finite number (an overflow in the
+    /// conversion to engineering units).
+    #[error("the solution has a non-finite {quantity} at {element} (an overflow in the conversion to engineering units)")]
+    NonFiniteResult {
+        /// The element, as `bus "ID"`, `line "ID"`, `pfc "ID"` or `totals`.
+        element: String,
+        /// The quantity, e.g. `p_mw`.
+        quantity: &'static str,
+    },
 }

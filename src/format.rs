@@ -61,6 +61,12 @@ pub fn render_failure_json(case: &str, err: &SolveError) -> String {
             ..
         } => (Some(*iteration), Some(*max_mismatch_pu)),
         SolveError::TargetOutOfReach { iterations, .. } => (Some(*iterations), None),
+        SolveError::IllConditioned {
+            iterations,
+            max_mismatch_pu,
+            ..
+        } => (Some(*iterations), Some(*max_mismatch_pu)),
+        SolveError::NonFiniteResult { .. } => (None, None),
     };
     let doc = Failure {
         case,

@@ -1,9 +1,22 @@
-//! The linear-solve seam of the Newton iteration: `J · Δx = b`.
+//! The linear-solve seam of the Newton iteration: `J · Δx = b` on a fixed sparsity pattern.
 //!
-//! The solver only sees [`LinearSolver`]; [`DenseLu`] is the dense LU with partial pivoting used
-//! today. A sparse factorization for large grids can be added behind the same trait.
+//! The solver assembles the Jacobian's values in the order of a [`CscPattern`] (compressed sparse
+//! columns), computed once per layout, and only sees [`LinearSolver`]:
+//!
+//! - [`LinearSolver::analyze`] does the symbolic work once per pattern (for the sparse LU: the
+//!   fill-reducing column ordering and the elimination structure);
+//! - [`LinearSolver::factor`] does the numeric factorization of new values on that pattern;
+//! - [`LinearSolver::solve_in_place`] solves with the last factorization, as often as wanted (a
+//!   chord step reuses it).
+//!
+//! Two factorizations sit behind it: [`DenseLu`], partial pivoting on a dense copy, fastest for
+//! small systems, and [`SparseLu`], faer's sparse LU (COLAMD ordering, simplicial or supernodal by
+//! faer's own flop estimate, partial pivoting), whose cost grows with the factor's nonzeros.
 
-use nalgebra::DMatrix;
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::sparse::linalg::lu::{factorize_symbolic_lu, NumericLu, SymbolicLu};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par};
 
 /// A column of the matrix had no usable pivot: the unknown at `index` is not determined.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -12,39 +25,104 @@ pub struct SingularPivot {
     pub index: usize,
 }
 
-/// Solves square linear systems in place.
-pub trait LinearSolver {
-    /// Overwrites `b` with the solution of `a · x = b`. `a` may be destroyed (it is workspace).
-    fn solve_in_place(&mut self, a: &mut DMatrix<f64>, b: &mut [f64]) -> Result<(), SingularPivot>;
+/// The sparsity pattern of a square matrix in compressed sparse column form: the rows of column
+/// `c` are `row_idx[col_ptr[c]..col_ptr[c + 1]]`, ascending, without duplicates.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct CscPattern {
+    /// Order of the matrix.
+    pub n: usize,
+    /// Column starts, `n + 1` entries.
+    pub col_ptr: Vec<usize>,
+    /// Row indices.
+    pub row_idx: Vec<usize>,
 }
 
-/// Dense LU factorization with partial (row) pivoting, in place and allocation-free after the
-/// first call of a given size.
+impl CscPattern {
+    /// Number of stored entries.
+    pub fn nnz(&self) -> usize {
+        self.row_idx.len()
+    }
+
+    /// The pattern of the given `(row, column)` pairs (duplicates merged), and for each pair its
+    /// position in the value array. O(pairs · log pairs), done once per layout.
+    pub fn from_pairs(n: usize, pairs: &[(usize, usize)]) -> (CscPattern, Vec<usize>) {
+        let mut order: Vec<usize> = (0..pairs.len()).collect();
+        order.sort_unstable_by_key(|&k| (pairs[k].1, pairs[k].0));
+        let mut col_ptr = vec![0usize; n + 1];
+        let mut row_idx = Vec::with_capacity(pairs.len());
+        let mut slot = vec![0usize; pairs.len()];
+        let mut last: Option<(usize, usize)> = None;
+        for &k in &order {
+            let (r, c) = pairs[k];
+            if last != Some((r, c)) {
+                row_idx.push(r);
+                col_ptr[c + 1] += 1;
+                last = Some((r, c));
+            }
+            slot[k] = row_idx.len() - 1;
+        }
+        for c in 0..n {
+            col_ptr[c + 1] += col_ptr[c];
+        }
+        (CscPattern { n, col_ptr, row_idx }, slot)
+    }
+}
+
+/// Solves square linear systems on a fixed pattern: analyze once, factor and solve repeatedly.
+pub trait LinearSolver {
+    /// Symbolic analysis of `pattern`. Must be called before [`Self::factor`] and again whenever
+    /// the pattern changes.
+    fn analyze(&mut self, pattern: &CscPattern) -> Result<(), SingularPivot>;
+    /// Numeric factorization of `values`, given in the order of the analyzed pattern's entries.
+    fn factor(&mut self, pattern: &CscPattern, values: &[f64]) -> Result<(), SingularPivot>;
+    /// Overwrites `b` with the solution of `A · x = b` for the last factored `A`.
+    fn solve_in_place(&mut self, b: &mut [f64]);
+}
+
+/// Dense LU factorization with partial (row) pivoting, in place on a dense copy of the values,
+/// allocation-free after the first factorization of a given size.
 #[derive(Debug, Default, Clone)]
 pub struct DenseLu {
-    perm: Vec<usize>,
+    n: usize,
+    /// Column-major n × n: L below the diagonal (unit diagonal implied), U on and above.
+    a: Vec<f64>,
+    /// Row exchanged with row k at step k.
+    swaps: Vec<usize>,
     tiny: Vec<f64>,
 }
 
 impl LinearSolver for DenseLu {
-    fn solve_in_place(&mut self, a: &mut DMatrix<f64>, b: &mut [f64]) -> Result<(), SingularPivot> {
-        let n = b.len();
-        debug_assert_eq!(a.nrows(), n);
-        debug_assert_eq!(a.ncols(), n);
-        self.perm.clear();
-        self.perm.extend(0..n);
+    fn analyze(&mut self, pattern: &CscPattern) -> Result<(), SingularPivot> {
+        self.n = pattern.n;
+        self.a.clear();
+        self.a.resize(pattern.n * pattern.n, 0.0);
+        self.swaps.clear();
+        self.swaps.resize(pattern.n, 0);
+        self.tiny.clear();
+        self.tiny.resize(pattern.n, 0.0);
+        Ok(())
+    }
+
+    fn factor(&mut self, pattern: &CscPattern, values: &[f64]) -> Result<(), SingularPivot> {
+        let n = self.n;
+        debug_assert_eq!(pattern.n, n);
+        self.a.iter_mut().for_each(|x| *x = 0.0);
         // A pivot this small relative to its own column's original entries is numerical noise:
         // the column depends on the others. (Relative to the column, not the whole matrix, so
         // that a weakly connected bus with tiny conductances is not mistaken for a singular one.)
-        self.tiny.clear();
         let noise = f64::EPSILON * (n.max(1) as f64) * 16.0;
-        self.tiny.extend(
-            a.column_iter()
-                .map(|c| noise * c.iter().fold(0.0_f64, |m, x| m.max(x.abs()))),
-        );
+        for c in 0..n {
+            let mut big = 0.0_f64;
+            let range = pattern.col_ptr[c]..pattern.col_ptr[c + 1];
+            for (&r, &x) in pattern.row_idx[range.clone()].iter().zip(&values[range]) {
+                self.a[c * n + r] = x;
+                big = big.max(x.abs());
+            }
+            self.tiny[c] = noise * big;
+        }
         // Column-major storage: element (r, c) is at c·n + r, so every inner loop below runs down
         // a column, contiguously.
-        let m = a.as_mut_slice();
+        let m = &mut self.a;
         for k in 0..n {
             let col_k = k * n;
             let (mut p, mut best) = (k, m[col_k + k].abs());
@@ -58,12 +136,11 @@ impl LinearSolver for DenseLu {
             if best <= self.tiny[k] || best.is_nan() {
                 return Err(SingularPivot { index: k });
             }
+            self.swaps[k] = p;
             if p != k {
                 for c in 0..n {
                     m.swap(c * n + p, c * n + k);
                 }
-                b.swap(p, k);
-                self.perm.swap(p, k);
             }
             // Multipliers l_rk = a_rk / a_kk, stored in place of the eliminated entries.
             let inv = 1.0 / m[col_k + k];
@@ -80,8 +157,23 @@ impl LinearSolver for DenseLu {
                     }
                 }
             }
+        }
+        Ok(())
+    }
+
+    fn solve_in_place(&mut self, b: &mut [f64]) {
+        let n = self.n;
+        let m = &self.a;
+        // P·b: the row exchanges in the order they were made (whole rows were exchanged, so L is
+        // that of P·A = L·U).
+        for k in 0..n {
+            b.swap(k, self.swaps[k]);
+        }
+        // Forward substitution on L (unit diagonal), column by column.
+        for k in 0..n {
             let bk = b[k];
             if bk != 0.0 {
+                let l = &m[k * n + k + 1..k * n + n];
                 for (x, &lr) in b[k + 1..].iter_mut().zip(l) {
                     *x -= lr * bk;
                 }
@@ -98,23 +190,126 @@ impl LinearSolver for DenseLu {
                 }
             }
         }
+    }
+}
+
+/// faer's sparse LU: fill-reducing ordering and symbolic structure once per pattern
+/// ([`LinearSolver::analyze`]), numeric refactorization per Newton step. Memory grows with the
+/// factor's nonzeros; no n × n storage.
+#[derive(Default)]
+pub struct SparseLu {
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    symbolic: Option<SymbolicLu<usize>>,
+    numeric: NumericLu<usize, f64>,
+    mem: Option<MemBuffer>,
+    factored: bool,
+}
+
+impl std::fmt::Debug for SparseLu {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SparseLu")
+            .field("n", &self.col_ptr.len().saturating_sub(1))
+            .field("nnz", &self.row_idx.len())
+            .field("factored", &self.factored)
+            .finish()
+    }
+}
+
+impl LinearSolver for SparseLu {
+    fn analyze(&mut self, pattern: &CscPattern) -> Result<(), SingularPivot> {
+        let n = pattern.n;
+        self.col_ptr.clone_from(&pattern.col_ptr);
+        self.row_idx.clone_from(&pattern.row_idx);
+        self.factored = false;
+        let a = SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx);
+        let symbolic =
+            factorize_symbolic_lu(a, Default::default()).map_err(|_| SingularPivot { index: 0 })?;
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        self.mem = Some(MemBuffer::new(req));
+        self.symbolic = Some(symbolic);
         Ok(())
+    }
+
+    fn factor(&mut self, pattern: &CscPattern, values: &[f64]) -> Result<(), SingularPivot> {
+        let n = pattern.n;
+        self.factored = false;
+        let (Some(symbolic), Some(mem)) = (self.symbolic.as_ref(), self.mem.as_mut()) else {
+            return Err(SingularPivot { index: 0 });
+        };
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx);
+        let a = SparseColMatRef::new(sym, values);
+        symbolic
+            .factorize_numeric_lu(
+                &mut self.numeric,
+                a,
+                Par::Seq,
+                MemStack::new(mem),
+                Default::default(),
+            )
+            .map_err(|e| match e {
+                faer::sparse::linalg::LuError::SymbolicSingular { index } => SingularPivot { index },
+                faer::sparse::linalg::LuError::Generic(_) => SingularPivot { index: 0 },
+            })?;
+        self.factored = true;
+        Ok(())
+    }
+
+    fn solve_in_place(&mut self, b: &mut [f64]) {
+        let (Some(symbolic), Some(mem), true) = (self.symbolic.as_ref(), self.mem.as_mut(), self.factored)
+        else {
+            b.iter_mut().for_each(|x| *x = f64::NAN);
+            return;
+        };
+        let lu = faer::sparse::linalg::lu::LuRef::new_unchecked(symbolic, &self.numeric);
+        let n = b.len();
+        let rhs = MatMut::from_column_major_slice_mut(b, n, 1);
+        lu.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(mem));
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::DMatrix;
+
+    /// The full pattern of a dense matrix, with its values in pattern order.
+    fn dense_pattern(a: &DMatrix<f64>) -> (CscPattern, Vec<f64>) {
+        let n = a.nrows();
+        let pairs: Vec<(usize, usize)> = (0..n).flat_map(|c| (0..n).map(move |r| (r, c))).collect();
+        let (p, slot) = CscPattern::from_pairs(n, &pairs);
+        let mut v = vec![0.0; p.nnz()];
+        for (k, &(r, c)) in pairs.iter().enumerate() {
+            v[slot[k]] += a[(r, c)];
+        }
+        (p, v)
+    }
+
+    fn solve_with(s: &mut dyn LinearSolver, a: &DMatrix<f64>, b: &[f64]) -> Result<Vec<f64>, SingularPivot> {
+        let (p, v) = dense_pattern(a);
+        s.analyze(&p)?;
+        s.factor(&p, &v)?;
+        let mut x = b.to_vec();
+        s.solve_in_place(&mut x);
+        Ok(x)
+    }
 
     #[test]
     fn solves_a_pivoting_system() {
-        let mut a = DMatrix::from_row_slice(3, 3, &[0.0, 2.0, 1.0, 1.0, 1.0, 1.0, 2.0, 1.0, 3.0]);
-        let a0 = a.clone();
+        let a = DMatrix::from_row_slice(3, 3, &[0.0, 2.0, 1.0, 1.0, 1.0, 1.0, 2.0, 1.0, 3.0]);
         let x = [1.0, -2.0, 0.5];
-        let mut b: Vec<f64> = (0..3).map(|r| (0..3).map(|c| a0[(r, c)] * x[c]).sum()).collect();
-        DenseLu::default().solve_in_place(&mut a, &mut b).unwrap();
-        for k in 0..3 {
-            approx::assert_abs_diff_eq!(b[k], x[k], epsilon = 1e-14);
+        let b: Vec<f64> = (0..3).map(|r| (0..3).map(|c| a[(r, c)] * x[c]).sum()).collect();
+        for s in [
+            &mut DenseLu::default() as &mut dyn LinearSolver,
+            &mut SparseLu::default(),
+        ] {
+            let got = solve_with(s, &a, &b).unwrap();
+            for k in 0..3 {
+                approx::assert_abs_diff_eq!(got[k], x[k], epsilon = 1e-14);
+            }
         }
     }
 
@@ -129,22 +324,38 @@ mod tests {
                 .lu()
                 .solve(&nalgebra::DVector::from_column_slice(&b))
                 .unwrap();
-            let (mut a2, mut x) = (a.clone(), b.clone());
-            DenseLu::default().solve_in_place(&mut a2, &mut x).unwrap();
-            let residual =
-                (&a * nalgebra::DVector::from_column_slice(&x)) - nalgebra::DVector::from_column_slice(&b);
-            assert!(residual.amax() < 1e-10, "n = {n}: residual {}", residual.amax());
-            for k in 0..n {
-                approx::assert_relative_eq!(x[k], expect[k], max_relative = 1e-8, epsilon = 1e-10);
+            for s in [
+                &mut DenseLu::default() as &mut dyn LinearSolver,
+                &mut SparseLu::default(),
+            ] {
+                let x = solve_with(s, &a, &b).unwrap();
+                let residual = (&a * nalgebra::DVector::from_column_slice(&x))
+                    - nalgebra::DVector::from_column_slice(&b);
+                assert!(residual.amax() < 1e-10, "n = {n}: residual {}", residual.amax());
+                for k in 0..n {
+                    approx::assert_relative_eq!(x[k], expect[k], max_relative = 1e-8, epsilon = 1e-10);
+                }
             }
         }
     }
 
     #[test]
     fn reports_the_dependent_column() {
-        let mut a = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 1.0, 0.0, 1.0]);
-        let mut b = vec![1.0, 2.0, 3.0];
-        let err = DenseLu::default().solve_in_place(&mut a, &mut b).unwrap_err();
+        let a = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 1.0, 0.0, 1.0]);
+        let err = solve_with(&mut DenseLu::default(), &a, &[1.0, 2.0, 3.0]).unwrap_err();
         assert_eq!(err, SingularPivot { index: 2 });
+    }
+
+    #[test]
+    fn structurally_singular_sparse_matrix_is_an_error() {
+        // Column 1 is empty.
+        let p = CscPattern {
+            n: 2,
+            col_ptr: vec![0, 2, 2],
+            row_idx: vec![0, 1],
+        };
+        let mut s = SparseLu::default();
+        let r = s.analyze(&p).and_then(|_| s.factor(&p, &[1.0, 2.0]));
+        assert!(r.is_err());
     }
 }

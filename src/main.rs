@@ -117,6 +117,7 @@ fn main() -> ExitCode {
             let options = SolveOptions {
                 tolerance_pu: tolerance,
                 max_iterations: usize::from(max_iterations),
+                ..SolveOptions::default()
             };
             match grid.solve(&options) {
                 Ok(pf) => print_stdout(&render(&pf, format), ExitCode::SUCCESS),

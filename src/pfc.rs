@@ -8,7 +8,8 @@
 //!
 //! Buses tied by PFCs form a *group* (a tree; loops are rejected by validation). One bus of each
 //! group is its *root*: the slack bus if the group has one, otherwise its first bus. Every member's
-//! voltage follows from the root's voltage and the ratios on the path between them:
+//! voltage follows from the root's voltage and the ratios on the path between them, and is computed
+//! from its parent's in breadth-first order (linear time, whatever the depth of the tree):
 //!
 //! ```text
 //! V_b = V_root · m_b,     m_b = Π over the PFCs e on the path root → b of (1 + n_e)^(±1)
@@ -53,12 +54,36 @@ pub enum Equation {
 pub struct Group {
     /// The root bus.
     pub root: BusIx,
-    /// All members, root first.
-    pub members: Vec<BusIx>,
+    /// Its members are `Layout::order[start..end]`, root first, each after its parent.
+    pub start: usize,
+    /// End of the member range in [`Layout::order`].
+    pub end: usize,
     /// The root's fixed voltage when the root is a slack bus.
     pub fixed_v_pu: Option<f64>,
     /// Column of the root voltage in the unknown vector, when not fixed.
     pub voltage_unknown: Option<usize>,
+}
+
+/// How a bus hangs on its parent in its group's tree: `V_bus = V_parent · (1 + n_pfc)^exponent`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tie {
+    /// The parent bus (nearer the root).
+    pub parent: BusIx,
+    /// The PFC between them.
+    pub pfc: PfcIx,
+    /// +1 when the bus is the PFC's output (the parent its input), −1 the other way.
+    pub exponent: f64,
+}
+
+/// A ratio unknown on the path from a group's root to a bus: `∂V_bus/∂n = exponent · V_bus / (1 + n)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RatioOnPath {
+    /// The PFC.
+    pub pfc: PfcIx,
+    /// Its column in the unknown vector.
+    pub column: usize,
+    /// ±1 as in [`Tie::exponent`].
+    pub exponent: f64,
 }
 
 /// The structure of the unknown vector and the equations for one network.
@@ -66,101 +91,114 @@ pub struct Group {
 pub struct Layout {
     /// The groups.
     pub groups: Vec<Group>,
+    /// All buses, group by group, each group in breadth-first order from its root.
+    pub order: Vec<BusIx>,
     /// Group of each bus.
     pub group_of: Vec<usize>,
-    /// For each bus, the PFCs on the path from its group root, with exponent +1 or −1.
-    pub path: Vec<Vec<(PfcIx, f64)>>,
+    /// Each bus's tie to its parent (`None` for a root).
+    pub parent: Vec<Option<Tie>>,
     /// Columns: the unknowns.
     pub unknowns: Vec<Unknown>,
     /// Rows: the equations (as many as unknowns).
     pub equations: Vec<Equation>,
     /// Column of each PFC's ratio, for PFCs in power mode.
     pub ratio_unknown: Vec<Option<usize>>,
+    /// `ratios[ratio_ptr[b]..ratio_ptr[b + 1]]`: the ratio unknowns on the path root → `b`.
+    ratio_ptr: Vec<usize>,
+    ratios: Vec<RatioOnPath>,
 }
 
 impl Layout {
-    /// Builds the groups, paths, unknowns and equations of a network.
+    /// Builds the groups, trees, unknowns and equations of a network in O(buses + PFCs) (plus the
+    /// ratio unknowns on each bus's path).
     pub fn new(net: &Network) -> Layout {
         let n = net.n_bus();
-        // Adjacency through PFCs: (neighbour, pfc, exponent when stepping to the neighbour).
-        let mut adj: Vec<Vec<(usize, PfcIx, f64)>> = vec![Vec::new(); n];
-        for (e, p) in net.pfcs.iter().enumerate() {
-            adj[p.input.0].push((p.output.0, PfcIx(e), 1.0));
-            adj[p.output.0].push((p.input.0, PfcIx(e), -1.0));
+        // Adjacency through PFCs in compressed form: (neighbour, pfc, exponent stepping to it).
+        let mut deg = vec![0usize; n + 1];
+        for p in &net.pfcs {
+            deg[p.input.0] += 1;
+            deg[p.output.0] += 1;
         }
+        let mut ptr = vec![0usize; n + 1];
+        for b in 0..n {
+            ptr[b + 1] = ptr[b] + deg[b];
+        }
+        let mut fill = ptr.clone();
+        let mut adj = vec![(0usize, PfcIx(0), 0.0f64); ptr[n]];
+        for (e, p) in net.pfcs.iter().enumerate() {
+            adj[fill[p.input.0]] = (p.output.0, PfcIx(e), 1.0);
+            fill[p.input.0] += 1;
+            adj[fill[p.output.0]] = (p.input.0, PfcIx(e), -1.0);
+            fill[p.output.0] += 1;
+        }
+        let neighbours = |b: usize| &adj[ptr[b]..ptr[b + 1]];
+        let mut ratio_unknown = vec![None; net.pfcs.len()];
+        let mut unknowns = Vec::new();
+        let mut equations = Vec::new();
         let mut group_of = vec![usize::MAX; n];
-        let mut path: Vec<Vec<(PfcIx, f64)>> = vec![Vec::new(); n];
+        let mut parent = vec![None; n];
+        let mut order = Vec::with_capacity(n);
         let mut groups = Vec::new();
+        // First pass: the members of each group (any order), to find its root.
+        let mut members = Vec::new();
         for start in 0..n {
             if group_of[start] != usize::MAX {
                 continue;
             }
-            if adj[start].is_empty() {
-                // No PFC at this bus: a group of one, its own root, with an empty path (skips the
-                // searches below, about a tenth of a DCS3 solve's instructions).
-                group_of[start] = groups.len();
-                groups.push(Group {
-                    root: BusIx(start),
-                    members: vec![BusIx(start)],
-                    fixed_v_pu: slack_voltage(&net.buses[start]),
-                    voltage_unknown: None,
-                });
-                continue;
-            }
-            // Collect the group by depth-first search, then pick the root and lay out the paths.
-            let mut members = vec![start];
-            let mut seen = vec![start];
-            group_of[start] = groups.len();
-            while let Some(u) = seen.pop() {
-                for &(w, _, _) in &adj[u] {
+            let gi = groups.len();
+            members.clear();
+            members.push(start);
+            group_of[start] = gi;
+            let mut k = 0;
+            while k < members.len() {
+                let u = members[k];
+                for &(w, _, _) in neighbours(u) {
                     if group_of[w] == usize::MAX {
-                        group_of[w] = groups.len();
+                        group_of[w] = gi;
                         members.push(w);
-                        seen.push(w);
                     }
                 }
+                k += 1;
             }
             let root = members
                 .iter()
                 .copied()
                 .find(|&b| slack_voltage(&net.buses[b]).is_some())
                 .unwrap_or(start);
-            let mut ordered = vec![root];
-            let mut visited = vec![false; members.len()];
-            let pos = |b: usize| members.iter().position(|&m| m == b).unwrap_or(0);
-            visited[pos(root)] = true;
-            path[root].clear();
-            let mut k = 0;
-            while k < ordered.len() {
-                let u = ordered[k];
-                for &(w, e, s) in &adj[u] {
-                    if !visited[pos(w)] {
-                        visited[pos(w)] = true;
-                        let mut pw = path[u].clone();
-                        pw.push((e, s));
-                        path[w] = pw;
-                        ordered.push(w);
+            // Second pass: breadth-first from the root, recording each bus's tie to its parent.
+            let begin = order.len();
+            order.push(BusIx(root));
+            let mut k = begin;
+            while k < order.len() {
+                let u = order[k].0;
+                for &(w, e, s) in neighbours(u) {
+                    if w != root && parent[w].is_none() {
+                        parent[w] = Some(Tie {
+                            parent: BusIx(u),
+                            pfc: e,
+                            exponent: s,
+                        });
+                        order.push(BusIx(w));
                     }
                 }
                 k += 1;
             }
+            let fixed_v_pu = slack_voltage(&net.buses[root]);
+            let voltage_unknown = if fixed_v_pu.is_none() {
+                unknowns.push(Unknown::Voltage(BusIx(root)));
+                equations.push(Equation::Balance(gi));
+                Some(unknowns.len() - 1)
+            } else {
+                None
+            };
             groups.push(Group {
                 root: BusIx(root),
-                members: ordered.into_iter().map(BusIx).collect(),
-                fixed_v_pu: slack_voltage(&net.buses[root]),
-                voltage_unknown: None,
+                start: begin,
+                end: order.len(),
+                fixed_v_pu,
+                voltage_unknown,
             });
         }
-        let mut unknowns = Vec::new();
-        let mut equations = Vec::new();
-        for (gi, g) in groups.iter_mut().enumerate() {
-            if g.fixed_v_pu.is_none() {
-                g.voltage_unknown = Some(unknowns.len());
-                unknowns.push(Unknown::Voltage(g.root));
-                equations.push(Equation::Balance(gi));
-            }
-        }
-        let mut ratio_unknown = vec![None; net.pfcs.len()];
         for (e, p) in net.pfcs.iter().enumerate() {
             if let PuPfcControl::Power { .. } = p.control {
                 ratio_unknown[e] = Some(unknowns.len());
@@ -168,19 +206,72 @@ impl Layout {
                 equations.push(Equation::Control(PfcIx(e)));
             }
         }
+        // Ratio unknowns on each bus's path: its parent's, plus its own tie if that is one. Buses
+        // are visited parents first, and the lists are stored in that order.
+        let mut ratio_start = vec![0usize; n];
+        let mut ratio_len = vec![0usize; n];
+        let mut ratios = Vec::new();
+        for &b in &order {
+            let start = ratios.len();
+            if let Some(t) = parent[b.0] {
+                let (ps, pl) = (ratio_start[t.parent.0], ratio_len[t.parent.0]);
+                ratios.extend_from_within(ps..ps + pl);
+                if let Some(column) = ratio_unknown[t.pfc.0] {
+                    ratios.push(RatioOnPath {
+                        pfc: t.pfc,
+                        column,
+                        exponent: t.exponent,
+                    });
+                }
+            }
+            ratio_start[b.0] = start;
+            ratio_len[b.0] = ratios.len() - start;
+        }
+        // Re-index by bus so that `ratio_ptr` is monotone.
+        let mut ratio_ptr = vec![0usize; n + 1];
+        for b in 0..n {
+            ratio_ptr[b + 1] = ratio_ptr[b] + ratio_len[b];
+        }
+        let mut by_bus = Vec::with_capacity(ratios.len());
+        for b in 0..n {
+            by_bus.extend_from_slice(&ratios[ratio_start[b]..ratio_start[b] + ratio_len[b]]);
+        }
         Layout {
             groups,
+            order,
             group_of,
-            path,
+            parent,
             unknowns,
             equations,
             ratio_unknown,
+            ratio_ptr,
+            ratios: by_bus,
         }
     }
 
     /// Number of unknowns (= equations).
     pub fn dim(&self) -> usize {
         self.unknowns.len()
+    }
+
+    /// The members of group `g`, root first, each after its parent.
+    pub fn members(&self, g: usize) -> &[BusIx] {
+        let grp = &self.groups[g];
+        &self.order[grp.start..grp.end]
+    }
+
+    /// The ratio unknowns on the path from bus `b`'s group root to `b`.
+    pub fn ratios_on_path(&self, b: BusIx) -> &[RatioOnPath] {
+        &self.ratios[self.ratio_ptr[b.0]..self.ratio_ptr[b.0 + 1]]
+    }
+
+    /// For PFC `e`, the bus on the side away from its group's root (the one whose tie is `e`).
+    pub fn far_terminal(&self, net: &Network, e: PfcIx) -> BusIx {
+        let p = &net.pfcs[e.0];
+        match self.parent[p.output.0] {
+            Some(t) if t.pfc == e => p.output,
+            _ => p.input,
+        }
     }
 }
 

@@ -15,7 +15,7 @@ use serde::Serialize;
 
 use crate::error::SolveError;
 use crate::model::{Grid, PfcMode};
-use crate::network::{Network, PuPfcControl};
+use crate::network::{Network, PfcIx, PuPfcControl};
 use crate::pfc::{Layout, Unknown};
 use crate::solver::{Divergence, Outcome, Problem, SolveOptions, Termination};
 
@@ -145,26 +145,95 @@ impl PowerFlow {
         self.buses.iter().map(|b| b.p_pu).sum()
     }
 
+    /// The first quantity of the report that is not a finite number, as (element, field).
+    pub fn first_non_finite(&self) -> Option<(String, &'static str)> {
+        let bad = |x: f64| !x.is_finite();
+        for b in &self.buses {
+            for (q, x) in [
+                ("v_pu", b.v_pu),
+                ("v_kv", b.v_kv),
+                ("p_pu", b.p_pu),
+                ("p_mw", b.p_mw),
+            ] {
+                if bad(x) {
+                    return Some((format!("bus \"{}\"", b.id), q));
+                }
+            }
+        }
+        for l in &self.lines {
+            for (q, x) in [
+                ("p_from_pu", l.p_from_pu),
+                ("p_to_pu", l.p_to_pu),
+                ("p_from_mw", l.p_from_mw),
+                ("p_to_mw", l.p_to_mw),
+                ("loss_pu", l.loss_pu),
+                ("loss_mw", l.loss_mw),
+                ("i_ka", l.i_ka),
+                ("loading_percent", l.loading_percent.unwrap_or(0.0)),
+            ] {
+                if bad(x) {
+                    return Some((format!("line \"{}\"", l.id), q));
+                }
+            }
+        }
+        for p in &self.pfcs {
+            for (q, x) in [
+                ("n_h", p.n_h),
+                ("dv_kv", p.dv_kv),
+                ("p_pu", p.p_pu),
+                ("p_mw", p.p_mw),
+                ("converter_mw", p.converter_mw),
+                ("p_target_pu", p.p_target_pu.unwrap_or(0.0)),
+                ("p_line_pu", p.p_line_pu.unwrap_or(0.0)),
+            ] {
+                if bad(x) {
+                    return Some((format!("pfc \"{}\"", p.id), q));
+                }
+            }
+        }
+        for (q, x) in [
+            ("losses_pu", self.losses_pu),
+            ("losses_mw", self.losses_mw),
+            ("shunt_losses_pu", self.shunt_losses_pu),
+            ("shunt_losses_mw", self.shunt_losses_mw),
+            ("max_mismatch_pu", self.max_mismatch_pu),
+        ] {
+            if bad(x) {
+                return Some(("totals".to_string(), q));
+            }
+        }
+        None
+    }
+
     /// Builds the report of a converged outcome of `grid`'s own network and layout.
     pub(crate) fn from_outcome(grid: &Grid, net: &Network, layout: &Layout, out: &Outcome) -> PowerFlow {
         let b = &net.bases;
         let v = &out.v_pu;
         let n = net.n_bus();
-        // Power each bus pushes into the lines: P_calc = V · (G·V) (eq. 7).
-        let p_calc: Vec<f64> = (0..n)
-            .map(|i| v[i] * (0..n).map(|j| net.g[(i, j)] * v[j]).sum::<f64>())
-            .collect();
+        // Power each bus pushes into the lines: P_calc = V · (G·V) (eq. 7), branch form.
+        let (mut cur, mut size) = (vec![0.0; n], vec![0.0; n]);
+        net.g.current_into(v, &mut cur, &mut size);
+        let p_calc: Vec<f64> = (0..n).map(|i| v[i] * cur[i]).collect();
         // External injections: scheduled, except the slack of a group, which balances it.
         let mut p_ext: Vec<f64> = (0..n).map(|i| net.buses[i].scheduled(v[i]).0).collect();
-        for g in &layout.groups {
+        for (gi, g) in layout.groups.iter().enumerate() {
             if g.fixed_v_pu.is_some() {
                 let r = g.root.0;
-                p_ext[r] = g.members.iter().map(|m| p_calc[m.0]).sum::<f64>()
-                    - g.members
+                let members = layout.members(gi);
+                p_ext[r] = members.iter().map(|m| p_calc[m.0]).sum::<f64>()
+                    - members
                         .iter()
                         .filter(|m| m.0 != r)
                         .map(|m| p_ext[m.0])
                         .sum::<f64>();
+            }
+        }
+        // Power each bus receives from its PFCs, summed over the subtree hanging below it: what
+        // flows through the tie to its parent (children after parents in `order`, so reversed).
+        let mut through: Vec<f64> = (0..n).map(|c| p_calc[c] - p_ext[c]).collect();
+        for &c in layout.order.iter().rev() {
+            if let Some(t) = layout.parent[c.0] {
+                through[t.parent.0] += through[c.0];
             }
         }
         let buses = grid
@@ -215,20 +284,12 @@ impl PowerFlow {
             .map(|(e, (pfc, p))| {
                 let (vi, vo) = (v[p.input.0], v[p.output.0]);
                 let nh = out.n_h[e];
-                // Device power input → output: what the side away from the group root draws from it.
-                let side_excess = |sign: f64| -> f64 {
-                    (0..n)
-                        .filter(|&c| layout.path[c].iter().any(|&(pe, s)| pe.0 == e && s == sign))
-                        .map(|c| p_calc[c] - p_ext[c])
-                        .sum()
-                };
-                let root_on_input_side = layout.path[p.output.0]
-                    .iter()
-                    .any(|&(pe, s)| pe.0 == e && s > 0.0);
-                let p_in_to_out = if root_on_input_side {
-                    side_excess(1.0)
+                // Device power input → output: what the side away from the group root draws.
+                let far = layout.far_terminal(net, PfcIx(e));
+                let p_in_to_out = if far == p.output {
+                    through[p.output.0]
                 } else {
-                    -side_excess(-1.0)
+                    -through[p.input.0]
                 };
                 let p_through = -p_in_to_out;
                 let converter_pu = (nh / (1.0 + nh) * p_in_to_out).abs();
@@ -295,7 +356,7 @@ fn describe_unknown(grid: &Grid, layout: &Layout, column: usize) -> String {
 }
 
 /// Turns a failed outcome into a [`SolveError`] naming elements by id.
-pub(crate) fn solve_error(grid: &Grid, layout: &Layout, out: &Outcome) -> Option<SolveError> {
+pub(crate) fn solve_error(grid: &Grid, net: &Network, layout: &Layout, out: &Outcome) -> Option<SolveError> {
     let max_mismatch_pu = out.max_mismatch_pu();
     Some(match &out.termination {
         Termination::Converged => return None,
@@ -315,12 +376,16 @@ pub(crate) fn solve_error(grid: &Grid, layout: &Layout, out: &Outcome) -> Option
             let reason = match *reason {
                 Divergence::NonFiniteMismatch => "the mismatch is not finite".to_string(),
                 Divergence::Voltage { bus, value } => {
-                    format!("voltage of bus \"{}\" became {value}", grid.buses()[bus.0].id)
+                    format!("voltage of bus \"{}\" became {value:e}", grid.buses()[bus.0].id)
                 }
                 Divergence::Ratio { pfc, value } => format!(
-                    "n_h of pfc \"{}\" became {value} (1 + n_h must be positive)",
+                    "n_h of pfc \"{}\" became {value:e} (1 + n_h must be positive)",
                     grid.pfcs()[pfc.0].id
                 ),
+                Divergence::NoDescent => {
+                    "no step along the Newton direction (down to 1/4096 of it) reduces the mismatch"
+                        .to_string()
+                }
             };
             SolveError::Diverged {
                 iteration: out.iterations,
@@ -333,6 +398,22 @@ pub(crate) fn solve_error(grid: &Grid, layout: &Layout, out: &Outcome) -> Option
             unknown: describe_unknown(grid, layout, *column),
             max_mismatch_pu,
         },
+        Termination::IllConditioned { line, floor_pu, .. } => {
+            let (element, r_pu) = match line {
+                Some(l) => (
+                    format!("line \"{}\"", grid.lines()[l.0].id),
+                    1.0 / net.lines[l.0].g_series_pu,
+                ),
+                None => ("an equation".to_string(), f64::NAN),
+            };
+            SolveError::IllConditioned {
+                iterations: out.iterations,
+                element,
+                r_pu,
+                floor_pu: *floor_pu,
+                max_mismatch_pu,
+            }
+        }
         Termination::TargetOutOfReach { pfc } => {
             let p = &grid.pfcs()[pfc.0];
             SolveError::TargetOutOfReach {
@@ -362,9 +443,13 @@ pub fn solve(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow, SolveErro
     let net = Network::from_grid(grid);
     let problem = Problem::new(&net);
     let out = problem.solve(options);
-    match solve_error(grid, problem.layout(), &out) {
-        Some(e) => Err(e),
-        None => Ok(PowerFlow::from_outcome(grid, &net, problem.layout(), &out)),
+    if let Some(e) = solve_error(grid, &net, problem.layout(), &out) {
+        return Err(e);
+    }
+    let pf = PowerFlow::from_outcome(grid, &net, problem.layout(), &out);
+    match pf.first_non_finite() {
+        Some((element, quantity)) => Err(SolveError::NonFiniteResult { element, quantity }),
+        None => Ok(pf),
     }
 }
 

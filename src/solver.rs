@@ -7,7 +7,8 @@
 //! From `x` the solver forms the ratios `n_e`, all bus voltages `V_b = V_root · m_b(n)` and
 //!
 //! ```text
-//! P_b = V_b · Σ_j G_bj · V_j                                         (eq. 7)
+//! I_b = Σ_j G_bj V_j = Σ_{j≠b} g_bj (V_b − V_j) + g_s,b V_b          (eq. 5, branch form)
+//! P_b = V_b · I_b                                                    (eq. 7)
 //! F_group = Σ_{b ∈ group} (P_b − P_b^sched(V_b))                     (eqs. 10, 17)
 //! F_pfc   = −[V_a·(V_a − V_o)·g + V_a²·g_sh/2] − P*                  (eqs. 16, 20, 23)
 //! ```
@@ -17,7 +18,7 @@
 //! chain rule `J = (∂F/∂V) · (∂V/∂x)` with
 //!
 //! ```text
-//! ∂P_b/∂V_c      = δ_bc · Σ_j G_bj V_j + V_b · G_bc                  (eq. 14, up to sign)
+//! ∂P_b/∂V_c      = δ_bc · I_b + V_b · G_bc                           (eq. 14, up to sign)
 //! ∂V_c/∂V_root   = m_c                   (c in the root's group, else 0)
 //! ∂V_c/∂n_e      = ±V_c / (1 + n_e)      (e on the path to c, +1 from input to output)   (eqs. 21–22)
 //! ∂F_pfc/∂V_a    = −(2·V_a·(g + g_sh/2) − V_o·g),   ∂F_pfc/∂V_o = V_a·g
@@ -25,33 +26,79 @@
 //!
 //! The paper's eq. 22 is the special case of one PFC whose input is the line end:
 //! `∂V_i/∂n_H = −V_k / (1 + n_H)²`. Each step solves `J · Δx = −F` (eq. 12) and sets
-//! `x ← x + Δx` (eq. 11). The paper writes `J = −∂P/∂V` (eq. 13) together with `ΔP = P* − P`
-//! (eq. 10), whose product steps the wrong way, and `ΔP_ij = P_ij − P*` (eq. 20); we use the
-//! consistent pair `F = P − P*`, `J = ∂F/∂x`, which gives the same iterates as a correct reading.
+//! `x ← x + α·Δx` (eq. 11, with `α = 1` unless the line search below damps it). The paper writes
+//! `J = −∂P/∂V` (eq. 13) together with `ΔP = P* − P` (eq. 10), whose product steps the wrong way,
+//! and `ΔP_ij = P_ij − P*` (eq. 20); we use the consistent pair `F = P − P*`, `J = ∂F/∂x`, which
+//! gives the same iterates as a correct reading.
 //!
-//! # Termination
+//! # Sparsity
 //!
-//! Converged when the largest `|F|` (pu power) is below [`SolveOptions::tolerance_pu`] at a flat
-//! start (`V = 1` pu, `n_H` as given). The [`Outcome`] keeps the stop reason, the last state and
-//! the mismatch history, whatever the reason.
+//! Every entry of `J` is a sum of the terms above, enumerated in a fixed order by
+//! [`Problem::assemble`]: for a balance row, one term per stored entry `G_bc` of each member `b`
+//! (plus one per ratio unknown on `c`'s path), for a control row four. The sparsity pattern
+//! ([`CscPattern`]) and the position of every term in its value array are computed once per
+//! problem; each iteration refills the values in O(nnz) and refactors them numerically. Nothing is
+//! stored n × n: G is sparse ([`crate::network::Conductance`]), and the dense LU
+//! ([`DenseLu`]) is used only for small systems ([`SolverKind::Auto`]).
+//!
+//! # Start, damping, termination
+//!
+//! - **Start**: every group root starts at the voltage set-point of its island (its slack's `v_pu`,
+//!   or the mean `v_set_pu` of its droop buses), every ratio at its initial value. If the Jacobian is
+//!   singular at the start and there are ratio unknowns, the ratios are moved by a deterministic
+//!   0.01–0.04 and the iteration restarts once (a symmetric start can be exactly singular).
+//! - **Damping**: a step that leaves the domain (`V ≤ 0`, `1 + n ≤ 0`, non-finite) or does not reduce
+//!   `‖F‖₂` is halved, up to 12 times (backtracking line search on the mismatch).
+//! - **Convergence**: every equation's `|F_r|` below [`SolveOptions::tolerance_pu`], or below its
+//!   round-off floor `2ε · Σ|terms|` where that floor is itself at most [`ROUNDOFF_FLOOR_MAX_PU`]
+//!   (1e-8 pu). A floor above that — a line so short that double precision cannot resolve its
+//!   current — ends in [`Termination::IllConditioned`], naming the line.
+//!
+//! The [`Outcome`] keeps the stop reason, the last state and the mismatch history, whatever the
+//! reason.
 
 use nalgebra::DMatrix;
 
-use crate::linalg::{DenseLu, LinearSolver};
-use crate::network::{BusIx, Network, PfcIx, PuPfcControl};
+use crate::linalg::{CscPattern, DenseLu, LinearSolver, SparseLu};
+use crate::network::{BusIx, LineIx, Network, PfcIx, PuBus, PuPfcControl};
 use crate::pfc::{Equation, Layout, Unknown};
+
+/// Which factorization solves the Newton step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SolverKind {
+    /// Dense LU up to [`DENSE_MAX_UNKNOWNS`] unknowns, sparse LU above (measured crossover).
+    #[default]
+    Auto,
+    /// Dense LU with partial pivoting (O(m²) memory, O(m³) time).
+    Dense,
+    /// faer's sparse LU with a fill-reducing ordering, analyzed once per problem.
+    Sparse,
+}
+
+/// Largest number of unknowns for which [`SolverKind::Auto`] picks the dense LU.
+pub const DENSE_MAX_UNKNOWNS: usize = 48;
+
+/// Largest round-off floor (pu) below which a mismatch counts as converged although above the
+/// tolerance: a floor above this means the equation cannot be checked to engineering precision.
+pub const ROUNDOFF_FLOOR_MAX_PU: f64 = 1e-8;
+
+/// Step halvings of the line search before it gives up.
+const MAX_HALVINGS: usize = 12;
 
 /// Solver settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolveOptions {
     /// Converged when every equation's mismatch is below this, pu power. Default 1e-10.
     ///
-    /// An equation whose mismatch is below its own round-off floor (64 ε times the size of the
-    /// terms it sums) also counts as converged: with very small resistances (large conductances)
-    /// a fixed tolerance can be below what double precision can resolve.
+    /// An equation whose mismatch is below its own round-off floor (2 ε times the size of the
+    /// terms it sums) also counts as converged, provided that floor is at most
+    /// [`ROUNDOFF_FLOOR_MAX_PU`]: with very small resistances (large conductances) a fixed
+    /// tolerance can be below what double precision can resolve.
     pub tolerance_pu: f64,
     /// Newton iterations allowed. Default 20.
     pub max_iterations: usize,
+    /// Factorization. Default [`SolverKind::Auto`].
+    pub solver: SolverKind,
 }
 
 impl Default for SolveOptions {
@@ -59,6 +106,7 @@ impl Default for SolveOptions {
         SolveOptions {
             tolerance_pu: 1e-10,
             max_iterations: 20,
+            solver: SolverKind::Auto,
         }
     }
 }
@@ -86,6 +134,19 @@ pub enum Termination {
         /// The PFC.
         pfc: PfcIx,
     },
+    /// An equation could not be brought below the tolerance because its round-off floor is above
+    /// [`ROUNDOFF_FLOOR_MAX_PU`]: the line named has so small a resistance, next to the grid's other
+    /// lines, that double precision cannot resolve its current.
+    IllConditioned {
+        /// The equation (row).
+        row: usize,
+        /// The line with the largest conductance in that equation.
+        line: Option<LineIx>,
+        /// The equation's round-off floor, pu.
+        floor_pu: f64,
+        /// Its mismatch, pu.
+        mismatch_pu: f64,
+    },
 }
 
 /// How an iterate left the domain of the power flow equations.
@@ -107,6 +168,8 @@ pub enum Divergence {
         /// Its value.
         value: f64,
     },
+    /// No step along the Newton direction, down to 2⁻¹² of it, reduced the mismatch.
+    NoDescent,
 }
 
 /// The result of a Newton run: stop reason, last state and history.
@@ -124,6 +187,10 @@ pub struct Outcome {
     pub v_pu: Vec<f64>,
     /// All PFC ratios at the last iterate, by PFC index.
     pub n_h: Vec<f64>,
+    /// Row of the largest mismatch at the last iterate (see [`Layout::equations`]).
+    pub worst_row: Option<usize>,
+    /// Restarts from a moved ratio start after a singular start (0 or 1).
+    pub restarts: usize,
 }
 
 impl Outcome {
@@ -136,11 +203,20 @@ impl Outcome {
     pub fn converged(&self) -> bool {
         self.termination == Termination::Converged
     }
-}
 
-/// Multiple of machine epsilon below which a mismatch, relative to the size of its terms, is
-/// round-off (see [`SolveOptions::tolerance_pu`]).
-const ROUNDOFF: f64 = 64.0 * f64::EPSILON;
+    fn empty() -> Outcome {
+        Outcome {
+            termination: Termination::MaxIterations,
+            iterations: 0,
+            mismatch_history: Vec::new(),
+            x: Vec::new(),
+            v_pu: Vec::new(),
+            n_h: Vec::new(),
+            worst_row: None,
+            restarts: 0,
+        }
+    }
+}
 
 /// `x` does not have one entry per unknown.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -152,17 +228,81 @@ pub struct DimensionMismatch {
     pub got: usize,
 }
 
-/// Scratch space for one problem size; reused across iterations so that the loop does not allocate.
-#[derive(Debug, Clone)]
-struct Workspace {
+/// The state derived from an unknown vector: ratios, voltages, currents.
+#[derive(Debug, Clone, Default)]
+struct State {
+    /// `n_e` of every PFC.
     n_h: Vec<f64>,
-    v: Vec<f64>,
+    /// `1 + n_e`.
+    t: Vec<f64>,
+    /// `m_b`: `V_b / V_root`.
     m: Vec<f64>,
-    gv: Vec<f64>,
+    /// `V_b`.
+    v: Vec<f64>,
+    /// `I_b = (G·V)_b`.
+    cur: Vec<f64>,
+    /// `Σ_j g_bj (|V_b| + |V_j|)`, for the round-off floor.
+    size: Vec<f64>,
+    /// `F_r`.
     f: Vec<f64>,
-    arow: Vec<f64>,
-    j: DMatrix<f64>,
-    lu: DenseLu,
+    /// Round-off floor of each row.
+    floor: Vec<f64>,
+}
+
+/// What a residual evaluation found.
+#[derive(Debug, Clone, Copy)]
+struct Residual {
+    /// Largest `|F_r|` (NaN if any is NaN).
+    worst: f64,
+    /// Its row.
+    worst_row: Option<usize>,
+    /// `Σ F_r²`.
+    merit: f64,
+    /// Every row converged.
+    converged: bool,
+}
+
+/// The factorization behind a [`Workspace`].
+#[derive(Debug)]
+enum Factorization {
+    Dense(DenseLu),
+    Sparse(Box<SparseLu>),
+}
+
+impl Factorization {
+    fn solver(&mut self) -> &mut dyn LinearSolver {
+        match self {
+            Factorization::Dense(d) => d,
+            Factorization::Sparse(s) => s.as_mut(),
+        }
+    }
+}
+
+/// Scratch space and factorization of one [`Problem`], reused across iterations and across solves
+/// (the symbolic analysis of the sparse LU is done once, when the workspace is made). A solve with
+/// a workspace does not allocate, except to grow the mismatch history.
+#[derive(Debug)]
+pub struct Workspace {
+    state: State,
+    values: Vec<f64>,
+    dx: Vec<f64>,
+    x: Vec<f64>,
+    x_try: Vec<f64>,
+    factorization: Factorization,
+    analyzed: bool,
+    outcome: Outcome,
+}
+
+impl Workspace {
+    /// The outcome of the last solve made with this workspace.
+    pub fn outcome(&self) -> &Outcome {
+        &self.outcome
+    }
+
+    /// True when the sparse LU is in use.
+    pub fn is_sparse(&self) -> bool {
+        matches!(self.factorization, Factorization::Sparse(_))
+    }
 }
 
 /// The power flow problem of one network: residual and analytic Jacobian over the unknowns.
@@ -170,20 +310,109 @@ struct Workspace {
 pub struct Problem<'a> {
     net: &'a Network,
     layout: Layout,
-    /// `Σ_j |G_bj|` per bus, for the round-off floor of the mismatch.
-    row_abs: Vec<f64>,
+    pattern: CscPattern,
+    /// Position in the value array of every term of [`Self::assemble`], in its order.
+    slots: Vec<usize>,
+    /// Start voltage of each group root.
+    v_start: Vec<f64>,
+    /// Lines at each bus: `line_at[line_ptr[b]..line_ptr[b + 1]]`.
+    line_ptr: Vec<usize>,
+    line_at: Vec<LineIx>,
 }
 
 impl<'a> Problem<'a> {
-    /// Lays out the unknowns and equations of `net`.
+    /// Lays out the unknowns and equations of `net`, the Jacobian's sparsity pattern and the start.
+    /// O(N + lines + PFC path lengths), plus a sort of the Jacobian's terms.
     pub fn new(net: &'a Network) -> Self {
-        Problem {
-            net,
-            layout: Layout::new(net),
-            row_abs: (0..net.n_bus())
-                .map(|b| net.g.column(b).iter().map(|x| x.abs()).sum())
-                .collect(),
+        let layout = Layout::new(net);
+        let n = net.n_bus();
+        let mut line_ptr = vec![0usize; n + 1];
+        for l in &net.lines {
+            line_ptr[l.from.0 + 1] += 1;
+            line_ptr[l.to.0 + 1] += 1;
         }
+        for b in 0..n {
+            line_ptr[b + 1] += line_ptr[b];
+        }
+        let mut fill = line_ptr.clone();
+        let mut line_at = vec![LineIx(0); line_ptr[n]];
+        for (k, l) in net.lines.iter().enumerate() {
+            for b in [l.from.0, l.to.0] {
+                line_at[fill[b]] = LineIx(k);
+                fill[b] += 1;
+            }
+        }
+        let mut problem = Problem {
+            net,
+            layout,
+            pattern: CscPattern::default(),
+            slots: Vec::new(),
+            v_start: Vec::new(),
+            line_ptr,
+            line_at,
+        };
+        problem.v_start = problem.start_voltages();
+        // The pattern: enumerate the terms once at the start state.
+        let mut st = State::default();
+        problem.alloc_state(&mut st);
+        let x0 = problem.initial_guess();
+        problem.state(&x0, &mut st);
+        let mut pairs = Vec::new();
+        problem.assemble(&st, &mut |r, c, _| pairs.push((r, c)));
+        let (pattern, slots) = CscPattern::from_pairs(problem.dim(), &pairs);
+        problem.pattern = pattern;
+        problem.slots = slots;
+        problem
+    }
+
+    /// The voltage each group root starts from: the set-point of its island (lines and PFCs
+    /// together), i.e. its slack's `v_pu`, or else the mean `v_set_pu` of its droop buses.
+    fn start_voltages(&self) -> Vec<f64> {
+        let net = self.net;
+        let n = net.n_bus();
+        // Union-find over lines and PFCs, with path halving.
+        let mut up: Vec<usize> = (0..n).collect();
+        fn find(up: &mut [usize], mut a: usize) -> usize {
+            while up[a] != a {
+                up[a] = up[up[a]];
+                a = up[a];
+            }
+            a
+        }
+        let ends = net
+            .lines
+            .iter()
+            .map(|l| (l.from.0, l.to.0))
+            .chain(net.pfcs.iter().map(|p| (p.input.0, p.output.0)));
+        for (a, b) in ends {
+            let (ra, rb) = (find(&mut up, a), find(&mut up, b));
+            up[ra] = rb;
+        }
+        // Per island: the first slack's voltage, or the sum and count of droop set-points.
+        let mut slack: Vec<Option<f64>> = vec![None; n];
+        let mut droop = vec![(0.0, 0usize); n];
+        for (b, bus) in net.buses.iter().enumerate() {
+            let r = find(&mut up, b);
+            match *bus {
+                PuBus::Slack { v_pu } => {
+                    slack[r].get_or_insert(v_pu);
+                }
+                PuBus::Droop { v_set_pu, .. } => {
+                    droop[r].0 += v_set_pu;
+                    droop[r].1 += 1;
+                }
+                PuBus::P { .. } => {}
+            }
+        }
+        self.layout
+            .groups
+            .iter()
+            .map(|g| {
+                let r = find(&mut up, g.root.0);
+                let (sum, count) = droop[r];
+                slack[r].unwrap_or(if count > 0 { sum / count as f64 } else { 1.0 })
+            })
+            .collect()
     }
 
     /// The layout (unknowns, equations, groups).
@@ -201,13 +430,23 @@ impl<'a> Problem<'a> {
         self.layout.dim()
     }
 
-    /// Flat start: every root voltage 1 pu, every ratio at its initial value.
+    /// The Jacobian's sparsity pattern (compressed sparse columns).
+    pub fn pattern(&self) -> &CscPattern {
+        &self.pattern
+    }
+
+    /// The lines at bus `b`.
+    pub fn lines_at(&self, b: BusIx) -> &[LineIx] {
+        &self.line_at[self.line_ptr[b.0]..self.line_ptr[b.0 + 1]]
+    }
+
+    /// Start: every root voltage at its island's set-point, every ratio at its initial value.
     pub fn initial_guess(&self) -> Vec<f64> {
         self.layout
             .unknowns
             .iter()
             .map(|u| match *u {
-                Unknown::Voltage(_) => 1.0,
+                Unknown::Voltage(b) => self.v_start[self.layout.group_of[b.0]],
                 Unknown::Ratio(e) => match self.net.pfcs[e.0].control {
                     PuPfcControl::Power { n_h_initial, .. } => n_h_initial,
                     _ => 0.0,
@@ -216,152 +455,205 @@ impl<'a> Problem<'a> {
             .collect()
     }
 
-    /// A fresh workspace for this problem.
-    fn workspace(&self) -> Workspace {
-        let (n, m) = (self.net.n_bus(), self.dim());
+    /// A workspace for this problem, with the factorization `kind` resolves to.
+    pub fn workspace(&self, kind: SolverKind) -> Workspace {
+        let sparse = match kind {
+            SolverKind::Auto => self.dim() > DENSE_MAX_UNKNOWNS,
+            SolverKind::Dense => false,
+            SolverKind::Sparse => true,
+        };
+        let mut state = State::default();
+        self.alloc_state(&mut state);
+        let m = self.dim();
         Workspace {
-            n_h: vec![0.0; self.net.pfcs.len()],
-            v: vec![0.0; n],
-            m: vec![0.0; n],
-            gv: vec![0.0; n],
-            f: vec![0.0; m],
-            arow: vec![0.0; n],
-            j: DMatrix::zeros(m, m),
-            lu: DenseLu::default(),
+            state,
+            values: vec![0.0; self.pattern.nnz()],
+            dx: vec![0.0; m],
+            x: vec![0.0; m],
+            x_try: vec![0.0; m],
+            factorization: if sparse {
+                Factorization::Sparse(Box::default())
+            } else {
+                Factorization::Dense(DenseLu::default())
+            },
+            analyzed: false,
+            outcome: Outcome::empty(),
         }
     }
 
-    /// Ratios and voltages of all elements at `x` (into `ws.n_h`, `ws.m`, `ws.v`), then `G·V`.
-    fn state(&self, x: &[f64], ws: &mut Workspace) {
+    fn alloc_state(&self, st: &mut State) {
+        let (n, e, m) = (self.net.n_bus(), self.net.pfcs.len(), self.dim());
+        st.n_h = vec![0.0; e];
+        st.t = vec![1.0; e];
+        st.m = vec![1.0; n];
+        st.v = vec![1.0; n];
+        st.cur = vec![0.0; n];
+        st.size = vec![0.0; n];
+        st.f = vec![0.0; m];
+        st.floor = vec![0.0; m];
+    }
+
+    /// Ratios and voltages of all elements at `x`, then `I = G·V` in branch form.
+    fn state(&self, x: &[f64], st: &mut State) {
         for (e, p) in self.net.pfcs.iter().enumerate() {
-            ws.n_h[e] = match p.control {
+            let n = match p.control {
                 PuPfcControl::Blocked => 0.0,
                 PuPfcControl::Fixed { n_h } => n_h,
                 PuPfcControl::Power { .. } => self.layout.ratio_unknown[e].map_or(0.0, |j| x[j]),
             };
+            st.n_h[e] = n;
+            st.t[e] = 1.0 + n;
         }
         for g in &self.layout.groups {
             let v_root = g
                 .fixed_v_pu
                 .unwrap_or_else(|| g.voltage_unknown.map_or(1.0, |j| x[j]));
-            for &b in &g.members {
-                let m = self.layout.path[b.0].iter().fold(1.0, |acc, &(e, s)| {
-                    let t = 1.0 + ws.n_h[e.0];
-                    if s > 0.0 {
-                        acc * t
-                    } else {
-                        acc / t
+            for &b in &self.layout.order[g.start..g.end] {
+                // Parents come first: V_b = V_parent · (1 + n)^(±1).
+                let m = match self.layout.parent[b.0] {
+                    None => 1.0,
+                    Some(t) => {
+                        let tp = st.t[t.pfc.0];
+                        if t.exponent > 0.0 {
+                            st.m[t.parent.0] * tp
+                        } else {
+                            st.m[t.parent.0] / tp
+                        }
                     }
-                });
-                ws.m[b.0] = m;
-                ws.v[b.0] = v_root * m;
+                };
+                st.m[b.0] = m;
+                st.v[b.0] = v_root * m;
             }
         }
-        // G·V, column by column (G is stored column-major).
-        ws.gv.iter_mut().for_each(|x| *x = 0.0);
-        for (c, &vc) in ws.v.iter().enumerate() {
-            if vc != 0.0 {
-                for (r, &grc) in self.net.g.column(c).iter().enumerate() {
-                    ws.gv[r] += grc * vc;
-                }
+        self.net.g.current_into(&st.v, &mut st.cur, &mut st.size);
+    }
+
+    /// The measuring end, other end and target of a control row.
+    fn control(&self, e: PfcIx) -> (usize, usize, usize, f64) {
+        match self.net.pfcs[e.0].control {
+            PuPfcControl::Power {
+                line, at, target_pu, ..
+            } => {
+                let l = &self.net.lines[line.0];
+                let o = if l.from == at { l.to.0 } else { l.from.0 };
+                (line.0, at.0, o, target_pu)
             }
+            _ => unreachable!("control equations exist only for PFCs in power mode"),
         }
     }
 
-    /// Residual at `x` into `ws.f`. Requires [`Self::state`]. Returns the largest `|F_r|` and
-    /// whether every equation is converged: `|F_r| ≤ max(tol, ROUNDOFF · scale_r)`, where
-    /// `scale_r` bounds the magnitude of the terms that make up `F_r`: `Σ |V_b|·Σ_j |G_bj|·|V|_max
-    /// plus |P_sched|` for a balance, `|V_a|·(|V_a| + |V_o|)·g + g_sh·V_a²/2 + |P*|` for a control
-    /// row. Below that floor a mismatch is round-off, which very small resistances (large `G`)
-    /// push above a fixed tolerance.
-    fn residual_from_state(&self, ws: &mut Workspace, tol: f64) -> (f64, bool) {
-        let mut worst = 0.0_f64;
-        let mut converged = true;
-        let v_max = ws.v.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    /// Residual and round-off floor of every row into `st.f`, `st.floor`. Requires `state`.
+    ///
+    /// Row `r` is converged when `|F_r| ≤ tol`, or when `|F_r| ≤ floor_r ≤ 1e-8` pu, with
+    /// `floor_r = 2ε · Σ|terms|`: `Σ_b (|V_b|·Σ_j g_bj(|V_b| + |V_j|) + g_s,b·V_b² + |P_b^sched|)`
+    /// for a balance, `|V_a|·(|V_a| + |V_o|)·g + g_sh·V_a²/2 + |P*|` for a control row. The branch
+    /// form of the current makes that the real resolution: each voltage difference is exact to one
+    /// unit in the last place.
+    fn evaluate(&self, st: &mut State, tol: f64) -> Residual {
+        let eps2 = 2.0 * f64::EPSILON;
+        let mut res = Residual {
+            worst: 0.0,
+            worst_row: None,
+            merit: 0.0,
+            converged: true,
+        };
+        let mut nan = false;
         for (r, eq) in self.layout.equations.iter().enumerate() {
             let (f, scale) = match *eq {
                 Equation::Balance(gi) => {
-                    self.layout.groups[gi]
-                        .members
-                        .iter()
-                        .fold((0.0, 0.0), |(f, scale), &b| {
-                            let (v, sched) = (ws.v[b.0], self.net.buses[b.0].scheduled(ws.v[b.0]).0);
-                            (
-                                f + v * ws.gv[b.0] - sched,
-                                scale + v.abs() * self.row_abs[b.0] * v_max + sched.abs(),
-                            )
-                        })
+                    let (mut f, mut scale) = (0.0, 0.0);
+                    for &b in self.layout.members(gi) {
+                        let v = st.v[b.0];
+                        let sched = self.net.buses[b.0].scheduled(v).0;
+                        f += v * st.cur[b.0] - sched;
+                        scale += v.abs() * st.size[b.0] + self.net.g.shunt(b.0) * v * v + sched.abs();
+                    }
+                    (f, scale)
                 }
                 Equation::Control(e) => {
-                    let (line, at, target) = self.control(e);
+                    let (line, a, o, target) = self.control(e);
                     let l = &self.net.lines[line];
-                    let o = if l.from.0 == at { l.to.0 } else { l.from.0 };
-                    let (va, vo) = (ws.v[at], ws.v[o]);
+                    let (va, vo) = (st.v[a], st.v[o]);
                     let scale = va.abs() * (va.abs() + vo.abs()) * l.g_series_pu
                         + 0.5 * l.g_shunt_pu * va * va
                         + target.abs();
                     (-l.p_into(va, vo) - target, scale)
                 }
             };
-            ws.f[r] = f;
-            worst = if f.is_nan() { f64::NAN } else { worst.max(f.abs()) };
-            converged &= f.abs() <= tol.max(ROUNDOFF * scale);
+            let floor = eps2 * scale;
+            st.f[r] = f;
+            st.floor[r] = floor;
+            let af = f.abs();
+            if f.is_nan() {
+                nan = true;
+                res.worst_row = Some(r);
+            } else if !nan && (af > res.worst || res.worst_row.is_none()) {
+                res.worst = af;
+                res.worst_row = Some(r);
+            }
+            res.merit += f * f;
+            res.converged &= af <= tol || (af <= floor && floor <= ROUNDOFF_FLOOR_MAX_PU);
         }
-        (worst, converged && !worst.is_nan())
+        if nan {
+            res.worst = f64::NAN;
+            res.converged = false;
+        }
+        res
     }
 
-    fn control(&self, e: PfcIx) -> (usize, usize, f64) {
-        match self.net.pfcs[e.0].control {
-            PuPfcControl::Power {
-                line, at, target_pu, ..
-            } => (line.0, at.0, target_pu),
-            _ => unreachable!("control equations exist only for PFCs in power mode"),
-        }
-    }
-
-    /// Jacobian `∂F/∂x` into `ws.j`. Requires [`Self::state`].
-    fn jacobian_from_state(&self, ws: &mut Workspace) {
-        let g = &self.net.g;
-        ws.j.fill(0.0);
+    /// Enumerates every term of the Jacobian at the state `st` as `(row, column, value)`, in a
+    /// fixed order that does not depend on the values (see the module header).
+    fn assemble(&self, st: &State, sink: &mut impl FnMut(usize, usize, f64)) {
+        // ∂F_r/∂V_c = a, spread over the unknowns V_c depends on.
+        let voltage = |sink: &mut dyn FnMut(usize, usize, f64), r: usize, c: usize, a: f64| {
+            if let Some(j) = self.layout.groups[self.layout.group_of[c]].voltage_unknown {
+                sink(r, j, a * st.m[c]);
+            }
+            for rp in self.layout.ratios_on_path(BusIx(c)) {
+                sink(r, rp.column, a * rp.exponent * st.v[c] / st.t[rp.pfc.0]);
+            }
+        };
         for (r, eq) in self.layout.equations.iter().enumerate() {
-            // ∂F_r/∂V_c for every bus c.
-            ws.arow.iter_mut().for_each(|a| *a = 0.0);
             match *eq {
                 Equation::Balance(gi) => {
-                    for &b in &self.layout.groups[gi].members {
-                        let vb = ws.v[b.0];
-                        // G is symmetric: row b of G is column b.
-                        for (c, &gbc) in g.column(b.0).iter().enumerate() {
-                            ws.arow[c] += vb * gbc;
+                    for &b in self.layout.members(gi) {
+                        let vb = st.v[b.0];
+                        let (cols, vals) = self.net.g.row(b.0);
+                        let d = self.net.g.diag_position(b.0);
+                        for (k, (&c, &gbc)) in cols.iter().zip(vals).enumerate() {
+                            let mut a = vb * gbc;
+                            if k == d {
+                                a += st.cur[b.0] - self.net.buses[b.0].scheduled(vb).1;
+                            }
+                            voltage(sink, r, c, a);
                         }
-                        ws.arow[b.0] += ws.gv[b.0] - self.net.buses[b.0].scheduled(vb).1;
                     }
                 }
                 Equation::Control(e) => {
-                    let (line, at, _) = self.control(e);
+                    let (line, a, o, _) = self.control(e);
                     let l = &self.net.lines[line];
-                    let o = if l.from.0 == at { l.to.0 } else { l.from.0 };
-                    let (va, vo) = (ws.v[at], ws.v[o]);
-                    ws.arow[at] -= 2.0 * va * (l.g_series_pu + 0.5 * l.g_shunt_pu) - vo * l.g_series_pu;
-                    ws.arow[o] += va * l.g_series_pu;
-                }
-            }
-            // Chain rule through V_c = V_root · m_c(n).
-            for c in 0..self.net.n_bus() {
-                let a = ws.arow[c];
-                if a == 0.0 {
-                    continue;
-                }
-                if let Some(j) = self.layout.groups[self.layout.group_of[c]].voltage_unknown {
-                    ws.j[(r, j)] += a * ws.m[c];
-                }
-                for &(e, s) in &self.layout.path[c] {
-                    if let Some(j) = self.layout.ratio_unknown[e.0] {
-                        ws.j[(r, j)] += a * s * ws.v[c] / (1.0 + ws.n_h[e.0]);
-                    }
+                    let (va, vo) = (st.v[a], st.v[o]);
+                    voltage(
+                        sink,
+                        r,
+                        a,
+                        -(2.0 * va * (l.g_series_pu + 0.5 * l.g_shunt_pu) - vo * l.g_series_pu),
+                    );
+                    voltage(sink, r, o, va * l.g_series_pu);
                 }
             }
         }
+    }
+
+    /// Refills `values` (pattern order) with the Jacobian at `st`: O(terms).
+    fn jacobian_values(&self, st: &State, values: &mut [f64]) {
+        values.iter_mut().for_each(|v| *v = 0.0);
+        let mut k = 0;
+        let slots = &self.slots;
+        self.assemble(st, &mut |_, _, a| {
+            values[slots[k]] += a;
+            k += 1;
+        });
     }
 
     fn check_dim(&self, x: &[f64]) -> Result<(), DimensionMismatch> {
@@ -378,73 +670,228 @@ impl<'a> Problem<'a> {
     /// The residual `F(x)` (allocates; for tests and inspection).
     pub fn residual(&self, x: &[f64]) -> Result<Vec<f64>, DimensionMismatch> {
         self.check_dim(x)?;
-        let mut ws = self.workspace();
-        self.state(x, &mut ws);
-        self.residual_from_state(&mut ws, 0.0);
-        Ok(ws.f)
+        let mut st = State::default();
+        self.alloc_state(&mut st);
+        self.state(x, &mut st);
+        self.evaluate(&mut st, 0.0);
+        Ok(st.f)
     }
 
-    /// The analytic Jacobian `∂F/∂x` at `x` (allocates; for tests and inspection).
+    /// The analytic Jacobian `∂F/∂x` at `x`, dense (allocates O(m²); for tests and inspection).
     pub fn jacobian(&self, x: &[f64]) -> Result<DMatrix<f64>, DimensionMismatch> {
         self.check_dim(x)?;
-        let mut ws = self.workspace();
-        self.state(x, &mut ws);
-        self.jacobian_from_state(&mut ws);
-        Ok(ws.j)
+        let mut st = State::default();
+        self.alloc_state(&mut st);
+        self.state(x, &mut st);
+        let m = self.dim();
+        let mut j = DMatrix::zeros(m, m);
+        self.assemble(&st, &mut |r, c, a| j[(r, c)] += a);
+        Ok(j)
     }
 
-    /// Runs Newton–Raphson from the flat start.
+    /// Runs Newton–Raphson from the start of [`Self::initial_guess`] (allocates a workspace).
     pub fn solve(&self, options: &SolveOptions) -> Outcome {
-        let mut ws = self.workspace();
-        let x = self.initial_guess();
-        self.solve_from(x, options, &mut ws)
+        let mut ws = self.workspace(options.solver);
+        self.solve_in(&mut ws, options);
+        ws.outcome
     }
 
-    /// Runs Newton–Raphson from `x` (of length [`Self::dim`]) with a workspace of this problem.
-    fn solve_from(&self, mut x: Vec<f64>, options: &SolveOptions, ws: &mut Workspace) -> Outcome {
-        let mut history = Vec::with_capacity(options.max_iterations.min(64) + 1);
-        let mut dx = vec![0.0; self.dim()];
+    /// Runs Newton–Raphson from [`Self::initial_guess`] in a reused workspace (made by
+    /// [`Self::workspace`] for this problem or one of the same pattern); the outcome stays in it.
+    pub fn solve_in<'w>(&self, ws: &'w mut Workspace, options: &SolveOptions) -> &'w Outcome {
+        let mut x = std::mem::take(&mut ws.x);
+        x.clear();
+        x.extend(self.layout.unknowns.iter().map(|u| match *u {
+            Unknown::Voltage(b) => self.v_start[self.layout.group_of[b.0]],
+            Unknown::Ratio(e) => match self.net.pfcs[e.0].control {
+                PuPfcControl::Power { n_h_initial, .. } => n_h_initial,
+                _ => 0.0,
+            },
+        }));
+        ws.x = x;
+        self.run(ws, options);
+        &ws.outcome
+    }
+
+    /// Runs Newton–Raphson from `x0` (a warm start, e.g. the previous solution of a time series)
+    /// in a reused workspace.
+    pub fn solve_from_in<'w>(
+        &self,
+        ws: &'w mut Workspace,
+        x0: &[f64],
+        options: &SolveOptions,
+    ) -> Result<&'w Outcome, DimensionMismatch> {
+        self.check_dim(x0)?;
+        ws.x.clear();
+        ws.x.extend_from_slice(x0);
+        self.run(ws, options);
+        Ok(&ws.outcome)
+    }
+
+    /// The Newton loop on `ws.x`, with one restart from moved ratios after a singular start.
+    fn run(&self, ws: &mut Workspace, options: &SolveOptions) {
+        if ws.state.v.len() != self.net.n_bus() || ws.values.len() != self.pattern.nnz() {
+            *ws = self.workspace(options.solver);
+            ws.x = self.initial_guess();
+        }
+        if !ws.analyzed {
+            let pattern = &self.pattern;
+            if ws.factorization.solver().analyze(pattern).is_err() {
+                // A structurally singular pattern: let the factorization report the column.
+                ws.factorization = Factorization::Dense(DenseLu::default());
+                let _ = ws.factorization.solver().analyze(pattern);
+            }
+            ws.analyzed = true;
+        }
+        let start = ws.x.clone();
+        self.newton(ws, options);
+        let singular_start = matches!(ws.outcome.termination, Termination::SingularJacobian { .. })
+            && ws.outcome.iterations == 0;
+        let ratios: Vec<usize> = self.layout.ratio_unknown.iter().flatten().copied().collect();
+        if singular_start && !ratios.is_empty() {
+            let first = ws.outcome.clone();
+            ws.x.clear();
+            ws.x.extend_from_slice(&start);
+            for (k, &j) in ratios.iter().enumerate() {
+                let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+                ws.x[j] += sign * 0.01 * (1 + k % 4) as f64;
+            }
+            self.newton(ws, options);
+            if matches!(ws.outcome.termination, Termination::SingularJacobian { .. }) {
+                ws.outcome = first;
+            } else {
+                ws.outcome.restarts = 1;
+            }
+        }
+    }
+
+    /// Newton–Raphson with backtracking from `ws.x`; the result into `ws.outcome`.
+    fn newton(&self, ws: &mut Workspace, options: &SolveOptions) {
+        let m = self.dim();
+        let Workspace {
+            state: st,
+            values,
+            dx,
+            x,
+            x_try,
+            factorization,
+            outcome,
+            ..
+        } = ws;
+        let solver = factorization.solver();
+        outcome.mismatch_history.clear();
+        outcome.restarts = 0;
+        let tol = options.tolerance_pu;
         let mut iterations = 0;
+        self.state(x, st);
+        let mut res = self.evaluate(st, tol);
         let termination = loop {
-            self.state(&x, ws);
-            let (worst, converged) = self.residual_from_state(ws, options.tolerance_pu);
-            history.push(worst);
-            if !worst.is_finite() {
+            outcome.mismatch_history.push(res.worst);
+            if !res.worst.is_finite() {
                 break Termination::Diverged {
                     reason: Divergence::NonFiniteMismatch,
                 };
             }
-            if converged {
+            if res.converged {
                 break Termination::Converged;
             }
             if iterations == options.max_iterations {
-                break Termination::MaxIterations;
+                break self
+                    .ill_conditioned(st, tol)
+                    .unwrap_or(Termination::MaxIterations);
             }
-            self.jacobian_from_state(ws);
-            for (d, f) in dx.iter_mut().zip(&ws.f) {
-                *d = -f;
-            }
-            if let Err(p) = ws.lu.solve_in_place(&mut ws.j, &mut dx) {
+            self.jacobian_values(st, values);
+            if let Err(p) = solver.factor(&self.pattern, values) {
                 break Termination::SingularJacobian { column: p.index };
             }
-            for (xi, d) in x.iter_mut().zip(&dx) {
-                *xi += d;
+            for (d, f) in dx.iter_mut().zip(&st.f) {
+                *d = -f;
+            }
+            solver.solve_in_place(dx);
+            if let Some(column) = dx.iter().position(|d| !d.is_finite()) {
+                break Termination::SingularJacobian { column };
+            }
+            // Backtracking on ‖F‖₂: full step first.
+            let mut alpha = 1.0;
+            let mut accepted = None;
+            let mut first_reason = None;
+            for _ in 0..=MAX_HALVINGS {
+                for k in 0..m {
+                    x_try[k] = x[k] + alpha * dx[k];
+                }
+                match self.out_of_domain(x_try) {
+                    Some(reason) => {
+                        first_reason.get_or_insert(reason);
+                    }
+                    None => {
+                        self.state(x_try, st);
+                        let r = self.evaluate(st, tol);
+                        if r.merit.is_finite() && (r.merit < res.merit || r.converged) {
+                            accepted = Some(r);
+                            break;
+                        }
+                        first_reason.get_or_insert(Divergence::NoDescent);
+                    }
+                }
+                alpha *= 0.5;
             }
             iterations += 1;
-            if let Some(reason) = self.out_of_domain(&x) {
-                self.state(&x, ws);
-                break Termination::Diverged { reason };
+            match accepted {
+                Some(r) => {
+                    std::mem::swap(x, x_try);
+                    res = r;
+                }
+                None => {
+                    // Restore the state of the last accepted iterate for the report.
+                    self.state(x, st);
+                    self.evaluate(st, tol);
+                    let reason = first_reason.unwrap_or(Divergence::NoDescent);
+                    break self
+                        .ill_conditioned(st, tol)
+                        .unwrap_or(Termination::Diverged { reason });
+                }
             }
         };
-        let termination = self.check_reach(termination, &x);
-        Outcome {
-            termination,
-            iterations,
-            mismatch_history: history,
-            v_pu: ws.v.clone(),
-            n_h: ws.n_h.clone(),
-            x,
+        let termination = self.check_reach(termination, x);
+        outcome.termination = termination;
+        outcome.iterations = iterations;
+        outcome.worst_row = res.worst_row;
+        outcome.x.clone_from(x);
+        outcome.v_pu.clone_from(&st.v);
+        outcome.n_h.clone_from(&st.n_h);
+    }
+
+    /// When the worst unconverged row's floor is above [`ROUNDOFF_FLOOR_MAX_PU`] (and the
+    /// tolerance), the failure is one of precision: name the row and its stiffest line.
+    fn ill_conditioned(&self, st: &State, tol: f64) -> Option<Termination> {
+        let (mut best, mut row) = (0.0, None);
+        for r in 0..self.dim() {
+            let (f, floor) = (st.f[r].abs(), st.floor[r]);
+            if f > tol && floor > ROUNDOFF_FLOOR_MAX_PU.max(tol) && floor > best {
+                best = floor;
+                row = Some(r);
+            }
         }
+        let r = row?;
+        let line = match self.layout.equations[r] {
+            Equation::Balance(gi) => self
+                .layout
+                .members(gi)
+                .iter()
+                .flat_map(|&b| self.lines_at(b).iter().copied())
+                .max_by(|a, b| {
+                    self.net.lines[a.0]
+                        .g_series_pu
+                        .total_cmp(&self.net.lines[b.0].g_series_pu)
+                }),
+            Equation::Control(e) => Some(LineIx(self.control(e).0)),
+        };
+        Some(Termination::IllConditioned {
+            row: r,
+            line,
+            floor_pu: st.floor[r],
+            mismatch_pu: st.f[r].abs(),
+        })
     }
 
     fn out_of_domain(&self, x: &[f64]) -> Option<Divergence> {
@@ -466,7 +913,10 @@ impl<'a> Problem<'a> {
     /// [`Termination::TargetOutOfReach`]: a converged state it cannot realise, or a failure caused by
     /// driving the ratio away.
     fn check_reach(&self, termination: Termination, x: &[f64]) -> Termination {
-        if matches!(termination, Termination::SingularJacobian { .. }) {
+        if matches!(
+            termination,
+            Termination::SingularJacobian { .. } | Termination::IllConditioned { .. }
+        ) {
             return termination;
         }
         for (e, p) in self.net.pfcs.iter().enumerate() {

@@ -64,6 +64,7 @@ fn tolerance_option_is_honoured() {
         .solve(&SolveOptions {
             tolerance_pu: 1e-3,
             max_iterations: 20,
+            ..SolveOptions::default()
         })
         .unwrap();
     let tight = solve_checked(&dcs3());
