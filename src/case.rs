@@ -2,6 +2,7 @@
 //! and their conversion into a validated [`Grid`]. The format is specified in
 //! `../shared/design/interfaces.md` §1 and in the README.
 
+use std::io::Read;
 use std::path::Path;
 
 use serde::Deserialize;
@@ -10,7 +11,14 @@ use crate::error::{CaseError, ElementKind, ValidationError};
 use crate::model::{
     Bus, BusKind, ControlledLine, Grid, Line, LineKind, Pfc, PfcMode, Resistance, DEFAULT_N_H_MAX,
 };
-use crate::units::{Bases, Configuration};
+use crate::units::{Bases, Configuration, MAX_P_PU};
+
+/// The largest case file that is read: 256 MiB. A larger file (or an endless one such as
+/// `/dev/zero`) is rejected with [`CaseError::TooLarge`] before or while reading, never read whole.
+pub const MAX_CASE_BYTES: u64 = 256 * 1024 * 1024;
+
+/// The longest source line quoted in a syntax error, in characters; longer ones are cut with `…`.
+const MAX_QUOTED_CHARS: usize = 80;
 
 /// The whole file, as written.
 #[derive(Debug, Deserialize)]
@@ -125,23 +133,109 @@ pub struct PfcRecord {
 /// Parses and validates a case from TOML text; `file` names it in error messages.
 pub fn parse_case(text: &str, file: &str) -> Result<Grid, CaseError> {
     let raw: CaseFile = toml::from_str(text).map_err(|e| {
-        let line = e
-            .span()
-            .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+        let start = e.span().map(|s| floor_char_boundary(text, s.start));
+        let line = start.map(|s| text[..s].matches('\n').count() + 1);
         let quoted = line
             .and_then(|l| text.lines().nth(l - 1))
-            .map(|src| format!(" (in `{}`)", src.trim()))
+            .map(|src| format!(" (in `{}`)", cut(src.trim())))
             .unwrap_or_default();
+        let reason = e.message().trim();
+        let reason = if reason.is_empty() { "invalid TOML" } else { reason };
         CaseError::Syntax {
             file: file.to_string(),
             line,
-            element: locate_element(text),
-            message: format!("{}{quoted}", e.message().trim_end()),
+            element: start
+                .and_then(|s| element_at(text, s))
+                .or_else(|| locate_element(text)),
+            message: format!("{reason}{quoted}"),
         }
     })?;
     raw.into_grid().map_err(|source| CaseError::Invalid {
         file: file.to_string(),
         source,
+    })
+}
+
+/// The largest char boundary of `text` at or below `i`.
+fn floor_char_boundary(text: &str, i: usize) -> usize {
+    let mut i = i.min(text.len());
+    while !text.is_char_boundary(i) {
+        i -= 1;
+    }
+    i
+}
+
+/// `src` cut to at most [`MAX_QUOTED_CHARS`] characters, with `…` where it was cut.
+fn cut(src: &str) -> String {
+    match src.char_indices().nth(MAX_QUOTED_CHARS) {
+        Some((i, _)) => format!("{}…", &src[..i]),
+        None => src.to_string(),
+    }
+}
+
+/// The table header a trimmed line opens, if any: `("grid", false)` for `[grid]`, `("bus", true)`
+/// for `[[bus]]`; spaces inside the brackets and a trailing comment are allowed.
+fn header(line: &str) -> Option<(String, bool)> {
+    let t = line.trim();
+    let (inner, array) = if let Some(rest) = t.strip_prefix("[[") {
+        (rest.split_once("]]")?.0, true)
+    } else if let Some(rest) = t.strip_prefix('[') {
+        (rest.split_once(']')?.0, false)
+    } else {
+        return None;
+    };
+    Some((inner.trim().to_string(), array))
+}
+
+/// The element whose table holds byte offset `pos` of `text`, found from the `[grid]`, `[[bus]]`,
+/// `[[line]]` or `[[pfc]]` header that precedes it: `bus "B"`, or `bus #3` when its id cannot be
+/// read. `None` before the first header or in another table.
+fn element_at(text: &str, pos: usize) -> Option<String> {
+    let mut current: Option<(String, usize, usize)> = None; // (kind, index, byte offset of the body)
+    let mut counts: std::collections::HashMap<String, usize> = Default::default();
+    let mut offset = 0;
+    for line in text.split_inclusive('\n') {
+        if offset > pos {
+            break;
+        }
+        if let Some((name, array)) = header(line) {
+            let body = offset + line.len();
+            current = if array {
+                let n = counts.entry(name.clone()).or_insert(0);
+                *n += 1;
+                Some((name, *n - 1, body))
+            } else {
+                Some((name, usize::MAX, body))
+            };
+        }
+        offset += line.len();
+    }
+    let (kind, index, body) = current?;
+    if index == usize::MAX {
+        return (kind == "grid").then(|| "[grid]".to_string());
+    }
+    if !matches!(kind.as_str(), "bus" | "line" | "pfc") {
+        return None;
+    }
+    // Its id: from the whole document if it parses (type errors), else from the element's lines.
+    let from_table = text.parse::<toml::Table>().ok().and_then(|t| {
+        t.get(&kind)?
+            .as_array()?
+            .get(index)?
+            .get("id")?
+            .as_str()
+            .map(str::to_string)
+    });
+    let id = from_table.or_else(|| {
+        text[body..]
+            .lines()
+            .take_while(|l| header(l).is_none())
+            .filter_map(|l| l.parse::<toml::Table>().ok())
+            .find_map(|t| t.get("id")?.as_str().map(str::to_string))
+    });
+    Some(match id {
+        Some(id) => format!("{kind} \"{id}\""),
+        None => format!("{kind} #{}", index + 1),
     })
 }
 
@@ -178,11 +272,37 @@ fn locate_element(text: &str) -> Option<String> {
 /// Reads, parses and validates a case file.
 pub fn load_case(path: impl AsRef<Path>) -> Result<Grid, CaseError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|source| CaseError::Io {
+    let io = |source| CaseError::Io {
         path: path.to_path_buf(),
         source,
+    };
+    let too_large = || CaseError::TooLarge {
+        path: path.to_path_buf(),
+        limit: MAX_CASE_BYTES,
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    if file.metadata().map_err(io)?.len() > MAX_CASE_BYTES {
+        return Err(too_large());
+    }
+    // The metadata length of a device or pipe says nothing: read at most one byte past the limit.
+    let mut bytes = Vec::new();
+    file.take(MAX_CASE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > MAX_CASE_BYTES {
+        return Err(too_large());
+    }
+    let name = path.display().to_string();
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let offset = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..offset].iter().filter(|&&b| b == b'\n').count() + 1;
+        CaseError::Encoding {
+            file: name.clone(),
+            line,
+            offset,
+        }
     })?;
-    parse_case(&text, &path.display().to_string())
+    parse_case(&text, &name)
 }
 
 /// Exactly one of a MW and a pu form of a power, finite; converts pu to MW with the grid's base.
@@ -217,6 +337,15 @@ fn one_power(
         (Some(x), None) => finite(mw_field, x).map(|_| Some((x, mw_field))),
         (None, Some(x)) => {
             finite(pu_field, x)?;
+            if x.abs() > MAX_P_PU {
+                return Err(ValidationError::BadValue {
+                    kind,
+                    id: id.to_string(),
+                    field: pu_field,
+                    value: x,
+                    requirement: "is more than 1e6 pu in magnitude",
+                });
+            }
             let p_mw = bases.p_to_mw(x);
             finite(pu_field, p_mw).map_err(|_| ValidationError::BadValue {
                 kind,
@@ -272,6 +401,8 @@ impl CaseFile {
             voltage_kv: g.base_voltage_kv,
             configuration,
         };
+        // The grid's own fields first: a bad base must not be reported as a bus's bad pu power.
+        crate::model::check_bases(&bases)?;
         let buses = self
             .bus
             .iter()

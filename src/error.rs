@@ -32,17 +32,53 @@ impl fmt::Display for ElementKind {
 }
 
 /// How an element is named in messages: `bus "Bb-B1"`, `line "A1-C2"`, `pfc "SPDC-1"`, `[grid]`.
+/// The id is escaped with [`esc`].
 fn el(kind: &ElementKind, id: &str) -> String {
     match kind {
         ElementKind::Grid => "[grid]".to_string(),
-        _ => format!("{kind} \"{id}\""),
+        _ => format!("{kind} \"{}\"", esc(id)),
     }
 }
 
-/// A number as a person writes it: plain for ordinary magnitudes, in exponent form otherwise.
-fn num(x: f64) -> String {
+/// Text from the input (an id, a keyword, a quoted source line, a path) made safe for a one-line
+/// message: control characters and Unicode line or paragraph separators are shown as escapes
+/// (`\n`, `\r`, `\t`, `\x1b`, `\u{2028}`), never written raw; everything else is kept.
+pub fn esc(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '\n' => out.push_str("\\n"),
+            '\r' => out.push_str("\\r"),
+            '\t' => out.push_str("\\t"),
+            c if c.is_control() && (c as u32) < 0x100 => out.push_str(&format!("\\x{:02x}", c as u32)),
+            c if c.is_control() || c == '\u{2028}' || c == '\u{2029}' => {
+                out.push_str(&format!("\\u{{{:x}}}", c as u32))
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// Ids joined by `, `, each escaped with [`esc`].
+fn ids(list: &[String]) -> String {
+    list.iter().map(|s| esc(s)).collect::<Vec<_>>().join(", ")
+}
+
+/// A number as a person writes it: plain for ordinary magnitudes, in exponent form otherwise, so
+/// that `1e300` never prints as a 301-digit decimal. Every number in a message goes through it.
+pub fn num(x: f64) -> String {
     if x == 0.0 || !x.is_finite() || (1e-4..1e9).contains(&x.abs()) {
         format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// `n_H` with six decimals where that is readable, in exponent form otherwise.
+fn num6(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-4..1e9).contains(&x.abs()) {
+        format!("{x:.6}")
     } else {
         format!("{x:e}")
     }
@@ -59,8 +95,37 @@ pub enum ValidationError {
         /// The repeated id.
         id: String,
     },
+    /// An element's id is empty or only whitespace; it is named by its position (1-based) among
+    /// the elements of its kind.
+    #[error("{kind} #{position}: field id = \"{}\": must not be empty or blank", esc(id))]
+    EmptyId {
+        /// Element kind.
+        kind: ElementKind,
+        /// 1-based position among the elements of this kind.
+        position: usize,
+        /// The id as given.
+        id: String,
+    },
+    /// A reference to another element (a bus, the controlled line) is empty or only whitespace.
+    #[error(
+        "{}: field {field} = \"{}\": must not be empty or blank (name a {target})",
+        el(kind, id),
+        esc(value)
+    )]
+    EmptyReference {
+        /// Element kind.
+        kind: ElementKind,
+        /// Element id.
+        id: String,
+        /// The field holding the reference.
+        field: &'static str,
+        /// The reference as given.
+        value: String,
+        /// What it must name: `bus` or `line`.
+        target: &'static str,
+    },
     /// An element refers to a bus that does not exist.
-    #[error("{}: field {field} = \"{bus}\": unknown bus", el(kind, id))]
+    #[error("{}: field {field} = \"{}\": unknown bus", el(kind, id), esc(bus))]
     UnknownBus {
         /// Element kind.
         kind: ElementKind,
@@ -72,7 +137,7 @@ pub enum ValidationError {
         bus: String,
     },
     /// A PFC refers to a line that does not exist.
-    #[error("pfc \"{pfc}\": field line = \"{line}\": unknown line")]
+    #[error("pfc \"{}\": field line = \"{}\": unknown line", esc(pfc), esc(line))]
     UnknownLine {
         /// PFC id.
         pfc: String,
@@ -118,7 +183,11 @@ pub enum ValidationError {
         reason: &'static str,
     },
     /// A string field holds a value that is not one of the allowed words.
-    #[error("{}: field {field} = \"{value}\": expected one of {allowed}", el(kind, id))]
+    #[error(
+        "{}: field {field} = \"{}\": expected one of {allowed}",
+        el(kind, id),
+        esc(value)
+    )]
     BadKeyword {
         /// Element kind.
         kind: ElementKind,
@@ -132,7 +201,7 @@ pub enum ValidationError {
         allowed: &'static str,
     },
     /// A line or PFC connects a bus to itself.
-    #[error("{}: both ends are bus \"{bus}\"", el(kind, id))]
+    #[error("{}: both ends are bus \"{}\"", el(kind, id), esc(bus))]
     SelfLoop {
         /// Element kind.
         kind: ElementKind,
@@ -142,13 +211,21 @@ pub enum ValidationError {
         bus: String,
     },
     /// A connected part of the grid has no slack or droop bus, so its voltage level is undefined.
-    #[error("island of buses [{}] has no slack or droop bus (each DC island needs one to set its voltage)", buses.join(", "))]
+    #[error(
+        "island of buses [{}] has no slack or droop bus (each DC island needs one to set its voltage)",
+        ids(buses)
+    )]
     IslandWithoutSlack {
         /// The ids of the buses in the island.
         buses: Vec<String>,
     },
     /// The controlled end of a PFC's line is not one of the line's buses.
-    #[error("pfc \"{pfc}\": field at = \"{at}\": not an end of line \"{line}\" (without `at`, the PFC's output is used)")]
+    #[error(
+        "pfc \"{}\": field at = \"{}\": not an end of line \"{}\" (without `at`, the PFC's output is used)",
+        esc(pfc),
+        esc(at),
+        esc(line)
+    )]
     ControlEndNotOnLine {
         /// PFC id.
         pfc: String,
@@ -158,13 +235,13 @@ pub enum ValidationError {
         at: String,
     },
     /// PFCs form a closed loop; the product of their ratios would be over-determined.
-    #[error("pfc \"{pfc}\": closes a loop of PFCs (PFCs must not form a cycle)")]
+    #[error("pfc \"{}\": closes a loop of PFCs (PFCs must not form a cycle)", esc(pfc))]
     PfcLoop {
         /// The PFC that closes the loop.
         pfc: String,
     },
     /// Two fixed-voltage (slack) buses are tied by PFCs, which over-determines the ratios.
-    #[error("pfc \"{pfc}\": ties slack buses \"{a}\" and \"{b}\" together (at most one slack per group of PFC-connected buses)")]
+    #[error("pfc \"{}\": ties slack buses \"{}\" and \"{}\" together (at most one slack per group of PFC-connected buses)", esc(pfc), esc(a), esc(b))]
     SlacksTiedByPfc {
         /// The PFC at fault.
         pfc: String,
@@ -175,7 +252,7 @@ pub enum ValidationError {
     },
     /// Buses joined to the rest of the grid only through PFCs in power mode, without a slack or
     /// droop bus: their voltage level is undetermined.
-    #[error("buses [{}] are joined to the rest of the grid only through PFCs in power mode ({}) and have no slack or droop bus, so their voltage level is undetermined: give one of these PFCs mode \"fixed\" or \"blocked\", or add a slack or droop bus", buses.join(", "), pfcs.join(", "))]
+    #[error("buses [{}] are joined to the rest of the grid only through PFCs in power mode ({}) and have no slack or droop bus, so their voltage level is undetermined: give one of these PFCs mode \"fixed\" or \"blocked\", or add a slack or droop bus", ids(buses), ids(pfcs))]
     FloatingSection {
         /// Bus ids of the section.
         buses: Vec<String>,
@@ -184,7 +261,10 @@ pub enum ValidationError {
     },
     /// Two PFCs in power mode control the same line.
     #[error(
-        "pfc \"{b}\": line \"{line}\" is already controlled by pfc \"{a}\" (one power-mode PFC per line)"
+        "pfc \"{}\": line \"{}\" is already controlled by pfc \"{}\" (one power-mode PFC per line)",
+        esc(b),
+        esc(line),
+        esc(a)
     )]
     LineControlledTwice {
         /// The line.
@@ -195,7 +275,12 @@ pub enum ValidationError {
         b: String,
     },
     /// A PFC in power mode controls a line whose flow it cannot change.
-    #[error("pfc \"{pfc}\": field line = \"{line}\": cannot be controlled: {reason}")]
+    #[error(
+        "pfc \"{}\": field line = \"{}\": cannot be controlled: {}",
+        esc(pfc),
+        esc(line),
+        esc(reason)
+    )]
     UncontrollableLine {
         /// The PFC.
         pfc: String,
@@ -208,7 +293,7 @@ pub enum ValidationError {
     #[error("grid has no buses")]
     EmptyGrid,
     /// A `--pfc` override names a PFC that does not exist.
-    #[error("pfc \"{id}\": unknown PFC in override")]
+    #[error("pfc \"{}\": unknown PFC in override", esc(id))]
     UnknownPfc {
         /// The id given.
         id: String,
@@ -219,15 +304,36 @@ pub enum ValidationError {
 #[derive(Debug, thiserror::Error)]
 pub enum CaseError {
     /// The file could not be read.
-    #[error("{}: cannot read file: {source}", path.display())]
+    #[error("{}: cannot read file: {}", esc(&path.display().to_string()), esc(&source.to_string()))]
     Io {
         /// The path given.
         path: PathBuf,
         /// The I/O error.
         source: std::io::Error,
     },
+    /// The file is larger than [`crate::case::MAX_CASE_BYTES`]; it is not read.
+    #[error("{}: file is larger than the limit of {limit} bytes (256 MiB) for a case file", esc(&path.display().to_string()))]
+    TooLarge {
+        /// The path given.
+        path: PathBuf,
+        /// The limit, bytes.
+        limit: u64,
+    },
+    /// The file is not valid UTF-8.
+    #[error(
+        "{}:{line}: not valid UTF-8: invalid byte at byte offset {offset} (case files must be UTF-8 text)",
+        esc(file)
+    )]
+    Encoding {
+        /// The file name.
+        file: String,
+        /// 1-based line of the first invalid byte.
+        line: usize,
+        /// 0-based byte offset of the first invalid byte.
+        offset: usize,
+    },
     /// The TOML is malformed, a key is unknown, or a value has the wrong type.
-    #[error("{file}{}: {}{message}", line.map(|l| format!(":{l}")).unwrap_or_default(), element.as_ref().map(|e| format!("{e}: ")).unwrap_or_default())]
+    #[error("{}{}: {}{}", esc(file), line.map(|l| format!(":{l}")).unwrap_or_default(), element.as_ref().map(|e| format!("{}: ", esc(e))).unwrap_or_default(), esc(message))]
     Syntax {
         /// The file name (or `<string>`).
         file: String,
@@ -239,7 +345,7 @@ pub enum CaseError {
         message: String,
     },
     /// The case parses but does not describe a valid grid.
-    #[error("{file}: {source}")]
+    #[error("{}: {source}", esc(file))]
     Invalid {
         /// The file name (or `<string>`).
         file: String,
@@ -260,7 +366,7 @@ pub enum SolveError {
         max_mismatch_pu: f64,
     },
     /// The iterates left the physical domain (non-finite values, a non-positive voltage).
-    #[error("Newton-Raphson diverged at iteration {iteration}: {reason} (largest mismatch before the step {max_mismatch_pu:.3e} pu)")]
+    #[error("Newton-Raphson diverged at iteration {iteration}: {} (largest mismatch before the step {max_mismatch_pu:.3e} pu)", esc(reason))]
     Diverged {
         /// The iteration whose step failed.
         iteration: usize,
@@ -270,7 +376,7 @@ pub enum SolveError {
         reason: String,
     },
     /// The Jacobian has no usable pivot in a column.
-    #[error("singular Jacobian at iteration {iteration}: no pivot for unknown {unknown} (largest mismatch {max_mismatch_pu:.3e} pu)")]
+    #[error("singular Jacobian at iteration {iteration}: no pivot for unknown {} (largest mismatch {max_mismatch_pu:.3e} pu)", esc(unknown))]
     SingularJacobian {
         /// The iteration.
         iteration: usize,
@@ -280,7 +386,7 @@ pub enum SolveError {
         max_mismatch_pu: f64,
     },
     /// A PFC in power mode cannot reach its target within its ratio limit.
-    #[error("pfc \"{pfc}\": target {target_pu} pu on line \"{line}\" is out of reach: the iteration took |n_h| beyond its limit n_h_max = {n_h_max} (n_h = {n_h:.6} after {iterations} iterations)")]
+    #[error("pfc \"{}\": target {} pu on line \"{}\" is out of reach: the iteration took |n_h| beyond its limit n_h_max = {} (n_h = {} after {iterations} iterations)", esc(pfc), num(*target_pu), esc(line), num(*n_h_max), num6(*n_h))]
     TargetOutOfReach {
         /// Newton iterations performed.
         iterations: usize,

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
+use hvdcflow::error::esc;
 use hvdcflow::{load_case, render, render_failure_json, Format, PfcOverride, SolveOptions};
 
 const EXAMPLES: &str = "\
@@ -39,8 +40,8 @@ enum Command {
         /// Override a PFC for this run: ID=blocked, ID=n_h:VALUE, ID=p_pu:VALUE or ID=p_mw:VALUE.
         #[arg(long = "pfc", value_name = "ID=SETTING")]
         pfc: Vec<PfcOverride>,
-        /// Convergence tolerance on the largest power mismatch, pu.
-        #[arg(long, default_value = "1e-10", value_parser = positive_f64)]
+        /// Convergence tolerance on the largest power mismatch, pu (1e-14 to 1e-3).
+        #[arg(long, default_value = "1e-10", value_parser = tolerance)]
         tolerance: f64,
         /// Newton iteration limit (1 to 1000).
         #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u16).range(1..=1000))]
@@ -55,11 +56,37 @@ enum OutputFormat {
     Csv,
 }
 
-fn positive_f64(s: &str) -> Result<f64, String> {
+/// Smallest accepted `--tolerance`, pu: a few ulps of a 1 pu power; below it the stopping rule
+/// would only ever be met by the round-off floor.
+const MIN_TOLERANCE: f64 = 1e-14;
+
+/// Largest accepted `--tolerance`, pu: a looser stop is not a power flow solution.
+const MAX_TOLERANCE: f64 = 1e-3;
+
+/// `--tolerance`: a number within `MIN_TOLERANCE..=MAX_TOLERANCE`.
+fn tolerance(s: &str) -> Result<f64, String> {
+    let shown = esc(s);
     match s.parse::<f64>() {
-        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
-        _ => Err(format!("`{s}` is not a positive number")),
+        Ok(x) if x.is_finite() && x > 0.0 => {
+            if (MIN_TOLERANCE..=MAX_TOLERANCE).contains(&x) {
+                Ok(x)
+            } else {
+                Err(format!(
+                    "`{shown}` is outside the accepted range 1e-14 to 1e-3 pu"
+                ))
+            }
+        }
+        _ => Err(format!(
+            "`{shown}` is not a positive number (the accepted range is 1e-14 to 1e-3 pu)"
+        )),
     }
+}
+
+/// Writes one line to standard error, ignoring write errors: a closed standard error (a pipe
+/// whose reader has gone) must not turn an error report into a panic (`eprintln!` would).
+fn report(line: &str) {
+    let mut err = std::io::stderr().lock();
+    let _ = writeln!(err, "{line}").and_then(|_| err.flush());
 }
 
 /// Writes the output; a closed pipe (`hvdcflow solve ... | head`) ends the program quietly with
@@ -71,7 +98,10 @@ fn print_stdout(text: &str, status: ExitCode) -> ExitCode {
         Ok(()) => status,
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => status,
         Err(e) => {
-            eprintln!("error: cannot write the output: {e}");
+            report(&format!(
+                "error: cannot write the output: {}",
+                esc(&e.to_string())
+            ));
             ExitCode::from(1)
         }
     }
@@ -101,7 +131,7 @@ fn main() -> ExitCode {
             let mut grid = match load_case(&case) {
                 Ok(g) => g,
                 Err(e) => {
-                    eprintln!("error: {e}");
+                    report(&format!("error: {e}"));
                     return ExitCode::from(1);
                 }
             };
@@ -109,7 +139,7 @@ fn main() -> ExitCode {
                 grid = match grid.with_override(ov) {
                     Ok(g) => g,
                     Err(e) => {
-                        eprintln!("error: --pfc {ov}: {e}");
+                        report(&format!("error: --pfc {}: {e}", esc(&ov.to_string())));
                         return ExitCode::from(2);
                     }
                 };
@@ -121,7 +151,7 @@ fn main() -> ExitCode {
             match grid.solve(&options) {
                 Ok(pf) => print_stdout(&render(&pf, format), ExitCode::SUCCESS),
                 Err(e) => {
-                    eprintln!("error: {}: {e}", case.display());
+                    report(&format!("error: {}: {e}", esc(&case.display().to_string())));
                     if matches!(format, Format::Json) {
                         return print_stdout(&render_failure_json(grid.name(), &e), ExitCode::from(3));
                     }

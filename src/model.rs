@@ -10,8 +10,11 @@ use std::collections::{HashMap, HashSet};
 use std::fmt;
 use std::str::FromStr;
 
-use crate::error::{ElementKind, ValidationError};
-use crate::units::{Bases, Configuration};
+use crate::error::{num, ElementKind, ValidationError};
+use crate::units::{
+    Bases, Configuration, MAX_BASE, MAX_G_PU, MAX_P_PU, MAX_V_PU, MIN_BASE, MIN_DROOP_PU,
+    MIN_RATED_CURRENT_KA, MIN_V_PU,
+};
 
 /// What a bus holds fixed.
 #[derive(Debug, Clone, PartialEq)]
@@ -222,6 +225,108 @@ fn check_finite(kind: ElementKind, id: &str, field: &'static str, value: f64) ->
     }
 }
 
+/// A voltage set-point: finite and within `MIN_V_PU..=MAX_V_PU`.
+fn check_voltage(
+    kind: ElementKind,
+    id: &str,
+    field: &'static str,
+    value: f64,
+) -> Result<(), ValidationError> {
+    check_positive(kind, id, field, value)?;
+    if (MIN_V_PU..=MAX_V_PU).contains(&value) {
+        Ok(())
+    } else {
+        Err(bad(kind, id, field, value, "must lie within 0.01..=10 pu"))
+    }
+}
+
+/// A power set-point in MW, `field` naming it: finite, and its per-unit form `value / S_base`
+/// finite and at most `MAX_P_PU` in magnitude.
+fn check_power(
+    kind: ElementKind,
+    id: &str,
+    field: &'static str,
+    value: f64,
+    bases: &Bases,
+) -> Result<(), ValidationError> {
+    check_finite(kind, id, field, value)?;
+    let pu = bases.p_to_pu(value);
+    if !pu.is_finite() {
+        Err(bad(
+            kind,
+            id,
+            field,
+            value,
+            "overflows in per unit (divided by base_power_mw it is not a finite number)",
+        ))
+    } else if pu.abs() > MAX_P_PU {
+        Err(bad(
+            kind,
+            id,
+            field,
+            value,
+            "is more than 1e6 pu in magnitude (divided by base_power_mw)",
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// The bases: finite and within `MIN_BASE..=MAX_BASE` (1e-6 to 1e9 MW and kV), so that the base
+/// current and impedance and every conversion of a result to MW, kV or kA are finite.
+pub(crate) fn check_bases(bases: &Bases) -> Result<(), ValidationError> {
+    for (field, value) in [
+        ("base_power_mw", bases.power_mw),
+        ("base_voltage_kv", bases.voltage_kv),
+    ] {
+        check_positive(ElementKind::Grid, "grid", field, value)?;
+        if !(MIN_BASE..=MAX_BASE).contains(&value) {
+            return Err(bad(
+                ElementKind::Grid,
+                "grid",
+                field,
+                value,
+                "must lie within 1e-6..=1e9 (the accepted range of bases)",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// An empty or blank id.
+fn check_id(kind: ElementKind, position: usize, id: &str) -> Result<(), ValidationError> {
+    if id.trim().is_empty() {
+        Err(ValidationError::EmptyId {
+            kind,
+            position: position + 1,
+            id: id.to_string(),
+        })
+    } else {
+        Ok(())
+    }
+}
+
+/// An empty or blank reference to a `target` (`bus` or `line`).
+fn check_ref(
+    kind: ElementKind,
+    id: &str,
+    field: &'static str,
+    value: &str,
+    target: &'static str,
+) -> Result<(), ValidationError> {
+    if value.trim().is_empty() {
+        Err(ValidationError::EmptyReference {
+            kind,
+            id: id.to_string(),
+            field,
+            value: value.to_string(),
+            target,
+        })
+    } else {
+        Ok(())
+    }
+}
+
 /// A small union-find over bus indices, for islands and PFC groups.
 struct Dsu(Vec<usize>);
 
@@ -320,8 +425,7 @@ impl Grid {
 
     fn validate<'a>(&'a self) -> Result<(), ValidationError> {
         let g = "grid";
-        check_positive(ElementKind::Grid, g, "base_power_mw", self.bases.power_mw)?;
-        check_positive(ElementKind::Grid, g, "base_voltage_kv", self.bases.voltage_kv)?;
+        check_bases(&self.bases)?;
         let z = self.bases.impedance_ohm();
         if !(z.is_finite() && z > 0.0 && self.bases.current_ka().is_finite() && self.bases.current_ka() > 0.0)
         {
@@ -338,6 +442,7 @@ impl Grid {
         }
         let mut bus_ix: HashMap<&str, usize> = HashMap::new();
         for (k, b) in self.buses.iter().enumerate() {
+            check_id(ElementKind::Bus, k, &b.id)?;
             if bus_ix.insert(b.id.as_str(), k).is_some() {
                 return Err(ValidationError::DuplicateId {
                     kind: ElementKind::Bus,
@@ -346,29 +451,30 @@ impl Grid {
             }
             let kind = ElementKind::Bus;
             match b.kind {
-                BusKind::Slack { v_pu } => check_positive(kind, &b.id, "v_pu", v_pu)?,
-                BusKind::P { p_mw } => check_finite(kind, &b.id, "p_mw", p_mw)?,
+                BusKind::Slack { v_pu } => check_voltage(kind, &b.id, "v_pu", v_pu)?,
+                BusKind::P { p_mw } => check_power(kind, &b.id, "p_mw", p_mw, &self.bases)?,
                 BusKind::Droop {
                     v_set_pu,
                     p_set_mw,
                     droop_pu,
                 } => {
-                    check_positive(kind, &b.id, "v_set_pu", v_set_pu)?;
-                    check_finite(kind, &b.id, "p_set_mw", p_set_mw)?;
+                    check_voltage(kind, &b.id, "v_set_pu", v_set_pu)?;
+                    check_power(kind, &b.id, "p_set_mw", p_set_mw, &self.bases)?;
                     check_positive(kind, &b.id, "droop_pu", droop_pu)?;
-                    if !(1.0 / droop_pu).is_finite() {
+                    if droop_pu < MIN_DROOP_PU {
                         return Err(bad(
                             kind,
                             &b.id,
                             "droop_pu",
                             droop_pu,
-                            "is too small (1/k overflows)",
+                            "is too small: must be at least 1e-9 so that (V - V_set) / k stays finite",
                         ));
                     }
                 }
             }
         }
         let find_bus = |kind, id: &str, field, bus: &str| {
+            check_ref(kind, id, field, bus, "bus")?;
             bus_ix
                 .get(bus)
                 .copied()
@@ -403,8 +509,9 @@ impl Grid {
         };
         let mut islands = Dsu::new(self.buses.len());
         let mut line_ids = HashSet::new();
-        for l in &self.lines {
+        for (k, l) in self.lines.iter().enumerate() {
             let kind = ElementKind::Line;
+            check_id(kind, k, &l.id)?;
             let (f, t) = two_terminals(kind, &l.id, &mut line_ids, ("from", &l.from), ("to", &l.to))?;
             match l.resistance {
                 Resistance::PerUnit { r_pu } => check_positive(kind, &l.id, "r_pu", r_pu)?,
@@ -429,6 +536,15 @@ impl Grid {
             }
             if let Some(r) = l.rated_current_ka {
                 check_positive(kind, &l.id, "rated_current_ka", r)?;
+                if r < MIN_RATED_CURRENT_KA {
+                    return Err(bad(
+                        kind,
+                        &l.id,
+                        "rated_current_ka",
+                        r,
+                        "is too small: must be at least 1e-9 kA so that the loading stays finite",
+                    ));
+                }
             }
             if matches!(l.resistance, Resistance::PerUnit { .. }) && l.circuits != 1 {
                 return Err(ValidationError::Conflict {
@@ -456,7 +572,7 @@ impl Grid {
                 });
             }
             let (g_series, g_shunt) = crate::network::line_conductances_pu(l, &self.bases);
-            if !(g_series.is_finite() && g_series > 0.0 && g_shunt.is_finite()) {
+            if !(g_series.is_finite() && g_series > 0.0 && g_series <= MAX_G_PU) {
                 let (field, value) = match l.resistance {
                     Resistance::PerUnit { r_pu } => ("r_pu", r_pu),
                     Resistance::Ohm { r_ohm } => ("r_ohm", r_ohm),
@@ -467,15 +583,25 @@ impl Grid {
                     &l.id,
                     field,
                     value,
-                    "gives a per-unit conductance that is not representable (too small or too large)",
+                    "gives a per-unit series conductance 1/r that is not representable or above 1e12 pu (too small or too large)",
+                ));
+            }
+            if !(g_shunt.is_finite() && g_shunt <= MAX_G_PU) {
+                return Err(bad(
+                    kind,
+                    &l.id,
+                    "g_us_per_km",
+                    l.g_us_per_km,
+                    "gives a per-unit shunt conductance that is not representable or above 1e12 pu",
                 ));
             }
             islands.union(f, t);
         }
         let mut pfc_ids = HashSet::new();
         let mut groups = Dsu::new(self.buses.len());
-        for p in &self.pfcs {
+        for (k, p) in self.pfcs.iter().enumerate() {
             let kind = ElementKind::Pfc;
+            check_id(kind, k, &p.id)?;
             let (i, o) = two_terminals(
                 kind,
                 &p.id,
@@ -504,7 +630,7 @@ impl Grid {
                 ));
             }
             if let PfcMode::Power { p_target_mw } = p.mode {
-                check_finite(kind, &p.id, "p_target_mw", p_target_mw)?;
+                check_power(kind, &p.id, "p_target_mw", p_target_mw, &self.bases)?;
             }
             match (&p.control, p.mode) {
                 (None, PfcMode::Power { .. }) => {
@@ -516,6 +642,8 @@ impl Grid {
                     })
                 }
                 (Some(c), _) => {
+                    check_ref(kind, &p.id, "line", &c.line, "line")?;
+                    check_ref(kind, &p.id, "at", &c.at, "bus")?;
                     let li = self
                         .line_index(&c.line)
                         .ok_or_else(|| ValidationError::UnknownLine {
@@ -776,9 +904,9 @@ impl fmt::Display for PfcOverride {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self.setting {
             PfcSetting::Blocked => write!(f, "{}=blocked", self.id),
-            PfcSetting::FixedNh(x) => write!(f, "{}=n_h:{x}", self.id),
-            PfcSetting::TargetPu(x) => write!(f, "{}=p_pu:{x}", self.id),
-            PfcSetting::TargetMw(x) => write!(f, "{}=p_mw:{x}", self.id),
+            PfcSetting::FixedNh(x) => write!(f, "{}=n_h:{}", self.id, num(x)),
+            PfcSetting::TargetPu(x) => write!(f, "{}=p_pu:{}", self.id, num(x)),
+            PfcSetting::TargetMw(x) => write!(f, "{}=p_mw:{}", self.id, num(x)),
         }
     }
 }

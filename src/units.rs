@@ -11,6 +11,36 @@
 
 use serde::Serialize;
 
+/// Smallest accepted `base_power_mw` and `base_voltage_kv` (1 W, 1 V). Together with
+/// [`MAX_BASE`] this keeps `I_base`, `Z_base` and every MW, kV and kA conversion of a result of
+/// up to 1e6 pu finite; a base outside `MIN_BASE..=MAX_BASE` is a validation error.
+pub const MIN_BASE: f64 = 1e-6;
+
+/// Largest accepted `base_power_mw` and `base_voltage_kv` (1 PW, 1 PV). See [`MIN_BASE`].
+pub const MAX_BASE: f64 = 1e9;
+
+/// Largest accepted magnitude of a power set-point in per unit (`|P| / S_base`): a DC grid
+/// scheduled at a million times its base power is an input error, and the bound keeps every power
+/// and its MW conversion finite.
+pub const MAX_P_PU: f64 = 1e6;
+
+/// Smallest accepted voltage set-point (`v_pu`, `v_set_pu`), pu.
+pub const MIN_V_PU: f64 = 0.01;
+
+/// Largest accepted voltage set-point (`v_pu`, `v_set_pu`), pu: a DC grid at ten times its base
+/// voltage is an input error.
+pub const MAX_V_PU: f64 = 10.0;
+
+/// Smallest accepted droop constant `k` (`droop_pu`), pu/pu, so that `(V − V_set) / k` stays
+/// finite (at most `MAX_V_PU / MIN_DROOP_PU` = 1e10 pu).
+pub const MIN_DROOP_PU: f64 = 1e-9;
+
+/// Smallest accepted `rated_current_ka` (1 µA), so that `loading_percent` stays finite.
+pub const MIN_RATED_CURRENT_KA: f64 = 1e-9;
+
+/// Largest accepted series or shunt conductance of a line, pu (a resistance of 1e-12 pu).
+pub const MAX_G_PU: f64 = 1e12;
+
 /// How many conductors a line's current loop passes through.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
