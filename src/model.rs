@@ -352,8 +352,11 @@ impl Dsu {
 impl Grid {
     /// Validates the elements and returns the grid.
     ///
-    /// Checks, in order: bases; bus ids unique and set-points finite and in range; line ids unique,
-    /// ends known and distinct, resistance positive, circuits ≥ 1, ratings positive; PFC ids unique,
+    /// Checks, in order: bases within 1e-6..=1e9 ([`crate::units::MIN_BASE`]..=[`crate::units::MAX_BASE`]);
+    /// bus ids non-blank and unique, voltage set-points within 0.01..=10 pu, powers at most 1e6 pu
+    /// in magnitude, `droop_pu` ≥ 1e-9; line ids non-blank and unique,
+    /// ends known and distinct, resistance positive, circuits ≥ 1, ratings ≥ 1e-9 kA, per-unit
+    /// conductances at most 1e12 pu; PFC ids non-blank and unique,
     /// terminals known and distinct, controlled line known and `at` one of its ends, `1 + n_H > 0`;
     /// PFCs free of loops and of two slacks tied together; every island has a slack or droop bus.
     pub fn new(

@@ -118,7 +118,11 @@ fn temp_bytes(name: &str, bytes: &[u8]) -> Temp {
 fn variant(edits: &[(&str, &str)]) -> String {
     let mut text = BASE.to_string();
     for (from, to) in edits {
-        assert_eq!(text.matches(from).count(), 1, "edit target {from:?} must occur once");
+        assert_eq!(
+            text.matches(from).count(),
+            1,
+            "edit target {from:?} must occur once"
+        );
         text = text.replacen(from, to, 1);
     }
     text
@@ -211,7 +215,11 @@ fn p_target_mw_overflowing_in_per_unit() {
     assert_invalid(
         "target-overflow",
         &toml,
-        &["pfc \"PFC-1\"", "field p_target_mw = 1e308", "overflows in per unit"],
+        &[
+            "pfc \"PFC-1\"",
+            "field p_target_mw = 1e308",
+            "overflows in per unit",
+        ],
     );
 }
 
@@ -283,20 +291,35 @@ fn droop_voltage_set_point_out_of_range() {
 #[test]
 fn slack_voltage_out_of_range() {
     let toml = variant(&[("v_pu = 1.0", "v_pu = 1e155")]);
-    assert_invalid("vslack-huge", &toml, &["bus \"A\"", "field v_pu = 1e155", "0.01..=10 pu"]);
+    assert_invalid(
+        "vslack-huge",
+        &toml,
+        &["bus \"A\"", "field v_pu = 1e155", "0.01..=10 pu"],
+    );
     let toml = variant(&[("v_pu = 1.0", "v_pu = 1e-300")]);
-    assert_invalid("vslack-tiny", &toml, &["bus \"A\"", "field v_pu = 1e-300", "0.01..=10 pu"]);
+    assert_invalid(
+        "vslack-tiny",
+        &toml,
+        &["bus \"A\"", "field v_pu = 1e-300", "0.01..=10 pu"],
+    );
 }
 
 #[test]
 fn droop_constant_below_its_floor() {
     let toml = variant(&[("droop_pu = 0.05", "droop_pu = 1e-12")]);
-    assert_invalid("droop-tiny", &toml, &["bus \"D\"", "field droop_pu = 1e-12", "at least 1e-9"]);
+    assert_invalid(
+        "droop-tiny",
+        &toml,
+        &["bus \"D\"", "field droop_pu = 1e-12", "at least 1e-9"],
+    );
 }
 
 #[test]
 fn huge_shunt_conductance_is_rejected() {
-    let toml = variant(&[("rated_current_ka = 3.5", "rated_current_ka = 3.5\ng_us_per_km = 1e300")]);
+    let toml = variant(&[(
+        "rated_current_ka = 3.5",
+        "rated_current_ka = 3.5\ng_us_per_km = 1e300",
+    )]);
     assert_invalid(
         "g-huge",
         &toml,
@@ -309,7 +332,10 @@ fn huge_shunt_conductance_is_rejected() {
 #[test]
 fn control_characters_in_an_id_are_escaped() {
     // A valid TOML escape puts ESC and a newline into the id; the message must show them escaped.
-    let toml = variant(&[("from = \"B\"\nto = \"C\"", "from = \"B\"\nto = \"C\\u001b[31m\\nX\"")]);
+    let toml = variant(&[(
+        "from = \"B\"\nto = \"C\"",
+        "from = \"B\"\nto = \"C\\u001b[31m\\nX\"",
+    )]);
     assert_invalid(
         "ctl-id",
         &toml,
@@ -322,7 +348,13 @@ fn raw_control_character_in_the_toml_gives_a_reason() {
     let toml = variant(&[("id = \"B\"", "id = \"B\u{1b}[2J\u{7}\"")]);
     let err = assert_invalid("ctl-raw", &toml, &["bus #2", "\\x1b[2J\\x07"]);
     let reason = err.split("bus #2: ").nth(1).expect("a reason after the element");
-    assert!(reason.split(" (in `").next().is_some_and(|r| !r.trim().is_empty()), "{err}");
+    assert!(
+        reason
+            .split(" (in `")
+            .next()
+            .is_some_and(|r| !r.trim().is_empty()),
+        "{err}"
+    );
 }
 
 #[test]
@@ -345,7 +377,11 @@ fn type_error_names_the_element_it_is_about() {
         ("r_pu = 0.004", "r_pu = \"0.004\""),
     ]);
     let line = BASE.lines().position(|l| l == "p_mw = 50.0").unwrap() + 1;
-    assert_invalid("two-types", &toml, &[&format!(":{line}:"), "bus \"C\"", "invalid type"]);
+    assert_invalid(
+        "two-types",
+        &toml,
+        &[&format!(":{line}:"), "bus \"C\"", "invalid type"],
+    );
 }
 
 #[test]
@@ -397,7 +433,10 @@ fn tolerance_outside_its_range_is_usage() {
         let out = run(&["solve", &case, &format!("--tolerance={t}")]);
         let err = String::from_utf8_lossy(&out.stderr).to_string();
         assert_eq!(out.status.code(), Some(2), "--tolerance {t}: {err}");
-        assert!(err.contains("--tolerance") && err.contains("1e-14 to 1e-3"), "{err}");
+        assert!(
+            err.contains("--tolerance") && err.contains("1e-14 to 1e-3"),
+            "{err}"
+        );
     }
     for t in ["1e-14", "1e-3"] {
         let out = run(&["solve", &case, "--tolerance", t]);
@@ -407,24 +446,55 @@ fn tolerance_outside_its_range_is_usage() {
 
 #[test]
 fn empty_or_blank_ids_are_rejected() {
-    let toml = variant(&[("id = \"B\"", "id = \"\""), ("from = \"B\"\nto = \"C\"", "from = \"\"\nto = \"C\"")]);
-    assert_invalid("empty-bus-id", &toml, &["bus #2", "field id = \"\"", "empty"]);
+    let toml = variant(&[
+        ("id = \"B\"", "id = \"\""),
+        ("from = \"B\"\nto = \"C\"", "from = \"\"\nto = \"C\""),
+    ]);
+    assert_invalid(
+        "empty-bus-id",
+        &toml,
+        &["bus #2", "field id = \"\"", "must not be empty"],
+    );
     let toml = variant(&[("id = \"B-C\"", "id = \"  \\t\"")]);
-    assert_invalid("blank-line-id", &toml, &["line #2", "field id = \"  \\t\"", "empty"]);
+    assert_invalid(
+        "blank-line-id",
+        &toml,
+        &["line #2", "field id = \"  \\t\"", "must not be empty"],
+    );
     let toml = variant(&[("id = \"PFC-1\"", "id = \" \"")]);
-    assert_invalid("blank-pfc-id", &toml, &["pfc #1", "field id = \" \"", "empty"]);
+    assert_invalid(
+        "blank-pfc-id",
+        &toml,
+        &["pfc #1", "field id = \" \"", "must not be empty"],
+    );
 }
 
 #[test]
 fn empty_bus_references_are_rejected() {
     let toml = variant(&[("from = \"B\"\nto = \"C\"", "from = \"B\"\nto = \" \"")]);
-    assert_invalid("empty-to", &toml, &["line \"B-C\"", "field to = \" \"", "empty"]);
+    assert_invalid(
+        "empty-to",
+        &toml,
+        &["line \"B-C\"", "field to = \" \"", "must not be empty"],
+    );
     let toml = variant(&[("input = \"C\"", "input = \"\"")]);
-    assert_invalid("empty-input", &toml, &["pfc \"PFC-1\"", "field input = \"\"", "empty"]);
+    assert_invalid(
+        "empty-input",
+        &toml,
+        &["pfc \"PFC-1\"", "field input = \"\"", "must not be empty"],
+    );
     let toml = variant(&[("at = \"Cs\"", "at = \"\"")]);
-    assert_invalid("empty-at", &toml, &["pfc \"PFC-1\"", "field at = \"\"", "empty"]);
+    assert_invalid(
+        "empty-at",
+        &toml,
+        &["pfc \"PFC-1\"", "field at = \"\"", "must not be empty"],
+    );
     let toml = variant(&[("line = \"A-Cs\"", "line = \"\"")]);
-    assert_invalid("empty-line", &toml, &["pfc \"PFC-1\"", "field line = \"\"", "empty"]);
+    assert_invalid(
+        "empty-line",
+        &toml,
+        &["pfc \"PFC-1\"", "field line = \"\"", "must not be empty"],
+    );
 }
 
 #[test]
@@ -448,15 +518,21 @@ fn endless_device_is_rejected() {
 
 // ---- 3. a closed standard error never panics ----
 
-/// Runs the binary with standard error a pipe whose read end is already closed.
+/// Runs the binary with standard error a pipe whose read end is already closed: the pipe is the
+/// standard input of a `true` process that has exited (`std::io::pipe` needs Rust 1.87, above
+/// this crate's MSRV).
 #[cfg(unix)]
 fn run_closed_stderr(args: &[&str]) -> Output {
-    let (reader, writer) = std::io::pipe().expect("pipe");
-    drop(reader);
+    let mut reader = Command::new("true")
+        .stdin(Stdio::piped())
+        .spawn()
+        .expect("spawn true");
+    let writer = reader.stdin.take().expect("pipe to true");
+    reader.wait().expect("true exits");
     bin()
         .args(args)
         .stdout(Stdio::null())
-        .stderr(writer)
+        .stderr(Stdio::from(writer))
         .output()
         .expect("run hvdcflow")
 }
@@ -465,7 +541,10 @@ fn run_closed_stderr(args: &[&str]) -> Output {
 #[test]
 fn closed_stderr_keeps_the_exit_status() {
     let missing = std::env::temp_dir().join(format!("hvdcflow-rob-{}-missing.toml", std::process::id()));
-    let invalid = temp_bytes("closed-invalid", variant(&[("r_pu = 0.0025", "r_pu = -1.0")]).as_bytes());
+    let invalid = temp_bytes(
+        "closed-invalid",
+        variant(&[("r_pu = 0.0025", "r_pu = -1.0")]).as_bytes(),
+    );
     let dcs3 = data("cigre_dcs3.toml");
     let cases: [(&[&str], i32); 5] = [
         (&["solve", missing.to_str().unwrap()], 1),
