@@ -20,6 +20,9 @@ pub const MAX_CASE_BYTES: u64 = 256 * 1024 * 1024;
 /// The longest source line quoted in a syntax error, in characters; longer ones are cut with `…`.
 const MAX_QUOTED_CHARS: usize = 80;
 
+/// The longest parser reason in a syntax error (it may quote a value), in characters.
+const MAX_REASON_CHARS: usize = 240;
+
 /// The whole file, as written.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -140,7 +143,11 @@ pub fn parse_case(text: &str, file: &str) -> Result<Grid, CaseError> {
             .map(|src| format!(" (in `{}`)", cut(src.trim())))
             .unwrap_or_default();
         let reason = e.message().trim();
-        let reason = if reason.is_empty() { "invalid TOML" } else { reason };
+        let reason = if reason.is_empty() {
+            "invalid TOML".to_string()
+        } else {
+            cut_to(reason, MAX_REASON_CHARS)
+        };
         CaseError::Syntax {
             file: file.to_string(),
             line,
@@ -167,7 +174,12 @@ fn floor_char_boundary(text: &str, i: usize) -> usize {
 
 /// `src` cut to at most [`MAX_QUOTED_CHARS`] characters, with `…` where it was cut.
 fn cut(src: &str) -> String {
-    match src.char_indices().nth(MAX_QUOTED_CHARS) {
+    cut_to(src, MAX_QUOTED_CHARS)
+}
+
+/// `src` cut to at most `max` characters, with `…` where it was cut.
+fn cut_to(src: &str, max: usize) -> String {
+    match src.char_indices().nth(max) {
         Some((i, _)) => format!("{}…", &src[..i]),
         None => src.to_string(),
     }

@@ -876,24 +876,32 @@ impl FromStr for PfcOverride {
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         const FORMS: &str = "expected ID=blocked, ID=n_h:VALUE, ID=p_pu:VALUE or ID=p_mw:VALUE";
-        let (id, rest) = s.rsplit_once('=').ok_or_else(|| format!("`{s}`: {FORMS}"))?;
-        if id.is_empty() {
-            return Err(format!("`{s}`: empty PFC id; {FORMS}"));
+        // The argument is echoed escaped, so that the message stays one line.
+        let shown = crate::error::esc(s);
+        let (id, rest) = s.rsplit_once('=').ok_or_else(|| format!("`{shown}`: {FORMS}"))?;
+        if id.trim().is_empty() {
+            return Err(format!("`{shown}`: empty PFC id; {FORMS}"));
         }
         let setting = if rest == "blocked" {
             PfcSetting::Blocked
         } else {
-            let (key, val) = rest.split_once(':').ok_or_else(|| format!("`{s}`: {FORMS}"))?;
-            let x: f64 = val
-                .parse()
-                .ok()
-                .filter(|x: &f64| x.is_finite())
-                .ok_or_else(|| format!("`{s}`: `{val}` is not a finite number"))?;
+            let (key, val) = rest
+                .split_once(':')
+                .ok_or_else(|| format!("`{shown}`: {FORMS}"))?;
+            let x: f64 =
+                val.parse().ok().filter(|x: &f64| x.is_finite()).ok_or_else(|| {
+                    format!("`{shown}`: `{}` is not a finite number", crate::error::esc(val))
+                })?;
             match key {
                 "n_h" => PfcSetting::FixedNh(x),
                 "p_pu" => PfcSetting::TargetPu(x),
                 "p_mw" => PfcSetting::TargetMw(x),
-                _ => return Err(format!("`{s}`: unknown setting `{key}`; {FORMS}")),
+                _ => {
+                    return Err(format!(
+                        "`{shown}`: unknown setting `{}`; {FORMS}",
+                        crate::error::esc(key)
+                    ))
+                }
             }
         };
         Ok(PfcOverride {

@@ -561,3 +561,24 @@ fn closed_stderr_keeps_the_exit_status() {
     let out = run(&["solve", &dcs3, "--max-iterations", "1"]);
     assert_fails(&out, 3, &["did not converge"]);
 }
+
+#[test]
+fn huge_quoted_value_in_a_type_error_is_cut() {
+    let long = format!("v_pu = \"{}\"", "9".repeat(10_000));
+    let toml = variant(&[("v_pu = 1.0", &long)]);
+    let err = assert_invalid("long-value", &toml, &["bus \"A\"", "invalid type", "…"]);
+    assert!(err.len() < 600, "message of {} bytes: {err}", err.len());
+}
+
+#[test]
+fn pfc_override_id_with_control_characters_is_escaped() {
+    let out = run(&["solve", &data("cigre_dcs3.toml"), "--pfc", "SP\u{1b}DC\n=blocked"]);
+    assert_fails(&out, 2, &["pfc \"SP\\x1bDC\\n\"", "unknown PFC"]);
+}
+
+#[test]
+fn syntax_error_in_an_element_with_spaced_header() {
+    // `[[ line ]]` is the same header as `[[line]]`; the error is in the second line, B-C.
+    let toml = variant(&[("r_pu = 0.0025", "r_pu = 0..0025")]).replace("[[line]]", "[[ line ]]  # spaced");
+    assert_invalid("spaced-header", &toml, &["line \"B-C\"", "r_pu = 0..0025"]);
+}
