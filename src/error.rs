@@ -106,6 +106,19 @@ pub enum ValidationError {
         /// The id as given.
         id: String,
     },
+    /// An element's id contains a control character (or a line or paragraph separator), which
+    /// would corrupt the table and CSV output.
+    #[error(
+        "{}: field id = \"{}\": must not contain control characters",
+        el(kind, id),
+        esc(id)
+    )]
+    ControlCharacterInId {
+        /// Element kind.
+        kind: ElementKind,
+        /// The id as given.
+        id: String,
+    },
     /// A reference to another element (a bus, the controlled line) is empty or only whitespace.
     #[error(
         "{}: field {field} = \"{}\": must not be empty or blank (name a {target})",

@@ -293,12 +293,20 @@ pub(crate) fn check_bases(bases: &Bases) -> Result<(), ValidationError> {
     Ok(())
 }
 
-/// An empty or blank id.
+/// An empty or blank id, or one with a control character (or a line or paragraph separator).
 fn check_id(kind: ElementKind, position: usize, id: &str) -> Result<(), ValidationError> {
     if id.trim().is_empty() {
         Err(ValidationError::EmptyId {
             kind,
             position: position + 1,
+            id: id.to_string(),
+        })
+    } else if id
+        .chars()
+        .any(|c| c.is_control() || c == '\u{2028}' || c == '\u{2029}')
+    {
+        Err(ValidationError::ControlCharacterInId {
+            kind,
             id: id.to_string(),
         })
     } else {

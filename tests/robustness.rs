@@ -582,3 +582,18 @@ fn syntax_error_in_an_element_with_spaced_header() {
     let toml = variant(&[("r_pu = 0.0025", "r_pu = 0..0025")]).replace("[[line]]", "[[ line ]]  # spaced");
     assert_invalid("spaced-header", &toml, &["line \"B-C\"", "r_pu = 0..0025"]);
 }
+
+#[test]
+fn control_characters_in_an_element_id_are_rejected() {
+    // They would reach the table and CSV output raw; the message shows them escaped.
+    let toml = variant(&[("id = \"B-C\"", "id = \"B-C\\u001b[2J\\r\"")]);
+    assert_invalid(
+        "ctl-element-id",
+        &toml,
+        &[
+            "line \"B-C\\x1b[2J\\r\"",
+            "field id",
+            "must not contain control characters",
+        ],
+    );
+}
