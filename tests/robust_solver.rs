@@ -20,12 +20,7 @@ fn solve_cli(name: &str, toml: &str, extra: &[&str]) -> std::process::Output {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, toml).unwrap();
-    binary()
-        .arg("solve")
-        .arg(&path)
-        .args(extra)
-        .output()
-        .unwrap()
+    binary().arg("solve").arg(&path).args(extra).output().unwrap()
 }
 
 const TINY_LINK: &str = r#"[grid]
@@ -47,17 +42,18 @@ p_pu = -1.0
 id = "S-B"
 from = "S"
 to = "B"
-r_pu = 1e-14
+r_pu = 1e-11
 "#;
 
 #[test]
 fn a_line_too_short_to_resolve_is_exit_3_naming_it() {
-    // Before: exit 0, "converged", the slack supplying 0 while the load takes 1 pu.
+    // Before (with 1e-14 pu): exit 0, "converged", the slack supplying 0 while the load takes
+    // 1 pu. 1e-11 pu (13 nΩ on DCS3's bases) is valid input that double precision cannot resolve.
     let out = solve_cli("tiny-link", TINY_LINK, &[]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(3), "{err}");
     assert!(err.contains("line \"S-B\""), "{err}");
-    assert!(err.contains("r_pu = 1e-14"), "{err}");
+    assert!(err.contains("r_pu = 1e-11"), "{err}");
     assert!(err.contains("too small to resolve"), "{err}");
     assert!(err.contains("merge its buses"), "{err}");
     assert!(out.stdout.is_empty());
@@ -66,10 +62,18 @@ fn a_line_too_short_to_resolve_is_exit_3_naming_it() {
     match grid.solve(&SolveOptions::default()) {
         Err(SolveError::IllConditioned { element, r_pu, .. }) => {
             assert_eq!(element, "line \"S-B\"");
-            assert_eq!(r_pu, 1e-14);
+            assert_eq!(r_pu, 1e-11);
         }
         other => panic!("expected IllConditioned, got {other:?}"),
     }
+    // The fuzz campaign's 1e-14 pu (a conductance above 1e12 pu) is rejected as input.
+    let out = solve_cli("tiny-link-14", &TINY_LINK.replace("1e-11", "1e-14"), &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("line \"S-B\"") && err.contains("r_pu = 1e-14"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -82,7 +86,7 @@ fn a_tiny_link_that_carries_no_current_is_exact() {
 
 #[test]
 fn a_pfc_target_behind_a_tiny_link_is_not_silently_missed() {
-    // PFC P holds the flow of the 1e-14 pu line S-As: the control equation cannot be resolved.
+    // PFC P holds the flow of the 1e-11 pu line S-As: the control equation cannot be resolved.
     let toml = r#"[grid]
 base_power_mw = 500.0
 base_voltage_kv = 800.0
@@ -112,7 +116,7 @@ r_pu = 0.01
 id = "S-As"
 from = "S"
 to = "As"
-r_pu = 1e-14
+r_pu = 1e-11
 
 [[pfc]]
 id = "P"
@@ -192,8 +196,20 @@ fn the_start_follows_the_slack_set_point() {
     let a = solve_checked(&symmetric_start_grid(1.0, 800.0));
     let b = solve_checked(&symmetric_start_grid(1.5, 800.0 / 1.5));
     for (x, y) in a.buses.iter().zip(&b.buses) {
-        assert!((x.v_kv - y.v_kv).abs() < 1e-9 * x.v_kv, "{}: {} vs {}", x.id, x.v_kv, y.v_kv);
-        assert!((x.p_mw - y.p_mw).abs() < 1e-7, "{}: {} vs {}", x.id, x.p_mw, y.p_mw);
+        assert!(
+            (x.v_kv - y.v_kv).abs() < 1e-9 * x.v_kv,
+            "{}: {} vs {}",
+            x.id,
+            x.v_kv,
+            y.v_kv
+        );
+        assert!(
+            (x.p_mw - y.p_mw).abs() < 1e-7,
+            "{}: {} vs {}",
+            x.id,
+            x.p_mw,
+            y.p_mw
+        );
     }
     for (x, y) in a.pfcs.iter().zip(&b.pfcs) {
         assert!((x.n_h - y.n_h).abs() < 1e-10, "{}", x.id);
@@ -269,7 +285,8 @@ fn overflowing_results_are_never_a_solution() {
         [[line]]\nid = \"S-B\"\nfrom = \"S\"\nto = \"B\"\nr_pu = 0.01\nRATED\n";
     let cases = [
         base.replace("BP", "1e308").replace("RATED", ""),
-        base.replace("BP", "500.0").replace("RATED", "rated_current_ka = 1e-308"),
+        base.replace("BP", "500.0")
+            .replace("RATED", "rated_current_ka = 1e-308"),
     ];
     for toml in &cases {
         if let Ok(grid) = parse_case(toml, "x.toml") {
@@ -294,7 +311,12 @@ fn overflowing_results_are_never_a_solution() {
 /// to 1e-12 pu.
 #[test]
 fn dense_and_sparse_paths_agree() {
-    let mut grids = vec![dcs3(), dcs3_shunt(), with(&dcs3(), "SPDC-1=blocked"), reversed(&dcs3())];
+    let mut grids = vec![
+        dcs3(),
+        dcs3_shunt(),
+        with(&dcs3(), "SPDC-1=blocked"),
+        reversed(&dcs3()),
+    ];
     grids.extend(special_grids());
     grids.extend(generated_grids());
     grids.push(symmetric_start_grid(1.0, 800.0));
@@ -313,7 +335,14 @@ fn dense_and_sparse_paths_agree() {
             .unwrap();
         check_invariants(g, &sparse);
         for (a, b) in dense.buses.iter().zip(&sparse.buses) {
-            assert!((a.v_pu - b.v_pu).abs() < 1e-12, "{}: {} {} vs {}", g.name(), a.id, a.v_pu, b.v_pu);
+            assert!(
+                (a.v_pu - b.v_pu).abs() < 1e-12,
+                "{}: {} {} vs {}",
+                g.name(),
+                a.id,
+                a.v_pu,
+                b.v_pu
+            );
         }
         for (a, b) in dense.pfcs.iter().zip(&sparse.pfcs) {
             assert!((a.n_h - b.n_h).abs() < 1e-12, "{}: {}", g.name(), a.id);
