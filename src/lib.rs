@@ -57,5 +57,7 @@ pub use model::{
 };
 pub use network::Network;
 pub use report::{solve, BusResult, LineResult, PfcResult, PowerFlow};
-pub use solver::{Divergence, Outcome, Problem, SolveOptions, SolverKind, Termination, Workspace};
+pub use solver::{
+    Divergence, Outcome, Problem, SetPointError, SolveOptions, SolverKind, Termination, Workspace,
+};
 pub use units::{Bases, Configuration};

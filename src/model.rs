@@ -357,6 +357,126 @@ impl Dsu {
     }
 }
 
+/// The bridges among the lines (edges whose removal splits an island), found by one iterative
+/// depth-first search over lines and PFCs (Tarjan's low-link), with per-subtree counts of buses
+/// that set a voltage (slack or droop). O(buses + lines + PFCs).
+struct Bridges {
+    /// Discovery time of each bus.
+    disc: Vec<usize>,
+    /// Buses in each bus's DFS subtree.
+    nodes: Vec<usize>,
+    /// Voltage-setting buses in each bus's DFS subtree.
+    refs: Vec<usize>,
+    /// DFS root (island) of each bus.
+    root: Vec<usize>,
+    /// For a bridge line: the child end (the side below it in the DFS tree).
+    bridge_child: Vec<Option<usize>>,
+}
+
+impl Bridges {
+    fn new(grid: &Grid, ix: &dyn Fn(&str) -> usize) -> Bridges {
+        let n = grid.buses.len();
+        let n_lines = grid.lines.len();
+        // Edges: lines 0..L, then PFCs (never bridges to report, but they connect).
+        let ends: Vec<(usize, usize)> = grid
+            .lines
+            .iter()
+            .map(|l| (ix(&l.from), ix(&l.to)))
+            .chain(grid.pfcs.iter().map(|p| (ix(&p.input), ix(&p.output))))
+            .collect();
+        let mut ptr = vec![0usize; n + 1];
+        for &(a, b) in &ends {
+            ptr[a + 1] += 1;
+            ptr[b + 1] += 1;
+        }
+        for k in 0..n {
+            ptr[k + 1] += ptr[k];
+        }
+        let mut fill = ptr.clone();
+        let mut adj = vec![(0usize, 0usize); ptr[n]];
+        for (e, &(a, b)) in ends.iter().enumerate() {
+            adj[fill[a]] = (b, e);
+            fill[a] += 1;
+            adj[fill[b]] = (a, e);
+            fill[b] += 1;
+        }
+        let sets = |b: usize| usize::from(!matches!(grid.buses[b].kind, BusKind::P { .. }));
+        let mut disc = vec![usize::MAX; n];
+        let mut low = vec![0usize; n];
+        let mut nodes = vec![1usize; n];
+        let mut refs: Vec<usize> = (0..n).map(sets).collect();
+        let mut root = vec![0usize; n];
+        let mut bridge_child = vec![None; n_lines];
+        let mut time = 0;
+        // Stack frames: (bus, edge it was entered by, next adjacency position).
+        let mut stack: Vec<(usize, usize, usize)> = Vec::new();
+        for s in 0..n {
+            if disc[s] != usize::MAX {
+                continue;
+            }
+            disc[s] = time;
+            low[s] = time;
+            time += 1;
+            root[s] = s;
+            stack.push((s, usize::MAX, ptr[s]));
+            while let Some(&mut (u, via, ref mut next)) = stack.last_mut() {
+                if *next < ptr[u + 1] {
+                    let (w, e) = adj[*next];
+                    *next += 1;
+                    if e == via {
+                        continue;
+                    }
+                    if disc[w] == usize::MAX {
+                        disc[w] = time;
+                        low[w] = time;
+                        time += 1;
+                        root[w] = root[u];
+                        stack.push((w, e, ptr[w]));
+                    } else {
+                        low[u] = low[u].min(disc[w]);
+                    }
+                } else {
+                    stack.pop();
+                    if let Some(&(p, _, _)) = stack.last() {
+                        low[p] = low[p].min(low[u]);
+                        nodes[p] += nodes[u];
+                        refs[p] += refs[u];
+                        if low[u] > disc[p] && via < n_lines {
+                            bridge_child[via] = Some(u);
+                        }
+                    }
+                }
+            }
+        }
+        Bridges {
+            disc,
+            nodes,
+            refs,
+            root,
+            bridge_child,
+        }
+    }
+
+    /// For a bridge line: its child end and the voltage-setting buses below it.
+    fn split(&self, line: usize) -> Option<(usize, usize)> {
+        self.bridge_child[line].map(|c| (c, self.refs[c]))
+    }
+
+    /// Voltage-setting buses in `b`'s island.
+    fn refs_in_island(&self, b: usize) -> usize {
+        self.refs[self.root[b]]
+    }
+
+    /// The buses below `child` (`inside`) or the rest of its island, in bus order.
+    fn side(&self, child: usize, inside: bool) -> Vec<usize> {
+        let (lo, hi) = (self.disc[child], self.disc[child] + self.nodes[child]);
+        (0..self.disc.len())
+            .filter(|&b| self.root[b] == self.root[child])
+            .filter(|&b| (lo..hi).contains(&self.disc[b]) == inside)
+            .collect()
+    }
+}
+
 impl Grid {
     /// Validates the elements and returns the grid.
     ///
@@ -610,6 +730,13 @@ impl Grid {
         }
         let mut pfc_ids = HashSet::new();
         let mut groups = Dsu::new(self.buses.len());
+        // The slack bus of each PFC group (by its root), to find two tied together in one pass.
+        let mut group_slack: Vec<Option<usize>> = self
+            .buses
+            .iter()
+            .enumerate()
+            .map(|(k, b)| matches!(b.kind, BusKind::Slack { .. }).then_some(k))
+            .collect();
         for (k, p) in self.pfcs.iter().enumerate() {
             let kind = ElementKind::Pfc;
             check_id(kind, k, &p.id)?;
@@ -672,21 +799,23 @@ impl Grid {
                 }
                 (None, _) => {}
             }
+            let (ri, ro) = (groups.find(i), groups.find(o));
             if !groups.union(i, o) {
                 return Err(ValidationError::PfcLoop { pfc: p.id.clone() });
             }
             islands.union(i, o);
             // At most one slack per PFC group: two fixed voltages tied by ratios over-determine them.
-            let slacks: Vec<usize> = (0..self.buses.len())
-                .filter(|&b| matches!(self.buses[b].kind, BusKind::Slack { .. }))
-                .filter(|&b| groups.find(b) == groups.find(i))
-                .collect();
-            if slacks.len() > 1 {
-                return Err(ValidationError::SlacksTiedByPfc {
-                    pfc: p.id.clone(),
-                    a: self.buses[slacks[0]].id.clone(),
-                    b: self.buses[slacks[1]].id.clone(),
-                });
+            let merged = groups.find(i);
+            match (group_slack[ri], group_slack[ro]) {
+                (Some(a), Some(b)) => {
+                    let (a, b) = (a.min(b), a.max(b));
+                    return Err(ValidationError::SlacksTiedByPfc {
+                        pfc: p.id.clone(),
+                        a: self.buses[a].id.clone(),
+                        b: self.buses[b].id.clone(),
+                    });
+                }
+                (a, b) => group_slack[merged] = a.or(b),
             }
         }
         // Every island needs a bus that sets its voltage level.
@@ -735,30 +864,33 @@ impl Grid {
         }
         let ix = |id: &str| self.bus_index(id).unwrap_or(0);
         let set = self.level_sets(&ix);
-        let mut roots = set.clone();
-        roots.sort_unstable();
-        roots.dedup();
-        for root in roots {
-            let members: Vec<usize> = (0..self.buses.len()).filter(|&b| set[b] == root).collect();
-            if members
-                .iter()
-                .any(|&b| !matches!(self.buses[b].kind, BusKind::P { .. }))
+        let n = self.buses.len();
+        let mut members: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for (b, &r) in set.iter().enumerate() {
+            members[r].push(b);
+        }
+        // Power-mode PFCs with exactly one terminal in a set are its only ties to the rest.
+        let mut around: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for (e, p) in self.pfcs.iter().enumerate() {
+            let (si, so) = (set[ix(&p.input)], set[ix(&p.output)]);
+            if si != so {
+                around[si].push(e);
+                around[so].push(e);
+            }
+        }
+        for root in 0..n {
+            let m = &members[root];
+            if m.is_empty()
+                || around[root].is_empty()
+                || m.iter()
+                    .any(|&b| !matches!(self.buses[b].kind, BusKind::P { .. }))
             {
                 continue;
             }
-            // Power-mode PFCs with exactly one terminal in the set are its only ties to the rest.
-            let around: Vec<String> = self
-                .pfcs
-                .iter()
-                .filter(|p| (set[ix(&p.input)] == root) != (set[ix(&p.output)] == root))
-                .map(|p| p.id.clone())
-                .collect();
-            if !around.is_empty() {
-                return Err(ValidationError::FloatingSection {
-                    buses: members.iter().map(|&b| self.buses[b].id.clone()).collect(),
-                    pfcs: around,
-                });
-            }
+            return Err(ValidationError::FloatingSection {
+                buses: m.iter().map(|&b| self.buses[b].id.clone()).collect(),
+                pfcs: around[root].iter().map(|&e| self.pfcs[e].id.clone()).collect(),
+            });
         }
         Ok(())
     }
@@ -769,6 +901,7 @@ impl Grid {
     fn check_controllable(&self, islands: &mut Dsu) -> Result<(), ValidationError> {
         let ix = |id: &str| self.bus_index(id).unwrap_or(0);
         let mut controlled: HashMap<&str, &str> = HashMap::new();
+        let mut bridges: Option<Bridges> = None;
         for (e, p) in self.pfcs.iter().enumerate() {
             let (PfcMode::Power { .. }, Some(c)) = (p.mode, &p.control) else {
                 continue;
@@ -789,27 +922,22 @@ impl Grid {
                     reason: "the line is in another DC island".into(),
                 });
             }
-            // Remove the line: if it was a bridge, is one side without a voltage-setting bus?
-            let mut rest = Dsu::new(self.buses.len());
-            for (k, l) in self.lines.iter().enumerate() {
-                if k != li {
-                    rest.union(ix(&l.from), ix(&l.to));
-                }
-            }
-            for q in &self.pfcs {
-                rest.union(ix(&q.input), ix(&q.output));
-            }
-            let (f, t) = (rest.find(ix(&line.from)), rest.find(ix(&line.to)));
-            if f == t {
+            // If the line is a bridge, is one side without a voltage-setting bus?
+            let bridges = bridges.get_or_insert_with(|| Bridges::new(self, &ix));
+            let Some((child, below)) = bridges.split(li) else {
                 continue;
-            }
-            for side in [f, t] {
-                let buses: Vec<usize> = (0..self.buses.len()).filter(|&b| rest.find(b) == side).collect();
-                if buses
-                    .iter()
-                    .all(|&b| matches!(self.buses[b].kind, BusKind::P { .. }))
-                {
-                    let names: Vec<&str> = buses.iter().map(|&b| self.buses[b].id.as_str()).collect();
+            };
+            let from_is_child = ix(&line.from) == child;
+            let island_refs = bridges.refs_in_island(child);
+            for from_side in [true, false] {
+                let inside = from_side == from_is_child;
+                let refs = if inside { below } else { island_refs - below };
+                if refs == 0 {
+                    let names: Vec<&str> = bridges
+                        .side(child, inside)
+                        .into_iter()
+                        .map(|b| self.buses[b].id.as_str())
+                        .collect();
                     return Err(ValidationError::UncontrollableLine {
                         pfc: self.pfcs[e].id.clone(),
                         line: c.line.clone(),

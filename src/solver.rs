@@ -218,6 +218,26 @@ impl Outcome {
     }
 }
 
+/// A set-point change that would change a [`Problem`]'s structure, or names no element.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum SetPointError {
+    /// The new setting is of another bus type (slack, P, droop): a new problem is needed.
+    #[error("bus {} would change type; build a new problem", bus.0)]
+    BusKind {
+        /// The bus.
+        bus: BusIx,
+    },
+    /// The PFC is not in the mode the setting needs (power for a target, fixed for a ratio).
+    #[error("pfc {} is not in the mode this setting needs; build a new problem", pfc.0)]
+    PfcMode {
+        /// The PFC.
+        pfc: PfcIx,
+    },
+    /// The index is beyond the network's elements.
+    #[error("no such element")]
+    OutOfRange,
+}
+
 /// `x` does not have one entry per unknown.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 #[error("the vector has {got} entries, the problem has {expected} unknowns")]
@@ -226,6 +246,19 @@ pub struct DimensionMismatch {
     pub expected: usize,
     /// Length given.
     pub got: usize,
+}
+
+/// FNV-1a over the pattern's dimensions and indices.
+fn fingerprint(p: &CscPattern) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for x in std::iter::once(p.n)
+        .chain(p.col_ptr.iter().copied())
+        .chain(p.row_idx.iter().copied())
+    {
+        h ^= x as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
 }
 
 /// The state derived from an unknown vector: ratios, voltages, currents.
@@ -289,7 +322,8 @@ pub struct Workspace {
     x: Vec<f64>,
     x_try: Vec<f64>,
     factorization: Factorization,
-    analyzed: bool,
+    /// Fingerprint of the pattern the factorization was analyzed for (None: not yet).
+    analyzed: Option<u64>,
     outcome: Outcome,
 }
 
@@ -307,12 +341,14 @@ impl Workspace {
 
 /// The power flow problem of one network: residual and analytic Jacobian over the unknowns.
 #[derive(Debug, Clone)]
-pub struct Problem<'a> {
-    net: &'a Network,
+pub struct Problem {
+    net: Network,
     layout: Layout,
     pattern: CscPattern,
     /// Position in the value array of every term of [`Self::assemble`], in its order.
     slots: Vec<usize>,
+    /// A fingerprint of `pattern`, to tell whether a workspace was analyzed for it.
+    pattern_id: u64,
     /// Start voltage of each group root.
     v_start: Vec<f64>,
     /// Lines at each bus: `line_at[line_ptr[b]..line_ptr[b + 1]]`.
@@ -320,11 +356,17 @@ pub struct Problem<'a> {
     line_at: Vec<LineIx>,
 }
 
-impl<'a> Problem<'a> {
-    /// Lays out the unknowns and equations of `net`, the Jacobian's sparsity pattern and the start.
-    /// O(N + lines + PFC path lengths), plus a sort of the Jacobian's terms.
-    pub fn new(net: &'a Network) -> Self {
-        let layout = Layout::new(net);
+impl Problem {
+    /// Lays out the unknowns and equations of `net`, the Jacobian's sparsity pattern and the start
+    /// (copies the network; see [`Self::from_network`]). O(N + lines + PFC path lengths), plus a
+    /// sort of the Jacobian's terms.
+    pub fn new(net: &Network) -> Self {
+        Self::from_network(net.clone())
+    }
+
+    /// As [`Self::new`], taking the network.
+    pub fn from_network(net: Network) -> Self {
+        let layout = Layout::new(&net);
         let n = net.n_bus();
         let mut line_ptr = vec![0usize; n + 1];
         for l in &net.lines {
@@ -347,6 +389,7 @@ impl<'a> Problem<'a> {
             layout,
             pattern: CscPattern::default(),
             slots: Vec::new(),
+            pattern_id: 0,
             v_start: Vec::new(),
             line_ptr,
             line_at,
@@ -360,6 +403,7 @@ impl<'a> Problem<'a> {
         let mut pairs = Vec::new();
         problem.assemble(&st, &mut |r, c, _| pairs.push((r, c)));
         let (pattern, slots) = CscPattern::from_pairs(problem.dim(), &pairs);
+        problem.pattern_id = fingerprint(&pattern);
         problem.pattern = pattern;
         problem.slots = slots;
         problem
@@ -368,7 +412,7 @@ impl<'a> Problem<'a> {
     /// The voltage each group root starts from: the set-point of its island (lines and PFCs
     /// together), i.e. its slack's `v_pu`, or else the mean `v_set_pu` of its droop buses.
     fn start_voltages(&self) -> Vec<f64> {
-        let net = self.net;
+        let net = &self.net;
         let n = net.n_bus();
         // Union-find over lines and PFCs, with path halving.
         let mut up: Vec<usize> = (0..n).collect();
@@ -415,6 +459,50 @@ impl<'a> Problem<'a> {
             .collect()
     }
 
+    /// Replaces bus `bus`'s set-points with `setting` of the same kind (a slack's voltage, a P bus's
+    /// injection, a droop bus's law), keeping the structure: the pattern, its symbolic analysis in
+    /// any [`Workspace`] of this problem, and the layout stay valid. O(1), or O(N) for a slack
+    /// (the start voltages follow it).
+    pub fn set_bus(&mut self, bus: BusIx, setting: PuBus) -> Result<(), SetPointError> {
+        let current = self.net.buses.get(bus.0).ok_or(SetPointError::OutOfRange)?;
+        if std::mem::discriminant(current) != std::mem::discriminant(&setting) {
+            return Err(SetPointError::BusKind { bus });
+        }
+        self.net.buses[bus.0] = setting;
+        if let PuBus::Slack { v_pu } = setting {
+            let g = self.layout.group_of[bus.0];
+            if self.layout.groups[g].root == bus {
+                self.layout.groups[g].fixed_v_pu = Some(v_pu);
+            }
+            self.v_start = self.start_voltages();
+        }
+        Ok(())
+    }
+
+    /// Sets the power target (pu) of PFC `pfc`, which must be in power mode.
+    pub fn set_pfc_target(&mut self, pfc: PfcIx, target_pu: f64) -> Result<(), SetPointError> {
+        match self.net.pfcs.get_mut(pfc.0).map(|p| &mut p.control) {
+            Some(PuPfcControl::Power { target_pu: t, .. }) => {
+                *t = target_pu;
+                Ok(())
+            }
+            Some(_) => Err(SetPointError::PfcMode { pfc }),
+            None => Err(SetPointError::OutOfRange),
+        }
+    }
+
+    /// Sets the ratio of PFC `pfc`, which must be in fixed mode.
+    pub fn set_pfc_ratio(&mut self, pfc: PfcIx, n_h: f64) -> Result<(), SetPointError> {
+        match self.net.pfcs.get_mut(pfc.0).map(|p| &mut p.control) {
+            Some(PuPfcControl::Fixed { n_h: n }) => {
+                *n = n_h;
+                Ok(())
+            }
+            Some(_) => Err(SetPointError::PfcMode { pfc }),
+            None => Err(SetPointError::OutOfRange),
+        }
+    }
+
     /// The layout (unknowns, equations, groups).
     pub fn layout(&self) -> &Layout {
         &self.layout
@@ -422,7 +510,7 @@ impl<'a> Problem<'a> {
 
     /// The network.
     pub fn network(&self) -> &Network {
-        self.net
+        &self.net
     }
 
     /// Number of unknowns.
@@ -476,7 +564,7 @@ impl<'a> Problem<'a> {
             } else {
                 Factorization::Dense(DenseLu::default())
             },
-            analyzed: false,
+            analyzed: None,
             outcome: Outcome::empty(),
         }
     }
@@ -734,14 +822,14 @@ impl<'a> Problem<'a> {
             *ws = self.workspace(options.solver);
             ws.x = self.initial_guess();
         }
-        if !ws.analyzed {
+        if ws.analyzed != Some(self.pattern_id) {
             let pattern = &self.pattern;
             if ws.factorization.solver().analyze(pattern).is_err() {
                 // A structurally singular pattern: let the factorization report the column.
                 ws.factorization = Factorization::Dense(DenseLu::default());
                 let _ = ws.factorization.solver().analyze(pattern);
             }
-            ws.analyzed = true;
+            ws.analyzed = Some(self.pattern_id);
         }
         let start = ws.x.clone();
         self.newton(ws, options);
