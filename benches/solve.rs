@@ -6,7 +6,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion};
 use hvdcflow::network::conductance_matrix;
 use hvdcflow::synthetic::{insert_pfcs, meshed_grid, targets_from_blocked};
-use hvdcflow::{parse_case, Grid, Network, PfcOverride, Problem, SolveOptions};
+use hvdcflow::{parse_case, Grid, Network, PfcOverride, Problem, SolveOptions, SolverKind};
 
 const DCS3: &str = include_str!("../data/cigre_dcs3.toml");
 
@@ -38,6 +38,18 @@ fn bench_dcs3(c: &mut Criterion) {
             let p = Problem::new(black_box(&net_b));
             black_box(p.solve(&opts))
         })
+    });
+    // A prepared problem and workspace reused across solves (pattern and factorization analysis
+    // done once): what a time series or a contingency study repeats.
+    let prob_c = Problem::new(&net_c);
+    let mut ws_c = prob_c.workspace(SolverKind::Auto);
+    g.bench_function("newton_controlled_prepared", |b| {
+        b.iter(|| black_box(prob_c.solve_in(&mut ws_c, &opts).iterations))
+    });
+    let prob_b = Problem::new(&net_b);
+    let mut ws_b = prob_b.workspace(SolverKind::Auto);
+    g.bench_function("newton_blocked_prepared", |b| {
+        b.iter(|| black_box(prob_b.solve_in(&mut ws_b, &opts).iterations))
     });
     // Validated grid → per-unit network → Newton → report in engineering units.
     g.bench_function("solve_report_controlled", |b| {
