@@ -232,7 +232,7 @@ fn rescaling(spec: &GridSpec, fs: f64, fv: f64) -> Result<(), TestCaseError> {
     Ok(())
 }
 
-const CASES: u32 = 128;
+const CASES: u32 = 256;
 
 /// proptest's configuration with `cases` and the failures saved to
 /// `proptest-regressions/properties.txt` (relative to the crate root, where `cargo test` runs).
@@ -649,7 +649,7 @@ fn binary_run(text: &str, k: u64) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 512, ..config() })]
+    #![proptest_config(ProptestConfig { cases: 1024, ..config() })]
 
     /// Mutated cases never panic in the library: the result is a power flow or a typed error.
     #[test]
@@ -672,7 +672,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 32, ..config() })]
+    #![proptest_config(ProptestConfig { cases: 64, ..config() })]
 
     /// Mutated cases through the real binary: exit 0–3, no panic, exit 0 prints finite JSON.
     #[test]
