@@ -683,8 +683,8 @@ proptest! {
     }
 }
 
-/// The generators can fail: a grid whose slack set-point is broken on purpose does not satisfy the
-/// invariants checked by `solve_ok`.
+/// The checks can fail: a power flow checked against a grid whose set-points were all changed after
+/// the solve fails `check_invariants`, and differs from that grid's own power flow.
 #[test]
 fn the_invariant_check_can_fail() {
     let spec: GridSpec = {
@@ -694,7 +694,7 @@ fn the_invariant_check_can_fail() {
     };
     let grid = build(&spec);
     let pf = solve_ok(&grid);
-    // Claim the grid's first slack (or P bus) has another set-point than it was solved with.
+    // Claim every bus has another set-point than the grid was solved with.
     let (name, bases, mut buses, lines, pfcs) = parts(&grid);
     for b in &mut buses {
         match &mut b.kind {
@@ -708,6 +708,13 @@ fn the_invariant_check_can_fail() {
     assert!(
         r.is_err(),
         "check_invariants accepted a power flow of another grid"
+    );
+    // And the comparison of the metamorphic relations tells the two grids apart.
+    let other = solve_ok(&lied);
+    let r = catch_unwind(AssertUnwindSafe(|| assert_same_by_id(&pf, &other, 1e-9)));
+    assert!(
+        r.is_err(),
+        "assert_same_by_id accepted the power flows of two different grids"
     );
 }
 

@@ -19,7 +19,15 @@ fn numbers(pf: &PowerFlow) -> Vec<f64> {
         v.extend([b.v_pu, b.v_kv, b.p_pu, b.p_mw]);
     }
     for l in &pf.lines {
-        v.extend([l.p_from_pu, l.p_to_pu, l.p_from_mw, l.p_to_mw, l.loss_pu, l.loss_mw, l.i_ka]);
+        v.extend([
+            l.p_from_pu,
+            l.p_to_pu,
+            l.p_from_mw,
+            l.p_to_mw,
+            l.loss_pu,
+            l.loss_mw,
+            l.i_ka,
+        ]);
         v.extend(l.loading_percent);
     }
     for p in &pf.pfcs {
