@@ -13,8 +13,16 @@
 //!   them go through the real binary: the exit status is 0–3, never a panic, and exit 0 prints one
 //!   JSON document with every number finite.
 //!
-//! Case counts are bounded so that the file runs in a few seconds in a debug build. Failures are
-//! saved to `proptest-regressions/properties.txt` and replayed first on the next run.
+//! Case counts are bounded (256 per grid property, 1024 library mutations, 64 binary runs) so that
+//! the file runs in a few seconds in a debug build. Failures are saved to
+//! `proptest-regressions/properties.txt` and replayed first on the next run.
+//!
+//! Two properties fail on today's solver and are `#[ignore]`d, each with plain tests of its
+//! minimal inputs next to it (`cargo test --test properties -- --ignored` runs them): base
+//! rescaling with voltage factors of 0.5–2 (the flat start ignores a slack set-point far from
+//! 1 pu; `base_rescaling_near_unit_voltage` keeps the relation in CI for factors of 0.97–1.03), and
+//! finite, balanced results of mutated cases that solve (exit 0 with inf or with Σ injections far
+//! from the losses on extreme inputs).
 
 mod common;
 #[path = "common/gen.rs"]
@@ -232,9 +240,10 @@ fn rescaling(spec: &GridSpec, fs: f64, fv: f64) -> Result<(), TestCaseError> {
     Ok(())
 }
 
+/// Cases per property on generated grids.
 const CASES: u32 = 256;
 
-/// proptest's configuration with `cases` and the failures saved to
+/// proptest's default configuration with the failures saved to
 /// `proptest-regressions/properties.txt` (relative to the crate root, where `cargo test` runs).
 fn config() -> ProptestConfig {
     ProptestConfig {
@@ -304,7 +313,7 @@ proptest! {
     /// gives the same MW, kV and kA. Slack and droop voltages are pu, so they change by 1/f_V, and
     /// the droop constant (pu on pu) by f_S/f_V.
     #[test]
-    #[ignore = "fails on a 3-bus loop with zero loads, slack at 1.3 pu and a power-mode PFC at the slack (target 0): out of reach, n_h = -2.53 after 1 iteration; the flat start V = 1 pu ignores the slack set-point (see the report of the `prop` branch)"]
+    #[ignore = "fails on a 3-bus loop with zero loads, slack at 1.3 pu and a power-mode PFC at the slack (target 0): out of reach, n_h = -2.53 after 1 iteration; the flat start V = 1 pu ignores the slack set-point; minimal input in slack_at_1_3_pu_with_a_pfc_at_the_slack_solves"]
     fn base_rescaling_keeps_physical_results(spec in grid_spec(), fs in 0.1..10.0f64, fv in 0.5..2.0f64) {
         rescaling(&spec, fs, fv)?;
     }
