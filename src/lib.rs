@@ -34,6 +34,7 @@
 pub mod case;
 pub mod error;
 pub mod format;
+pub mod generate;
 pub mod linalg;
 pub mod model;
 pub mod network;
@@ -42,6 +43,7 @@ pub mod report;
 pub mod solver;
 pub mod synthetic;
 pub mod units;
+pub mod write;
 
 /// The README's code blocks, compiled and run by `cargo test` so the README stays true.
 #[cfg(doctest)]
@@ -59,3 +61,5 @@ pub use network::Network;
 pub use report::{solve, BusResult, LineResult, PfcResult, PowerFlow};
 pub use solver::{Divergence, Outcome, Problem, SolveOptions, Termination};
 pub use units::{Bases, Configuration};
+pub use generate::{generate, GenerateError, GenerateOptions};
+pub use write::to_toml;
