@@ -21,7 +21,8 @@
 //! `X-s{k}` at its linearized base flow × (1 ± 5 %), reachable with a small `n_H`.
 //!
 //! Generation is O(n log n) in time (the sort of the edge list) and linear in memory; 100 000
-//! buses take a fraction of a second in release. Everything is deterministic for a seed.
+//! buses take under a second in release (most of it in building the strings and in
+//! [`Grid::new`]). Everything is deterministic for a seed.
 
 use crate::error::ValidationError;
 use crate::model::{Bus, BusKind, ControlledLine, Grid, Line, LineKind, Pfc, PfcMode, Resistance};
@@ -29,7 +30,7 @@ use crate::synthetic::SplitMix64;
 use crate::units::{Bases, Configuration};
 
 /// Largest grid [`generate`] builds, to keep an absurd request from exhausting memory.
-pub const MAX_GENERATED_BUSES: usize = 10_000_000;
+pub const MAX_GENERATED_BUSES: usize = 1_000_000;
 
 /// Mean distance between neighbouring buses, km: the square's side is `√n` times this.
 const SPACING_KM: f64 = 150.0;
@@ -244,7 +245,7 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
         .collect();
 
     // PFCs on distinct non-bridge lines without a shared bus, in random order.
-    let mut pfcs = Vec::with_capacity(opts.pfcs);
+    let mut pfcs = Vec::with_capacity(opts.pfcs.min(n));
     if opts.pfcs > 0 {
         let bridge = bridges(&adj, edges.len());
         let mut order: Vec<usize> = (0..edges.len()).filter(|&e| !bridge[e]).collect();
@@ -252,7 +253,7 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
             order.swap(k, rng.below(k + 1));
         }
         let mut used = vec![false; n];
-        let mut chosen = Vec::with_capacity(opts.pfcs);
+        let mut chosen = Vec::with_capacity(opts.pfcs.min(n));
         for e in order {
             let (a, b) = edges[e];
             if !used[a] && !used[b] {
@@ -432,7 +433,9 @@ fn connect_components(pts: &[(f64, f64)], index: &Buckets, n: usize, edges: &mut
         for &c in &comp {
             size[c] += 1;
         }
-        let largest = (0..n).max_by_key(|&c| (size[c], std::cmp::Reverse(c))).unwrap_or(0);
+        let largest = (0..n)
+            .max_by_key(|&c| (size[c], std::cmp::Reverse(c)))
+            .unwrap_or(0);
         if size[largest] == n {
             return;
         }
@@ -591,12 +594,12 @@ fn linear_deviations(adj: &Adjacency, g: &[f64], droop_k: &[f64], slack: usize, 
     let norm0 = dot(&r, &r).sqrt();
     let mut rz = dot(&r, &z);
     for _ in 0..CG_MAX_ITERATIONS {
-        if !(norm0 > 0.0) || dot(&r, &r).sqrt() <= 1e-6 * norm0 {
+        if norm0.is_nan() || norm0 <= 0.0 || dot(&r, &r).sqrt() <= 1e-6 * norm0 {
             break;
         }
         apply(&d, &mut q);
         let dq = dot(&d, &q);
-        if !(dq > 0.0) {
+        if dq.is_nan() || dq <= 0.0 {
             break;
         }
         let alpha = rz / dq;

@@ -53,6 +53,7 @@ pub struct ReadmeDoctests;
 pub use case::{load_case, parse_case};
 pub use error::{CaseError, ElementKind, SolveError, ValidationError};
 pub use format::{render, render_failure_json, Format};
+pub use generate::{generate, GenerateError, GenerateOptions};
 pub use model::{
     Bus, BusKind, ControlledLine, Grid, GridBuilder, Line, LineKind, Pfc, PfcMode, PfcOverride, PfcSetting,
     Resistance, DEFAULT_N_H_MAX,
@@ -61,5 +62,4 @@ pub use network::Network;
 pub use report::{solve, BusResult, LineResult, PfcResult, PowerFlow};
 pub use solver::{Divergence, Outcome, Problem, SolveOptions, Termination};
 pub use units::{Bases, Configuration};
-pub use generate::{generate, GenerateError, GenerateOptions};
 pub use write::to_toml;

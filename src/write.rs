@@ -157,7 +157,8 @@ mod tests {
         assert_eq!(toml_float(f64::INFINITY), "inf");
         assert_eq!(toml_string("a\"b\\c\n\u{1}"), "\"a\\\"b\\\\c\\n\\u0001\"");
         for x in [0.1, 1.0 / 3.0, 1e300, 5e-324, 123456789.125, -2.5e-8] {
-            let v: toml::Value = format!("x = {}", toml_float(x)).parse::<toml::Table>().unwrap()["x"].clone();
+            let v: toml::Value =
+                format!("x = {}", toml_float(x)).parse::<toml::Table>().unwrap()["x"].clone();
             assert_eq!(v.as_float(), Some(x));
         }
     }
