@@ -15,8 +15,9 @@
 //! near the centre is the slack, about 1 % are droop buses (at least one from 50 buses on), the
 //! rest P buses.
 //!
-//! Optional PFCs in power mode go on distinct lines that are not bridges and share no bus with
-//! each other: for a line ending at bus `X`, a junction `X-s{k}` is added, the line's end is moved
+//! Optional PFCs in power mode go on lines outside a random spanning tree that share no bus with
+//! each other, so that no such line is a bridge and even all of them together do not cut off a
+//! part of the grid (which would leave its voltage level undetermined): for a line ending at bus `X`, a junction `X-s{k}` is added, the line's end is moved
 //! there, and PFC `PFC{k}` ties `X` (input) to `X-s{k}` (output), holding the power received at
 //! `X-s{k}` at its linearized base flow × (1 ± 5 %), reachable with a small `n_H`.
 //!
@@ -93,10 +94,10 @@ pub enum GenerateError {
         /// [`MAX_GENERATED_BUSES`].
         max: usize,
     },
-    /// Not enough lines that are not bridges and share no bus with each other for the PFCs.
+    /// Not enough lines outside a spanning tree that share no bus with each other for the PFCs.
     #[error(
         "cannot place {requested} PFCs: the generated {buses}-bus grid has only {available} suitable lines \
-         (not bridges, no shared bus)"
+         (outside a spanning tree, no shared bus)"
     )]
     TooManyPfcs {
         /// PFCs requested.
@@ -244,14 +245,19 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
         })
         .collect();
 
-    // PFCs on distinct non-bridge lines without a shared bus, in random order.
+    // PFCs on lines outside a random spanning tree, without a shared bus, in random order.
     let mut pfcs = Vec::with_capacity(opts.pfcs.min(n));
     if opts.pfcs > 0 {
-        let bridge = bridges(&adj, edges.len());
-        let mut order: Vec<usize> = (0..edges.len()).filter(|&e| !bridge[e]).collect();
+        let mut order: Vec<usize> = (0..edges.len()).collect();
         for k in (1..order.len()).rev() {
             order.swap(k, rng.below(k + 1));
         }
+        let mut tree = Dsu((0..n).collect());
+        order.retain(|&e| {
+            let (ra, rb) = (tree.find(edges[e].0), tree.find(edges[e].1));
+            tree.0[ra] = rb;
+            ra == rb // kept: not a tree edge
+        });
         let mut used = vec![false; n];
         let mut chosen = Vec::with_capacity(opts.pfcs.min(n));
         for e in order {
@@ -497,52 +503,6 @@ impl Adjacency {
     fn len(&self) -> usize {
         self.start.len() - 1
     }
-}
-
-/// Bridges of a connected graph (iterative Tarjan low-link, no recursion).
-fn bridges(adj: &Adjacency, n_edges: usize) -> Vec<bool> {
-    let n = adj.len();
-    let mut bridge = vec![false; n_edges];
-    let mut disc = vec![usize::MAX; n];
-    let mut low = vec![0; n];
-    let mut time = 0;
-    // (bus, edge it was reached by, next adjacency position)
-    let mut stack: Vec<(usize, usize, usize)> = Vec::new();
-    for root in 0..n {
-        if disc[root] != usize::MAX {
-            continue;
-        }
-        disc[root] = time;
-        low[root] = time;
-        time += 1;
-        stack.push((root, usize::MAX, 0));
-        while let Some(top) = stack.last_mut() {
-            let (v, via, pos) = *top;
-            if let Some(&(w, e)) = adj.of(v).get(pos) {
-                top.2 += 1;
-                if e == via {
-                    continue;
-                }
-                if disc[w] == usize::MAX {
-                    disc[w] = time;
-                    low[w] = time;
-                    time += 1;
-                    stack.push((w, e, 0));
-                } else {
-                    low[v] = low[v].min(disc[w]);
-                }
-            } else {
-                stack.pop();
-                if let Some(&(u, _, _)) = stack.last() {
-                    low[u] = low[u].min(low[v]);
-                    if low[v] > disc[u] {
-                        bridge[via] = true;
-                    }
-                }
-            }
-        }
-    }
-    bridge
 }
 
 /// Voltage deviations (pu) of the linearized DC flow: `Σ g (δ_i − δ_j) + δ_i / k_i = p_i` with the

@@ -46,7 +46,7 @@ fn bad_arguments_are_typed_errors() {
             Err(GenerateError::BusCount { buses, .. }) if buses == n
         ));
     }
-    // Two buses: the one line is a bridge, so no PFC can be placed.
+    // Two buses: the one line is a spanning tree, so no PFC can be placed.
     for seed in 0..5 {
         let e = generate(&GenerateOptions::new(2, seed).with_pfcs(1)).unwrap_err();
         assert!(
@@ -121,6 +121,17 @@ fn many_small_grids_solve() {
             assert!(load < 100.0 && vmin > 0.9 && vmax < 1.1, "n={n} seed={seed}");
         }
     }
+}
+
+/// Regression: with PFCs on any non-bridge lines, two of them could together cut off a part of the
+/// grid without a slack or droop bus (seed 15 did at 300 buses); lines outside a spanning tree cannot.
+#[test]
+fn pfc_lines_never_cut_off_a_part() {
+    for seed in 0..60 {
+        gen(300, seed, 6);
+        gen(100, seed, 5);
+    }
+    solve_and_measure(&gen(300, 15, 6));
 }
 
 #[test]
