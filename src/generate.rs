@@ -50,8 +50,11 @@ const FLOW_FRACTION: f64 = 0.2;
 /// Largest linearized loading and voltage deviation accepted before the powers are scaled down.
 const MAX_LOADING: f64 = 0.6;
 const MAX_DV_PU: f64 = 0.03;
-/// Iteration limit of the linearized flow's conjugate gradients.
-const CG_MAX_ITERATIONS: usize = 200;
+/// Work budget of the linearized flow's conjugate gradients, in matrix entries × iterations: enough
+/// to converge on grids of a few thousand buses, and at least [`CG_MIN_ITERATIONS`] beyond, so that
+/// the time stays linear in the size of the grid.
+const CG_WORK: usize = 20_000_000;
+const CG_MIN_ITERATIONS: usize = 200;
 
 /// What to generate. `GenerateOptions::new(n, seed)` gives `n` buses and no PFCs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -161,6 +164,7 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
         voltage_kv: 800.0,
         configuration: Configuration::Bipolar,
     };
+    let ids: Vec<String> = (0..n).map(bus_id).collect();
     let offshore_x = 0.8 * side;
     let mut lines: Vec<Line> = Vec::with_capacity(edges.len());
     let mut cap_pu = Vec::with_capacity(edges.len());
@@ -180,8 +184,8 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
         g_pu.push(1.0 / bases.loop_r_pu(r * length, circuits));
         lines.push(Line {
             id: format!("L{}", e + 1),
-            from: bus_id(a),
-            to: bus_id(b),
+            from: ids[a].clone(),
+            to: ids[b].clone(),
             kind: Some(kind),
             resistance: Resistance::PerKm { r_ohm_per_km: r },
             length_km: Some(length),
@@ -230,7 +234,7 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
     let mw = |pu: f64| (bases.p_to_mw(pu) * 10.0).round() / 10.0;
     let mut buses: Vec<Bus> = (0..n)
         .map(|i| Bus {
-            id: bus_id(i),
+            id: ids[i].clone(),
             kind: if i == slack {
                 BusKind::Slack { v_pu: 1.0 }
             } else if droop_k[i] > 0.0 {
@@ -508,8 +512,9 @@ impl Adjacency {
 /// Voltage deviations (pu) of the linearized DC flow: `Σ g (δ_i − δ_j) + δ_i / k_i = p_i` with the
 /// slack's deviation 0 and `1/k` only at droop buses. Conjugate gradients with a Jacobi
 /// preconditioner on the slack-reduced conductance matrix (symmetric positive definite), to a
-/// relative residual of 1e-6 or at most [`CG_MAX_ITERATIONS`] iterations: an approximation, used only
-/// to check loadings and to set PFC targets a few per cent off the base flow.
+/// relative residual of 1e-6 or within the work budget [`CG_WORK`]: an approximation (at 100 000
+/// buses, 200 iterations leave flow errors of up to ~3 % of a line's capacity), used only to check
+/// loadings against a generous margin and to set PFC targets near the base flow.
 fn linear_deviations(adj: &Adjacency, g: &[f64], droop_k: &[f64], slack: usize, p: &[f64]) -> Vec<f64> {
     let n = adj.len();
     // Off-diagonal entries without the slack's row and column, in CSR form.
@@ -553,7 +558,8 @@ fn linear_deviations(adj: &Adjacency, g: &[f64], droop_k: &[f64], slack: usize, 
     let mut q = vec![0.0; n];
     let norm0 = dot(&r, &r).sqrt();
     let mut rz = dot(&r, &z);
-    for _ in 0..CG_MAX_ITERATIONS {
+    let max_iterations = (CG_WORK / (n + cols.len())).max(CG_MIN_ITERATIONS);
+    for _ in 0..max_iterations {
         if norm0.is_nan() || norm0 <= 0.0 || dot(&r, &r).sqrt() <= 1e-6 * norm0 {
             break;
         }

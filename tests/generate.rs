@@ -178,17 +178,30 @@ fn ten_thousand_buses_generate() {
     assert_eq!(g.buses().len(), 10_005);
 }
 
-/// 100 000 buses: about a second in release, far more in a debug build, hence ignored; run with
+/// CPU time of this thread in seconds, where Linux reports it (wall time misleads on a busy machine).
+fn thread_cpu_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    Some(s.split_whitespace().next()?.parse::<f64>().ok()? * 1e-9)
+}
+
+/// 100 000 buses: under a second in release, about ten in a debug build, hence ignored; run with
 /// `cargo test --release --test generate -- --ignored --nocapture` for the timings.
 #[test]
 #[ignore]
 fn generation_time_up_to_100_000_buses() {
     for n in [1_000, 10_000, 100_000] {
         for k in [0, 10] {
-            let t = std::time::Instant::now();
+            let (t, cpu) = (std::time::Instant::now(), thread_cpu_s());
             let g = gen(n, 1, k);
             let dt = t.elapsed();
-            println!("n={n} pfcs={k}: {dt:?}, mean degree {:.3}", mean_degree(&g));
+            let cpu = thread_cpu_s()
+                .zip(cpu)
+                .map(|(b, a)| format!(", CPU {:.3} s", b - a));
+            println!(
+                "n={n} pfcs={k}: wall {dt:.3?}{}, mean degree {:.3}",
+                cpu.unwrap_or_default(),
+                mean_degree(&g)
+            );
             assert_eq!(g.buses().len(), n + k);
         }
     }
