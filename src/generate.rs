@@ -2,8 +2,9 @@
 //!
 //! Buses are random points in a square whose side grows with `√n` (one bus per 150 km × 150 km
 //! on average). Each bus is tied to its two or three nearest geographic neighbours, found with a
-//! uniform bucket grid, so the graph is sparse and nearly planar (mean degree ≈ 3); components
-//! are then joined by their nearest pairs. Line lengths are the distances times a route factor of
+//! uniform bucket grid, shortest lines first and leaving out any line that would cross a shorter
+//! one, so the graph is sparse (mean degree ≈ 3.2) and planar but for the rare lines that then
+//! join its components by their nearest pairs. Line lengths are the distances times a route factor of
 //! 1.1 (at least 10 km). Lines are ±400 kV overhead lines or, in an offshore strip along the east
 //! side of the plane and for a few others, cables, with CIGRE B4 DCS3's per-km resistances and
 //! ratings (overhead 0.0114 Ω/km, 3.5 kA; cable 0.0095 Ω/km, 2.265 kA); some have two circuits.
@@ -35,6 +36,9 @@ pub const MAX_GENERATED_BUSES: usize = 1_000_000;
 
 /// Mean distance between neighbouring buses, km: the square's side is `√n` times this.
 const SPACING_KM: f64 = 150.0;
+/// Share of buses tied to their 3 nearest neighbours (the others to 2), before crossing lines are
+/// left out.
+const K3_SHARE: f64 = 0.6;
 /// Line length over straight-line distance.
 const ROUTE_FACTOR: f64 = 1.1;
 /// Shortest line, km.
@@ -141,23 +145,7 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
         });
     }
     let mut rng = SplitMix64::new(opts.seed ^ 0x6A09_E667_F3BC_C908);
-    let side = SPACING_KM * (n as f64).sqrt();
-    let pts: Vec<(f64, f64)> = (0..n)
-        .map(|_| (rng.uniform(0.0, side), rng.uniform(0.0, side)))
-        .collect();
-    let index = Buckets::new(&pts, side);
-
-    // Each bus to its 2 or 3 nearest neighbours.
-    let mut edges: Vec<(usize, usize)> = Vec::with_capacity(3 * n);
-    let mut near = Vec::new();
-    for i in 0..n {
-        let k = if rng.uniform(0.0, 1.0) < 0.45 { 3 } else { 2 };
-        index.nearest(&pts, i, k, |_| true, &mut near);
-        edges.extend(near.iter().map(|&(_, j)| (i.min(j), i.max(j))));
-    }
-    edges.sort_unstable();
-    edges.dedup();
-    connect_components(&pts, &index, n, &mut edges);
+    let (pts, side, edges) = layout(n, &mut rng);
 
     let bases = Bases {
         power_mw: 500.0,
@@ -323,6 +311,41 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
     Ok(Grid::new(name, bases, buses, lines, pfcs)?)
 }
 
+/// Bus positions (km) in a square of side `side`, and the lines as sorted, distinct index pairs:
+/// each bus tied to its 2 or 3 nearest neighbours, then the components joined.
+fn layout(n: usize, rng: &mut SplitMix64) -> (Vec<(f64, f64)>, f64, Vec<(usize, usize)>) {
+    let side = SPACING_KM * (n as f64).sqrt();
+    let pts: Vec<(f64, f64)> = (0..n)
+        .map(|_| (rng.uniform(0.0, side), rng.uniform(0.0, side)))
+        .collect();
+    let index = Buckets::new(&pts, side);
+
+    // Each bus to its 2 or 3 nearest neighbours, shortest first, leaving out a line that would
+    // cross one already drawn (a shorter one): the graph stays nearly planar, like a real grid.
+    let mut candidates: Vec<(f64, usize, usize)> = Vec::with_capacity(3 * n);
+    let mut near = Vec::new();
+    for i in 0..n {
+        let k = if rng.uniform(0.0, 1.0) < K3_SHARE { 3 } else { 2 };
+        index.nearest(&pts, i, k, |_| true, &mut near);
+        candidates.extend(near.iter().map(|&(d2, j)| (d2, i.min(j), i.max(j))));
+    }
+    candidates.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+    candidates.dedup_by_key(|c| (c.1, c.2));
+    let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
+    let mut edges: Vec<(usize, usize)> = Vec::with_capacity(candidates.len());
+    for (d2, a, b) in candidates {
+        if !index.crosses_drawn(&pts, &neighbours, a, b, d2.sqrt()) {
+            neighbours[a].push(b);
+            neighbours[b].push(a);
+            edges.push((a, b));
+        }
+    }
+    edges.sort_unstable();
+    connect_components(&pts, &index, n, &mut edges);
+
+    (pts, side, edges)
+}
+
 fn bus_id(i: usize) -> String {
     format!("B{}", i + 1)
 }
@@ -412,6 +435,38 @@ impl Buckets {
                 break;
             }
         }
+    }
+}
+
+/// Whether segments ab and cd cross at a point inside both.
+fn segments_cross(a: (f64, f64), b: (f64, f64), c: (f64, f64), d: (f64, f64)) -> bool {
+    let orient = |p: (f64, f64), q: (f64, f64), r: (f64, f64)| {
+        ((q.0 - p.0) * (r.1 - p.1) - (q.1 - p.1) * (r.0 - p.0)).signum()
+    };
+    orient(a, b, c) * orient(a, b, d) < 0.0 && orient(c, d, a) * orient(c, d, b) < 0.0
+}
+
+impl Buckets {
+    /// Whether a line from `a` to `b` (of length `len`) would cross a drawn line no longer than
+    /// `len`. Such a line has an end within `len` of the segment ab, so only the cells of ab's
+    /// bounding box widened by `len` are searched.
+    fn crosses_drawn(&self, pts: &[(f64, f64)], drawn: &[Vec<usize>], a: usize, b: usize, len: f64) -> bool {
+        let (pa, pb) = (pts[a], pts[b]);
+        let (x0, x1) = (self.coord(pa.0.min(pb.0) - len), self.coord(pa.0.max(pb.0) + len));
+        let (y0, y1) = (self.coord(pa.1.min(pb.1) - len), self.coord(pa.1.max(pb.1) + len));
+        for gy in y0..=y1 {
+            for gx in x0..=x1 {
+                let c = gy * self.m + gx;
+                for &u in &self.items[self.start[c]..self.start[c + 1]] {
+                    for &v in &drawn[u] {
+                        if u != a && u != b && v != a && v != b && segments_cross(pa, pb, pts[u], pts[v]) {
+                            return true;
+                        }
+                    }
+                }
+            }
+        }
+        false
     }
 }
 
@@ -582,4 +637,63 @@ fn linear_deviations(adj: &Adjacency, g: &[f64], droop_k: &[f64], slack: usize, 
         }
     }
     x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layout_is_connected_sparse_and_nearly_planar() {
+        for seed in 0..5 {
+            let n = 600;
+            let (pts, _, edges) = layout(n, &mut SplitMix64::new(seed));
+            let mut dsu = Dsu((0..n).collect());
+            for &(a, b) in &edges {
+                let (ra, rb) = (dsu.find(a), dsu.find(b));
+                dsu.0[ra] = rb;
+            }
+            let root = dsu.find(0);
+            assert!((0..n).all(|i| dsu.find(i) == root));
+            let mut crossings = 0;
+            for (x, &(a, b)) in edges.iter().enumerate() {
+                for &(c, d) in &edges[x + 1..] {
+                    if a != c && a != d && b != c && b != d && segments_cross(pts[a], pts[b], pts[c], pts[d])
+                    {
+                        crossings += 1;
+                    }
+                }
+            }
+            let degree = 2.0 * edges.len() as f64 / n as f64;
+            println!("seed {seed}: mean degree {degree:.3}, {crossings} crossings");
+            assert!((2.5..4.0).contains(&degree), "seed {seed}: mean degree {degree}");
+            let share = crossings as f64 / edges.len() as f64;
+            assert!(
+                share < 0.01,
+                "seed {seed}: {crossings} crossings among {} lines",
+                edges.len()
+            );
+        }
+    }
+
+    #[test]
+    fn nearest_matches_brute_force() {
+        let n = 300;
+        let mut rng = SplitMix64::new(5);
+        let side = SPACING_KM * (n as f64).sqrt();
+        let pts: Vec<(f64, f64)> = (0..n)
+            .map(|_| (rng.uniform(0.0, side), rng.uniform(0.0, side)))
+            .collect();
+        let index = Buckets::new(&pts, side);
+        let mut near = Vec::new();
+        for i in 0..n {
+            index.nearest(&pts, i, 3, |j| j % 7 != 0, &mut near);
+            let mut all: Vec<(f64, usize)> = (0..n)
+                .filter(|&j| j != i && j % 7 != 0)
+                .map(|j| ((pts[j].0 - pts[i].0).powi(2) + (pts[j].1 - pts[i].1).powi(2), j))
+                .collect();
+            all.sort_by(|x, y| x.partial_cmp(y).unwrap());
+            assert_eq!(near, all[..3].to_vec(), "point {i}");
+        }
+    }
 }
