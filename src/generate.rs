@@ -145,7 +145,7 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
         });
     }
     let mut rng = SplitMix64::new(opts.seed ^ 0x6A09_E667_F3BC_C908);
-    let (pts, side, edges) = layout(n, &mut rng);
+    let Layout { pts, side, edges } = layout(n, &mut rng);
 
     let bases = Bases {
         power_mw: 500.0,
@@ -313,7 +313,7 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
 
 /// Bus positions (km) in a square of side `side`, and the lines as sorted, distinct index pairs:
 /// each bus tied to its 2 or 3 nearest neighbours, then the components joined.
-fn layout(n: usize, rng: &mut SplitMix64) -> (Vec<(f64, f64)>, f64, Vec<(usize, usize)>) {
+fn layout(n: usize, rng: &mut SplitMix64) -> Layout {
     let side = SPACING_KM * (n as f64).sqrt();
     let pts: Vec<(f64, f64)> = (0..n)
         .map(|_| (rng.uniform(0.0, side), rng.uniform(0.0, side)))
@@ -343,7 +343,17 @@ fn layout(n: usize, rng: &mut SplitMix64) -> (Vec<(f64, f64)>, f64, Vec<(usize, 
     edges.sort_unstable();
     connect_components(&pts, &index, n, &mut edges);
 
-    (pts, side, edges)
+    Layout { pts, side, edges }
+}
+
+/// The geometry of a generated grid: see [`layout`].
+struct Layout {
+    /// Bus positions, km.
+    pts: Vec<(f64, f64)>,
+    /// Side of the square, km.
+    side: f64,
+    /// Lines as (smaller, larger) bus index, sorted.
+    edges: Vec<(usize, usize)>,
 }
 
 fn bus_id(i: usize) -> String {
@@ -647,7 +657,7 @@ mod tests {
     fn layout_is_connected_sparse_and_nearly_planar() {
         for seed in 0..5 {
             let n = 600;
-            let (pts, _, edges) = layout(n, &mut SplitMix64::new(seed));
+            let Layout { pts, edges, .. } = layout(n, &mut SplitMix64::new(seed));
             let mut dsu = Dsu((0..n).collect());
             for &(a, b) in &edges {
                 let (ra, rb) = (dsu.find(a), dsu.find(b));
