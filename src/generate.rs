@@ -58,7 +58,7 @@ const MAX_DV_PU: f64 = 0.03;
 /// to converge on grids of a few thousand buses, and at least [`CG_MIN_ITERATIONS`] beyond, so that
 /// the time stays linear in the size of the grid.
 const CG_WORK: usize = 20_000_000;
-const CG_MIN_ITERATIONS: usize = 200;
+const CG_MIN_ITERATIONS: usize = 150;
 
 /// What to generate. `GenerateOptions::new(n, seed)` gives `n` buses and no PFCs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -318,6 +318,8 @@ fn layout(n: usize, rng: &mut SplitMix64) -> Layout {
     let pts: Vec<(f64, f64)> = (0..n)
         .map(|_| (rng.uniform(0.0, side), rng.uniform(0.0, side)))
         .collect();
+    // Number the buses cell by cell, so that neighbours are near each other in memory too.
+    let pts: Vec<(f64, f64)> = Buckets::new(&pts, side).items.iter().map(|&i| pts[i]).collect();
     let index = Buckets::new(&pts, side);
 
     // Each bus to its 2 or 3 nearest neighbours, shortest first, leaving out a line that would
@@ -458,10 +460,11 @@ fn segments_cross(a: (f64, f64), b: (f64, f64), c: (f64, f64), d: (f64, f64)) ->
 
 impl Buckets {
     /// Whether a line from `a` to `b` (of length `len`) would cross a drawn line no longer than
-    /// `len`. Such a line has an end within `len` of the segment ab, so only the cells of ab's
-    /// bounding box widened by `len` are searched.
+    /// `len`. Such a line has an end within `len / 2` of the crossing point, which is on ab, so
+    /// only the drawn lines at the points in ab's bounding box widened by `len / 2` are checked.
     fn crosses_drawn(&self, pts: &[(f64, f64)], drawn: &[Vec<usize>], a: usize, b: usize, len: f64) -> bool {
         let (pa, pb) = (pts[a], pts[b]);
+        let len = 0.5 * len;
         let (x0, x1) = (self.coord(pa.0.min(pb.0) - len), self.coord(pa.0.max(pb.0) + len));
         let (y0, y1) = (self.coord(pa.1.min(pb.1) - len), self.coord(pa.1.max(pb.1) + len));
         for gy in y0..=y1 {
@@ -578,7 +581,7 @@ impl Adjacency {
 /// slack's deviation 0 and `1/k` only at droop buses. Conjugate gradients with a Jacobi
 /// preconditioner on the slack-reduced conductance matrix (symmetric positive definite), to a
 /// relative residual of 1e-6 or within the work budget [`CG_WORK`]: an approximation (at 100 000
-/// buses, 200 iterations leave flow errors of up to ~3 % of a line's capacity), used only to check
+/// buses, 150 iterations leave flow errors of up to ~5 % of a line's capacity), used only to check
 /// loadings against a generous margin and to set PFC targets near the base flow.
 fn linear_deviations(adj: &Adjacency, g: &[f64], droop_k: &[f64], slack: usize, p: &[f64]) -> Vec<f64> {
     let n = adj.len();
@@ -606,44 +609,43 @@ fn linear_deviations(adj: &Adjacency, g: &[f64], droop_k: &[f64], slack: usize, 
         .iter()
         .map(|&x| if x > 0.0 { 1.0 / x } else { 0.0 })
         .collect();
-    let apply = |x: &[f64], y: &mut [f64]| {
+    // Preconditioned CG with the dot products fused into the passes over the vectors.
+    let mut x = vec![0.0; n];
+    let mut r: Vec<f64> = (0..n).map(|i| if i == slack { 0.0 } else { p[i] }).collect();
+    let mut d: Vec<f64> = r.iter().zip(&inv_diag).map(|(r, d)| r * d).collect();
+    let mut q = vec![0.0; n];
+    let mut rr: f64 = r.iter().map(|v| v * v).sum();
+    let mut rz: f64 = r.iter().zip(&d).map(|(a, b)| a * b).sum();
+    let norm0 = rr.sqrt();
+    let max_iterations = (CG_WORK / (n + cols.len())).max(CG_MIN_ITERATIONS);
+    for _ in 0..max_iterations {
+        if norm0.is_nan() || norm0 <= 0.0 || rr.sqrt() <= 1e-6 * norm0 {
+            break;
+        }
+        let mut dq = 0.0;
         for i in 0..n {
             let mut off = 0.0;
             for k in start[i]..start[i + 1] {
-                off += vals[k] * x[cols[k]];
+                off += vals[k] * d[cols[k]];
             }
-            y[i] = diag[i] * x[i] - off;
+            q[i] = diag[i] * d[i] - off;
+            dq += d[i] * q[i];
         }
-    };
-    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-    let mut x = vec![0.0; n];
-    let mut r: Vec<f64> = (0..n).map(|i| if i == slack { 0.0 } else { p[i] }).collect();
-    let mut z: Vec<f64> = r.iter().zip(&inv_diag).map(|(r, d)| r * d).collect();
-    let mut d = z.clone();
-    let mut q = vec![0.0; n];
-    let norm0 = dot(&r, &r).sqrt();
-    let mut rz = dot(&r, &z);
-    let max_iterations = (CG_WORK / (n + cols.len())).max(CG_MIN_ITERATIONS);
-    for _ in 0..max_iterations {
-        if norm0.is_nan() || norm0 <= 0.0 || dot(&r, &r).sqrt() <= 1e-6 * norm0 {
-            break;
-        }
-        apply(&d, &mut q);
-        let dq = dot(&d, &q);
         if dq.is_nan() || dq <= 0.0 {
             break;
         }
         let alpha = rz / dq;
+        let (mut rr_new, mut rz_new) = (0.0, 0.0);
         for i in 0..n {
             x[i] += alpha * d[i];
             r[i] -= alpha * q[i];
-            z[i] = r[i] * inv_diag[i];
+            rr_new += r[i] * r[i];
+            rz_new += r[i] * (r[i] * inv_diag[i]);
         }
-        let rz_new = dot(&r, &z);
         let beta = rz_new / rz;
-        rz = rz_new;
+        (rr, rz) = (rr_new, rz_new);
         for i in 0..n {
-            d[i] = z[i] + beta * d[i];
+            d[i] = r[i] * inv_diag[i] + beta * d[i];
         }
     }
     x
