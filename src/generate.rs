@@ -4,8 +4,8 @@
 //! on average). Each bus is tied to its two or three nearest geographic neighbours, found with a
 //! uniform bucket grid, shortest lines first and leaving out any line that would cross a shorter
 //! one, so the graph is sparse (mean degree ≈ 3.2) and planar but for the rare lines that then
-//! join its components by their nearest pairs. Line lengths are the distances times a route factor of
-//! 1.1 (at least 10 km). Lines are ±400 kV overhead lines or, in an offshore strip along the east
+//! join its components by their nearest pairs. Line lengths are the distances times a route
+//! factor of 1.1 (at least 10 km; about 125 km on average). Lines are ±400 kV overhead lines or, in an offshore strip along the east
 //! side of the plane and for a few others, cables, with CIGRE B4 DCS3's per-km resistances and
 //! ratings (overhead 0.0114 Ω/km, 3.5 kA; cable 0.0095 Ω/km, 2.265 kA); some have two circuits.
 //!
@@ -18,13 +18,14 @@
 //!
 //! Optional PFCs in power mode go on lines outside a random spanning tree that share no bus with
 //! each other, so that no such line is a bridge and even all of them together do not cut off a
-//! part of the grid (which would leave its voltage level undetermined): for a line ending at bus `X`, a junction `X-s{k}` is added, the line's end is moved
-//! there, and PFC `PFC{k}` ties `X` (input) to `X-s{k}` (output), holding the power received at
+//! part of the grid (which would leave its voltage level undetermined). For a line ending at bus
+//! `X`, a junction `X-s{k}` is added, the line's end is moved there, and PFC `PFC{k}` ties `X` (input) to `X-s{k}` (output), holding the power received at
 //! `X-s{k}` at its linearized base flow × (1 ± 5 %), reachable with a small `n_H`.
 //!
-//! Generation is O(n log n) in time (the sort of the edge list) and linear in memory; 100 000
-//! buses take under a second in release (most of it in building the strings and in
-//! [`Grid::new`]). Everything is deterministic for a seed.
+//! Generation is O(n log n) in time (the sorts of the line list) and linear in memory; 100 000
+//! buses take under a second in release. [`Grid::new`]'s validation is the part that is not
+//! linear: it costs O(n) per power-mode PFC (some 40 ms each at 100 000 buses). Everything is
+//! deterministic for a seed.
 
 use crate::error::ValidationError;
 use crate::model::{Bus, BusKind, ControlledLine, Grid, Line, LineKind, Pfc, PfcMode, Resistance};
@@ -34,7 +35,7 @@ use crate::units::{Bases, Configuration};
 /// Largest grid [`generate`] builds, to keep an absurd request from exhausting memory.
 pub const MAX_GENERATED_BUSES: usize = 1_000_000;
 
-/// Mean distance between neighbouring buses, km: the square's side is `√n` times this.
+/// Side of the square area per bus, km: the whole square's side is `√n` times this.
 const SPACING_KM: f64 = 150.0;
 /// Share of buses tied to their 3 nearest neighbours (the others to 2), before crossing lines are
 /// left out.
