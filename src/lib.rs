@@ -34,6 +34,7 @@
 pub mod case;
 pub mod error;
 pub mod format;
+pub mod generate;
 pub mod linalg;
 pub mod model;
 pub mod network;
@@ -42,6 +43,7 @@ pub mod report;
 pub mod solver;
 pub mod synthetic;
 pub mod units;
+pub mod write;
 
 /// The README's code blocks, compiled and run by `cargo test` so the README stays true.
 #[cfg(doctest)]
@@ -51,6 +53,7 @@ pub struct ReadmeDoctests;
 pub use case::{load_case, parse_case};
 pub use error::{CaseError, ElementKind, SolveError, ValidationError};
 pub use format::{render, render_failure_json, Format};
+pub use generate::{generate, GenerateError, GenerateOptions};
 pub use model::{
     Bus, BusKind, ControlledLine, Grid, GridBuilder, Line, LineKind, Pfc, PfcMode, PfcOverride, PfcSetting,
     Resistance, DEFAULT_N_H_MAX,
@@ -61,3 +64,4 @@ pub use solver::{
     Divergence, Outcome, Problem, SetPointError, SolveOptions, SolverKind, Termination, Workspace,
 };
 pub use units::{Bases, Configuration};
+pub use write::to_toml;
