@@ -17,12 +17,12 @@
 //! the file runs in a few seconds in a debug build. Failures are saved to
 //! `proptest-regressions/properties.txt` and replayed first on the next run.
 //!
-//! Two properties fail on today's solver and are `#[ignore]`d, each with plain tests of its
-//! minimal inputs next to it (`cargo test --test properties -- --ignored` runs them): base
-//! rescaling with voltage factors of 0.5–2 (the flat start ignores a slack set-point far from
-//! 1 pu; `base_rescaling_near_unit_voltage` keeps the relation in CI for factors of 0.97–1.03), and
-//! finite, balanced results of mutated cases that solve (exit 0 with inf or with Σ injections far
-//! from the losses on extreme inputs).
+//! Two properties failed on the solver when they were written, and their minimal inputs are plain
+//! tests next to them: base rescaling with voltage factors of 0.5–2 (the flat start then ignored a
+//! slack set-point far from 1 pu), and finite, balanced results of mutated cases that solve (exit 0
+//! with inf, or with Σ injections far from the losses, on extreme inputs). Both pass since the
+//! solver starts at the island's set-point, accepts only a round-off floor ≤ 1e-8 pu, and
+//! validation bounds the bases and ratings.
 
 mod common;
 #[path = "common/gen.rs"]
@@ -313,7 +313,6 @@ proptest! {
     /// gives the same MW, kV and kA. Slack and droop voltages are pu, so they change by 1/f_V, and
     /// the droop constant (pu on pu) by f_S/f_V.
     #[test]
-    #[ignore = "fails on a 3-bus loop with zero loads, slack at 1.3 pu and a power-mode PFC at the slack (target 0): out of reach, n_h = -2.53 after 1 iteration; the flat start V = 1 pu ignores the slack set-point; minimal input in slack_at_1_3_pu_with_a_pfc_at_the_slack_solves"]
     fn base_rescaling_keeps_physical_results(spec in grid_spec(), fs in 0.1..10.0f64, fv in 0.5..2.0f64) {
         rescaling(&spec, fs, fv)?;
     }
@@ -670,7 +669,6 @@ proptest! {
 
     /// Mutated cases that solve give finite numbers and a balanced power flow.
     #[test]
-    #[ignore = "fails: exit 0 with loading_percent = inf (rated_current_ka = 1e-308), with Σ injections 1.9 pu != losses 0.011 pu (length_km = 1e-14), and with Σ injections -1.4e11 pu (base_voltage_kv = 1e15); see the three solved_* tests below"]
     fn mutated_cases_that_solve_are_finite_and_balanced(seed in any::<usize>(), muts in proptest::collection::vec(mutation(), 1..=3)) {
         let cases = seed_cases();
         let text = mutated(&cases, seed, &muts);
@@ -730,7 +728,7 @@ fn the_invariant_check_can_fail() {
 // ---------------------------------------------------------------------------------------------
 // The minimal inputs of the failures found by `mutated_cases_that_solve_are_finite_and_balanced`:
 // data/cigre_dcs3.toml with one value changed. Each solves with exit 0 today but reports a
-// non-finite number or an unbalanced power flow. Run with `cargo test --test properties -- --ignored`.
+// non-finite number or an unbalanced power flow.
 
 /// `data/cigre_dcs3.toml` with the first occurrence of `from` replaced by `to`.
 fn dcs3_with(from: &str, to: &str) -> String {
@@ -740,7 +738,6 @@ fn dcs3_with(from: &str, to: &str) -> String {
 }
 
 #[test]
-#[ignore = "fails: exit 0 with loading_percent = inf on line A1-C2"]
 fn solved_tiny_rating_is_finite() {
     let text = dcs3_with("rated_current_ka = 2.265", "rated_current_ka = 1e-308");
     if let Some(pf) = library_run(&text) {
@@ -749,7 +746,6 @@ fn solved_tiny_rating_is_finite() {
 }
 
 #[test]
-#[ignore = "fails: exit 0 with Σ injections 1.9 pu != losses 0.011 pu and max_mismatch_pu = 226 (r of line A1-C2 = 1.9e-16 Ω)"]
 fn solved_tiny_length_is_balanced() {
     let text = dcs3_with("length_km = 200.0", "length_km = 1e-14");
     if let Some(pf) = library_run(&text) {
@@ -758,7 +754,6 @@ fn solved_tiny_length_is_balanced() {
 }
 
 #[test]
-#[ignore = "fails: exit 0 with Σ injections -1.4e11 pu != losses 0 and max_mismatch_pu = 6.9e10"]
 fn solved_huge_voltage_base_is_balanced() {
     let text = dcs3_with("base_voltage_kv = 800.0", "base_voltage_kv = 1e15");
     if let Some(pf) = library_run(&text) {
@@ -770,7 +765,6 @@ fn solved_huge_voltage_base_is_balanced() {
 /// loads, the slack at 1.3 pu, and a power-mode PFC at the slack holding 0 on the loop's line. The
 /// solution is trivial (every voltage 1.3 pu, n_H = 0); the bases do not matter.
 #[test]
-#[ignore = "fails: target out of reach, n_h = -2.53 after 1 iteration (the flat start V = 1 pu ignores the slack's 1.3 pu)"]
 fn slack_at_1_3_pu_with_a_pfc_at_the_slack_solves() {
     let text = r#"
 [grid]
