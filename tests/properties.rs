@@ -727,8 +727,8 @@ fn the_invariant_check_can_fail() {
 
 // ---------------------------------------------------------------------------------------------
 // The minimal inputs of the failures found by `mutated_cases_that_solve_are_finite_and_balanced`:
-// data/cigre_dcs3.toml with one value changed. Each solves with exit 0 today but reports a
-// non-finite number or an unbalanced power flow.
+// data/cigre_dcs3.toml with one value changed. Each used to exit 0 with a
+// non-finite number or an unbalanced power flow; now each is rejected or solved exactly.
 
 /// `data/cigre_dcs3.toml` with the first occurrence of `from` replaced by `to`.
 fn dcs3_with(from: &str, to: &str) -> String {
