@@ -59,7 +59,9 @@ pub use model::{
     Resistance, DEFAULT_N_H_MAX,
 };
 pub use network::Network;
-pub use report::{solve, BusResult, LineResult, PfcResult, PowerFlow};
+pub use report::{
+    solve, solve_diagnosed, BusIterate, BusResult, LineResult, PfcIterate, PfcResult, PowerFlow, SolveFailure,
+};
 pub use solver::{
     Divergence, Outcome, Problem, SetPointError, SolveOptions, SolverKind, Termination, Workspace,
 };

@@ -16,7 +16,7 @@ use serde::Serialize;
 use crate::error::SolveError;
 use crate::model::{Grid, PfcMode};
 use crate::network::{Network, PfcIx, PuPfcControl};
-use crate::pfc::{Layout, Unknown};
+use crate::pfc::{Equation, Layout, Unknown};
 use crate::solver::{Divergence, Outcome, Problem, SolveOptions, Termination};
 
 /// One bus's result.
@@ -440,16 +440,105 @@ pub(crate) fn solve_error(grid: &Grid, net: &Network, layout: &Layout, out: &Out
 /// assert!((-line.p_to_pu - 0.5).abs() < 1e-9); // 0.5 pu received at Bb-B4s (Table III)
 /// ```
 pub fn solve(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow, SolveError> {
-    let net = Network::from_grid(grid);
-    let problem = Problem::new(&net);
+    solve_diagnosed(grid, options).map_err(|f| f.error)
+}
+
+/// A bus voltage of the last iterate of a failed solve.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BusIterate {
+    /// Bus id.
+    pub id: String,
+    /// Voltage, pu.
+    pub v_pu: f64,
+}
+
+/// A PFC ratio of the last iterate of a failed solve.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PfcIterate {
+    /// PFC id.
+    pub id: String,
+    /// Ratio `n_H`.
+    pub n_h: f64,
+}
+
+/// What a failed solve leaves behind, by element id: the error, the last iterate, the mismatch
+/// history and the equation that was worst.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SolveFailure {
+    /// The typed error.
+    #[serde(skip)]
+    pub error: SolveError,
+    /// Its message.
+    pub message: String,
+    /// Newton iterations performed.
+    pub iterations: usize,
+    /// Largest mismatch at each iterate, pu, starting with the initial guess.
+    pub mismatch_history_pu: Vec<f64>,
+    /// The equation with the largest mismatch at the last iterate, e.g. `power balance at bus
+    /// "Bb-B4"` or `power target of pfc "SPDC-1"`.
+    pub worst_equation: Option<String>,
+    /// Bus voltages at the last iterate.
+    pub last_iterate_buses: Vec<BusIterate>,
+    /// PFC ratios at the last iterate.
+    pub last_iterate_pfcs: Vec<PfcIterate>,
+}
+
+/// Describes an equation (Jacobian row) by element id.
+fn describe_equation(grid: &Grid, layout: &Layout, row: usize) -> Option<String> {
+    Some(match layout.equations.get(row)? {
+        Equation::Balance(g) => {
+            let members = layout.members(*g);
+            let ids: Vec<&str> = members.iter().map(|b| grid.buses()[b.0].id.as_str()).collect();
+            if ids.len() == 1 {
+                format!("power balance at bus \"{}\"", ids[0])
+            } else {
+                format!("power balance of the PFC-tied buses [{}]", ids.join(", "))
+            }
+        }
+        Equation::Control(e) => format!("power target of pfc \"{}\"", grid.pfcs()[e.0].id),
+    })
+}
+
+/// As [`solve`], but a failure keeps the last iterate, the mismatch history and the worst
+/// equation ([`SolveFailure`]), for diagnostics such as the CLI's JSON document on exit 3.
+pub fn solve_diagnosed(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow, Box<SolveFailure>> {
+    let problem = Problem::from_network(Network::from_grid(grid));
+    let net = problem.network();
     let out = problem.solve(options);
-    if let Some(e) = solve_error(grid, &net, problem.layout(), &out) {
-        return Err(e);
-    }
-    let pf = PowerFlow::from_outcome(grid, &net, problem.layout(), &out);
-    match pf.first_non_finite() {
-        Some((element, quantity)) => Err(SolveError::NonFiniteResult { element, quantity }),
-        None => Ok(pf),
+    let error = solve_error(grid, net, problem.layout(), &out).or_else(|| {
+        let pf = PowerFlow::from_outcome(grid, net, problem.layout(), &out);
+        pf.first_non_finite()
+            .map(|(element, quantity)| SolveError::NonFiniteResult { element, quantity })
+    });
+    match error {
+        None => Ok(PowerFlow::from_outcome(grid, net, problem.layout(), &out)),
+        Some(error) => Err(Box::new(SolveFailure {
+            message: error.to_string(),
+            error,
+            iterations: out.iterations,
+            mismatch_history_pu: out.mismatch_history.clone(),
+            worst_equation: out
+                .worst_row
+                .and_then(|r| describe_equation(grid, problem.layout(), r)),
+            last_iterate_buses: grid
+                .buses()
+                .iter()
+                .zip(&out.v_pu)
+                .map(|(b, &v_pu)| BusIterate {
+                    id: b.id.clone(),
+                    v_pu,
+                })
+                .collect(),
+            last_iterate_pfcs: grid
+                .pfcs()
+                .iter()
+                .zip(&out.n_h)
+                .map(|(p, &n_h)| PfcIterate {
+                    id: p.id.clone(),
+                    n_h,
+                })
+                .collect(),
+        })),
     }
 }
 
