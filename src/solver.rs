@@ -59,7 +59,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::linalg::{CscPattern, DenseLu, LinearSolver, SparseLu};
+use crate::linalg::{CscPattern, DenseLu, LinearSolver, SparseLdlt, SparseLu};
 use crate::network::{BusIx, LineIx, Network, PfcIx, PuBus, PuPfcControl};
 use crate::pfc::{Equation, Layout, Unknown};
 
@@ -76,11 +76,22 @@ pub enum SolverKind {
 }
 
 /// Largest number of unknowns for which [`SolverKind::Auto`] picks the dense LU.
-pub const DENSE_MAX_UNKNOWNS: usize = 48;
+pub const DENSE_MAX_UNKNOWNS: usize = 12;
 
 /// Largest round-off floor (pu) below which a mismatch counts as converged although above the
 /// tolerance: a floor above this means the equation cannot be checked to engineering precision.
 pub const ROUNDOFF_FLOOR_MAX_PU: f64 = 1e-8;
+
+/// A chord step (reusing the last factorization) is taken only while the previous step cut the
+/// largest mismatch at least by this factor.
+const CHORD_CONTRACTION: f64 = 0.1;
+
+/// Which factorization a workspace holds (for the step policy).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FactorizationKind {
+    Dense,
+    Sparse,
+}
 
 /// Step halvings of the line search before it gives up.
 const MAX_HALVINGS: usize = 12;
@@ -191,6 +202,8 @@ pub struct Outcome {
     pub worst_row: Option<usize>,
     /// Restarts from a moved ratio start after a singular start (0 or 1).
     pub restarts: usize,
+    /// Numeric factorizations of the Jacobian (fewer than `iterations` when chord steps reused one).
+    pub factorizations: usize,
 }
 
 impl Outcome {
@@ -214,6 +227,7 @@ impl Outcome {
             n_h: Vec::new(),
             worst_row: None,
             restarts: 0,
+            factorizations: 0,
         }
     }
 }
@@ -300,6 +314,8 @@ struct Residual {
 enum Factorization {
     Dense(DenseLu),
     Sparse(Box<SparseLu>),
+    /// LDLᵀ of the row-scaled symmetric Jacobian `diag(1/V_root)·J` (no ratio unknowns).
+    Symmetric(Box<SparseLdlt>),
 }
 
 impl Factorization {
@@ -307,6 +323,7 @@ impl Factorization {
         match self {
             Factorization::Dense(d) => d,
             Factorization::Sparse(s) => s.as_mut(),
+            Factorization::Symmetric(s) => s.as_mut(),
         }
     }
 }
@@ -321,6 +338,8 @@ pub struct Workspace {
     dx: Vec<f64>,
     x: Vec<f64>,
     x_try: Vec<f64>,
+    /// `1/V_root` of each row at the last factorization (symmetric path).
+    row_scale: Vec<f64>,
     factorization: Factorization,
     /// Fingerprint of the pattern the factorization was analyzed for (None: not yet).
     analyzed: Option<u64>,
@@ -333,9 +352,14 @@ impl Workspace {
         &self.outcome
     }
 
-    /// True when the sparse LU is in use.
+    /// True when a sparse factorization (LU or LDLᵀ) is in use.
     pub fn is_sparse(&self) -> bool {
-        matches!(self.factorization, Factorization::Sparse(_))
+        !matches!(self.factorization, Factorization::Dense(_))
+    }
+
+    /// True when the sparse LDLᵀ of the symmetric scaled Jacobian is in use.
+    pub fn is_symmetric(&self) -> bool {
+        matches!(self.factorization, Factorization::Symmetric(_))
     }
 }
 
@@ -401,7 +425,7 @@ impl Problem {
         let x0 = problem.initial_guess();
         problem.state(&x0, &mut st);
         let mut pairs = Vec::new();
-        problem.assemble(&st, &mut |r, c, _| pairs.push((r, c)));
+        problem.assemble(&st, false, &mut |r, c, _| pairs.push((r, c)));
         let (pattern, slots) = CscPattern::from_pairs(problem.dim(), &pairs);
         problem.pattern_id = fingerprint(&pattern);
         problem.pattern = pattern;
@@ -559,11 +583,14 @@ impl Problem {
             dx: vec![0.0; m],
             x: vec![0.0; m],
             x_try: vec![0.0; m],
-            factorization: if sparse {
-                Factorization::Sparse(Box::default())
-            } else {
+            factorization: if !sparse {
                 Factorization::Dense(DenseLu::default())
+            } else if self.layout.ratio_unknown.iter().all(Option::is_none) {
+                Factorization::Symmetric(Box::default())
+            } else {
+                Factorization::Sparse(Box::default())
             },
+            row_scale: vec![1.0; m],
             analyzed: None,
             outcome: Outcome::empty(),
         }
@@ -691,7 +718,12 @@ impl Problem {
 
     /// Enumerates every term of the Jacobian at the state `st` as `(row, column, value)`, in a
     /// fixed order that does not depend on the values (see the module header).
-    fn assemble(&self, st: &State, sink: &mut impl FnMut(usize, usize, f64)) {
+    ///
+    /// With `predict`, the current `I_b` in the diagonal term of a bus that is a group of its own
+    /// is replaced by `P_b^sched(V_b) / V_b`, its value at the solution: the Jacobian then
+    /// anticipates the operating point, which makes a factorization made at the flat start
+    /// (where every `I_b` is 0) good for the chord steps that follow.
+    fn assemble(&self, st: &State, predict: bool, sink: &mut impl FnMut(usize, usize, f64)) {
         // ∂F_r/∂V_c = a, spread over the unknowns V_c depends on.
         let voltage = |sink: &mut dyn FnMut(usize, usize, f64), r: usize, c: usize, a: f64| {
             if let Some(j) = self.layout.groups[self.layout.group_of[c]].voltage_unknown {
@@ -704,14 +736,18 @@ impl Problem {
         for (r, eq) in self.layout.equations.iter().enumerate() {
             match *eq {
                 Equation::Balance(gi) => {
-                    for &b in self.layout.members(gi) {
+                    let members = self.layout.members(gi);
+                    let alone = predict && members.len() == 1;
+                    for &b in members {
                         let vb = st.v[b.0];
                         let (cols, vals) = self.net.g.row(b.0);
                         let d = self.net.g.diag_position(b.0);
+                        let (sched, dsched) = self.net.buses[b.0].scheduled(vb);
+                        let cur = if alone { sched / vb } else { st.cur[b.0] };
                         for (k, (&c, &gbc)) in cols.iter().zip(vals).enumerate() {
                             let mut a = vb * gbc;
                             if k == d {
-                                a += st.cur[b.0] - self.net.buses[b.0].scheduled(vb).1;
+                                a += cur - dsched;
                             }
                             voltage(sink, r, c, a);
                         }
@@ -734,11 +770,11 @@ impl Problem {
     }
 
     /// Refills `values` (pattern order) with the Jacobian at `st`: O(terms).
-    fn jacobian_values(&self, st: &State, values: &mut [f64]) {
+    fn jacobian_values(&self, st: &State, predict: bool, values: &mut [f64]) {
         values.iter_mut().for_each(|v| *v = 0.0);
         let mut k = 0;
         let slots = &self.slots;
-        self.assemble(st, &mut |_, _, a| {
+        self.assemble(st, predict, &mut |_, _, a| {
             values[slots[k]] += a;
             k += 1;
         });
@@ -773,7 +809,7 @@ impl Problem {
         self.state(x, &mut st);
         let m = self.dim();
         let mut j = DMatrix::zeros(m, m);
-        self.assemble(&st, &mut |r, c, a| j[(r, c)] += a);
+        self.assemble(&st, false, &mut |r, c, a| j[(r, c)] += a);
         Ok(j)
     }
 
@@ -862,15 +898,21 @@ impl Problem {
             dx,
             x,
             x_try,
+            row_scale,
             factorization,
             outcome,
             ..
         } = ws;
-        let solver = factorization.solver();
+        let factorization_kind = match factorization {
+            Factorization::Dense(_) => FactorizationKind::Dense,
+            Factorization::Sparse(_) | Factorization::Symmetric(_) => FactorizationKind::Sparse,
+        };
         outcome.mismatch_history.clear();
         outcome.restarts = 0;
         let tol = options.tolerance_pu;
         let mut iterations = 0;
+        let chord = matches!(factorization_kind, FactorizationKind::Sparse);
+        let (mut factored, mut factorizations, mut last_ratio) = (false, 0usize, f64::INFINITY);
         self.state(x, st);
         let mut res = self.evaluate(st, tol);
         let termination = loop {
@@ -888,40 +930,96 @@ impl Problem {
                     .ill_conditioned(st, tol)
                     .unwrap_or(Termination::MaxIterations);
             }
-            self.jacobian_values(st, values);
-            if let Err(p) = solver.factor(&self.pattern, values) {
-                break Termination::SingularJacobian { column: p.index };
-            }
-            for (d, f) in dx.iter_mut().zip(&st.f) {
-                *d = -f;
-            }
-            solver.solve_in_place(dx);
-            if let Some(column) = dx.iter().position(|d| !d.is_finite()) {
-                break Termination::SingularJacobian { column };
-            }
-            // Backtracking on ‖F‖₂: full step first.
-            let mut alpha = 1.0;
+            // Chord step on the sparse path: keep the last factorization while the mismatch still
+            // falls at least tenfold per step; refactor otherwise, or when its step is rejected.
+            let mut stale = chord && factored && last_ratio <= CHORD_CONTRACTION;
             let mut accepted = None;
             let mut first_reason = None;
-            for _ in 0..=MAX_HALVINGS {
-                for k in 0..m {
-                    x_try[k] = x[k] + alpha * dx[k];
-                }
-                match self.out_of_domain(x_try) {
-                    Some(reason) => {
-                        first_reason.get_or_insert(reason);
-                    }
-                    None => {
-                        self.state(x_try, st);
-                        let r = self.evaluate(st, tol);
-                        if r.merit.is_finite() && (r.merit < res.merit || r.converged) {
-                            accepted = Some(r);
-                            break;
+            let singular = loop {
+                if !stale {
+                    // The first factorization of a chord run anticipates the solution.
+                    let predict = chord && !factored;
+                    self.jacobian_values(st, predict, values);
+                    if let Factorization::Symmetric(_) = factorization {
+                        // J = diag(V_root)·S with S symmetric: factor S.
+                        for (r, eq) in self.layout.equations.iter().enumerate() {
+                            if let Equation::Balance(g) = *eq {
+                                row_scale[r] = 1.0 / st.v[self.layout.groups[g].root.0];
+                            }
                         }
-                        first_reason.get_or_insert(Divergence::NoDescent);
+                        for (v, &r) in values.iter_mut().zip(&self.pattern.row_idx) {
+                            *v *= row_scale[r];
+                        }
+                        if factorization.solver().factor(&self.pattern, values).is_err() {
+                            // Not definite enough for LDLᵀ without pivoting: LU from here on.
+                            for (v, &r) in values.iter_mut().zip(&self.pattern.row_idx) {
+                                *v /= row_scale[r];
+                            }
+                            row_scale.iter_mut().for_each(|s| *s = 1.0);
+                            *factorization = Factorization::Sparse(Box::default());
+                            let _ = factorization.solver().analyze(&self.pattern);
+                            if let Err(p) = factorization.solver().factor(&self.pattern, values) {
+                                break Some(p.index);
+                            }
+                        }
+                    } else if let Err(p) = factorization.solver().factor(&self.pattern, values) {
+                        break Some(p.index);
                     }
+                    factored = true;
+                    factorizations += 1;
                 }
-                alpha *= 0.5;
+                let scaled = matches!(factorization, Factorization::Symmetric(_));
+                for ((d, f), s) in dx.iter_mut().zip(&st.f).zip(row_scale.iter()) {
+                    *d = if scaled { -f * s } else { -f };
+                }
+                factorization.solver().solve_in_place(dx);
+                if let Some(column) = dx.iter().position(|d| !d.is_finite()) {
+                    if stale {
+                        stale = false;
+                        continue;
+                    }
+                    break Some(column);
+                }
+                // Backtracking on ‖F‖₂: full step first.
+                let mut alpha = 1.0;
+                for _ in 0..=MAX_HALVINGS {
+                    for k in 0..m {
+                        x_try[k] = x[k] + alpha * dx[k];
+                    }
+                    match self.out_of_domain(x_try) {
+                        Some(reason) => {
+                            first_reason.get_or_insert(reason);
+                        }
+                        None => {
+                            self.state(x_try, st);
+                            let r = self.evaluate(st, tol);
+                            if r.merit.is_finite() && (r.merit < res.merit || r.converged) {
+                                accepted = Some(r);
+                                break;
+                            }
+                            first_reason.get_or_insert(Divergence::NoDescent);
+                        }
+                    }
+                    if stale {
+                        // A stale direction is not worth damping: refactor at x instead.
+                        break;
+                    }
+                    alpha *= 0.5;
+                }
+                if accepted.is_none() && stale {
+                    stale = false;
+                    first_reason = None;
+                    self.state(x, st);
+                    self.evaluate(st, tol);
+                    continue;
+                }
+                break None;
+            };
+            if let Some(column) = singular {
+                break Termination::SingularJacobian { column };
+            }
+            if let Some(r) = &accepted {
+                last_ratio = r.worst / res.worst;
             }
             iterations += 1;
             match accepted {
@@ -943,6 +1041,7 @@ impl Problem {
         let termination = self.check_reach(termination, x);
         outcome.termination = termination;
         outcome.iterations = iterations;
+        outcome.factorizations = factorizations;
         outcome.worst_row = res.worst_row;
         outcome.x.clone_from(x);
         outcome.v_pu.clone_from(&st.v);
