@@ -86,6 +86,10 @@ pub const ROUNDOFF_FLOOR_MAX_PU: f64 = 1e-8;
 /// largest mismatch at least by this factor.
 const CHORD_CONTRACTION: f64 = 0.1;
 
+/// The cost of one numeric factorization, in chord steps (a solve plus a residual evaluation), as
+/// measured on generated grids of 1,000–100,000 buses (4–6).
+const CHORD_FACTOR_STEPS: f64 = 4.0;
+
 /// Which factorization a workspace holds (for the step policy).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum FactorizationKind {
@@ -909,9 +913,9 @@ impl Problem {
         };
         outcome.mismatch_history.clear();
         outcome.restarts = 0;
+        let chord = matches!(factorization_kind, FactorizationKind::Sparse);
         let tol = options.tolerance_pu;
         let mut iterations = 0;
-        let chord = matches!(factorization_kind, FactorizationKind::Sparse);
         let (mut factored, mut factorizations, mut last_ratio) = (false, 0usize, f64::INFINITY);
         self.state(x, st);
         let mut res = self.evaluate(st, tol);
@@ -932,7 +936,11 @@ impl Problem {
             }
             // Chord step on the sparse path: keep the last factorization while the mismatch still
             // falls at least tenfold per step; refactor otherwise, or when its step is rejected.
-            let mut stale = chord && factored && last_ratio <= CHORD_CONTRACTION;
+            // Also refactor when, at the last step's rate, more chord steps would remain than a
+            // fresh factorization (worth about CHORD_FACTOR_STEPS steps) and two Newton steps cost.
+            let remaining = (tol / res.worst).ln() / last_ratio.ln();
+            let mut stale =
+                chord && factored && last_ratio <= CHORD_CONTRACTION && remaining <= 2.0 + CHORD_FACTOR_STEPS;
             let mut accepted = None;
             let mut first_reason = None;
             let singular = loop {

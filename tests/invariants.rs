@@ -59,6 +59,16 @@ fn generated_meshed_grids() {
 }
 
 #[test]
+fn generated_overlay_grids() {
+    // Above 12 unknowns the sparse path takes chord steps, which converge linearly (about 0.05
+    // per step on these grids): more iterations than Newton, one or two factorizations.
+    for g in overlay_grids() {
+        let pf = solve_checked(&g);
+        assert!(pf.iterations <= 10, "{}: {:?}", g.name(), pf.mismatch_history_pu);
+    }
+}
+
+#[test]
 fn tolerance_option_is_honoured() {
     let loose = dcs3()
         .solve(&SolveOptions {

@@ -95,6 +95,15 @@ fn generated_grids_with_pfcs() {
 }
 
 #[test]
+fn overlay_grids_with_pfcs_droop_and_islands() {
+    // The terms both paths assemble, on generated overlay grids with droop buses and PFCs (the
+    // special layouts above cover several islands).
+    for (k, g) in overlay_grids().iter().take(5).enumerate() {
+        check(g, 2, 40 + k as u64);
+    }
+}
+
+#[test]
 fn wrong_length_is_an_error_not_a_panic() {
     let grid = dcs3();
     let net = Network::from_grid(&grid);

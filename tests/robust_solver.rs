@@ -307,8 +307,9 @@ fn overflowing_results_are_never_a_solution() {
     }
 }
 
-/// Every shipped, special and generated grid: the dense and the sparse LU give the same voltages
-/// to 1e-12 pu.
+/// Every shipped, special and generated grid: the dense and the sparse path give the same voltages
+/// to 1e-12 pu, both solved to a mismatch of 1e-12 pu (at the default 1e-10 pu the voltages are
+/// determined only to about 1e-12 pu; see tests/sparse.rs).
 #[test]
 fn dense_and_sparse_paths_agree() {
     let mut grids = vec![
@@ -319,20 +320,16 @@ fn dense_and_sparse_paths_agree() {
     ];
     grids.extend(special_grids());
     grids.extend(generated_grids());
+    grids.extend(overlay_grids());
     grids.push(symmetric_start_grid(1.0, 800.0));
     for g in &grids {
-        let dense = g
-            .solve(&SolveOptions {
-                solver: SolverKind::Dense,
-                ..SolveOptions::default()
-            })
-            .unwrap();
-        let sparse = g
-            .solve(&SolveOptions {
-                solver: SolverKind::Sparse,
-                ..SolveOptions::default()
-            })
-            .unwrap();
+        let at = |solver| SolveOptions {
+            solver,
+            tolerance_pu: 1e-12,
+            ..SolveOptions::default()
+        };
+        let dense = g.solve(&at(SolverKind::Dense)).unwrap();
+        let sparse = g.solve(&at(SolverKind::Sparse)).unwrap();
         check_invariants(g, &sparse);
         for (a, b) in dense.buses.iter().zip(&sparse.buses) {
             assert!(

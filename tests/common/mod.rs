@@ -266,3 +266,23 @@ pub fn generated_grids() -> Vec<Grid> {
     }
     out
 }
+
+/// Generated overlay grids (`hvdcflow::generate`: geographic neighbours, CIGRE line data, power
+/// targets near the blocked flow) of 5–300 buses with 0–6 PFCs in power mode.
+pub fn overlay_grids() -> Vec<Grid> {
+    [
+        (5, 1, 1),
+        (12, 2, 2),
+        (40, 7, 3),
+        (100, 4, 3),
+        (60, 5, 0),
+        (25, 6, 2),
+        (300, 8, 6),
+    ]
+    .iter()
+    .map(|&(n, seed, pfcs)| {
+        hvdcflow::generate(&hvdcflow::GenerateOptions::new(n, seed).with_pfcs(pfcs))
+            .unwrap_or_else(|e| panic!("generate({n}, {seed}, {pfcs}): {e}"))
+    })
+    .collect()
+}

@@ -1,0 +1,134 @@
+//! The sparse Newton path (issue 6): the same solution as the dense path on generated grids (a
+//! property test), linear memory, the prepared problem with new set-points, and a 10,000-bus
+//! generated case solved in the suite.
+
+mod common;
+use common::*;
+use hvdcflow::network::{BusIx, PfcIx, PuBus};
+use hvdcflow::{generate, GenerateOptions, Grid, Network, Problem, SolveOptions, SolverKind, Termination};
+use proptest::prelude::*;
+
+fn opts(solver: SolverKind) -> SolveOptions {
+    SolveOptions {
+        solver,
+        ..SolveOptions::default()
+    }
+}
+
+/// Both paths solved to a mismatch of 1e-12 pu agree to `tol` in every voltage and ratio. (At the
+/// default 1e-10 pu the voltages are only determined to about 1e-12 pu — a mismatch of 5.9e-11 pu
+/// left the dense Newton 1.2e-12 pu off on an 80-bus grid — so the comparison is made at a
+/// mismatch where the solution, not the stopping point, is compared.)
+fn assert_same_voltages(g: &Grid, tol: f64) {
+    let at = |solver| SolveOptions {
+        tolerance_pu: 1e-12,
+        ..opts(solver)
+    };
+    let dense = g.solve(&at(SolverKind::Dense)).unwrap();
+    let sparse = g.solve(&at(SolverKind::Sparse)).unwrap();
+    check_invariants(g, &sparse);
+    for (a, b) in dense.buses.iter().zip(&sparse.buses) {
+        assert!(
+            (a.v_pu - b.v_pu).abs() <= tol,
+            "{}: bus {}: dense {} sparse {}",
+            g.name(),
+            a.id,
+            a.v_pu,
+            b.v_pu
+        );
+    }
+    for (a, b) in dense.pfcs.iter().zip(&sparse.pfcs) {
+        assert!((a.n_h - b.n_h).abs() <= tol, "{}: pfc {}", g.name(), a.id);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Randomly generated overlay grids of 3–150 buses with 0–3 power-mode PFCs: the dense LU
+    /// (Newton) and the sparse path (LDLᵀ or LU with chord steps) agree to 1e-12 pu.
+    #[test]
+    fn dense_and_sparse_agree_on_generated_grids(n in 3usize..150, seed in 0u64..1_000_000, pfcs in 0usize..4) {
+        let pfcs = pfcs.min(n / 10);
+        let g = generate(&GenerateOptions::new(n, seed).with_pfcs(pfcs)).unwrap();
+        assert_same_voltages(&g, 1e-12);
+    }
+}
+
+#[test]
+fn the_symmetric_path_is_used_without_ratio_unknowns() {
+    let g = generate(&GenerateOptions::new(300, 3)).unwrap();
+    let problem = Problem::from_network(Network::from_grid(&g));
+    let ws = problem.workspace(SolverKind::Sparse);
+    assert!(ws.is_sparse() && ws.is_symmetric());
+    let with_pfcs = generate(&GenerateOptions::new(300, 3).with_pfcs(4)).unwrap();
+    let problem = Problem::from_network(Network::from_grid(&with_pfcs));
+    let ws = problem.workspace(SolverKind::Sparse);
+    assert!(ws.is_sparse() && !ws.is_symmetric());
+    // Auto picks the dense LU for DCS3's 7 unknowns and a sparse one above the threshold.
+    let dcs3_problem = Problem::from_network(Network::from_grid(&dcs3()));
+    assert!(!dcs3_problem.workspace(SolverKind::Auto).is_sparse());
+    assert!(problem.workspace(SolverKind::Auto).is_sparse());
+}
+
+#[test]
+fn the_jacobian_pattern_grows_with_the_lines_not_n_squared() {
+    for n in [1000, 4000] {
+        let g = generate(&GenerateOptions::new(n, 1).with_pfcs(n / 50)).unwrap();
+        let problem = Problem::from_network(Network::from_grid(&g));
+        let nnz = problem.pattern().nnz();
+        let m = problem.dim();
+        // G's pattern reduced to the group roots plus the PFC rows and columns: a few entries per
+        // unknown (mean degree about 3), never m².
+        assert!(nnz < 8 * m, "n = {n}: nnz {nnz} for {m} unknowns");
+        assert!(problem.network().g.nnz() < 8 * n);
+    }
+}
+
+#[test]
+fn a_prepared_problem_takes_new_set_points_and_reuses_its_factorization_structure() {
+    let grid = generate(&GenerateOptions::new(400, 11).with_pfcs(4)).unwrap();
+    let mut problem = Problem::from_network(Network::from_grid(&grid));
+    let mut ws = problem.workspace(SolverKind::Sparse);
+    let options = opts(SolverKind::Sparse);
+    assert!(problem.solve_in(&mut ws, &options).converged());
+    // Scale every P bus by 0.8 and move the first PFC's target, in place.
+    for b in 0..problem.network().n_bus() {
+        if let PuBus::P { p_pu } = problem.network().buses[b] {
+            problem.set_bus(BusIx(b), PuBus::P { p_pu: 0.8 * p_pu }).unwrap();
+        }
+    }
+    let e = PfcIx(0);
+    let target = match problem.network().pfcs[0].control {
+        hvdcflow::network::PuPfcControl::Power { target_pu, .. } => target_pu,
+        _ => panic!("generated PFCs are in power mode"),
+    };
+    problem.set_pfc_target(e, 0.9 * target).unwrap();
+    let out = problem.solve_in(&mut ws, &options).clone();
+    assert!(out.converged(), "{:?}", out.termination);
+    // The same answer as a problem built from scratch for the changed grid.
+    let fresh = Problem::from_network(problem.network().clone()).solve(&options);
+    for (a, b) in out.v_pu.iter().zip(&fresh.v_pu) {
+        assert!((a - b).abs() < 1e-12);
+    }
+    // A change of bus type or PFC mode needs a new problem.
+    let slack = (0..problem.network().n_bus())
+        .find(|&b| matches!(problem.network().buses[b], PuBus::Slack { .. }))
+        .unwrap();
+    assert!(problem.set_bus(BusIx(slack), PuBus::P { p_pu: 0.0 }).is_err());
+    assert!(problem.set_pfc_ratio(e, 0.01).is_err());
+    // A warm start from the last solution converges at once.
+    let x = out.x.clone();
+    let warm = problem.solve_from_in(&mut ws, &x, &options).unwrap();
+    assert_eq!(warm.iterations, 0);
+    assert_eq!(warm.termination, Termination::Converged);
+}
+
+#[test]
+fn a_10000_bus_generated_grid_solves_in_the_suite() {
+    let grid = generate(&GenerateOptions::new(10_000, 1).with_pfcs(200)).unwrap();
+    let pf = grid.solve(&SolveOptions::default()).unwrap();
+    assert!(pf.iterations <= 8, "{:?}", pf.mismatch_history_pu);
+    check_invariants(&grid, &pf);
+    assert_eq!(pf.buses.len(), 10_200);
+}
