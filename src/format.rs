@@ -1,12 +1,20 @@
 //! Renderers of a [`PowerFlow`]: an aligned text table, JSON and CSV. They return strings; printing
 //! is the binary's business.
+//!
+//! - [`render`] gives the classic forms: a text table, the bare JSON of a [`PowerFlow`], and the
+//!   sectioned CSV (several tables with their own headers, separated by blank lines).
+//! - [`render_json_document`], [`render_failure_document`] and [`render_error_document`] give the
+//!   command line's JSON documents, one per exit status, each with an `"exit_status"`.
+//! - [`csv_table`] gives one plain CSV table (one header row, the same number of fields in every
+//!   row), as `--format csv` and `--output-dir` write them: [`CsvTable`] names the tables.
 
 use std::fmt::Write;
 
 use serde::Serialize;
 
 use crate::error::SolveError;
-use crate::report::PowerFlow;
+use crate::report::{PowerFlow, SolveFailure};
+use crate::units::Bases;
 
 /// Output format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -16,6 +24,7 @@ pub enum Format {
     /// One JSON document (interfaces.md §3).
     Json,
     /// CSV sections (buses, lines, pfcs, totals), each with a header row, separated by blank lines.
+    /// For one plain table per output, see [`csv_table`].
     Csv,
 }
 
@@ -374,4 +383,335 @@ pub fn render_csv(pf: &PowerFlow) -> String {
     );
     out.pop(); // no blank line at the very end
     out
+}
+
+// ---------------------------------------------------------------------------------------------
+// The command line's documents: JSON with an exit status, and plain CSV tables.
+
+/// What the unit suffixes of the JSON and CSV keys mean, as printed in the `"units"` object.
+pub const UNITS: [(&str, &str); 7] = [
+    ("_pu", "per unit on the bases (power on base_power_mw, voltage on base_voltage_kv)"),
+    ("_mw", "MW"),
+    ("_kv", "kV, across the current loop (pole to pole for bipolar and symmetric monopole)"),
+    ("_ka", "kA, per circuit"),
+    ("_percent", "% of rated_current_ka"),
+    ("n_h", "dimensionless: V_output = (1 + n_h) * V_input"),
+    ("signs", "bus p: + into the grid; line p_from/p_to: from that end into the line; pfc p: output -> input"),
+];
+
+/// The `"bases"` object of the command line's documents.
+#[derive(Serialize)]
+struct BasesDoc {
+    power_mw: f64,
+    voltage_kv: f64,
+    configuration: &'static str,
+}
+
+impl From<&Bases> for BasesDoc {
+    fn from(b: &Bases) -> Self {
+        BasesDoc {
+            power_mw: b.power_mw,
+            voltage_kv: b.voltage_kv,
+            configuration: b.configuration.keyword(),
+        }
+    }
+}
+
+/// The `"units"` object: [`UNITS`] in order.
+struct UnitsDoc;
+
+impl Serialize for UnitsDoc {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_map(UNITS.iter().copied())
+    }
+}
+
+#[derive(Serialize)]
+struct SuccessDoc<'a> {
+    #[serde(flatten)]
+    pf: &'a PowerFlow,
+    exit_status: u8,
+    bases: BasesDoc,
+    units: UnitsDoc,
+}
+
+#[derive(Serialize)]
+struct IterateBus<'a> {
+    id: &'a str,
+    v_pu: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct IteratePfc<'a> {
+    id: &'a str,
+    n_h: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct LastIterate<'a> {
+    buses: Vec<IterateBus<'a>>,
+    pfcs: Vec<IteratePfc<'a>>,
+}
+
+#[derive(Serialize)]
+struct FailureDoc<'a> {
+    case: &'a str,
+    converged: bool,
+    exit_status: u8,
+    error: &'a str,
+    iterations: usize,
+    max_mismatch_pu: Option<f64>,
+    mismatch_history_pu: Vec<Option<f64>>,
+    worst_equation: Option<&'a str>,
+    last_iterate: LastIterate<'a>,
+    bases: BasesDoc,
+    units: UnitsDoc,
+}
+
+#[derive(Serialize)]
+struct ErrorDoc<'a> {
+    error: &'a str,
+    exit_status: u8,
+}
+
+fn pretty<T: Serialize>(doc: &T) -> String {
+    // Plain structs of strings and numbers always serialize (a non-finite number becomes null).
+    serde_json::to_string_pretty(doc).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}
+
+/// The JSON document of a solved power flow (exit status 0): every field of [`PowerFlow`], plus
+/// `"exit_status": 0`, the `"bases"` (`power_mw`, `voltage_kv`, `configuration`) and a `"units"`
+/// object that explains the key suffixes.
+pub fn render_json_document(pf: &PowerFlow, bases: &Bases) -> String {
+    pretty(&SuccessDoc {
+        pf,
+        exit_status: 0,
+        bases: bases.into(),
+        units: UnitsDoc,
+    })
+}
+
+/// The JSON document of a failed solve (exit status 3): `"converged": false`, the `"error"`
+/// message, `"iterations"`, `"max_mismatch_pu"` (the last finite one, or null),
+/// `"mismatch_history_pu"` (non-finite entries as null), `"worst_equation"` and `"last_iterate"`
+/// (`buses`: id and `v_pu`; `pfcs`: id and `n_h`; non-finite values as null), and the bases.
+pub fn render_failure_document(case: &str, bases: &Bases, failure: &SolveFailure) -> String {
+    let finite = |x: f64| x.is_finite().then_some(x);
+    let history: Vec<Option<f64>> = failure.mismatch_history_pu.iter().map(|&m| finite(m)).collect();
+    pretty(&FailureDoc {
+        case,
+        converged: false,
+        exit_status: 3,
+        error: &failure.message,
+        iterations: failure.iterations,
+        max_mismatch_pu: history.iter().rev().find_map(|m| *m),
+        mismatch_history_pu: history,
+        worst_equation: failure.worst_equation.as_deref(),
+        last_iterate: LastIterate {
+            buses: failure
+                .last_iterate_buses
+                .iter()
+                .map(|b| IterateBus {
+                    id: &b.id,
+                    v_pu: finite(b.v_pu),
+                })
+                .collect(),
+            pfcs: failure
+                .last_iterate_pfcs
+                .iter()
+                .map(|p| IteratePfc {
+                    id: &p.id,
+                    n_h: finite(p.n_h),
+                })
+                .collect(),
+        },
+        bases: bases.into(),
+        units: UnitsDoc,
+    })
+}
+
+/// The JSON document of an error that is not a failed solve: `{"error": message, "exit_status":
+/// status}` (exit status 1: the case is unreadable or invalid; 2: bad usage).
+pub fn render_error_document(message: &str, exit_status: u8) -> String {
+    pretty(&ErrorDoc {
+        error: message,
+        exit_status,
+    })
+}
+
+/// One plain CSV table of a result.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CsvTable {
+    /// `buses.csv`: `id,type,v_pu,v_kv,p_pu,p_mw`.
+    Buses,
+    /// `lines.csv`: `id,from,to,p_from_pu,p_to_pu,p_from_mw,p_to_mw,loss_pu,loss_mw,i_ka,loading_percent`.
+    Lines,
+    /// `pfcs.csv`: `id,mode,input,output,n_h,dv_kv,p_pu,p_mw,converter_mw,line,at,p_target_pu,p_line_pu`.
+    Pfcs,
+    /// `violations.csv`: `element,id,quantity,value,limit` (no limits are checked yet: header only).
+    Violations,
+    /// `summary.csv`: one row of case, convergence, losses, bases and error.
+    Summary,
+}
+
+impl CsvTable {
+    /// Every table, in the order they are written.
+    pub const ALL: [CsvTable; 5] = [
+        CsvTable::Buses,
+        CsvTable::Lines,
+        CsvTable::Pfcs,
+        CsvTable::Violations,
+        CsvTable::Summary,
+    ];
+
+    /// Its file name: `buses.csv`, `lines.csv`, `pfcs.csv`, `violations.csv`, `summary.csv`.
+    pub fn file_name(self) -> &'static str {
+        match self {
+            CsvTable::Buses => "buses.csv",
+            CsvTable::Lines => "lines.csv",
+            CsvTable::Pfcs => "pfcs.csv",
+            CsvTable::Violations => "violations.csv",
+            CsvTable::Summary => "summary.csv",
+        }
+    }
+
+    /// Its header row, without the line end.
+    pub fn header(self) -> &'static str {
+        match self {
+            CsvTable::Buses => "id,type,v_pu,v_kv,p_pu,p_mw",
+            CsvTable::Lines => {
+                "id,from,to,p_from_pu,p_to_pu,p_from_mw,p_to_mw,loss_pu,loss_mw,i_ka,loading_percent"
+            }
+            CsvTable::Pfcs => {
+                "id,mode,input,output,n_h,dv_kv,p_pu,p_mw,converter_mw,line,at,p_target_pu,p_line_pu"
+            }
+            CsvTable::Violations => "element,id,quantity,value,limit",
+            CsvTable::Summary => {
+                "case,converged,iterations,max_mismatch_pu,losses_pu,losses_mw,shunt_losses_pu,\
+                 shunt_losses_mw,base_power_mw,base_voltage_kv,configuration,error"
+            }
+        }
+    }
+}
+
+/// The header and `rows` as CSV text, every field quoted when needed (RFC 4180), `\n` line ends.
+fn csv_text(header: &str, rows: Vec<Vec<String>>) -> String {
+    let mut out = String::with_capacity(64 * (rows.len() + 1));
+    out.push_str(header);
+    out.push('\n');
+    for r in rows {
+        let cells: Vec<String> = r.iter().map(|c| csv_field(c)).collect();
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// One plain CSV table of a solved power flow: one header row ([`CsvTable::header`]) and one row
+/// per element, ids verbatim (quoted only when they hold a comma, a quote or a line end), numbers
+/// at full precision, an absent value as an empty field.
+pub fn csv_table(pf: &PowerFlow, bases: &Bases, table: CsvTable) -> String {
+    let rows: Vec<Vec<String>> = match table {
+        CsvTable::Buses => pf
+            .buses
+            .iter()
+            .map(|b| {
+                vec![
+                    b.id.clone(),
+                    b.kind.to_string(),
+                    num(b.v_pu),
+                    num(b.v_kv),
+                    num(b.p_pu),
+                    num(b.p_mw),
+                ]
+            })
+            .collect(),
+        CsvTable::Lines => pf
+            .lines
+            .iter()
+            .map(|l| {
+                vec![
+                    l.id.clone(),
+                    l.from.clone(),
+                    l.to.clone(),
+                    num(l.p_from_pu),
+                    num(l.p_to_pu),
+                    num(l.p_from_mw),
+                    num(l.p_to_mw),
+                    num(l.loss_pu),
+                    num(l.loss_mw),
+                    num(l.i_ka),
+                    opt_num(l.loading_percent),
+                ]
+            })
+            .collect(),
+        CsvTable::Pfcs => pf
+            .pfcs
+            .iter()
+            .map(|p| {
+                vec![
+                    p.id.clone(),
+                    p.mode.to_string(),
+                    p.input.clone(),
+                    p.output.clone(),
+                    num(p.n_h),
+                    num(p.dv_kv),
+                    num(p.p_pu),
+                    num(p.p_mw),
+                    num(p.converter_mw),
+                    p.line.clone().unwrap_or_default(),
+                    p.at.clone().unwrap_or_default(),
+                    opt_num(p.p_target_pu),
+                    opt_num(p.p_line_pu),
+                ]
+            })
+            .collect(),
+        CsvTable::Violations => Vec::new(),
+        CsvTable::Summary => vec![vec![
+            pf.case.clone(),
+            pf.converged.to_string(),
+            pf.iterations.to_string(),
+            num(pf.max_mismatch_pu),
+            num(pf.losses_pu),
+            num(pf.losses_mw),
+            num(pf.shunt_losses_pu),
+            num(pf.shunt_losses_mw),
+            num(bases.power_mw),
+            num(bases.voltage_kv),
+            bases.configuration.keyword().to_string(),
+            String::new(),
+        ]],
+    };
+    csv_text(table.header(), rows)
+}
+
+/// One plain CSV table after a failed solve: the element tables have their header only, and the
+/// summary has one row with `converged = false`, the iterations, the last finite mismatch and the
+/// error message (the losses are empty).
+pub fn csv_failure_table(case: &str, bases: &Bases, failure: &SolveFailure, table: CsvTable) -> String {
+    let rows = match table {
+        CsvTable::Summary => vec![vec![
+            case.to_string(),
+            "false".into(),
+            failure.iterations.to_string(),
+            failure
+                .mismatch_history_pu
+                .iter()
+                .rev()
+                .copied()
+                .find(|m| m.is_finite())
+                .map(num)
+                .unwrap_or_default(),
+            String::new(),
+            String::new(),
+            String::new(),
+            String::new(),
+            num(bases.power_mw),
+            num(bases.voltage_kv),
+            bases.configuration.keyword().to_string(),
+            failure.message.clone(),
+        ]],
+        _ => Vec::new(),
+    };
+    csv_text(table.header(), rows)
 }

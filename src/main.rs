@@ -1,42 +1,107 @@
 //! `hvdcflow`: the command line. Parses arguments, calls the library, prints, and turns the result
 //! into an exit status: 0 solved, 1 case unreadable or invalid, 2 bad usage, 3 solve failed.
+//!
+//! Every subcommand follows one convention: the main output goes to standard output, or to the
+//! file of `-o FILE`; `--format table|json|csv` chooses it (`generate` always writes TOML);
+//! information lines and errors go to standard error, the former silenced by `--quiet`; with
+//! `--format json` exactly one JSON document is printed on every exit status.
 
-use std::io::Write;
-use std::path::PathBuf;
+mod cli_help;
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use hvdcflow::case::MAX_CASE_BYTES;
 use hvdcflow::error::esc;
-use hvdcflow::{load_case, render, render_failure_json, Format, PfcOverride, SolveOptions};
+use hvdcflow::format::{
+    csv_failure_table, csv_table, render_error_document, render_failure_document, render_json_document,
+    render_table, CsvTable,
+};
+use hvdcflow::{
+    generate, load_case, parse_case, render, solve_diagnosed, to_toml, CaseError, Format, GenerateOptions,
+    Grid, PfcOverride, SolveOptions, SolverKind,
+};
 
-const EXAMPLES: &str = "\
-Examples:
-  hvdcflow solve data/cigre_dcs3.toml                        # Table III: SPDC-1 holds 0.5 pu
-  hvdcflow solve data/cigre_dcs3.toml --pfc SPDC-1=blocked   # Table II: base case, n_H = 0
-  hvdcflow solve data/cigre_dcs3.toml --pfc SPDC-1=p_pu:0.4 --format json";
+/// Exit status: solved, valid, written.
+const OK: u8 = 0;
+/// Exit status: the case could not be read or is invalid.
+const INVALID: u8 = 1;
+/// Exit status: bad command-line usage.
+const USAGE: u8 = 2;
+/// Exit status: the case is valid but the solve failed.
+const SOLVE_FAILED: u8 = 3;
+
+/// The name of standard input in messages, when the case is `-`.
+const STDIN_NAME: &str = "<stdin>";
 
 #[derive(Parser)]
 #[command(
     name = "hvdcflow",
     version,
     about = "Static power flow of multi-terminal HVDC grids with SPDC power flow controllers",
-    after_help = EXAMPLES
+    after_help = top_help()
 )]
 struct Cli {
     #[command(subcommand)]
     command: Command,
 }
 
+fn top_help() -> String {
+    format!(
+        "{}\n{}\n\n{}\n\n{}\n\n{}",
+        cli_help::SOLVE_EXAMPLES,
+        cli_help::OTHER_EXAMPLES,
+        cli_help::CASE_FORMAT,
+        cli_help::SIGNS,
+        cli_help::OUTPUT_AND_EXIT
+    )
+}
+
+fn solve_help() -> String {
+    format!(
+        "{}\n\n{}\n\n{}\n\n{}",
+        cli_help::SOLVE_EXAMPLES,
+        cli_help::CASE_FORMAT,
+        cli_help::SIGNS,
+        cli_help::OUTPUT_AND_EXIT
+    )
+}
+
+fn validate_help() -> String {
+    format!("{}\n\n{}", cli_help::CASE_FORMAT, cli_help::OUTPUT_AND_EXIT)
+}
+
+/// The options every subcommand that prints a result shares.
+#[derive(Args)]
+struct OutputArgs {
+    /// Output format [default: table].
+    #[arg(long, value_enum)]
+    format: Option<OutputFormat>,
+    /// Write the main output to FILE instead of standard output.
+    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    output: Option<PathBuf>,
+    /// No information lines on standard error (errors are still printed).
+    #[arg(short, long)]
+    quiet: bool,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Solve a case file and print bus voltages, powers, line flows, losses and PFC states.
-    #[command(after_help = EXAMPLES)]
+    #[command(after_help = solve_help())]
     Solve {
-        /// The case file (TOML).
+        /// The case file (TOML), or - for standard input.
         case: PathBuf,
-        /// Output format.
-        #[arg(long, value_enum, default_value_t = OutputFormat::Table)]
-        format: OutputFormat,
+        #[command(flatten)]
+        out: OutputArgs,
+        /// With --format csv: the table printed (all: the older sectioned CSV) [default: buses].
+        #[arg(long, value_enum, value_name = "TABLE")]
+        table: Option<TableArg>,
+        /// Also write buses.csv, lines.csv, pfcs.csv, violations.csv and summary.csv to DIR.
+        #[arg(long, value_name = "DIR")]
+        output_dir: Option<PathBuf>,
         /// Override a PFC for this run: ID=blocked, ID=n_h:VALUE, ID=p_pu:VALUE or ID=p_mw:VALUE.
         #[arg(long = "pfc", value_name = "ID=SETTING")]
         pfc: Vec<PfcOverride>,
@@ -46,14 +111,69 @@ enum Command {
         /// Newton iteration limit (1 to 1000).
         #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u16).range(1..=1000))]
         max_iterations: u16,
+        /// Linear solver of the Newton steps: dense LU, sparse LU, or auto (dense for small grids).
+        #[arg(long, value_enum, default_value_t = SolverArg::Auto)]
+        solver: SolverArg,
+    },
+    /// Check a case file without solving it: "N buses, M lines, K PFCs: valid", or the error.
+    #[command(after_help = validate_help())]
+    Validate {
+        /// The case file (TOML), or - for standard input.
+        case: PathBuf,
+        #[command(flatten)]
+        out: OutputArgs,
+    },
+    /// Generate a realistic meshed test grid and write it as a TOML case (to standard output or -o).
+    Generate {
+        /// Number of buses before the PFC junctions (each PFC adds one), 2 or more.
+        buses: usize,
+        /// Seed of the random generator: the same arguments give the same case.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Number of power-mode PFCs.
+        #[arg(long, default_value_t = 0)]
+        pfcs: usize,
+        /// Write the case to FILE instead of standard output.
+        #[arg(short = 'o', long = "output", value_name = "FILE")]
+        output: Option<PathBuf>,
+        /// No information lines on standard error (errors are still printed).
+        #[arg(short, long)]
+        quiet: bool,
     },
 }
 
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum OutputFormat {
     Table,
     Json,
     Csv,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum TableArg {
+    Buses,
+    Lines,
+    Pfcs,
+    Violations,
+    Summary,
+    All,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SolverArg {
+    Auto,
+    Dense,
+    Sparse,
+}
+
+impl From<SolverArg> for SolverKind {
+    fn from(s: SolverArg) -> Self {
+        match s {
+            SolverArg::Auto => SolverKind::Auto,
+            SolverArg::Dense => SolverKind::Dense,
+            SolverArg::Sparse => SolverKind::Sparse,
+        }
+    }
 }
 
 /// Smallest accepted `--tolerance`, pu: a few ulps of a 1 pu power; below it the stopping rule
@@ -89,76 +209,360 @@ fn report(line: &str) {
     let _ = writeln!(err, "{line}").and_then(|_| err.flush());
 }
 
-/// Writes the output; a closed pipe (`hvdcflow solve ... | head`) ends the program quietly with
-/// the status it would have had, any other write error is reported.
-fn print_stdout(text: &str, status: ExitCode) -> ExitCode {
+/// Where the main output goes, whether information lines are wanted, and whether errors are
+/// also printed as a JSON document there.
+struct Sink {
+    output: Option<PathBuf>,
+    quiet: bool,
+    json: bool,
+}
+
+impl Sink {
+    /// An information line on standard error, unless `--quiet`.
+    fn info(&self, line: &str) {
+        if !self.quiet {
+            report(line);
+        }
+    }
+
+    /// Writes the main output (with a final newline) and returns `status`; a write error is
+    /// reported and gives exit status 2 for `-o FILE` (the argument names an unusable path) and 1
+    /// for standard output, as before.
+    fn emit(&self, text: &str, status: u8) -> ExitCode {
+        let newline = if text.ends_with('\n') { "" } else { "\n" };
+        match &self.output {
+            Some(path) => match std::fs::write(path, format!("{text}{newline}")) {
+                Ok(()) => {
+                    self.info(&format!("wrote {}", esc(&path.display().to_string())));
+                    ExitCode::from(status)
+                }
+                Err(e) => {
+                    report(&format!(
+                        "error: -o {}: cannot write the output: {}",
+                        esc(&path.display().to_string()),
+                        esc(&e.to_string())
+                    ));
+                    ExitCode::from(USAGE)
+                }
+            },
+            None => print_stdout(&format!("{text}{newline}"), status),
+        }
+    }
+
+    /// Reports an error on standard error and, with `--format json`, prints the error document as
+    /// the main output; returns `status`.
+    fn fail(&self, message: &str, status: u8) -> ExitCode {
+        report(&format!("error: {message}"));
+        if self.json {
+            self.emit(&render_error_document(message, status), status)
+        } else {
+            ExitCode::from(status)
+        }
+    }
+}
+
+/// Writes to standard output; a closed pipe (`hvdcflow solve ... | head`) ends the program
+/// quietly with the status it would have had, any other write error is reported (exit 1).
+fn print_stdout(text: &str, status: u8) -> ExitCode {
     let mut out = std::io::stdout().lock();
-    let newline = if text.ends_with('\n') { "" } else { "\n" };
-    match write!(out, "{text}{newline}").and_then(|_| out.flush()) {
-        Ok(()) => status,
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => status,
+    match write!(out, "{text}").and_then(|_| out.flush()) {
+        Ok(()) => ExitCode::from(status),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::from(status),
         Err(e) => {
             report(&format!(
                 "error: cannot write the output: {}",
                 esc(&e.to_string())
             ));
-            ExitCode::from(1)
+            ExitCode::from(INVALID)
         }
     }
 }
 
+/// Reads, parses and validates the case at `path`, or from standard input when `path` is `-`,
+/// with the same 256 MiB cap and UTF-8 check as [`load_case`].
+fn read_case(path: &Path) -> Result<Grid, CaseError> {
+    if path != Path::new("-") {
+        return load_case(path);
+    }
+    let name = PathBuf::from(STDIN_NAME);
+    let mut bytes = Vec::new();
+    std::io::stdin()
+        .lock()
+        .take(MAX_CASE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|source| CaseError::Io {
+            path: name.clone(),
+            source,
+        })?;
+    if bytes.len() as u64 > MAX_CASE_BYTES {
+        return Err(CaseError::TooLarge {
+            path: name,
+            limit: MAX_CASE_BYTES,
+        });
+    }
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let offset = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..offset].iter().filter(|&&b| b == b'\n').count() + 1;
+        CaseError::Encoding {
+            file: STDIN_NAME.to_string(),
+            line,
+            offset,
+        }
+    })?;
+    parse_case(&text, STDIN_NAME)
+}
+
+/// Whether the raw arguments ask for `--format json`, read leniently so that a usage error
+/// that clap rejects can still be answered with a JSON document.
+fn wants_json(args: &[String]) -> bool {
+    args.iter()
+        .zip(args.iter().skip(1))
+        .any(|(a, b)| a == "--format" && b == "json")
+        || args.iter().any(|a| a == "--format=json")
+}
+
 fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
+    let args: Vec<String> = std::env::args_os()
+        .map(|a| a.to_string_lossy().into_owned())
+        .collect();
+    let cli = match Cli::try_parse_from(std::env::args_os()) {
         Ok(cli) => cli,
         Err(e) => {
             let _ = e.print();
-            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+            if !e.use_stderr() {
+                return ExitCode::SUCCESS; // --help, --version
+            }
+            if wants_json(&args) {
+                let rendered = e.render().to_string();
+                let first = rendered
+                    .lines()
+                    .map(str::trim)
+                    .find(|l| !l.is_empty())
+                    .unwrap_or("bad usage");
+                let message = first.strip_prefix("error: ").unwrap_or(first);
+                return print_stdout(&format!("{}\n", render_error_document(message, USAGE)), USAGE);
+            }
+            return ExitCode::from(USAGE);
         }
     };
     match cli.command {
         Command::Solve {
             case,
-            format,
+            out,
+            table,
+            output_dir,
             pfc,
             tolerance,
             max_iterations,
+            solver,
         } => {
-            let format = match format {
-                OutputFormat::Table => Format::Table,
-                OutputFormat::Json => Format::Json,
-                OutputFormat::Csv => Format::Csv,
-            };
-            let mut grid = match load_case(&case) {
-                Ok(g) => g,
-                Err(e) => {
-                    report(&format!("error: {e}"));
-                    return ExitCode::from(1);
-                }
-            };
-            for ov in &pfc {
-                grid = match grid.with_override(ov) {
-                    Ok(g) => g,
-                    Err(e) => {
-                        report(&format!("error: --pfc {}: {e}", esc(&ov.to_string())));
-                        return ExitCode::from(2);
-                    }
-                };
-            }
             let options = SolveOptions {
                 tolerance_pu: tolerance,
                 max_iterations: usize::from(max_iterations),
-                ..SolveOptions::default()
+                solver: solver.into(),
             };
-            match grid.solve(&options) {
-                Ok(pf) => print_stdout(&render(&pf, format), ExitCode::SUCCESS),
-                Err(e) => {
-                    report(&format!("error: {}: {e}", esc(&case.display().to_string())));
-                    if matches!(format, Format::Json) {
-                        return print_stdout(&render_failure_json(grid.name(), &e), ExitCode::from(3));
-                    }
-                    ExitCode::from(3)
+            solve(&case, &out, table, output_dir.as_deref(), &pfc, &options)
+        }
+        Command::Validate { case, out } => validate(&case, &out),
+        Command::Generate {
+            buses,
+            seed,
+            pfcs,
+            output,
+            quiet,
+        } => {
+            let sink = Sink {
+                output,
+                quiet,
+                json: false,
+            };
+            match generate(&GenerateOptions::new(buses, seed).with_pfcs(pfcs)) {
+                Ok(grid) => {
+                    sink.info(&format!(
+                        "generated {} buses, {} lines, {} PFCs (seed {seed})",
+                        grid.buses().len(),
+                        grid.lines().len(),
+                        grid.pfcs().len()
+                    ));
+                    sink.emit(&to_toml(&grid), OK)
                 }
+                Err(e) => sink.fail(&format!("generate: {e}"), USAGE),
             }
         }
+    }
+}
+
+/// The case's name in messages: the path, or `<stdin>`.
+fn case_name(case: &Path) -> String {
+    if case == Path::new("-") {
+        STDIN_NAME.to_string()
+    } else {
+        esc(&case.display().to_string())
+    }
+}
+
+fn solve(
+    case: &Path,
+    out: &OutputArgs,
+    table: Option<TableArg>,
+    output_dir: Option<&Path>,
+    overrides: &[PfcOverride],
+    options: &SolveOptions,
+) -> ExitCode {
+    // With --output-dir alone the tables go to files and standard output stays empty.
+    let format = match (out.format, &out.output, output_dir) {
+        (Some(f), _, _) => Some(f),
+        (None, None, Some(_)) => None,
+        (None, _, _) => Some(OutputFormat::Table),
+    };
+    let sink = Sink {
+        output: out.output.clone(),
+        quiet: out.quiet,
+        json: format == Some(OutputFormat::Json),
+    };
+    if table.is_some() && format != Some(OutputFormat::Csv) {
+        return sink.fail("--table needs --format csv", USAGE);
+    }
+    let mut grid = match read_case(case) {
+        Ok(g) => g,
+        Err(e) => return sink.fail(&e.to_string(), INVALID),
+    };
+    for ov in overrides {
+        grid = match grid.with_override(ov) {
+            Ok(g) => g,
+            Err(e) => return sink.fail(&format!("--pfc {}: {e}", esc(&ov.to_string())), USAGE),
+        };
+    }
+    let bases = grid.bases();
+    match solve_diagnosed(&grid, options) {
+        Ok(pf) => {
+            if let Some(dir) = output_dir {
+                let files: Vec<(CsvTable, String)> = CsvTable::ALL
+                    .iter()
+                    .map(|&t| (t, csv_table(&pf, &bases, t)))
+                    .collect();
+                if let Err(status) = write_tables(dir, &files, &sink) {
+                    return status;
+                }
+            }
+            let Some(format) = format else {
+                return ExitCode::SUCCESS;
+            };
+            let text = match format {
+                OutputFormat::Table => render_table(&pf),
+                OutputFormat::Json => render_json_document(&pf, &bases),
+                OutputFormat::Csv => match table.unwrap_or(TableArg::Buses) {
+                    TableArg::All => render(&pf, Format::Csv),
+                    t => csv_table(&pf, &bases, csv_kind(t)),
+                },
+            };
+            sink.emit(&text, OK)
+        }
+        Err(failure) => {
+            report(&format!("error: {}: {}", case_name(case), failure.message));
+            if let Some(dir) = output_dir {
+                let files: Vec<(CsvTable, String)> = CsvTable::ALL
+                    .iter()
+                    .map(|&t| (t, csv_failure_table(grid.name(), &bases, &failure, t)))
+                    .collect();
+                if let Err(status) = write_tables(dir, &files, &sink) {
+                    return status;
+                }
+            }
+            if format == Some(OutputFormat::Json) {
+                return sink.emit(
+                    &render_failure_document(grid.name(), &bases, &failure),
+                    SOLVE_FAILED,
+                );
+            }
+            ExitCode::from(SOLVE_FAILED)
+        }
+    }
+}
+
+fn csv_kind(t: TableArg) -> CsvTable {
+    match t {
+        TableArg::Buses | TableArg::All => CsvTable::Buses,
+        TableArg::Lines => CsvTable::Lines,
+        TableArg::Pfcs => CsvTable::Pfcs,
+        TableArg::Violations => CsvTable::Violations,
+        TableArg::Summary => CsvTable::Summary,
+    }
+}
+
+/// Writes each table to its file in `dir`, creating `dir` if needed; a failure is reported and
+/// gives exit status 2 (the argument names an unusable directory).
+fn write_tables(dir: &Path, files: &[(CsvTable, String)], sink: &Sink) -> Result<(), ExitCode> {
+    let shown = esc(&dir.display().to_string());
+    let fail = |what: String, e: std::io::Error| {
+        report(&format!(
+            "error: --output-dir {shown}: cannot write {what}: {}",
+            esc(&e.to_string())
+        ));
+        ExitCode::from(USAGE)
+    };
+    std::fs::create_dir_all(dir).map_err(|e| fail("the directory".into(), e))?;
+    for (table, text) in files {
+        std::fs::write(dir.join(table.file_name()), text)
+            .map_err(|e| fail(table.file_name().to_string(), e))?;
+    }
+    sink.info(&format!("wrote {} tables to {shown}", files.len()));
+    Ok(())
+}
+
+fn validate(case: &Path, out: &OutputArgs) -> ExitCode {
+    let format = out.format.unwrap_or(OutputFormat::Table);
+    let sink = Sink {
+        output: out.output.clone(),
+        quiet: out.quiet,
+        json: format == OutputFormat::Json,
+    };
+    let grid = match read_case(case) {
+        Ok(g) => g,
+        Err(e) => return sink.fail(&e.to_string(), INVALID),
+    };
+    let (nb, nl, np) = (grid.buses().len(), grid.lines().len(), grid.pfcs().len());
+    let text = match format {
+        OutputFormat::Table => format!("{nb} buses, {nl} lines, {np} PFCs: valid"),
+        OutputFormat::Json => {
+            let bases = grid.bases();
+            serde_json::to_string_pretty(&serde_json::json!({
+                "case": grid.name(),
+                "file": case_name(case),
+                "valid": true,
+                "exit_status": OK,
+                "buses": nb,
+                "lines": nl,
+                "pfcs": np,
+                "bases": {
+                    "power_mw": bases.power_mw,
+                    "voltage_kv": bases.voltage_kv,
+                    "configuration": bases.configuration.keyword(),
+                },
+            }))
+            .unwrap_or_default()
+        }
+        OutputFormat::Csv => {
+            let row = [
+                grid.name().to_string(),
+                case_name(case),
+                nb.to_string(),
+                nl.to_string(),
+                np.to_string(),
+                "true".to_string(),
+            ];
+            let cells: Vec<String> = row.iter().map(|c| csv_quote(c)).collect();
+            format!("case,file,buses,lines,pfcs,valid\n{}\n", cells.join(","))
+        }
+    };
+    sink.emit(&text, OK)
+}
+
+/// Quotes a CSV field when needed (RFC 4180).
+fn csv_quote(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
     }
 }

@@ -1,0 +1,67 @@
+//! The long help texts of the command line: the case format, the sign conventions, the output
+//! conventions and the exit statuses. Kept apart from `main.rs` so that the argument parsing stays
+//! readable; `tests/cli_scripts.rs` checks that `--help` shows them.
+
+/// Examples of `solve`. Every line that starts with `hvdcflow ` is run by `tests/cli.rs`, from the
+/// crate root, so they must work there and must not write files.
+pub const SOLVE_EXAMPLES: &str = "\
+Examples:
+  hvdcflow solve data/cigre_dcs3.toml                        # Table III: SPDC-1 holds 0.5 pu
+  hvdcflow solve data/cigre_dcs3.toml --pfc SPDC-1=blocked   # Table II: base case, n_H = 0
+  hvdcflow solve data/cigre_dcs3.toml --pfc SPDC-1=p_pu:0.4 --format json
+  hvdcflow solve data/cigre_dcs3.toml --format csv --table lines";
+
+/// The case format, in brief.
+pub const CASE_FORMAT: &str = "\
+Case file (TOML; unknown keys are errors; give each power as _mw or _pu, not both;
+docs/case-format.md has every key, unit and default):
+  [grid]    name, base_power_mw (MW, whole grid), base_voltage_kv (kV, across the current loop:
+            pole to pole for bipolar/symmetric monopole), configuration = bipolar |
+            symmetric_monopole | asymmetric_monopole
+  [[bus]]   id, type = slack (v_pu) | p (p_mw or p_pu, default 0) |
+            droop (v_set_pu, p_set_mw or p_set_pu, droop_pu: P = P_set - (V - V_set)/k)
+  [[line]]  id, from, to, one of r_ohm_per_km (Ohm/km per conductor and circuit, with length_km)
+            | r_ohm (per conductor and circuit) | r_pu (loop, whole line, circuits = 1),
+            circuits (1), rated_current_ka (per circuit), g_us_per_km (uS/km per conductor),
+            kind = cable | overhead
+  [[pfc]]   id, input (shunt terminal), output (series terminal), mode = blocked | fixed (n_h)
+            | power (line, at = output, p_target_pu or p_target_mw), n_h (initial guess),
+            n_h_max (0.25)";
+
+/// The sign conventions.
+pub const SIGNS: &str = "\
+Sign conventions:
+  bus p        net injection into the DC grid, + = generation
+  line p_from  power from the from bus into the line; p_to: from the to bus into the line;
+               loss = p_from + p_to, received at to = -p_to; i_ka per circuit, from -> to
+  pfc          V_out = (1 + n_H) * V_in; p: power through the device, output -> input;
+               converter_mw = |dV * I|; a power target is the power out of the line into `at`";
+
+/// Output conventions and exit statuses.
+pub const OUTPUT_AND_EXIT: &str = "\
+Output (solve and validate):
+  --format table  aligned text tables (default)
+  --format json   exactly one JSON document on every exit status, with \"exit_status\";
+                  exit 1 and 2: {\"error\", \"exit_status\"}; exit 3 adds iterations,
+                  mismatch_history_pu, worst_equation and last_iterate
+  --format csv    one plain CSV table (one header row): the buses, or the table chosen with
+                  --table buses|lines|pfcs|violations|summary; --table all gives the older
+                  sectioned CSV (blank-line separated tables, not one table)
+  -o FILE         write that output to FILE instead of standard output
+  --output-dir D  write buses.csv, lines.csv, pfcs.csv, violations.csv and summary.csv to D
+                  (standard output then stays empty unless --format or -o is given too)
+  --quiet         no information lines on standard error; errors are still printed there
+  CASE = -        read the case from standard input (at most 256 MiB)
+
+Exit status:
+  0  solved (validate: the case is valid; generate: the case was written)
+  1  the case could not be read or is invalid (file, element, field and value are named)
+  2  bad command-line usage (also a bad --pfc, generate's bad sizes, an unwritable -o/--output-dir)
+  3  the case is valid but the solve failed (no convergence, singular Jacobian, target out of reach)";
+
+/// Examples of the other subcommands, shown by the top-level `--help` only.
+pub const OTHER_EXAMPLES: &str = "\
+  hvdcflow validate data/cigre_dcs3.toml                       # 8 buses, 8 lines, 1 PFCs: valid
+  hvdcflow generate 300 --seed 1 --pfcs 3 -o big.toml          # a realistic 300-bus grid
+  hvdcflow solve big.toml --solver sparse --output-dir results/
+  cat data/cigre_dcs3.toml | hvdcflow solve - --format json";
