@@ -390,13 +390,22 @@ pub fn render_csv(pf: &PowerFlow) -> String {
 
 /// What the unit suffixes of the JSON and CSV keys mean, as printed in the `"units"` object.
 pub const UNITS: [(&str, &str); 7] = [
-    ("_pu", "per unit on the bases (power on base_power_mw, voltage on base_voltage_kv)"),
+    (
+        "_pu",
+        "per unit on the bases (power on base_power_mw, voltage on base_voltage_kv)",
+    ),
     ("_mw", "MW"),
-    ("_kv", "kV, across the current loop (pole to pole for bipolar and symmetric monopole)"),
+    (
+        "_kv",
+        "kV, across the current loop (pole to pole for bipolar and symmetric monopole)",
+    ),
     ("_ka", "kA, per circuit"),
     ("_percent", "% of rated_current_ka"),
     ("n_h", "dimensionless: V_output = (1 + n_h) * V_input"),
-    ("signs", "bus p: + into the grid; line p_from/p_to: from that end into the line; pfc p: output -> input"),
+    (
+        "signs",
+        "bus p: + into the grid; line p_from/p_to: from that end into the line; pfc p: output -> input",
+    ),
 ];
 
 /// The `"bases"` object of the command line's documents.

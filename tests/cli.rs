@@ -893,7 +893,15 @@ fn csv_sections(text: &str) -> Vec<(Vec<String>, Vec<Vec<String>>)> {
 
 #[test]
 fn csv_of_cigre_dcs3() {
-    let text = assert_success(&run(&["solve", &data("cigre_dcs3.toml"), "--format", "csv"]));
+    // The older sectioned CSV, kept as `--table all` (plain tables: tests/cli_scripts.rs).
+    let text = assert_success(&run(&[
+        "solve",
+        &data("cigre_dcs3.toml"),
+        "--format",
+        "csv",
+        "--table",
+        "all",
+    ]));
     let sections = csv_sections(&text);
     let kinds: Vec<(&str, usize)> = sections
         .iter()
@@ -922,7 +930,7 @@ fn csv_quotes_a_case_name_with_comma() {
         "",
     );
     let case = case_file("csv-quoting", &toml);
-    let text = assert_success(&run(&["solve", case.path(), "--format", "csv"]));
+    let text = assert_success(&run(&["solve", case.path(), "--format", "csv", "--table", "all"]));
     let sections = csv_sections(&text);
     let (header, rows) = sections.last().unwrap();
     let name = header.iter().position(|h| h == "case").expect("case column");
