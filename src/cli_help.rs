@@ -47,7 +47,7 @@ Output (solve and validate):
   --format csv    one plain CSV table (one header row): the buses, or the table chosen with
                   --table buses|lines|pfcs|violations|summary; --table all gives the older
                   sectioned CSV (blank-line separated tables, not one table)
-  -o FILE         write that output to FILE instead of standard output
+  -o FILE         write that output to FILE instead of standard output (-: standard output)
   --output-dir D  write buses.csv, lines.csv, pfcs.csv, violations.csv and summary.csv to D
                   (standard output then stays empty unless --format or -o is given too)
   --quiet         no information lines on standard error; errors are still printed there

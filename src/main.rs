@@ -79,7 +79,7 @@ struct OutputArgs {
     /// Output format [default: table].
     #[arg(long, value_enum)]
     format: Option<OutputFormat>,
-    /// Write the main output to FILE instead of standard output.
+    /// Write the main output to FILE instead of standard output (- for standard output).
     #[arg(short = 'o', long = "output", value_name = "FILE")]
     output: Option<PathBuf>,
     /// No information lines on standard error (errors are still printed).
@@ -99,7 +99,7 @@ enum Command {
         /// With --format csv: the table printed (all: the older sectioned CSV) [default: buses].
         #[arg(long, value_enum, value_name = "TABLE")]
         table: Option<TableArg>,
-        /// Also write buses.csv, lines.csv, pfcs.csv, violations.csv and summary.csv to DIR.
+        /// Write buses.csv, lines.csv, pfcs.csv, violations.csv and summary.csv (plain CSV) to DIR.
         #[arg(long, value_name = "DIR")]
         output_dir: Option<PathBuf>,
         /// Override a PFC for this run: ID=blocked, ID=n_h:VALUE, ID=p_pu:VALUE or ID=p_mw:VALUE.
@@ -133,7 +133,7 @@ enum Command {
         /// Number of power-mode PFCs.
         #[arg(long, default_value_t = 0)]
         pfcs: usize,
-        /// Write the case to FILE instead of standard output.
+        /// Write the case to FILE instead of standard output (- for standard output).
         #[arg(short = 'o', long = "output", value_name = "FILE")]
         output: Option<PathBuf>,
         /// No information lines on standard error (errors are still printed).
@@ -230,7 +230,7 @@ impl Sink {
     /// for standard output, as before.
     fn emit(&self, text: &str, status: u8) -> ExitCode {
         let newline = if text.ends_with('\n') { "" } else { "\n" };
-        match &self.output {
+        match self.output.as_deref().filter(|p| *p != Path::new("-")) {
             Some(path) => match std::fs::write(path, format!("{text}{newline}")) {
                 Ok(()) => {
                     self.info(&format!("wrote {}", esc(&path.display().to_string())));

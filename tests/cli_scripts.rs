@@ -445,6 +445,11 @@ fn output_file_gets_the_output_and_stdout_nothing() {
     let doc: Value = serde_json::from_str(&std::fs::read_to_string(&file.0).unwrap()).unwrap();
     assert_eq!(doc["exit_status"], 1);
 
+    // `-o -` is standard output.
+    let out = run(&["solve", &data("cigre_dcs3.toml"), "--format", "json", "-o", "-"]);
+    assert_eq!(json(&out)["exit_status"], 0);
+    assert!(!Path::new(env!("CARGO_MANIFEST_DIR")).join("-").exists());
+
     let table = Temp::new("out.txt");
     let out = run(&["solve", &data("cigre_dcs3.toml"), "--output", table.path()]);
     assert_eq!(status(&out), 0);
@@ -523,9 +528,17 @@ fn validate_a_good_and_a_bad_case() {
     assert_eq!(stdout(&out), "");
     let err = stderr(&out);
     assert!(err.contains(bad.path()) && err.contains("nowhere"), "{err}");
-    // A case that validates but does not solve is valid.
-    let out = run(&["validate", &data("cigre_dcs3.toml"), "--quiet"]);
-    assert_eq!(status(&out), 0);
+    // A case that is valid but does not solve (target out of reach) validates: nothing is solved.
+    let text = std::fs::read_to_string(data("cigre_dcs3.toml")).unwrap();
+    assert_eq!(text.matches("p_target_pu = 0.5 ").count(), 1);
+    let far = Temp::with(
+        "far-target.toml",
+        &text.replace("p_target_pu = 0.5 ", "p_target_pu = 1000 "),
+    );
+    assert_eq!(status(&run(&["solve", far.path()])), 3);
+    let out = run(&["validate", far.path(), "--quiet"]);
+    assert_eq!(status(&out), 0, "{}", stderr(&out));
+    assert_eq!(stdout(&out), "8 buses, 8 lines, 1 PFCs: valid\n");
 }
 
 #[test]
