@@ -1,5 +1,6 @@
 //! Integration tests of the `hvdcflow` binary: exit statuses, error messages and output formats, as
-//! fixed by `../shared/design/interfaces.md` §1–3.
+//! fixed by the project's interface contract (case file, command line, JSON; kept outside this
+//! repository) and by the README.
 //!
 //! Bad-input tests start from [`BASE`], a small valid case, change one thing with [`variant`], and
 //! check the exit status (1 invalid case, 2 bad usage, 3 solve failed) and that standard error names
