@@ -631,9 +631,22 @@ fn dense_and_sparse_solvers_agree() {
         generated.path(),
     ]);
     assert_eq!(status(&out), 0);
+    // Solved to 1e-12 pu: at the default 1e-10 pu the voltages are determined only to about
+    // 1e-12 pu (see tests/sparse.rs), so the solutions, not the stopping points, are compared.
     for case in [data("cigre_dcs3.toml"), generated.path().to_string()] {
-        let dense = voltages(&["solve", &case, "--format", "json", "--solver", "dense"]);
-        let sparse = voltages(&["solve", &case, "--format", "json", "--solver", "sparse"]);
+        let solve = |solver| {
+            voltages(&[
+                "solve",
+                &case,
+                "--format",
+                "json",
+                "--tolerance",
+                "1e-12",
+                "--solver",
+                solver,
+            ])
+        };
+        let (dense, sparse) = (solve("dense"), solve("sparse"));
         assert_eq!(dense.len(), sparse.len());
         for ((id, vd), (id2, vs)) in dense.iter().zip(&sparse) {
             assert_eq!(id, id2);
