@@ -500,6 +500,7 @@ impl BusRecord {
                     return Err(not_allowed(k, id, "v_pu", "a droop bus takes v_set_pu"));
                 }
                 BusKind::Droop {
+                    deadband_pu: 0.0,
                     v_set_pu: self
                         .v_set_pu
                         .ok_or_else(|| required(k, id, "v_set_pu", "a droop bus needs v_set_pu"))?,
@@ -521,7 +522,12 @@ impl BusRecord {
                 })
             }
         };
-        Ok(Bus { id: id.into(), kind })
+        Ok(Bus {
+            base_voltage_kv: None,
+            in_service: true,
+            id: id.into(),
+            kind,
+        })
     }
 }
 
@@ -575,6 +581,7 @@ impl LineRecord {
             }
         };
         Ok(Line {
+            in_service: true,
             id: id.into(),
             from: self.from.clone(),
             to: self.to.clone(),
@@ -655,6 +662,7 @@ impl PfcRecord {
             ));
         }
         Ok(Pfc {
+            in_service: true,
             id: id.into(),
             input: self.input.clone(),
             output: self.output.clone(),

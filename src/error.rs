@@ -18,6 +18,8 @@ pub enum ElementKind {
     Line,
     /// A `[[pfc]]` (SPDC power flow controller).
     Pfc,
+    /// A `[[dcdc]]` (DC/DC converter).
+    Dcdc,
 }
 
 impl fmt::Display for ElementKind {
@@ -27,6 +29,7 @@ impl fmt::Display for ElementKind {
             ElementKind::Bus => "bus",
             ElementKind::Line => "line",
             ElementKind::Pfc => "pfc",
+            ElementKind::Dcdc => "dcdc",
         })
     }
 }
@@ -248,15 +251,22 @@ pub enum ValidationError {
         at: String,
     },
     /// PFCs form a closed loop; the product of their ratios would be over-determined.
-    #[error("pfc \"{}\": closes a loop of PFCs (PFCs must not form a cycle)", esc(pfc))]
+    #[error(
+        "{}: closes a loop of PFCs and DC/DC converters (they must not form a cycle)",
+        el(kind, pfc)
+    )]
     PfcLoop {
-        /// The PFC that closes the loop.
+        /// `pfc` or `dcdc`.
+        kind: ElementKind,
+        /// The converter that closes the loop.
         pfc: String,
     },
     /// Two fixed-voltage (slack) buses are tied by PFCs, which over-determines the ratios.
-    #[error("pfc \"{}\": ties slack buses \"{}\" and \"{}\" together (at most one slack per group of PFC-connected buses)", esc(pfc), esc(a), esc(b))]
+    #[error("{}: ties slack buses \"{}\" and \"{}\" together (at most one slack per group of buses tied by PFCs and DC/DC converters)", el(kind, pfc), esc(a), esc(b))]
     SlacksTiedByPfc {
-        /// The PFC at fault.
+        /// `pfc` or `dcdc`.
+        kind: ElementKind,
+        /// The converter at fault.
         pfc: String,
         /// First slack bus.
         a: String,
@@ -265,7 +275,7 @@ pub enum ValidationError {
     },
     /// Buses joined to the rest of the grid only through PFCs in power mode, without a slack or
     /// droop bus: their voltage level is undetermined.
-    #[error("buses [{}] are joined to the rest of the grid only through PFCs in power mode ({}) and have no slack or droop bus, so their voltage level is undetermined: give one of these PFCs mode \"fixed\" or \"blocked\", or add a slack or droop bus", ids(buses), ids(pfcs))]
+    #[error("buses [{}] are joined to the rest of the grid only through PFCs in power mode ({}) and have no slack or droop bus, so their voltage level is undetermined: give one of these PFCs mode \"fixed\" or \"blocked\" (a DC/DC converter among them: mode \"fixed\"), or add a slack or droop bus", ids(buses), ids(pfcs))]
     FloatingSection {
         /// Bus ids of the section.
         buses: Vec<String>,
@@ -305,6 +315,22 @@ pub enum ValidationError {
     /// The grid has no buses.
     #[error("grid has no buses")]
     EmptyGrid,
+    /// A line or PFC joins buses of different voltage bases (only a DC/DC converter may).
+    #[error("{}: joins bus \"{}\" ({} kV base) and bus \"{}\" ({} kV base): a {kind} must join buses of one voltage base; use a [[dcdc]] converter between voltage levels", el(kind, id), esc(a), num(*a_kv), esc(b), num(*b_kv))]
+    VoltageLevels {
+        /// `line` or `pfc`.
+        kind: ElementKind,
+        /// Its id.
+        id: String,
+        /// One end.
+        a: String,
+        /// Its base, kV.
+        a_kv: f64,
+        /// The other end.
+        b: String,
+        /// Its base, kV.
+        b_kv: f64,
+    },
     /// A `--pfc` override names a PFC that does not exist.
     #[error("pfc \"{}\": unknown PFC in override", esc(id))]
     UnknownPfc {

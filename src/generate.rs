@@ -172,6 +172,7 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
         cap_pu.push(f64::from(circuits) * rated / bases.current_ka());
         g_pu.push(1.0 / bases.loop_r_pu(r * length, circuits));
         lines.push(Line {
+            in_service: true,
             id: format!("L{}", e + 1),
             from: ids[a].clone(),
             to: ids[b].clone(),
@@ -223,11 +224,14 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
     let mw = |pu: f64| (bases.p_to_mw(pu) * 10.0).round() / 10.0;
     let mut buses: Vec<Bus> = (0..n)
         .map(|i| Bus {
+            base_voltage_kv: None,
+            in_service: true,
             id: ids[i].clone(),
             kind: if i == slack {
                 BusKind::Slack { v_pu: 1.0 }
             } else if droop_k[i] > 0.0 {
                 BusKind::Droop {
+                    deadband_pu: 0.0,
                     v_set_pu: 1.0,
                     p_set_mw: mw(p[i]),
                     droop_pu: droop_k[i],
@@ -280,6 +284,8 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
             let factor = if rng.below(2) == 0 { 1.05 } else { 0.95 };
             let junction = format!("{}-s{}", bus_id(x), k + 1);
             buses.push(Bus {
+                base_voltage_kv: None,
+                in_service: true,
                 id: junction.clone(),
                 kind: BusKind::P { p_mw: 0.0 },
             });
@@ -290,6 +296,7 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
                 line.from = junction.clone();
             }
             pfcs.push(Pfc {
+                in_service: true,
                 id: format!("PFC{}", k + 1),
                 input: bus_id(x),
                 output: junction.clone(),

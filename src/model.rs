@@ -29,7 +29,9 @@ pub enum BusKind {
         /// Net injection into the grid, MW (+ = generation).
         p_mw: f64,
     },
-    /// Voltage droop: `P = P_set − (V − V_set) / k`.
+    /// Voltage droop: `P = P_set − (V − V_ref) / k`, with `V_ref = V` inside the deadband
+    /// `|V − V_set| ≤ deadband` and the nearer band edge `V_set ± deadband` outside it (MATACDC's
+    /// DVDCSET; without a deadband, `V_ref = V_set`).
     Droop {
         /// `V_set`, pu.
         v_set_pu: f64,
@@ -37,6 +39,8 @@ pub enum BusKind {
         p_set_mw: f64,
         /// `k`, pu voltage per pu power.
         droop_pu: f64,
+        /// Half-width of the deadband around `V_set`, pu (0: none).
+        deadband_pu: f64,
     },
 }
 
@@ -58,6 +62,11 @@ pub struct Bus {
     pub id: String,
     /// Bus type and set-points.
     pub kind: BusKind,
+    /// Its own voltage base, kV (`None`: the grid's `base_voltage_kv`). Per-unit voltages, kV, kA
+    /// and loadings of the bus and its lines are on this base; a line joins buses of one base.
+    pub base_voltage_kv: Option<f64>,
+    /// False for an outage: the bus, and every line and converter at it, is out of the solve.
+    pub in_service: bool,
 }
 
 /// How a line's resistance is given.
@@ -111,6 +120,8 @@ pub struct Line {
     pub rated_current_ka: Option<f64>,
     /// Shunt conductance to ground per conductor and km, µS/km (eq. 6's `g_si`).
     pub g_us_per_km: f64,
+    /// False for an outage: the line carries nothing.
+    pub in_service: bool,
 }
 
 /// Operating mode of a PFC.
@@ -165,6 +176,56 @@ pub struct Pfc {
     pub control: Option<ControlledLine>,
     /// Largest `|n_H|` the device can insert; a power target needing more is out of reach.
     pub n_h_max: f64,
+    /// False for an outage: its two buses are no longer tied.
+    pub in_service: bool,
+}
+
+/// Operating mode of a DC/DC converter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DcdcMode {
+    /// The ratio is fixed at [`Dcdc::ratio`].
+    Fixed,
+    /// The ratio is an unknown chosen so that `p_mw` flows through the device from input to output.
+    Power {
+        /// Power through the device, input → output, MW.
+        p_mw: f64,
+    },
+}
+
+impl DcdcMode {
+    /// The keyword used in case files and output.
+    pub fn keyword(&self) -> &'static str {
+        match self {
+            DcdcMode::Fixed => "fixed",
+            DcdcMode::Power { .. } => "power",
+        }
+    }
+}
+
+/// A DC/DC converter: an ideal lossless two-port between two buses, possibly of different voltage
+/// levels, with `V_output = ratio · V_input` in kV and power in = power out. The SPDC-PFC is the
+/// special case of a partial rating and a ratio near 1 (`ratio = 1 + n_H` on equal bases).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dcdc {
+    /// Unique id.
+    pub id: String,
+    /// Input bus id.
+    pub input: String,
+    /// Output bus id.
+    pub output: String,
+    /// Mode.
+    pub mode: DcdcMode,
+    /// Fixed mode: the ratio, kV/kV; power mode: the initial guess. Default: the ratio of the two
+    /// buses' voltage bases (1 pu/pu).
+    pub ratio: f64,
+    /// Smallest ratio the converter can set (power mode), kV/kV.
+    pub ratio_min: Option<f64>,
+    /// Largest ratio the converter can set (power mode), kV/kV.
+    pub ratio_max: Option<f64>,
+    /// Rating, MW: `|P|` above it is reported as a violation of the rating.
+    pub rating_mw: Option<f64>,
+    /// False for an outage: its two buses are no longer tied.
+    pub in_service: bool,
 }
 
 /// Default [`Pfc::n_h_max`]: a series voltage of a quarter of the bus voltage is far beyond any
@@ -182,6 +243,7 @@ pub struct Grid {
     buses: Vec<Bus>,
     lines: Vec<Line>,
     pfcs: Vec<Pfc>,
+    dcdcs: Vec<Dcdc>,
     /// Bus id → index, so that id look-ups stay O(1) on large grids.
     bus_lookup: HashMap<String, usize>,
     /// Line id → index.
@@ -377,15 +439,16 @@ impl Bridges {
     fn new(grid: &Grid, ix: &dyn Fn(&str) -> usize) -> Bridges {
         let n = grid.buses.len();
         let n_lines = grid.lines.len();
-        // Edges: lines 0..L, then PFCs (never bridges to report, but they connect).
-        let ends: Vec<(usize, usize)> = grid
+        // Edges: lines 0..L, then PFCs and DC/DCs (never bridges to report, but they connect).
+        // Elements out of the solve are kept as edges that join nothing.
+        let ends: Vec<Option<(usize, usize)>> = grid
             .lines
             .iter()
-            .map(|l| (ix(&l.from), ix(&l.to)))
-            .chain(grid.pfcs.iter().map(|p| (ix(&p.input), ix(&p.output))))
+            .map(|l| grid.line_active(l).then(|| (ix(&l.from), ix(&l.to))))
+            .chain(grid.ties().map(|(_, _, i, o, _)| Some((ix(i), ix(o)))))
             .collect();
         let mut ptr = vec![0usize; n + 1];
-        for &(a, b) in &ends {
+        for &(a, b) in ends.iter().flatten() {
             ptr[a + 1] += 1;
             ptr[b + 1] += 1;
         }
@@ -394,7 +457,11 @@ impl Bridges {
         }
         let mut fill = ptr.clone();
         let mut adj = vec![(0usize, 0usize); ptr[n]];
-        for (e, &(a, b)) in ends.iter().enumerate() {
+        for (e, &(a, b)) in ends
+            .iter()
+            .enumerate()
+            .filter_map(|(e, x)| x.as_ref().map(|x| (e, x)))
+        {
             adj[fill[a]] = (b, e);
             fill[a] += 1;
             adj[fill[b]] = (a, e);
@@ -494,6 +561,18 @@ impl Grid {
         lines: Vec<Line>,
         pfcs: Vec<Pfc>,
     ) -> Result<Grid, ValidationError> {
+        Grid::with_dcdcs(name, bases, buses, lines, pfcs, Vec::new())
+    }
+
+    /// As [`Grid::new`], with DC/DC converters.
+    pub fn with_dcdcs(
+        name: impl Into<String>,
+        bases: Bases,
+        buses: Vec<Bus>,
+        lines: Vec<Line>,
+        pfcs: Vec<Pfc>,
+        dcdcs: Vec<Dcdc>,
+    ) -> Result<Grid, ValidationError> {
         let bus_lookup = buses.iter().enumerate().map(|(k, b)| (b.id.clone(), k)).collect();
         let line_lookup = lines.iter().enumerate().map(|(k, l)| (l.id.clone(), k)).collect();
         let grid = Grid {
@@ -502,11 +581,90 @@ impl Grid {
             buses,
             lines,
             pfcs,
+            dcdcs,
             bus_lookup,
             line_lookup,
         };
         grid.validate()?;
         Ok(grid)
+    }
+
+    /// DC/DC converters in case order.
+    pub fn dcdcs(&self) -> &[Dcdc] {
+        &self.dcdcs
+    }
+
+    /// Index of a DC/DC converter by id.
+    pub fn dcdc_index(&self, id: &str) -> Option<usize> {
+        self.dcdcs.iter().position(|d| d.id == id)
+    }
+
+    /// Takes the grid apart with its DC/DC converters: name, bases, buses, lines, PFCs, DC/DCs
+    /// (the arguments of [`Grid::with_dcdcs`]).
+    pub fn into_all_parts(self) -> (String, Bases, Vec<Bus>, Vec<Line>, Vec<Pfc>, Vec<Dcdc>) {
+        (
+            self.name, self.bases, self.buses, self.lines, self.pfcs, self.dcdcs,
+        )
+    }
+
+    /// The voltage base of bus `k`, kV: its own, or the grid's.
+    pub fn bus_base_kv(&self, k: usize) -> f64 {
+        self.buses[k].base_voltage_kv.unwrap_or(self.bases.voltage_kv)
+    }
+
+    /// The per-unit bases of bus `k` (the grid's power base and configuration, its voltage base).
+    pub fn bus_bases(&self, k: usize) -> Bases {
+        Bases {
+            voltage_kv: self.bus_base_kv(k),
+            ..self.bases
+        }
+    }
+
+    /// True when bus `k` and both ends of a two-terminal element are in service.
+    fn alive(&self, a: &str, b: &str) -> bool {
+        let up = |id: &str| self.bus_index(id).is_some_and(|k| self.buses[k].in_service);
+        up(a) && up(b)
+    }
+
+    /// True when line `l` is in the solve: in service, both buses in service.
+    pub fn line_active(&self, l: &Line) -> bool {
+        l.in_service && self.alive(&l.from, &l.to)
+    }
+
+    /// True when PFC `p` is in the solve: in service, both buses in service.
+    pub fn pfc_active(&self, p: &Pfc) -> bool {
+        p.in_service && self.alive(&p.input, &p.output)
+    }
+
+    /// True when DC/DC converter `d` is in the solve: in service, both buses in service.
+    pub fn dcdc_active(&self, d: &Dcdc) -> bool {
+        d.in_service && self.alive(&d.input, &d.output)
+    }
+
+    /// The converters in the solve, PFCs then DC/DCs, as ties between two buses: (kind, id,
+    /// input, output, ratio known).
+    fn ties(&self) -> impl Iterator<Item = (ElementKind, &str, &str, &str, bool)> + '_ {
+        self.pfcs
+            .iter()
+            .filter(|p| self.pfc_active(p))
+            .map(|p| {
+                (
+                    ElementKind::Pfc,
+                    p.id.as_str(),
+                    p.input.as_str(),
+                    p.output.as_str(),
+                    !matches!(p.mode, PfcMode::Power { .. }),
+                )
+            })
+            .chain(self.dcdcs.iter().filter(|d| self.dcdc_active(d)).map(|d| {
+                (
+                    ElementKind::Dcdc,
+                    d.id.as_str(),
+                    d.input.as_str(),
+                    d.output.as_str(),
+                    d.mode == DcdcMode::Fixed,
+                )
+            }))
     }
 
     /// Case name (may be empty).
@@ -581,6 +739,21 @@ impl Grid {
                 });
             }
             let kind = ElementKind::Bus;
+            if let Some(kv) = b.base_voltage_kv {
+                check_bases(&Bases {
+                    voltage_kv: kv,
+                    ..self.bases
+                })
+                .map_err(|_| {
+                    bad(
+                        kind,
+                        &b.id,
+                        "base_voltage_kv",
+                        kv,
+                        "must lie within 1e-6..=1e9 kV",
+                    )
+                })?;
+            }
             match b.kind {
                 BusKind::Slack { v_pu } => check_voltage(kind, &b.id, "v_pu", v_pu)?,
                 BusKind::P { p_mw } => check_power(kind, &b.id, "p_mw", p_mw, &self.bases)?,
@@ -588,7 +761,17 @@ impl Grid {
                     v_set_pu,
                     p_set_mw,
                     droop_pu,
+                    deadband_pu,
                 } => {
+                    if !(deadband_pu.is_finite() && (0.0..=1.0).contains(&deadband_pu)) {
+                        return Err(bad(
+                            kind,
+                            &b.id,
+                            "deadband_pu",
+                            deadband_pu,
+                            "must lie within 0..=1 pu",
+                        ));
+                    }
                     check_voltage(kind, &b.id, "v_set_pu", v_set_pu)?;
                     check_power(kind, &b.id, "p_set_mw", p_set_mw, &self.bases)?;
                     check_positive(kind, &b.id, "droop_pu", droop_pu)?;
@@ -702,7 +885,18 @@ impl Grid {
                     hint: "g_us_per_km needs length_km",
                 });
             }
-            let (g_series, g_shunt) = crate::network::line_conductances_pu(l, &self.bases);
+            let (kf, kt) = (self.bus_base_kv(f), self.bus_base_kv(t));
+            if kf != kt {
+                return Err(ValidationError::VoltageLevels {
+                    kind,
+                    id: l.id.clone(),
+                    a: l.from.clone(),
+                    a_kv: kf,
+                    b: l.to.clone(),
+                    b_kv: kt,
+                });
+            }
+            let (g_series, g_shunt) = crate::network::line_conductances_pu(l, &self.bus_bases(f));
             if !(g_series.is_finite() && g_series > 0.0 && g_series <= MAX_G_PU) {
                 let (field, value) = match l.resistance {
                     Resistance::PerUnit { r_pu } => ("r_pu", r_pu),
@@ -726,7 +920,9 @@ impl Grid {
                     "gives a per-unit shunt conductance that is not representable or above 1e12 pu",
                 ));
             }
-            islands.union(f, t);
+            if self.line_active(l) {
+                islands.union(f, t);
+            }
         }
         let mut pfc_ids = HashSet::new();
         let mut groups = Dsu::new(self.buses.len());
@@ -799,18 +995,75 @@ impl Grid {
                 }
                 (None, _) => {}
             }
+            let (ki, ko) = (self.bus_base_kv(i), self.bus_base_kv(o));
+            if ki != ko {
+                return Err(ValidationError::VoltageLevels {
+                    kind,
+                    id: p.id.clone(),
+                    a: p.input.clone(),
+                    a_kv: ki,
+                    b: p.output.clone(),
+                    b_kv: ko,
+                });
+            }
+        }
+        let mut dcdc_ids = HashSet::new();
+        for (k, d) in self.dcdcs.iter().enumerate() {
+            let kind = ElementKind::Dcdc;
+            check_id(kind, k, &d.id)?;
+            two_terminals(
+                kind,
+                &d.id,
+                &mut dcdc_ids,
+                ("input", &d.input),
+                ("output", &d.output),
+            )?;
+            check_positive(kind, &d.id, "ratio", d.ratio)?;
+            for (field, v) in [("ratio_min", d.ratio_min), ("ratio_max", d.ratio_max)] {
+                if let Some(v) = v {
+                    check_positive(kind, &d.id, field, v)?;
+                }
+            }
+            if let (Some(lo), Some(hi)) = (d.ratio_min, d.ratio_max) {
+                if lo > hi {
+                    return Err(bad(kind, &d.id, "ratio_min", lo, "must not exceed ratio_max"));
+                }
+            }
+            if let Some(r) = d.rating_mw {
+                check_positive(kind, &d.id, "rating_mw", r)?;
+            }
+            if let DcdcMode::Power { p_mw } = d.mode {
+                check_power(kind, &d.id, "p_mw", p_mw, &self.bases)?;
+            } else if d.ratio_min.is_some_and(|lo| d.ratio < lo) || d.ratio_max.is_some_and(|hi| d.ratio > hi)
+            {
+                return Err(bad(
+                    kind,
+                    &d.id,
+                    "ratio",
+                    d.ratio,
+                    "must lie within ratio_min..=ratio_max",
+                ));
+            }
+        }
+        // The converters in the solve tie their buses into groups (trees) and islands.
+        for (kind, id, input, output, _) in self.ties() {
+            let (i, o) = (bus_ix[input], bus_ix[output]);
             let (ri, ro) = (groups.find(i), groups.find(o));
             if !groups.union(i, o) {
-                return Err(ValidationError::PfcLoop { pfc: p.id.clone() });
+                return Err(ValidationError::PfcLoop {
+                    kind,
+                    pfc: id.to_string(),
+                });
             }
             islands.union(i, o);
-            // At most one slack per PFC group: two fixed voltages tied by ratios over-determine them.
+            // At most one slack per group: two fixed voltages tied by ratios over-determine them.
             let merged = groups.find(i);
             match (group_slack[ri], group_slack[ro]) {
                 (Some(a), Some(b)) => {
                     let (a, b) = (a.min(b), a.max(b));
                     return Err(ValidationError::SlacksTiedByPfc {
-                        pfc: p.id.clone(),
+                        kind,
+                        pfc: id.to_string(),
                         a: self.buses[a].id.clone(),
                         b: self.buses[b].id.clone(),
                     });
@@ -821,6 +1074,9 @@ impl Grid {
         // Every island needs a bus that sets its voltage level.
         let mut has_ref: HashMap<usize, bool> = HashMap::new();
         for (k, b) in self.buses.iter().enumerate() {
+            if !b.in_service {
+                continue;
+            }
             let r = islands.find(k);
             let sets_voltage = !matches!(b.kind, BusKind::P { .. });
             *has_ref.entry(r).or_insert(false) |= sets_voltage;
@@ -829,7 +1085,7 @@ impl Grid {
         orphan_roots.sort_unstable();
         if let Some(&root) = orphan_roots.first() {
             let buses = (0..self.buses.len())
-                .filter(|&k| islands.find(k) == root)
+                .filter(|&k| self.buses[k].in_service && islands.find(k) == root)
                 .map(|k| self.buses[k].id.clone())
                 .collect();
             return Err(ValidationError::IslandWithoutSlack { buses });
@@ -842,12 +1098,12 @@ impl Grid {
     /// ratio is known). Returns the set of each bus.
     fn level_sets(&self, ix: &dyn Fn(&str) -> usize) -> Vec<usize> {
         let mut sets = Dsu::new(self.buses.len());
-        for l in &self.lines {
+        for l in self.lines.iter().filter(|l| self.line_active(l)) {
             sets.union(ix(&l.from), ix(&l.to));
         }
-        for p in &self.pfcs {
-            if !matches!(p.mode, PfcMode::Power { .. }) {
-                sets.union(ix(&p.input), ix(&p.output));
+        for (_, _, input, output, known) in self.ties() {
+            if known {
+                sets.union(ix(input), ix(output));
             }
         }
         (0..self.buses.len()).map(|b| sets.find(b)).collect()
@@ -859,7 +1115,7 @@ impl Grid {
     /// level. Newton's Jacobian is singular at the flat start and nearly so at any solution.
     /// Reject it, naming the buses and the PFCs around them.
     fn check_floating_sections(&self) -> Result<(), ValidationError> {
-        if self.pfcs.is_empty() {
+        if self.pfcs.is_empty() && self.dcdcs.is_empty() {
             return Ok(());
         }
         let ix = |id: &str| self.bus_index(id).unwrap_or(0);
@@ -870,17 +1126,18 @@ impl Grid {
             members[r].push(b);
         }
         // Power-mode PFCs with exactly one terminal in a set are its only ties to the rest.
-        let mut around: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for (e, p) in self.pfcs.iter().enumerate() {
-            let (si, so) = (set[ix(&p.input)], set[ix(&p.output)]);
+        let mut around: Vec<Vec<&str>> = vec![Vec::new(); n];
+        for (_, id, input, output, _) in self.ties() {
+            let (si, so) = (set[ix(input)], set[ix(output)]);
             if si != so {
-                around[si].push(e);
-                around[so].push(e);
+                around[si].push(id);
+                around[so].push(id);
             }
         }
         for root in 0..n {
             let m = &members[root];
             if m.is_empty()
+                || !self.buses[m[0]].in_service
                 || around[root].is_empty()
                 || m.iter()
                     .any(|&b| !matches!(self.buses[b].kind, BusKind::P { .. }))
@@ -889,7 +1146,7 @@ impl Grid {
             }
             return Err(ValidationError::FloatingSection {
                 buses: m.iter().map(|&b| self.buses[b].id.clone()).collect(),
-                pfcs: around[root].iter().map(|&e| self.pfcs[e].id.clone()).collect(),
+                pfcs: around[root].iter().map(|id| id.to_string()).collect(),
             });
         }
         Ok(())
@@ -903,7 +1160,7 @@ impl Grid {
         let mut controlled: HashMap<&str, &str> = HashMap::new();
         let mut bridges: Option<Bridges> = None;
         for (e, p) in self.pfcs.iter().enumerate() {
-            let (PfcMode::Power { .. }, Some(c)) = (p.mode, &p.control) else {
+            let (PfcMode::Power { .. }, Some(c), true) = (p.mode, &p.control, self.pfc_active(p)) else {
                 continue;
             };
             if let Some(other) = controlled.insert(c.line.as_str(), p.id.as_str()) {
@@ -915,6 +1172,13 @@ impl Grid {
             }
             let li = self.line_index(&c.line).unwrap_or(0);
             let line = &self.lines[li];
+            if !self.line_active(line) {
+                return Err(ValidationError::UncontrollableLine {
+                    pfc: p.id.clone(),
+                    line: c.line.clone(),
+                    reason: "the line is out of service (give the PFC mode \"blocked\" or \"fixed\")".into(),
+                });
+            }
             if islands.find(ix(&line.from)) != islands.find(ix(&p.input)) {
                 return Err(ValidationError::UncontrollableLine {
                     pfc: p.id.clone(),
@@ -1102,7 +1366,12 @@ impl GridBuilder {
 
     /// Adds a bus of any kind.
     pub fn bus(mut self, id: impl Into<String>, kind: BusKind) -> Self {
-        self.buses.push(Bus { id: id.into(), kind });
+        self.buses.push(Bus {
+            base_voltage_kv: None,
+            in_service: true,
+            id: id.into(),
+            kind,
+        });
         self
     }
 
@@ -1121,6 +1390,7 @@ impl GridBuilder {
         self.bus(
             id,
             BusKind::Droop {
+                deadband_pu: 0.0,
                 v_set_pu,
                 p_set_mw,
                 droop_pu,
@@ -1145,6 +1415,7 @@ impl GridBuilder {
         circuits: u32,
     ) -> Self {
         self.line(Line {
+            in_service: true,
             id: id.into(),
             from: from.into(),
             to: to.into(),
@@ -1166,6 +1437,7 @@ impl GridBuilder {
         r_pu: f64,
     ) -> Self {
         self.line(Line {
+            in_service: true,
             id: id.into(),
             from: from.into(),
             to: to.into(),
@@ -1195,6 +1467,7 @@ impl GridBuilder {
         p_target_mw: f64,
     ) -> Self {
         self.pfc(Pfc {
+            in_service: true,
             id: id.into(),
             input: input.into(),
             output: output.into(),

@@ -159,6 +159,7 @@ impl Network {
                     v_set_pu,
                     p_set_mw,
                     droop_pu,
+                    ..
                 } => PuBus::Droop {
                     v_set_pu,
                     p_set_pu: b.p_to_pu(p_set_mw),

@@ -96,11 +96,14 @@ pub fn insert_pfcs(grid: &Grid, count: usize, seed: u64) -> Result<Grid, Validat
         let old_to = lines[li].to.clone();
         let new_bus = format!("{old_to}s{k}");
         buses.push(Bus {
+            base_voltage_kv: None,
+            in_service: true,
             id: new_bus.clone(),
             kind: BusKind::P { p_mw: 0.0 },
         });
         lines[li].to = new_bus.clone();
         pfcs.push(Pfc {
+            in_service: true,
             id: format!("PFC-{k}"),
             input: old_to,
             output: new_bus.clone(),

@@ -83,6 +83,7 @@ pub fn to_toml(grid: &Grid) -> String {
                 v_set_pu,
                 p_set_mw,
                 droop_pu,
+                ..
             } => {
                 let _ = writeln!(s, "v_set_pu = {}", toml_float(v_set_pu));
                 let _ = writeln!(s, "p_set_mw = {}", toml_float(p_set_mw));

@@ -182,7 +182,9 @@ fn rescaling(spec: &GridSpec, fs: f64, fv: f64) -> Result<(), TestCaseError> {
                     v_set_pu,
                     p_set_mw,
                     droop_pu,
+                    ..
                 } => BusKind::Droop {
+                    deadband_pu: 0.0,
                     v_set_pu: v_set_pu / fv,
                     p_set_mw,
                     droop_pu: droop_pu * fs / fv,

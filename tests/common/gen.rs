@@ -234,6 +234,7 @@ pub fn make_line(id: String, from: String, to: String, s: &LineSpec, bases: &Bas
     let g_us_per_km = s.g_pu * cond / (1e-6 * s.len_km * f64::from(circuits) * z);
     let needs_length = s.form == 2 || g_us_per_km > 0.0;
     Line {
+        in_service: true,
         id,
         from,
         to,
@@ -292,6 +293,7 @@ pub fn build(spec: &GridSpec) -> Grid {
             let k = pick(d.at, n);
             if let BusKind::P { p_mw } = kinds[k] {
                 kinds[k] = BusKind::Droop {
+                    deadband_pu: 0.0,
                     v_set_pu: d.v_set_pu,
                     p_set_mw: p_mw,
                     droop_pu: d.droop_pu,
@@ -299,7 +301,12 @@ pub fn build(spec: &GridSpec) -> Grid {
             }
         }
         for (k, kind) in kinds.into_iter().enumerate() {
-            buses.push(Bus { id: id(k), kind });
+            buses.push(Bus {
+                base_voltage_kv: None,
+                in_service: true,
+                id: id(k),
+                kind,
+            });
         }
         for (k, (&u, s)) in isl.parents.iter().zip(&isl.tree).enumerate() {
             let child = k + 1;
@@ -346,6 +353,8 @@ pub fn build(spec: &GridSpec) -> Grid {
             line.to = new.clone();
         }
         buses.push(Bus {
+            base_voltage_kv: None,
+            in_service: true,
             id: new.clone(),
             kind: BusKind::P { p_mw: 0.0 },
         });
@@ -362,6 +371,7 @@ pub fn build(spec: &GridSpec) -> Grid {
             power.push((pfcs.len(), factor, offset_pu));
         }
         pfcs.push(Pfc {
+            in_service: true,
             id: format!("PFC-{k}"),
             input,
             output,
@@ -422,6 +432,7 @@ pub fn to_toml(grid: &Grid) -> String {
                 v_set_pu,
                 p_set_mw,
                 droop_pu,
+                ..
             } => writeln!(
                 s,
                 "v_set_pu = {v_set_pu:?}\np_set_mw = {p_set_mw:?}\ndroop_pu = {droop_pu:?}"

@@ -121,6 +121,7 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
                 v_set_pu,
                 p_set_mw,
                 droop_pu,
+                ..
             } => {
                 let p = p_set_mw / s_base - (b.v_pu - v_set_pu) / droop_pu;
                 assert!((b.p_pu - p).abs() < 1e-12, "droop bus {}", b.id);
