@@ -9,7 +9,8 @@ use serde::Deserialize;
 
 use crate::error::{CaseError, ElementKind, ValidationError};
 use crate::model::{
-    Bus, BusKind, ControlledLine, Grid, Line, LineKind, Pfc, PfcMode, Resistance, DEFAULT_N_H_MAX,
+    Bus, BusKind, ControlledLine, Dcdc, DcdcMode, Grid, Line, LineKind, Pfc, PfcMode, Resistance,
+    DEFAULT_N_H_MAX,
 };
 use crate::units::{Bases, Configuration, MAX_P_PU};
 
@@ -38,6 +39,9 @@ pub struct CaseFile {
     /// `[[pfc]]`.
     #[serde(default)]
     pub pfc: Vec<PfcRecord>,
+    /// `[[dcdc]]`.
+    #[serde(default)]
+    pub dcdc: Vec<DcdcRecord>,
 }
 
 /// `[grid]` as written.
@@ -77,6 +81,12 @@ pub struct BusRecord {
     pub p_set_pu: Option<f64>,
     /// Droop constant k, pu/pu.
     pub droop_pu: Option<f64>,
+    /// Droop deadband half-width, pu (default 0).
+    pub deadband_pu: Option<f64>,
+    /// The bus's own voltage base, kV (default: `[grid]`'s).
+    pub base_voltage_kv: Option<f64>,
+    /// False for an outage (default true).
+    pub in_service: Option<bool>,
 }
 
 /// `[[line]]` as written.
@@ -105,6 +115,8 @@ pub struct LineRecord {
     pub rated_current_ka: Option<f64>,
     /// Shunt conductance, µS/km per conductor.
     pub g_us_per_km: Option<f64>,
+    /// False for an outage (default true).
+    pub in_service: Option<bool>,
 }
 
 /// `[[pfc]]` as written.
@@ -131,6 +143,36 @@ pub struct PfcRecord {
     pub p_target_pu: Option<f64>,
     /// Target, MW.
     pub p_target_mw: Option<f64>,
+    /// False for an outage (default true).
+    pub in_service: Option<bool>,
+}
+
+/// `[[dcdc]]` as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DcdcRecord {
+    /// DC/DC converter id.
+    pub id: String,
+    /// Input bus.
+    pub input: String,
+    /// Output bus.
+    pub output: String,
+    /// `fixed` | `power`.
+    pub mode: String,
+    /// `V_output / V_input` in kV: fixed ratio, or the initial guess (default: ratio of the bases).
+    pub ratio: Option<f64>,
+    /// Lower ratio limit.
+    pub ratio_min: Option<f64>,
+    /// Upper ratio limit.
+    pub ratio_max: Option<f64>,
+    /// Rating, MW.
+    pub rating_mw: Option<f64>,
+    /// Power through the device input → output, MW (mode power).
+    pub p_mw: Option<f64>,
+    /// The same in pu.
+    pub p_pu: Option<f64>,
+    /// False for an outage (default true).
+    pub in_service: Option<bool>,
 }
 
 /// Parses and validates a case from TOML text; `file` names it in error messages.
@@ -260,13 +302,14 @@ fn locate_element(text: &str) -> Option<String> {
             return Some("[grid]".into());
         }
     }
-    for kind in ["bus", "line", "pfc"] {
+    for kind in ["bus", "line", "pfc", "dcdc"] {
         let Some(items) = table.get(kind).and_then(|v| v.as_array()) else {
             continue;
         };
         for (k, v) in items.iter().enumerate() {
             let ok = match kind {
                 "bus" => v.clone().try_into::<BusRecord>().is_ok(),
+                "dcdc" => v.clone().try_into::<DcdcRecord>().is_ok(),
                 "line" => v.clone().try_into::<LineRecord>().is_ok(),
                 _ => v.clone().try_into::<PfcRecord>().is_ok(),
             };
@@ -430,7 +473,27 @@ impl CaseFile {
             .iter()
             .map(|p| p.to_pfc(&bases))
             .collect::<Result<Vec<_>, _>>()?;
-        Grid::new(g.name.clone().unwrap_or_default(), bases, buses, lines, pfcs)
+        // A DC/DC's default ratio is that of its buses' voltage bases (1 pu/pu).
+        let base_of = |id: &str| {
+            self.bus
+                .iter()
+                .find(|b| b.id == id)
+                .and_then(|b| b.base_voltage_kv)
+                .unwrap_or(bases.voltage_kv)
+        };
+        let dcdcs = self
+            .dcdc
+            .iter()
+            .map(|d| d.to_dcdc(&bases, base_of(&d.output) / base_of(&d.input)))
+            .collect::<Result<Vec<_>, _>>()?;
+        Grid::with_dcdcs(
+            g.name.clone().unwrap_or_default(),
+            bases,
+            buses,
+            lines,
+            pfcs,
+            dcdcs,
+        )
     }
 }
 
@@ -450,6 +513,7 @@ impl BusRecord {
             ("v_set_pu", self.v_set_pu.is_some()),
             (p_set.map_or("p_set_mw", |(_, f)| f), p_set.is_some()),
             ("droop_pu", self.droop_pu.is_some()),
+            ("deadband_pu", self.deadband_pu.is_some()),
         ];
         let no_droop_fields = |why| {
             droop_fields
@@ -500,7 +564,7 @@ impl BusRecord {
                     return Err(not_allowed(k, id, "v_pu", "a droop bus takes v_set_pu"));
                 }
                 BusKind::Droop {
-                    deadband_pu: 0.0,
+                    deadband_pu: self.deadband_pu.unwrap_or(0.0),
                     v_set_pu: self
                         .v_set_pu
                         .ok_or_else(|| required(k, id, "v_set_pu", "a droop bus needs v_set_pu"))?,
@@ -523,8 +587,8 @@ impl BusRecord {
             }
         };
         Ok(Bus {
-            base_voltage_kv: None,
-            in_service: true,
+            base_voltage_kv: self.base_voltage_kv,
+            in_service: self.in_service.unwrap_or(true),
             id: id.into(),
             kind,
         })
@@ -581,7 +645,7 @@ impl LineRecord {
             }
         };
         Ok(Line {
-            in_service: true,
+            in_service: self.in_service.unwrap_or(true),
             id: id.into(),
             from: self.from.clone(),
             to: self.to.clone(),
@@ -662,7 +726,7 @@ impl PfcRecord {
             ));
         }
         Ok(Pfc {
-            in_service: true,
+            in_service: self.in_service.unwrap_or(true),
             id: id.into(),
             input: self.input.clone(),
             output: self.output.clone(),
@@ -670,6 +734,52 @@ impl PfcRecord {
             n_h: self.n_h.unwrap_or(0.0),
             control,
             n_h_max: self.n_h_max.unwrap_or(DEFAULT_N_H_MAX),
+        })
+    }
+}
+
+impl DcdcRecord {
+    fn to_dcdc(&self, bases: &Bases, nominal_ratio: f64) -> Result<Dcdc, ValidationError> {
+        let k = ElementKind::Dcdc;
+        let id = self.id.as_str();
+        let p = one_power(k, id, ("p_mw", self.p_mw), ("p_pu", self.p_pu), bases)?;
+        let mode = match self.mode.as_str() {
+            "fixed" => {
+                if let Some((_, field)) = p {
+                    return Err(not_allowed(
+                        k,
+                        id,
+                        field,
+                        "a power set-point needs mode = \"power\" (it would be ignored)",
+                    ));
+                }
+                DcdcMode::Fixed
+            }
+            "power" => DcdcMode::Power {
+                p_mw: p
+                    .map(|(x, _)| x)
+                    .ok_or_else(|| required(k, id, "p_mw", "mode \"power\" needs p_mw or p_pu"))?,
+            },
+            other => {
+                return Err(ValidationError::BadKeyword {
+                    kind: k,
+                    id: id.into(),
+                    field: "mode",
+                    value: other.into(),
+                    allowed: "fixed, power",
+                })
+            }
+        };
+        Ok(Dcdc {
+            id: id.into(),
+            input: self.input.clone(),
+            output: self.output.clone(),
+            mode,
+            ratio: self.ratio.unwrap_or(nominal_ratio),
+            ratio_min: self.ratio_min,
+            ratio_max: self.ratio_max,
+            rating_mw: self.rating_mw,
+            in_service: self.in_service.unwrap_or(true),
         })
     }
 }

@@ -55,8 +55,8 @@ pub use error::{CaseError, ElementKind, SolveError, ValidationError};
 pub use format::{render, render_failure_json, Format};
 pub use generate::{generate, GenerateError, GenerateOptions};
 pub use model::{
-    Bus, BusKind, ControlledLine, Grid, GridBuilder, Line, LineKind, Pfc, PfcMode, PfcOverride, PfcSetting,
-    Resistance, DEFAULT_N_H_MAX,
+    Bus, BusKind, ControlledLine, Dcdc, DcdcMode, Grid, GridBuilder, Line, LineKind, Pfc, PfcMode,
+    PfcOverride, PfcSetting, Resistance, DEFAULT_N_H_MAX,
 };
 pub use network::Network;
 pub use report::{

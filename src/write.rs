@@ -11,7 +11,7 @@
 
 use std::fmt::Write;
 
-use crate::model::{BusKind, Grid, LineKind, PfcMode, Resistance};
+use crate::model::{BusKind, DcdcMode, Grid, LineKind, PfcMode, Resistance};
 
 /// A TOML float with the shortest representation that parses back to the same `f64`:
 /// `500.0`, `0.0114`, `1e-7`, and `nan` / `inf` / `-inf` for the non-finite values.
@@ -83,12 +83,21 @@ pub fn to_toml(grid: &Grid) -> String {
                 v_set_pu,
                 p_set_mw,
                 droop_pu,
-                ..
+                deadband_pu,
             } => {
                 let _ = writeln!(s, "v_set_pu = {}", toml_float(v_set_pu));
                 let _ = writeln!(s, "p_set_mw = {}", toml_float(p_set_mw));
                 let _ = writeln!(s, "droop_pu = {}", toml_float(droop_pu));
+                if deadband_pu != 0.0 {
+                    let _ = writeln!(s, "deadband_pu = {}", toml_float(deadband_pu));
+                }
             }
+        }
+        if let Some(kv) = bus.base_voltage_kv {
+            let _ = writeln!(s, "base_voltage_kv = {}", toml_float(kv));
+        }
+        if !bus.in_service {
+            let _ = writeln!(s, "in_service = false");
         }
     }
     for l in grid.lines() {
@@ -124,6 +133,9 @@ pub fn to_toml(grid: &Grid) -> String {
         if l.g_us_per_km != 0.0 {
             let _ = writeln!(s, "g_us_per_km = {}", toml_float(l.g_us_per_km));
         }
+        if !l.in_service {
+            let _ = writeln!(s, "in_service = false");
+        }
     }
     for p in grid.pfcs() {
         let _ = writeln!(s, "\n[[pfc]]");
@@ -141,6 +153,32 @@ pub fn to_toml(grid: &Grid) -> String {
         }
         if let PfcMode::Power { p_target_mw } = p.mode {
             let _ = writeln!(s, "p_target_mw = {}", toml_float(p_target_mw));
+        }
+        if !p.in_service {
+            let _ = writeln!(s, "in_service = false");
+        }
+    }
+    for d in grid.dcdcs() {
+        let _ = writeln!(s, "\n[[dcdc]]");
+        let _ = writeln!(s, "id = {}", toml_string(&d.id));
+        let _ = writeln!(s, "input = {}", toml_string(&d.input));
+        let _ = writeln!(s, "output = {}", toml_string(&d.output));
+        let _ = writeln!(s, "mode = {}", toml_string(d.mode.keyword()));
+        let _ = writeln!(s, "ratio = {}", toml_float(d.ratio));
+        for (key, v) in [
+            ("ratio_min", d.ratio_min),
+            ("ratio_max", d.ratio_max),
+            ("rating_mw", d.rating_mw),
+        ] {
+            if let Some(v) = v {
+                let _ = writeln!(s, "{key} = {}", toml_float(v));
+            }
+        }
+        if let DcdcMode::Power { p_mw } = d.mode {
+            let _ = writeln!(s, "p_mw = {}", toml_float(p_mw));
+        }
+        if !d.in_service {
+            let _ = writeln!(s, "in_service = false");
         }
     }
     s
