@@ -464,4 +464,20 @@ pub enum SolveError {
         /// The quantity, e.g. `p_mw`.
         quantity: &'static str,
     },
+    /// A DC/DC converter in power mode cannot hold its set-point within its ratio limits.
+    #[error("dcdc \"{}\": set-point {} MW is out of reach: the iteration took the ratio to {} (limits {} .. {}) after {iterations} iterations", esc(dcdc), num(*p_mw), num(*ratio), ratio_min.map_or("none".to_string(), num), ratio_max.map_or("none".to_string(), num))]
+    DcdcOutOfReach {
+        /// Newton iterations performed.
+        iterations: usize,
+        /// DC/DC id.
+        dcdc: String,
+        /// The set-point, MW.
+        p_mw: f64,
+        /// The ratio at the last iterate, kV/kV.
+        ratio: f64,
+        /// Lower limit.
+        ratio_min: Option<f64>,
+        /// Upper limit.
+        ratio_max: Option<f64>,
+    },
 }

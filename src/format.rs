@@ -69,7 +69,9 @@ pub fn render_failure_json(case: &str, err: &SolveError) -> String {
             max_mismatch_pu,
             ..
         } => (Some(*iteration), Some(*max_mismatch_pu)),
-        SolveError::TargetOutOfReach { iterations, .. } => (Some(*iterations), None),
+        SolveError::TargetOutOfReach { iterations, .. } | SolveError::DcdcOutOfReach { iterations, .. } => {
+            (Some(*iterations), None)
+        }
         SolveError::IllConditioned {
             iterations,
             max_mismatch_pu,

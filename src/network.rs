@@ -8,7 +8,7 @@ use std::ops::Index;
 
 use nalgebra::DMatrix;
 
-use crate::model::{BusKind, Grid, Line, PfcMode, Resistance};
+use crate::model::{BusKind, DcdcMode, Grid, Line, PfcMode, Resistance};
 use crate::units::Bases;
 
 /// Matrix index of a bus (row/column of G).
@@ -36,7 +36,8 @@ pub enum PuBus {
         /// P, pu, into the grid.
         p_pu: f64,
     },
-    /// `P = P_set − (V − V_set) / k`.
+    /// `P = P_set − (V − V_ref) / k`, `V_ref` = `V` within the deadband around `V_set`, else
+    /// the nearer band edge.
     Droop {
         /// V_set, pu.
         v_set_pu: f64,
@@ -44,6 +45,8 @@ pub enum PuBus {
         p_set_pu: f64,
         /// k, pu/pu.
         k_pu: f64,
+        /// Deadband half-width, pu.
+        deadband_pu: f64,
     },
 }
 
@@ -57,7 +60,21 @@ impl PuBus {
                 v_set_pu,
                 p_set_pu,
                 k_pu,
-            } => (p_set_pu - (v - v_set_pu) / k_pu, -1.0 / k_pu),
+                deadband_pu,
+            } => {
+                // Deviation beyond the band: V − (V_set + db) above it, V − (V_set − db) below.
+                // Without a band this is the plain law, slope −1/k everywhere (also at V = V_set).
+                let dev = v - v_set_pu;
+                if deadband_pu == 0.0 {
+                    (p_set_pu - dev / k_pu, -1.0 / k_pu)
+                } else if dev > deadband_pu {
+                    (p_set_pu - (dev - deadband_pu) / k_pu, -1.0 / k_pu)
+                } else if dev < -deadband_pu {
+                    (p_set_pu - (dev + deadband_pu) / k_pu, -1.0 / k_pu)
+                } else {
+                    (p_set_pu, 0.0)
+                }
+            }
         }
     }
 }
@@ -106,19 +123,33 @@ pub enum PuPfcControl {
         /// Initial guess for `n_H`.
         n_h_initial: f64,
     },
+    /// `n` is an unknown; the power through the device, input → output, must equal `target_pu`
+    /// (a DC/DC converter in power mode).
+    Throughput {
+        /// Target, pu.
+        target_pu: f64,
+        /// Initial guess for `n` (`1 + n` is the per-unit ratio).
+        n_h_initial: f64,
+    },
+    /// Out of service (or at a bus out of service): the two buses are not tied.
+    Out,
 }
 
-/// A PFC in per unit: `V_output = (1 + n_H) · V_input`, lossless.
+/// A two-port converter in per unit — a PFC, or a DC/DC converter after the PFCs — with
+/// `V_output = (1 + n) · V_input` (pu on each bus's own base) and lossless. For a DC/DC converter,
+/// `1 + n = ratio · V_base,in / V_base,out`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PuPfc {
-    /// Shunt terminal.
+    /// Shunt terminal (PFC) or input (DC/DC).
     pub input: BusIx,
-    /// Series terminal.
+    /// Series terminal (PFC) or output (DC/DC).
     pub output: BusIx,
     /// Mode.
     pub control: PuPfcControl,
-    /// `|n_H|` limit.
+    /// Largest `n` reachable.
     pub n_h_max: f64,
+    /// Smallest `n` reachable.
+    pub n_h_min: f64,
 }
 
 /// The per-unit network and its conductance matrix.
@@ -134,10 +165,14 @@ pub struct Network {
     pub buses: Vec<PuBus>,
     /// Lines, by [`LineIx`].
     pub lines: Vec<PuLine>,
-    /// PFCs, by [`PfcIx`].
+    /// PFCs, by [`PfcIx`], then the DC/DC converters (from index [`Network::n_pfc`]).
     pub pfcs: Vec<PuPfc>,
     /// Conductance matrix G (eq. 6), N × N, sparse.
     pub g: Conductance,
+    /// Number of PFCs at the start of `pfcs`.
+    pub n_pfc: usize,
+    /// Each bus's voltage base, kV.
+    pub v_base_kv: Vec<f64>,
 }
 
 impl Network {
@@ -147,10 +182,13 @@ impl Network {
     pub fn from_grid(grid: &Grid) -> Network {
         let b = grid.bases();
         let bus_ix = |id: &str| BusIx(grid.bus_index(id).expect("validated grid: bus exists"));
+        let v_base_kv: Vec<f64> = (0..grid.buses().len()).map(|k| grid.bus_base_kv(k)).collect();
         let buses = grid
             .buses()
             .iter()
             .map(|bus| match bus.kind {
+                // A bus out of service sits at a fixed 0 pu with nothing connected.
+                _ if !bus.in_service => PuBus::Slack { v_pu: 0.0 },
                 BusKind::Slack { v_pu } => PuBus::Slack { v_pu },
                 BusKind::P { p_mw } => PuBus::P {
                     p_pu: b.p_to_pu(p_mw),
@@ -159,11 +197,12 @@ impl Network {
                     v_set_pu,
                     p_set_mw,
                     droop_pu,
-                    ..
+                    deadband_pu,
                 } => PuBus::Droop {
                     v_set_pu,
                     p_set_pu: b.p_to_pu(p_set_mw),
                     k_pu: droop_pu,
+                    deadband_pu,
                 },
             })
             .collect();
@@ -171,9 +210,14 @@ impl Network {
             .lines()
             .iter()
             .map(|l| {
-                let (g_series_pu, g_shunt_pu) = line_conductances_pu(l, &b);
+                let from = bus_ix(&l.from);
+                let (g_series_pu, g_shunt_pu) = if grid.line_active(l) {
+                    line_conductances_pu(l, &grid.bus_bases(from.0))
+                } else {
+                    (0.0, 0.0)
+                };
                 PuLine {
-                    from: bus_ix(&l.from),
+                    from,
                     to: bus_ix(&l.to),
                     g_series_pu,
                     g_shunt_pu,
@@ -181,11 +225,12 @@ impl Network {
                 }
             })
             .collect();
-        let pfcs = grid
+        let mut pfcs: Vec<PuPfc> = grid
             .pfcs()
             .iter()
             .map(|p| {
                 let control = match (p.mode, &p.control) {
+                    _ if !grid.pfc_active(p) => PuPfcControl::Out,
                     (PfcMode::Blocked, _) => PuPfcControl::Blocked,
                     (PfcMode::Fixed, _) => PuPfcControl::Fixed { n_h: p.n_h },
                     (PfcMode::Power { p_target_mw }, Some(c)) => PuPfcControl::Power {
@@ -201,9 +246,33 @@ impl Network {
                     output: bus_ix(&p.output),
                     control,
                     n_h_max: p.n_h_max,
+                    n_h_min: -p.n_h_max,
                 }
             })
             .collect();
+        let n_pfc = pfcs.len();
+        for d in grid.dcdcs() {
+            let (input, output) = (bus_ix(&d.input), bus_ix(&d.output));
+            // 1 + n = ratio · V_base,in / V_base,out.
+            let k = v_base_kv[input.0] / v_base_kv[output.0];
+            let control = match d.mode {
+                _ if !grid.dcdc_active(d) => PuPfcControl::Out,
+                DcdcMode::Fixed => PuPfcControl::Fixed {
+                    n_h: d.ratio * k - 1.0,
+                },
+                DcdcMode::Power { p_mw } => PuPfcControl::Throughput {
+                    target_pu: b.p_to_pu(p_mw),
+                    n_h_initial: d.ratio * k - 1.0,
+                },
+            };
+            pfcs.push(PuPfc {
+                input,
+                output,
+                control,
+                n_h_max: d.ratio_max.map_or(f64::INFINITY, |r| r * k - 1.0),
+                n_h_min: d.ratio_min.map_or(-1.0, |r| r * k - 1.0),
+            });
+        }
         let g = conductance_matrix(grid.buses().len(), &lines);
         Network {
             bases: b,
@@ -211,6 +280,8 @@ impl Network {
             lines,
             pfcs,
             g,
+            n_pfc,
+            v_base_kv,
         }
     }
 

@@ -47,6 +47,10 @@ pub enum Equation {
     Balance(usize),
     /// Control equation of a PFC in power mode.
     Control(PfcIx),
+    /// Power set-point of a DC/DC converter in power mode: the power through it, input → output,
+    /// is the power the buses beyond it (away from the group root) draw from it,
+    /// `±Σ_{c ∈ beyond} (V_c·I_c − P_c^sched(V_c))`.
+    Throughput(PfcIx),
 }
 
 /// A set of buses tied together by PFCs (a single bus when no PFC touches it).
@@ -106,6 +110,10 @@ pub struct Layout {
     /// `ratios[ratio_ptr[b]..ratio_ptr[b + 1]]`: the ratio unknowns on the path root → `b`.
     ratio_ptr: Vec<usize>,
     ratios: Vec<RatioOnPath>,
+    /// For a DC/DC converter in power mode: the buses beyond it (see [`Equation::Throughput`]).
+    pub beyond: Vec<Vec<BusIx>>,
+    /// For a DC/DC converter in power mode: +1 when the buses beyond it are on its output side.
+    pub throughput_sign: Vec<f64>,
 }
 
 impl Layout {
@@ -115,7 +123,8 @@ impl Layout {
         let n = net.n_bus();
         // Adjacency through PFCs in compressed form: (neighbour, pfc, exponent stepping to it).
         let mut deg = vec![0usize; n + 1];
-        for p in &net.pfcs {
+        let tied = |p: &&crate::network::PuPfc| p.control != PuPfcControl::Out;
+        for p in net.pfcs.iter().filter(tied) {
             deg[p.input.0] += 1;
             deg[p.output.0] += 1;
         }
@@ -125,7 +134,7 @@ impl Layout {
         }
         let mut fill = ptr.clone();
         let mut adj = vec![(0usize, PfcIx(0), 0.0f64); ptr[n]];
-        for (e, p) in net.pfcs.iter().enumerate() {
+        for (e, p) in net.pfcs.iter().enumerate().filter(|(_, p)| tied(p)) {
             adj[fill[p.input.0]] = (p.output.0, PfcIx(e), 1.0);
             fill[p.input.0] += 1;
             adj[fill[p.output.0]] = (p.input.0, PfcIx(e), -1.0);
@@ -200,11 +209,41 @@ impl Layout {
             });
         }
         for (e, p) in net.pfcs.iter().enumerate() {
-            if let PuPfcControl::Power { .. } = p.control {
-                ratio_unknown[e] = Some(unknowns.len());
-                unknowns.push(Unknown::Ratio(PfcIx(e)));
-                equations.push(Equation::Control(PfcIx(e)));
+            let equation = match p.control {
+                PuPfcControl::Power { .. } => Equation::Control(PfcIx(e)),
+                PuPfcControl::Throughput { .. } => Equation::Throughput(PfcIx(e)),
+                _ => continue,
+            };
+            ratio_unknown[e] = Some(unknowns.len());
+            unknowns.push(Unknown::Ratio(PfcIx(e)));
+            equations.push(equation);
+        }
+        // The buses beyond each DC/DC converter in power mode, and the sign of its throughput.
+        let mut beyond = vec![Vec::new(); net.pfcs.len()];
+        let mut throughput_sign = vec![0.0; net.pfcs.len()];
+        let mut mark = vec![false; n];
+        for (e, p) in net.pfcs.iter().enumerate() {
+            if !matches!(p.control, PuPfcControl::Throughput { .. }) {
+                continue;
             }
+            let far = match parent[p.output.0] {
+                Some(t) if t.pfc == PfcIx(e) => p.output,
+                _ => p.input,
+            };
+            throughput_sign[e] = if far == p.output { 1.0 } else { -1.0 };
+            let g = &groups[group_of[far.0]];
+            let mut sub = Vec::new();
+            for &c in &order[g.start..g.end] {
+                let inside = c == far || parent[c.0].is_some_and(|t| mark[t.parent.0]);
+                if inside {
+                    mark[c.0] = true;
+                    sub.push(c);
+                }
+            }
+            for c in &sub {
+                mark[c.0] = false;
+            }
+            beyond[e] = sub;
         }
         // Ratio unknowns on each bus's path: its parent's, plus its own tie if that is one. Buses
         // are visited parents first, and the lists are stored in that order.
@@ -246,6 +285,8 @@ impl Layout {
             ratio_unknown,
             ratio_ptr,
             ratios: by_bus,
+            beyond,
+            throughput_sign,
         }
     }
 

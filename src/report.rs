@@ -35,6 +35,55 @@ pub struct BusResult {
     pub p_pu: f64,
     /// Net injection into the grid, MW.
     pub p_mw: f64,
+    /// The DC island (grid of buses joined by lines and PFCs) the bus belongs to, numbered from 1
+    /// in case order; `None` for a bus out of service.
+    pub island: Option<usize>,
+    /// False for a bus out of service (its voltage and power are then 0).
+    pub in_service: bool,
+}
+
+/// One DC island: buses joined by lines and PFCs (DC/DC converters join islands).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct IslandResult {
+    /// Island number, from 1, in order of the first bus.
+    pub island: usize,
+    /// Buses in service in it.
+    pub buses: usize,
+    /// Voltage base of its first bus, kV.
+    pub base_voltage_kv: f64,
+    /// Line losses in it, MW.
+    pub losses_mw: f64,
+    /// Power its slack buses inject, MW.
+    pub slack_p_mw: f64,
+    /// Power that DC/DC converters bring into it, MW.
+    pub dcdc_in_mw: f64,
+}
+
+/// One DC/DC converter's result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DcdcResult {
+    /// DC/DC converter id.
+    pub id: String,
+    /// `fixed` | `power`.
+    pub mode: &'static str,
+    /// Input bus id.
+    pub input: String,
+    /// Output bus id.
+    pub output: String,
+    /// `V_output / V_input` in kV.
+    pub ratio: f64,
+    /// Input voltage, kV.
+    pub v_in_kv: f64,
+    /// Output voltage, kV.
+    pub v_out_kv: f64,
+    /// Power through the device, input → output, MW.
+    pub p_mw: f64,
+    /// Power set-point, input → output, MW (mode power).
+    pub p_set_mw: Option<f64>,
+    /// `|p_mw| / rating_mw · 100`, when rated.
+    pub loading_percent: Option<f64>,
+    /// False for a converter out of service.
+    pub in_service: bool,
 }
 
 /// One line's result.
@@ -54,6 +103,8 @@ pub struct LineResult {
     pub p_from_mw: f64,
     /// Power from `to` into the line, MW.
     pub p_to_mw: f64,
+    /// False for a line out of service (it then carries nothing).
+    pub in_service: bool,
     /// Loss (series and shunt), pu.
     pub loss_pu: f64,
     /// Loss, MW.
@@ -93,6 +144,8 @@ pub struct PfcResult {
     pub p_target_pu: Option<f64>,
     /// Achieved power out of the line into `at`, pu (power mode).
     pub p_line_pu: Option<f64>,
+    /// False for a PFC out of service (its buses are then not tied).
+    pub in_service: bool,
 }
 
 /// A solved power flow in engineering units.
@@ -114,6 +167,10 @@ pub struct PowerFlow {
     pub lines: Vec<LineResult>,
     /// PFCs, in case order.
     pub pfcs: Vec<PfcResult>,
+    /// DC/DC converters, in case order.
+    pub dcdcs: Vec<DcdcResult>,
+    /// DC islands, with their losses and slack power.
+    pub islands: Vec<IslandResult>,
     /// Sum of all line losses, series and shunt, pu.
     pub losses_pu: f64,
     /// Sum of all line losses, MW.
@@ -133,6 +190,11 @@ impl PowerFlow {
     /// The result of line `id`.
     pub fn line(&self, id: &str) -> Option<&LineResult> {
         self.lines.iter().find(|l| l.id == id)
+    }
+
+    /// The result of DC/DC converter `id`.
+    pub fn dcdc(&self, id: &str) -> Option<&DcdcResult> {
+        self.dcdcs.iter().find(|d| d.id == id)
     }
 
     /// The result of PFC `id`.
@@ -236,17 +298,44 @@ impl PowerFlow {
                 through[t.parent.0] += through[c.0];
             }
         }
+        // Islands: buses joined by lines and PFCs in the solve, numbered in order of their first bus.
+        let island_of = islands(grid, net);
+        let n_islands = island_of.iter().flatten().max().map_or(0, |&k| k);
+        let mut islands: Vec<IslandResult> = (1..=n_islands)
+            .map(|k| IslandResult {
+                island: k,
+                buses: 0,
+                base_voltage_kv: 0.0,
+                losses_mw: 0.0,
+                slack_p_mw: 0.0,
+                dcdc_in_mw: 0.0,
+            })
+            .collect();
         let buses = grid
             .buses()
             .iter()
             .enumerate()
-            .map(|(i, bus)| BusResult {
-                id: bus.id.clone(),
-                kind: bus.kind.keyword(),
-                v_pu: v[i],
-                v_kv: b.v_to_kv(v[i]),
-                p_pu: p_ext[i],
-                p_mw: b.p_to_mw(p_ext[i]),
+            .map(|(i, bus)| {
+                if let Some(k) = island_of[i] {
+                    let isl = &mut islands[k - 1];
+                    if isl.buses == 0 {
+                        isl.base_voltage_kv = net.v_base_kv[i];
+                    }
+                    isl.buses += 1;
+                    if matches!(bus.kind, crate::model::BusKind::Slack { .. }) {
+                        isl.slack_p_mw += b.p_to_mw(p_ext[i]);
+                    }
+                }
+                BusResult {
+                    id: bus.id.clone(),
+                    kind: bus.kind.keyword(),
+                    v_pu: v[i],
+                    v_kv: v[i] * net.v_base_kv[i],
+                    p_pu: p_ext[i],
+                    p_mw: b.p_to_mw(p_ext[i]),
+                    island: island_of[i],
+                    in_service: bus.in_service,
+                }
             })
             .collect();
         let mut losses_pu = 0.0;
@@ -260,7 +349,12 @@ impl PowerFlow {
                 let (pf, pt) = (l.p_into(vf, vt), l.p_into(vt, vf));
                 losses_pu += pf + pt;
                 shunt_losses_pu += 0.5 * l.g_shunt_pu * (vf * vf + vt * vt);
-                let i_ka = b.i_to_ka((vf - vt) * l.g_series_pu / f64::from(l.circuits));
+                if let Some(k) = island_of[l.from.0] {
+                    islands[k - 1].losses_mw += b.p_to_mw(pf + pt);
+                }
+                // Current on the line's own voltage base: I_base = S_base / V_base.
+                let i_base_ka = b.power_mw / net.v_base_kv[l.from.0];
+                let i_ka = (vf - vt) * l.g_series_pu / f64::from(l.circuits) * i_base_ka;
                 LineResult {
                     id: line.id.clone(),
                     from: line.from.clone(),
@@ -269,6 +363,7 @@ impl PowerFlow {
                     p_to_pu: pt,
                     p_from_mw: b.p_to_mw(pf),
                     p_to_mw: b.p_to_mw(pt),
+                    in_service: grid.line_active(line),
                     loss_pu: pf + pt,
                     loss_mw: b.p_to_mw(pf + pt),
                     i_ka,
@@ -286,7 +381,9 @@ impl PowerFlow {
                 let nh = out.n_h[e];
                 // Device power input → output: what the side away from the group root draws.
                 let far = layout.far_terminal(net, PfcIx(e));
-                let p_in_to_out = if far == p.output {
+                let p_in_to_out = if p.control == PuPfcControl::Out {
+                    0.0
+                } else if far == p.output {
                     through[p.output.0]
                 } else {
                     -through[p.input.0]
@@ -318,7 +415,7 @@ impl PowerFlow {
                     input: pfc.input.clone(),
                     output: pfc.output.clone(),
                     n_h: nh,
-                    dv_kv: b.v_to_kv(vo - vi),
+                    dv_kv: (vo - vi) * net.v_base_kv[p.input.0],
                     p_pu: p_through,
                     p_mw: b.p_to_mw(p_through),
                     converter_mw: b.p_to_mw(converter_pu),
@@ -326,6 +423,49 @@ impl PowerFlow {
                     at,
                     p_target_pu: target,
                     p_line_pu: achieved,
+                    in_service: grid.pfc_active(pfc),
+                }
+            })
+            .collect();
+        // DC/DC converters: power input → output as for PFCs; ratio back in kV/kV.
+        let dcdcs: Vec<DcdcResult> = grid
+            .dcdcs()
+            .iter()
+            .enumerate()
+            .map(|(k, d)| {
+                let e = net.n_pfc + k;
+                let p = &net.pfcs[e];
+                let far = layout.far_terminal(net, PfcIx(e));
+                let p_in_to_out = if p.control == PuPfcControl::Out {
+                    0.0
+                } else if far == p.output {
+                    through[p.output.0]
+                } else {
+                    -through[p.input.0]
+                };
+                let (kv_in, kv_out) = (net.v_base_kv[p.input.0], net.v_base_kv[p.output.0]);
+                let p_mw = b.p_to_mw(p_in_to_out);
+                if let Some(i) = island_of[p.input.0] {
+                    islands[i - 1].dcdc_in_mw -= p_mw;
+                }
+                if let Some(i) = island_of[p.output.0] {
+                    islands[i - 1].dcdc_in_mw += p_mw;
+                }
+                DcdcResult {
+                    id: d.id.clone(),
+                    mode: d.mode.keyword(),
+                    input: d.input.clone(),
+                    output: d.output.clone(),
+                    ratio: (1.0 + out.n_h[e]) * kv_out / kv_in,
+                    v_in_kv: v[p.input.0] * kv_in,
+                    v_out_kv: v[p.output.0] * kv_out,
+                    p_mw,
+                    p_set_mw: match d.mode {
+                        crate::model::DcdcMode::Power { p_mw } => Some(p_mw),
+                        crate::model::DcdcMode::Fixed => None,
+                    },
+                    loading_percent: d.rating_mw.map(|r| p_mw.abs() / r * 100.0),
+                    in_service: grid.dcdc_active(d),
                 }
             })
             .collect();
@@ -338,6 +478,8 @@ impl PowerFlow {
             buses,
             lines,
             pfcs,
+            dcdcs,
+            islands,
             losses_pu,
             losses_mw: b.p_to_mw(losses_pu),
             shunt_losses_pu,
@@ -346,11 +488,59 @@ impl PowerFlow {
     }
 }
 
+/// The island of every bus in service: components of the lines and PFCs in the solve, numbered
+/// from 1 in order of their first bus.
+fn islands(grid: &Grid, net: &Network) -> Vec<Option<usize>> {
+    let n = net.n_bus();
+    let mut up: Vec<usize> = (0..n).collect();
+    fn find(up: &mut [usize], mut a: usize) -> usize {
+        while up[a] != a {
+            up[a] = up[up[a]];
+            a = up[a];
+        }
+        a
+    }
+    let ends = grid
+        .lines()
+        .iter()
+        .zip(&net.lines)
+        .filter(|(l, _)| grid.line_active(l))
+        .map(|(_, l)| (l.from.0, l.to.0))
+        .chain(
+            net.pfcs[..net.n_pfc]
+                .iter()
+                .filter(|p| p.control != PuPfcControl::Out)
+                .map(|p| (p.input.0, p.output.0)),
+        );
+    for (a, b) in ends {
+        let (ra, rb) = (find(&mut up, a), find(&mut up, b));
+        up[ra] = rb;
+    }
+    let mut number = vec![0usize; n];
+    let mut next = 0;
+    (0..n)
+        .map(|b| {
+            if !grid.buses()[b].in_service {
+                return None;
+            }
+            let r = find(&mut up, b);
+            if number[r] == 0 {
+                next += 1;
+                number[r] = next;
+            }
+            Some(number[r])
+        })
+        .collect()
+}
+
 /// Describes a Jacobian column by element id.
 fn describe_unknown(grid: &Grid, layout: &Layout, column: usize) -> String {
     match layout.unknowns.get(column) {
         Some(Unknown::Voltage(b)) => format!("voltage of bus \"{}\"", grid.buses()[b.0].id),
-        Some(Unknown::Ratio(e)) => format!("n_h of pfc \"{}\"", grid.pfcs()[e.0].id),
+        Some(Unknown::Ratio(e)) if e.0 < grid.pfcs().len() => {
+            format!("n_h of pfc \"{}\"", grid.pfcs()[e.0].id)
+        }
+        Some(Unknown::Ratio(e)) => format!("ratio of dcdc \"{}\"", grid.dcdcs()[e.0 - grid.pfcs().len()].id),
         None => format!("column {column}"),
     }
 }
@@ -412,6 +602,21 @@ pub(crate) fn solve_error(grid: &Grid, net: &Network, layout: &Layout, out: &Out
                 r_pu,
                 floor_pu: *floor_pu,
                 max_mismatch_pu,
+            }
+        }
+        Termination::TargetOutOfReach { pfc } if pfc.0 >= grid.pfcs().len() => {
+            let d = &grid.dcdcs()[pfc.0 - grid.pfcs().len()];
+            let k = net.v_base_kv[net.pfcs[pfc.0].output.0] / net.v_base_kv[net.pfcs[pfc.0].input.0];
+            SolveError::DcdcOutOfReach {
+                iterations: out.iterations,
+                dcdc: d.id.clone(),
+                p_mw: match d.mode {
+                    crate::model::DcdcMode::Power { p_mw } => p_mw,
+                    crate::model::DcdcMode::Fixed => f64::NAN,
+                },
+                ratio: (1.0 + out.n_h[pfc.0]) * k,
+                ratio_min: d.ratio_min,
+                ratio_max: d.ratio_max,
             }
         }
         Termination::TargetOutOfReach { pfc } => {
@@ -496,6 +701,10 @@ fn describe_equation(grid: &Grid, layout: &Layout, row: usize) -> Option<String>
             }
         }
         Equation::Control(e) => format!("power target of pfc \"{}\"", grid.pfcs()[e.0].id),
+        Equation::Throughput(e) => format!(
+            "power set-point of dcdc \"{}\"",
+            grid.dcdcs()[e.0 - grid.pfcs().len()].id
+        ),
     })
 }
 

@@ -454,8 +454,14 @@ impl Problem {
         let ends = net
             .lines
             .iter()
+            .filter(|l| l.g_series_pu > 0.0)
             .map(|l| (l.from.0, l.to.0))
-            .chain(net.pfcs.iter().map(|p| (p.input.0, p.output.0)));
+            .chain(
+                net.pfcs
+                    .iter()
+                    .filter(|p| p.control != PuPfcControl::Out)
+                    .map(|p| (p.input.0, p.output.0)),
+            );
         for (a, b) in ends {
             let (ra, rb) = (find(&mut up, a), find(&mut up, b));
             up[ra] = rb;
@@ -466,9 +472,11 @@ impl Problem {
         for (b, bus) in net.buses.iter().enumerate() {
             let r = find(&mut up, b);
             match *bus {
-                PuBus::Slack { v_pu } => {
+                // A bus out of service is a slack at 0 pu on its own: not a set-point.
+                PuBus::Slack { v_pu } if v_pu > 0.0 => {
                     slack[r].get_or_insert(v_pu);
                 }
+                PuBus::Slack { .. } => {}
                 PuBus::Droop { v_set_pu, .. } => {
                     droop[r].0 += v_set_pu;
                     droop[r].1 += 1;
@@ -564,7 +572,8 @@ impl Problem {
             .map(|u| match *u {
                 Unknown::Voltage(b) => self.v_start[self.layout.group_of[b.0]],
                 Unknown::Ratio(e) => match self.net.pfcs[e.0].control {
-                    PuPfcControl::Power { n_h_initial, .. } => n_h_initial,
+                    PuPfcControl::Power { n_h_initial, .. }
+                    | PuPfcControl::Throughput { n_h_initial, .. } => n_h_initial,
                     _ => 0.0,
                 },
             })
@@ -616,9 +625,11 @@ impl Problem {
     fn state(&self, x: &[f64], st: &mut State) {
         for (e, p) in self.net.pfcs.iter().enumerate() {
             let n = match p.control {
-                PuPfcControl::Blocked => 0.0,
+                PuPfcControl::Blocked | PuPfcControl::Out => 0.0,
                 PuPfcControl::Fixed { n_h } => n_h,
-                PuPfcControl::Power { .. } => self.layout.ratio_unknown[e].map_or(0.0, |j| x[j]),
+                PuPfcControl::Power { .. } | PuPfcControl::Throughput { .. } => {
+                    self.layout.ratio_unknown[e].map_or(0.0, |j| x[j])
+                }
             };
             st.n_h[e] = n;
             st.t[e] = 1.0 + n;
@@ -645,6 +656,14 @@ impl Problem {
             }
         }
         self.net.g.current_into(&st.v, &mut st.cur, &mut st.size);
+    }
+
+    /// The power set-point of a DC/DC converter in power mode, pu.
+    fn throughput_target(&self, e: PfcIx) -> f64 {
+        match self.net.pfcs[e.0].control {
+            PuPfcControl::Throughput { target_pu, .. } => target_pu,
+            _ => unreachable!("throughput equations exist only for DC/DC converters in power mode"),
+        }
     }
 
     /// The measuring end, other end and target of a control row.
@@ -678,16 +697,26 @@ impl Problem {
         };
         let mut nan = false;
         for (r, eq) in self.layout.equations.iter().enumerate() {
+            // Σ (V_b·I_b − P_b^sched) over some buses, and the size of its terms.
+            let sum_over = |buses: &[BusIx]| {
+                let (mut f, mut scale) = (0.0, 0.0);
+                for &b in buses {
+                    let v = st.v[b.0];
+                    let sched = self.net.buses[b.0].scheduled(v).0;
+                    f += v * st.cur[b.0] - sched;
+                    scale += v.abs() * st.size[b.0] + self.net.g.shunt(b.0) * v * v + sched.abs();
+                }
+                (f, scale)
+            };
             let (f, scale) = match *eq {
-                Equation::Balance(gi) => {
-                    let (mut f, mut scale) = (0.0, 0.0);
-                    for &b in self.layout.members(gi) {
-                        let v = st.v[b.0];
-                        let sched = self.net.buses[b.0].scheduled(v).0;
-                        f += v * st.cur[b.0] - sched;
-                        scale += v.abs() * st.size[b.0] + self.net.g.shunt(b.0) * v * v + sched.abs();
-                    }
-                    (f, scale)
+                Equation::Balance(gi) => sum_over(self.layout.members(gi)),
+                Equation::Throughput(e) => {
+                    let (f, scale) = sum_over(&self.layout.beyond[e.0]);
+                    let target = self.throughput_target(e);
+                    (
+                        self.layout.throughput_sign[e.0] * f - target,
+                        scale + target.abs(),
+                    )
                 }
                 Equation::Control(e) => {
                     let (line, a, o, target) = self.control(e);
@@ -739,9 +768,16 @@ impl Problem {
         };
         for (r, eq) in self.layout.equations.iter().enumerate() {
             match *eq {
-                Equation::Balance(gi) => {
-                    let members = self.layout.members(gi);
-                    let alone = predict && members.len() == 1;
+                Equation::Balance(_) | Equation::Throughput(_) => {
+                    let (members, sign) = match *eq {
+                        Equation::Balance(gi) => (self.layout.members(gi), 1.0),
+                        Equation::Throughput(e) => (
+                            self.layout.beyond[e.0].as_slice(),
+                            self.layout.throughput_sign[e.0],
+                        ),
+                        Equation::Control(_) => unreachable!(),
+                    };
+                    let alone = predict && members.len() == 1 && matches!(eq, Equation::Balance(_));
                     for &b in members {
                         let vb = st.v[b.0];
                         let (cols, vals) = self.net.g.row(b.0);
@@ -753,7 +789,7 @@ impl Problem {
                             if k == d {
                                 a += cur - dsched;
                             }
-                            voltage(sink, r, c, a);
+                            voltage(sink, r, c, sign * a);
                         }
                     }
                 }
@@ -832,7 +868,9 @@ impl Problem {
         x.extend(self.layout.unknowns.iter().map(|u| match *u {
             Unknown::Voltage(b) => self.v_start[self.layout.group_of[b.0]],
             Unknown::Ratio(e) => match self.net.pfcs[e.0].control {
-                PuPfcControl::Power { n_h_initial, .. } => n_h_initial,
+                PuPfcControl::Power { n_h_initial, .. } | PuPfcControl::Throughput { n_h_initial, .. } => {
+                    n_h_initial
+                }
                 _ => 0.0,
             },
         }));
@@ -1069,16 +1107,18 @@ impl Problem {
         }
         let r = row?;
         let line = match self.layout.equations[r] {
-            Equation::Balance(gi) => self
-                .layout
-                .members(gi)
-                .iter()
-                .flat_map(|&b| self.lines_at(b).iter().copied())
-                .max_by(|a, b| {
-                    self.net.lines[a.0]
-                        .g_series_pu
-                        .total_cmp(&self.net.lines[b.0].g_series_pu)
-                }),
+            Equation::Balance(_) | Equation::Throughput(_) => match self.layout.equations[r] {
+                Equation::Balance(gi) => self.layout.members(gi),
+                Equation::Throughput(e) => self.layout.beyond[e.0].as_slice(),
+                Equation::Control(_) => &[],
+            }
+            .iter()
+            .flat_map(|&b| self.lines_at(b).iter().copied())
+            .max_by(|a, b| {
+                self.net.lines[a.0]
+                    .g_series_pu
+                    .total_cmp(&self.net.lines[b.0].g_series_pu)
+            }),
             Equation::Control(e) => Some(LineIx(self.control(e).0)),
         };
         Some(Termination::IllConditioned {
@@ -1117,7 +1157,7 @@ impl Problem {
         for (e, p) in self.net.pfcs.iter().enumerate() {
             if let Some(j) = self.layout.ratio_unknown[e] {
                 let n = x[j];
-                if n.is_finite() && n.abs() > p.n_h_max {
+                if n.is_finite() && (n > p.n_h_max || n < p.n_h_min) {
                     return Termination::TargetOutOfReach { pfc: PfcIx(e) };
                 }
             }
