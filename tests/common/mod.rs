@@ -57,7 +57,6 @@ pub const INVARIANT_TOL: f64 = 1e-9;
 /// - every set-point met: slack voltage, P, droop law, power-mode target.
 pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
     let s_base = grid.bases().power_mw;
-    let v_base = grid.bases().voltage_kv;
     let total = pf.total_injection_pu();
     assert!(
         (total - pf.losses_pu).abs() < INVARIANT_TOL,
@@ -83,10 +82,21 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
         assert!((l.p_from_mw - l.p_from_pu * s_base).abs() < 1e-9);
         assert!((l.p_to_mw - l.p_to_pu * s_base).abs() < 1e-9);
     }
-    for (bus, b) in grid.buses().iter().zip(&pf.buses) {
+    for (k, (bus, b)) in grid.buses().iter().zip(&pf.buses).enumerate() {
         assert_eq!(bus.id, b.id);
         assert!((b.p_mw - b.p_pu * s_base).abs() < 1e-9);
-        assert!((b.v_kv - b.v_pu * v_base).abs() < 1e-9);
+        // kV on the bus's own base (the grid's unless the bus gives one).
+        assert!((b.v_kv - b.v_pu * grid.bus_base_kv(k)).abs() < 1e-9);
+        assert_eq!(b.in_service, bus.in_service);
+        if !bus.in_service {
+            // Out of the solve: nothing at the bus, and no line or converter in service at it.
+            assert_eq!((b.v_pu, b.p_pu, b.island), (0.0, 0.0, None), "bus {}", b.id);
+            assert!(pf
+                .lines
+                .iter()
+                .all(|l| !l.in_service || (l.from != b.id && l.to != b.id)));
+            continue;
+        }
         assert!(b.v_pu > 0.0);
         // Kirchhoff at the bus.
         let into_lines: f64 = pf
@@ -105,6 +115,16 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
                 (if p.input == b.id { p.p_pu } else { 0.0 }) - (if p.output == b.id { p.p_pu } else { 0.0 })
             })
             .sum();
+        // DC/DC power is reported input -> output: it leaves the input bus, arrives at the output.
+        let from_dcdcs: f64 = pf
+            .dcdcs
+            .iter()
+            .map(|d| {
+                ((if d.output == b.id { d.p_mw } else { 0.0 }) - (if d.input == b.id { d.p_mw } else { 0.0 }))
+                    / s_base
+            })
+            .sum();
+        let from_pfcs = from_pfcs + from_dcdcs;
         assert!(
             (b.p_pu + from_pfcs - into_lines).abs() < INVARIANT_TOL,
             "{}: Kirchhoff at bus {}: {} + {} != {}",
@@ -121,9 +141,12 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
                 v_set_pu,
                 p_set_mw,
                 droop_pu,
-                ..
+                deadband_pu,
             } => {
-                let p = p_set_mw / s_base - (b.v_pu - v_set_pu) / droop_pu;
+                // V_ref = V inside the band, the nearer band edge outside it.
+                let dev = b.v_pu - v_set_pu;
+                let beyond = dev - dev.clamp(-deadband_pu, deadband_pu);
+                let p = p_set_mw / s_base - beyond / droop_pu;
                 assert!((b.p_pu - p).abs() < 1e-12, "droop bus {}", b.id);
             }
         }
@@ -136,7 +159,12 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
             "pfc {}: V_out != (1+n)V_in",
             p.id
         );
-        assert!((p.dv_kv - (vo - vi) * v_base).abs() < 1e-9);
+        let base_kv = grid.bus_base_kv(grid.bus_index(&p.input).unwrap());
+        assert!((p.dv_kv - (vo - vi) * base_kv).abs() < 1e-9);
+        if !p.in_service {
+            assert_eq!((p.n_h, p.p_pu), (0.0, 0.0), "pfc {} out of service", p.id);
+            continue;
+        }
         // |ΔV · I| with I = P / V_out the current through the series terminal.
         let conv = ((vo - vi) * p.p_pu / vo).abs() * s_base;
         assert!(
@@ -162,6 +190,50 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
                 assert_eq!(p.p_line_pu, Some(into_at));
             }
         }
+    }
+    for (dcdc, d) in grid.dcdcs().iter().zip(&pf.dcdcs) {
+        assert_eq!(dcdc.id, d.id);
+        if !d.in_service {
+            assert_eq!(d.p_mw, 0.0, "dcdc {} out of service", d.id);
+            continue;
+        }
+        // V_out = ratio · V_in in kV; lossless; the set-point met, or the ratio held.
+        assert!(
+            (d.v_out_kv - d.ratio * d.v_in_kv).abs() < 1e-9 * d.v_out_kv.abs().max(1.0),
+            "dcdc {}: {} kV != {} · {} kV",
+            d.id,
+            d.v_out_kv,
+            d.ratio,
+            d.v_in_kv
+        );
+        match dcdc.mode {
+            hvdcflow::DcdcMode::Fixed => assert!((d.ratio - dcdc.ratio).abs() < 1e-12 * dcdc.ratio),
+            hvdcflow::DcdcMode::Power { p_mw } => {
+                assert!(
+                    (d.p_mw - p_mw).abs() < INVARIANT_TOL * s_base,
+                    "dcdc {}: {} MW, set-point {p_mw}",
+                    d.id,
+                    d.p_mw
+                )
+            }
+        }
+    }
+    // Per island: its line losses, slack power and DC/DC power balance its injections.
+    for isl in &pf.islands {
+        let inj: f64 = pf
+            .buses
+            .iter()
+            .filter(|b| b.island == Some(isl.island))
+            .map(|b| b.p_mw)
+            .sum();
+        assert!(
+            (inj + isl.dcdc_in_mw - isl.losses_mw).abs() < INVARIANT_TOL * s_base,
+            "{}: island {}: injections {inj} + DC/DC {} != losses {}",
+            grid.name(),
+            isl.island,
+            isl.dcdc_in_mw,
+            isl.losses_mw
+        );
     }
     assert!(pf.converged && pf.max_mismatch_pu < SolveOptions::default().tolerance_pu);
     assert_eq!(pf.mismatch_history_pu.len(), pf.iterations + 1);
