@@ -253,6 +253,64 @@ pub fn render_table(pf: &PowerFlow) -> String {
         }
         t.write(&mut out);
     }
+    if !pf.dcdcs.is_empty() {
+        out.push_str(
+            "\nDC/DC converters (V_output = ratio V_input in kV; P: through the device, input -> output)\n",
+        );
+        let mut t = Table::new(&[
+            ("dcdc", L),
+            ("mode", L),
+            ("input", L),
+            ("output", L),
+            ("ratio", R),
+            ("V in (kV)", R),
+            ("V out (kV)", R),
+            ("P (MW)", R),
+            ("set-point (MW)", R),
+            ("loading (%)", R),
+        ]);
+        for d in &pf.dcdcs {
+            t.row(vec![
+                d.id.clone(),
+                if d.in_service {
+                    d.mode.to_string()
+                } else {
+                    "out".to_string()
+                },
+                d.input.clone(),
+                d.output.clone(),
+                f(d.ratio, 7),
+                f(d.v_in_kv, 3),
+                f(d.v_out_kv, 3),
+                f(d.p_mw, 3),
+                opt(d.p_set_mw, 3),
+                opt(d.loading_percent, 1),
+            ]);
+        }
+        t.write(&mut out);
+    }
+    if pf.islands.len() > 1 {
+        out.push_str("\nDC islands (joined by lines and PFCs; DC/DC converters join islands)\n");
+        let mut t = Table::new(&[
+            ("island", R),
+            ("buses", R),
+            ("base (kV)", R),
+            ("losses (MW)", R),
+            ("slack P (MW)", R),
+            ("DC/DC in (MW)", R),
+        ]);
+        for i in &pf.islands {
+            t.row(vec![
+                i.island.to_string(),
+                i.buses.to_string(),
+                f(i.base_voltage_kv, 1),
+                f(i.losses_mw, 4),
+                f(i.slack_p_mw, 3),
+                f(i.dcdc_in_mw, 3),
+            ]);
+        }
+        t.write(&mut out);
+    }
     out.push_str("\nTotals\n");
     let mut t = Table::new(&[("quantity", L), ("pu", R), ("MW", R)]);
     t.row(vec![
@@ -553,12 +611,16 @@ pub fn render_error_document(message: &str, exit_status: u8) -> String {
 /// One plain CSV table of a result.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CsvTable {
-    /// `buses.csv`: `id,type,v_pu,v_kv,p_pu,p_mw`.
+    /// `buses.csv`: `id,type,v_pu,v_kv,p_pu,p_mw,island,in_service`.
     Buses,
     /// `lines.csv`: `id,from,to,p_from_pu,p_to_pu,p_from_mw,p_to_mw,loss_pu,loss_mw,i_ka,loading_percent`.
     Lines,
     /// `pfcs.csv`: `id,mode,input,output,n_h,dv_kv,p_pu,p_mw,converter_mw,line,at,p_target_pu,p_line_pu`.
     Pfcs,
+    /// `dcdcs.csv`: `id,mode,input,output,ratio,v_in_kv,v_out_kv,p_mw,p_set_mw,loading_percent,in_service`.
+    Dcdcs,
+    /// `islands.csv`: `island,buses,base_voltage_kv,losses_mw,slack_p_mw,dcdc_in_mw`.
+    Islands,
     /// `violations.csv`: `element,id,quantity,value,limit` (no limits are checked yet: header only).
     Violations,
     /// `summary.csv`: one row of case, convergence, losses, bases and error.
@@ -567,10 +629,12 @@ pub enum CsvTable {
 
 impl CsvTable {
     /// Every table, in the order they are written.
-    pub const ALL: [CsvTable; 5] = [
+    pub const ALL: [CsvTable; 7] = [
         CsvTable::Buses,
         CsvTable::Lines,
         CsvTable::Pfcs,
+        CsvTable::Dcdcs,
+        CsvTable::Islands,
         CsvTable::Violations,
         CsvTable::Summary,
     ];
@@ -581,6 +645,8 @@ impl CsvTable {
             CsvTable::Buses => "buses.csv",
             CsvTable::Lines => "lines.csv",
             CsvTable::Pfcs => "pfcs.csv",
+            CsvTable::Dcdcs => "dcdcs.csv",
+            CsvTable::Islands => "islands.csv",
             CsvTable::Violations => "violations.csv",
             CsvTable::Summary => "summary.csv",
         }
@@ -589,13 +655,17 @@ impl CsvTable {
     /// Its header row, without the line end.
     pub fn header(self) -> &'static str {
         match self {
-            CsvTable::Buses => "id,type,v_pu,v_kv,p_pu,p_mw",
+            CsvTable::Buses => "id,type,v_pu,v_kv,p_pu,p_mw,island,in_service",
             CsvTable::Lines => {
-                "id,from,to,p_from_pu,p_to_pu,p_from_mw,p_to_mw,loss_pu,loss_mw,i_ka,loading_percent"
+                "id,from,to,p_from_pu,p_to_pu,p_from_mw,p_to_mw,loss_pu,loss_mw,i_ka,loading_percent,in_service"
             }
             CsvTable::Pfcs => {
-                "id,mode,input,output,n_h,dv_kv,p_pu,p_mw,converter_mw,line,at,p_target_pu,p_line_pu"
+                "id,mode,input,output,n_h,dv_kv,p_pu,p_mw,converter_mw,line,at,p_target_pu,p_line_pu,in_service"
             }
+            CsvTable::Dcdcs => {
+                "id,mode,input,output,ratio,v_in_kv,v_out_kv,p_mw,p_set_mw,loading_percent,in_service"
+            }
+            CsvTable::Islands => "island,buses,base_voltage_kv,losses_mw,slack_p_mw,dcdc_in_mw",
             CsvTable::Violations => "element,id,quantity,value,limit",
             CsvTable::Summary => {
                 "case,converged,iterations,max_mismatch_pu,losses_pu,losses_mw,shunt_losses_pu,\
@@ -634,6 +704,8 @@ pub fn csv_table(pf: &PowerFlow, bases: &Bases, table: CsvTable) -> String {
                     num(b.v_kv),
                     num(b.p_pu),
                     num(b.p_mw),
+                    b.island.map(|k| k.to_string()).unwrap_or_default(),
+                    b.in_service.to_string(),
                 ]
             })
             .collect(),
@@ -653,6 +725,7 @@ pub fn csv_table(pf: &PowerFlow, bases: &Bases, table: CsvTable) -> String {
                     num(l.loss_mw),
                     num(l.i_ka),
                     opt_num(l.loading_percent),
+                    l.in_service.to_string(),
                 ]
             })
             .collect(),
@@ -674,6 +747,40 @@ pub fn csv_table(pf: &PowerFlow, bases: &Bases, table: CsvTable) -> String {
                     p.at.clone().unwrap_or_default(),
                     opt_num(p.p_target_pu),
                     opt_num(p.p_line_pu),
+                    p.in_service.to_string(),
+                ]
+            })
+            .collect(),
+        CsvTable::Dcdcs => pf
+            .dcdcs
+            .iter()
+            .map(|d| {
+                vec![
+                    d.id.clone(),
+                    d.mode.to_string(),
+                    d.input.clone(),
+                    d.output.clone(),
+                    num(d.ratio),
+                    num(d.v_in_kv),
+                    num(d.v_out_kv),
+                    num(d.p_mw),
+                    opt_num(d.p_set_mw),
+                    opt_num(d.loading_percent),
+                    d.in_service.to_string(),
+                ]
+            })
+            .collect(),
+        CsvTable::Islands => pf
+            .islands
+            .iter()
+            .map(|i| {
+                vec![
+                    i.island.to_string(),
+                    i.buses.to_string(),
+                    num(i.base_voltage_kv),
+                    num(i.losses_mw),
+                    num(i.slack_p_mw),
+                    num(i.dcdc_in_mw),
                 ]
             })
             .collect(),

@@ -154,6 +154,8 @@ enum TableArg {
     Buses,
     Lines,
     Pfcs,
+    Dcdcs,
+    Islands,
     Violations,
     Summary,
     All,
@@ -485,6 +487,8 @@ fn csv_kind(t: TableArg) -> CsvTable {
         TableArg::Buses | TableArg::All => CsvTable::Buses,
         TableArg::Lines => CsvTable::Lines,
         TableArg::Pfcs => CsvTable::Pfcs,
+        TableArg::Dcdcs => CsvTable::Dcdcs,
+        TableArg::Islands => CsvTable::Islands,
         TableArg::Violations => CsvTable::Violations,
         TableArg::Summary => CsvTable::Summary,
     }

@@ -194,11 +194,11 @@ fn header_of(names: &str) -> Vec<String> {
     names.split(',').map(str::to_string).collect()
 }
 
-const BUSES_HEADER: &str = "id,type,v_pu,v_kv,p_pu,p_mw";
+const BUSES_HEADER: &str = "id,type,v_pu,v_kv,p_pu,p_mw,island,in_service";
 const LINES_HEADER: &str =
-    "id,from,to,p_from_pu,p_to_pu,p_from_mw,p_to_mw,loss_pu,loss_mw,i_ka,loading_percent";
+    "id,from,to,p_from_pu,p_to_pu,p_from_mw,p_to_mw,loss_pu,loss_mw,i_ka,loading_percent,in_service";
 const PFCS_HEADER: &str =
-    "id,mode,input,output,n_h,dv_kv,p_pu,p_mw,converter_mw,line,at,p_target_pu,p_line_pu";
+    "id,mode,input,output,n_h,dv_kv,p_pu,p_mw,converter_mw,line,at,p_target_pu,p_line_pu,in_service";
 const VIOLATIONS_HEADER: &str = "element,id,quantity,value,limit";
 const SUMMARY_HEADER: &str = "case,converged,iterations,max_mismatch_pu,losses_pu,losses_mw,\
 shunt_losses_pu,shunt_losses_mw,base_power_mw,base_voltage_kv,configuration,error";
@@ -321,7 +321,7 @@ fn json_on_exit_3_has_the_diagnostics() {
 // CSV.
 
 #[test]
-fn output_dir_writes_five_plain_tables() {
+fn output_dir_writes_seven_plain_tables() {
     let dir = Temp::new("tables");
     let out = run(&["solve", &data("cigre_dcs3.toml"), "--output-dir", dir.path()]);
     assert_eq!(status(&out), 0, "{}", stderr(&out));
@@ -331,6 +331,16 @@ fn output_dir_writes_five_plain_tables() {
         ("buses.csv", BUSES_HEADER, 8),
         ("lines.csv", LINES_HEADER, 8),
         ("pfcs.csv", PFCS_HEADER, 1),
+        (
+            "dcdcs.csv",
+            "id,mode,input,output,ratio,v_in_kv,v_out_kv,p_mw,p_set_mw,loading_percent,in_service",
+            0,
+        ),
+        (
+            "islands.csv",
+            "island,buses,base_voltage_kv,losses_mw,slack_p_mw,dcdc_in_mw",
+            1,
+        ),
         ("violations.csv", VIOLATIONS_HEADER, 0),
         ("summary.csv", SUMMARY_HEADER, 1),
     ];
