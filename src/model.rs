@@ -1090,6 +1090,22 @@ impl Grid {
                 .collect();
             return Err(ValidationError::IslandWithoutSlack { buses });
         }
+        // A power-mode PFC whose controlled line is out of the solve cannot control it (checked
+        // first: the section it leaves behind would otherwise be reported as floating).
+        for p in self.pfcs.iter().filter(|p| self.pfc_active(p)) {
+            if let (PfcMode::Power { .. }, Some(c)) = (p.mode, &p.control) {
+                if let Some(li) = self.line_index(&c.line) {
+                    if !self.line_active(&self.lines[li]) {
+                        return Err(ValidationError::UncontrollableLine {
+                            pfc: p.id.clone(),
+                            line: c.line.clone(),
+                            reason: "the line is out of service (give the PFC mode \"blocked\" or \"fixed\")"
+                                .into(),
+                        });
+                    }
+                }
+            }
+        }
         self.check_floating_sections()?;
         self.check_controllable(&mut islands)
     }

@@ -29,7 +29,16 @@ fn check(grid: &Grid, states: usize, seed: u64) {
         .iter()
         .filter(|p| matches!(p.mode, hvdcflow::PfcMode::Power { .. }))
         .count();
-    assert_eq!(ratio_columns, power_pfcs, "one column per controlling PFC");
+    let power_dcdcs = grid
+        .dcdcs()
+        .iter()
+        .filter(|d| matches!(d.mode, hvdcflow::DcdcMode::Power { .. }))
+        .count();
+    assert_eq!(
+        ratio_columns,
+        power_pfcs + power_dcdcs,
+        "one column per controlling PFC or DC/DC converter"
+    );
     for _ in 0..states {
         let x: Vec<f64> = problem
             .layout()
@@ -101,6 +110,100 @@ fn overlay_grids_with_pfcs_droop_and_islands() {
     for (k, g) in overlay_grids().iter().take(5).enumerate() {
         check(g, 2, 40 + k as u64);
     }
+}
+
+#[test]
+fn dcdc_converters_in_power_mode_with_several_voltage_levels() {
+    // A DC/DC converter's ratio column and throughput row (the sum over the buses beyond it), on
+    // two voltage bases, next to a PFC in power mode and a droop bus with a deadband.
+    let text = r#"[grid]
+base_power_mw = 500.0
+base_voltage_kv = 800.0
+configuration = "bipolar"
+[[bus]]
+id = "A"
+type = "slack"
+v_pu = 1.0
+[[bus]]
+id = "A2"
+type = "p"
+p_mw = -200.0
+[[bus]]
+id = "A3"
+type = "droop"
+v_set_pu = 1.0
+p_set_mw = 50.0
+droop_pu = 0.05
+deadband_pu = 0.001
+[[bus]]
+id = "A3s"
+type = "p"
+[[bus]]
+id = "B"
+type = "slack"
+v_pu = 1.02
+base_voltage_kv = 400.0
+[[bus]]
+id = "B2"
+type = "p"
+base_voltage_kv = 400.0
+[[bus]]
+id = "B3"
+type = "p"
+p_mw = -50.0
+base_voltage_kv = 400.0
+[[line]]
+id = "A-A2"
+from = "A"
+to = "A2"
+r_pu = 0.004
+[[line]]
+id = "A2-A3s"
+from = "A2"
+to = "A3s"
+r_pu = 0.005
+[[line]]
+id = "A-A3"
+from = "A"
+to = "A3"
+r_pu = 0.006
+[[line]]
+id = "B2-B"
+from = "B2"
+to = "B"
+r_pu = 0.01
+[[line]]
+id = "B2-B3"
+from = "B2"
+to = "B3"
+r_pu = 0.02
+[[pfc]]
+id = "P"
+input = "A3"
+output = "A3s"
+mode = "power"
+line = "A2-A3s"
+p_target_mw = 30.0
+[[dcdc]]
+id = "D"
+input = "A2"
+output = "B2"
+mode = "power"
+p_mw = 300.0
+"#;
+    let g = hvdcflow::parse_case(text, "dcdc.toml").unwrap();
+    check(&g, 10, 77);
+    solve_checked(&g);
+    // The same converter the other way round: the buses beyond it are then on its input side.
+    let reversed = text
+        .replace(
+            "input = \"A2\"\noutput = \"B2\"",
+            "input = \"B2\"\noutput = \"A2\"",
+        )
+        .replace("p_mw = 300.0", "p_mw = -300.0");
+    let g = hvdcflow::parse_case(&reversed, "dcdc-reversed.toml").unwrap();
+    check(&g, 10, 78);
+    solve_checked(&g);
 }
 
 #[test]

@@ -152,6 +152,12 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
         }
     }
     for (pfc, p) in grid.pfcs().iter().zip(&pf.pfcs) {
+        assert_eq!(p.in_service, grid.pfc_active(pfc));
+        if !p.in_service {
+            // Its buses are not tied: no ratio, no power.
+            assert_eq!((p.n_h, p.p_pu), (0.0, 0.0), "pfc {} out of service", p.id);
+            continue;
+        }
         let vi = pf.bus(&p.input).unwrap().v_pu;
         let vo = pf.bus(&p.output).unwrap().v_pu;
         assert!(
@@ -161,10 +167,6 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
         );
         let base_kv = grid.bus_base_kv(grid.bus_index(&p.input).unwrap());
         assert!((p.dv_kv - (vo - vi) * base_kv).abs() < 1e-9);
-        if !p.in_service {
-            assert_eq!((p.n_h, p.p_pu), (0.0, 0.0), "pfc {} out of service", p.id);
-            continue;
-        }
         // |ΔV · I| with I = P / V_out the current through the series terminal.
         let conv = ((vo - vi) * p.p_pu / vo).abs() * s_base;
         assert!(
