@@ -56,6 +56,10 @@ pub struct GridRecord {
     pub base_voltage_kv: f64,
     /// `bipolar` | `symmetric_monopole` | `asymmetric_monopole`.
     pub configuration: String,
+    /// Default lowest bus voltage before a violation, pu (0.9).
+    pub v_min_pu: Option<f64>,
+    /// Default highest bus voltage before a violation, pu (1.1).
+    pub v_max_pu: Option<f64>,
 }
 
 /// `[[bus]]` as written.
@@ -85,6 +89,10 @@ pub struct BusRecord {
     pub deadband_pu: Option<f64>,
     /// The bus's own voltage base, kV (default: `[grid]`'s).
     pub base_voltage_kv: Option<f64>,
+    /// Lowest voltage before a violation, pu (default: `[grid]`'s).
+    pub v_min_pu: Option<f64>,
+    /// Highest voltage before a violation, pu (default: `[grid]`'s).
+    pub v_max_pu: Option<f64>,
     /// False for an outage (default true).
     pub in_service: Option<bool>,
 }
@@ -115,6 +123,8 @@ pub struct LineRecord {
     pub rated_current_ka: Option<f64>,
     /// Shunt conductance, µS/km per conductor.
     pub g_us_per_km: Option<f64>,
+    /// Rating of the whole line, MW.
+    pub rating_mw: Option<f64>,
     /// False for an outage (default true).
     pub in_service: Option<bool>,
 }
@@ -143,6 +153,12 @@ pub struct PfcRecord {
     pub p_target_pu: Option<f64>,
     /// Target, MW.
     pub p_target_mw: Option<f64>,
+    /// Current target per circuit, kA (mode current).
+    pub i_target_ka: Option<f64>,
+    /// Lower limit of n_H (default −n_h_max).
+    pub n_h_min: Option<f64>,
+    /// Converter rating |ΔV·I|, MW.
+    pub rating_mw: Option<f64>,
     /// False for an outage (default true).
     pub in_service: Option<bool>,
 }
@@ -486,14 +502,21 @@ impl CaseFile {
             .iter()
             .map(|d| d.to_dcdc(&bases, base_of(&d.output) / base_of(&d.input)))
             .collect::<Result<Vec<_>, _>>()?;
-        Grid::with_dcdcs(
+        let grid = Grid::with_dcdcs(
             g.name.clone().unwrap_or_default(),
             bases,
             buses,
             lines,
             pfcs,
             dcdcs,
-        )
+        )?;
+        match (g.v_min_pu, g.v_max_pu) {
+            (None, None) => Ok(grid),
+            (lo, hi) => {
+                let (d_lo, d_hi) = crate::model::DEFAULT_V_LIMITS_PU;
+                grid.with_voltage_limits(lo.unwrap_or(d_lo), hi.unwrap_or(d_hi))
+            }
+        }
     }
 }
 
@@ -587,6 +610,8 @@ impl BusRecord {
             }
         };
         Ok(Bus {
+            v_min_pu: self.v_min_pu,
+            v_max_pu: self.v_max_pu,
             base_voltage_kv: self.base_voltage_kv,
             in_service: self.in_service.unwrap_or(true),
             id: id.into(),
@@ -645,6 +670,7 @@ impl LineRecord {
             }
         };
         Ok(Line {
+            rating_mw: self.rating_mw,
             in_service: self.in_service.unwrap_or(true),
             id: id.into(),
             from: self.from.clone(),
@@ -706,16 +732,29 @@ impl PfcRecord {
                     )
                 })?,
             },
+            "current" => PfcMode::Current {
+                i_target_ka: self
+                    .i_target_ka
+                    .ok_or_else(|| required(k, id, "i_target_ka", "mode \"current\" needs i_target_ka"))?,
+            },
             other => {
                 return Err(ValidationError::BadKeyword {
                     kind: k,
                     id: id.into(),
                     field: "mode",
                     value: other.into(),
-                    allowed: "blocked, fixed, power",
+                    allowed: "blocked, fixed, power, current",
                 })
             }
         };
+        if self.i_target_ka.is_some() && !matches!(mode, PfcMode::Current { .. }) {
+            return Err(not_allowed(
+                k,
+                id,
+                "i_target_ka",
+                "a current target needs mode = \"current\" (it would be ignored)",
+            ));
+        }
         // A target with another mode would be silently ignored: a typo must not pass unnoticed.
         if let (Some((_, field)), false) = (target, matches!(mode, PfcMode::Power { .. })) {
             return Err(not_allowed(
@@ -726,6 +765,8 @@ impl PfcRecord {
             ));
         }
         Ok(Pfc {
+            n_h_min: self.n_h_min,
+            rating_mw: self.rating_mw,
             in_service: self.in_service.unwrap_or(true),
             id: id.into(),
             input: self.input.clone(),

@@ -68,6 +68,15 @@ fn ids(list: &[String]) -> String {
     list.iter().map(|s| esc(s)).collect::<Vec<_>>().join(", ")
 }
 
+/// A target in pu, naming it a power or a current.
+fn target_text(x: f64, current: bool) -> String {
+    if current {
+        format!("{} pu current", num(x))
+    } else {
+        format!("{} pu", num(x))
+    }
+}
+
 /// A number as a person writes it: plain for ordinary magnitudes, in exponent form otherwise, so
 /// that `1e300` never prints as a 301-digit decimal. Every number in a message goes through it.
 pub fn num(x: f64) -> String {
@@ -425,7 +434,7 @@ pub enum SolveError {
         max_mismatch_pu: f64,
     },
     /// A PFC in power mode cannot reach its target within its ratio limit.
-    #[error("pfc \"{}\": target {} pu on line \"{}\" is out of reach: the iteration took |n_h| beyond its limit n_h_max = {} (n_h = {} after {iterations} iterations)", esc(pfc), num(*target_pu), esc(line), num(*n_h_max), num6(*n_h))]
+    #[error("pfc \"{}\": target {} on line \"{}\" is out of reach: the iteration took n_h beyond its limits (n_h = {} after {iterations} iterations; n_h_max = {}){}", esc(pfc), target_text(*target_pu, *current), esc(line), num6(*n_h), num(*n_h_max), reachable.map_or(String::new(), |(n, p)| format!("; held at its limit n_h = {}, the line carries {}", num6(n), target_text(p, *current))))]
     TargetOutOfReach {
         /// Newton iterations performed.
         iterations: usize,
@@ -439,6 +448,11 @@ pub enum SolveError {
         n_h: f64,
         /// The PFC's ratio limit.
         n_h_max: f64,
+        /// A current target (pu of the line's current base) rather than a power target.
+        current: bool,
+        /// What is reachable: the binding limit of `n_h` and what the line carries there, pu
+        /// (`None` when the solve at the limit failed too).
+        reachable: Option<(f64, f64)>,
     },
     /// The iteration cannot certify an equation because a line's resistance is too small for
     /// double precision next to the grid's other lines.
@@ -479,5 +493,15 @@ pub enum SolveError {
         ratio_min: Option<f64>,
         /// Upper limit.
         ratio_max: Option<f64>,
+    },
+    /// A PFC's converter would exceed its rating (with strict limits).
+    #[error("pfc \"{}\": its converter would handle {} MW, above its rating_mw = {} (without --strict-limits it is held at its rating and the target is reported as not met)", esc(pfc), num(*converter_mw), num(*rating_mw))]
+    RatingExceeded {
+        /// PFC id.
+        pfc: String,
+        /// Converter power the target needs, MW.
+        converter_mw: f64,
+        /// Its rating, MW.
+        rating_mw: f64,
     },
 }

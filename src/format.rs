@@ -77,7 +77,7 @@ pub fn render_failure_json(case: &str, err: &SolveError) -> String {
             max_mismatch_pu,
             ..
         } => (Some(*iterations), Some(*max_mismatch_pu)),
-        SolveError::NonFiniteResult { .. } => (None, None),
+        SolveError::NonFiniteResult { .. } | SolveError::RatingExceeded { .. } => (None, None),
     };
     let doc = Failure {
         case,
@@ -232,8 +232,9 @@ pub fn render_table(pf: &PowerFlow) -> String {
             ("converter (MW)", R),
             ("line", L),
             ("at", L),
-            ("target (pu)", R),
-            ("achieved (pu)", R),
+            ("target (pu|kA)", R),
+            ("achieved (pu|kA)", R),
+            ("limit", L),
         ]);
         for p in &pf.pfcs {
             t.row(vec![
@@ -247,8 +248,13 @@ pub fn render_table(pf: &PowerFlow) -> String {
                 f(p.converter_mw, 4),
                 p.line.clone().unwrap_or_else(|| "-".into()),
                 p.at.clone().unwrap_or_else(|| "-".into()),
-                opt(p.p_target_pu, 7),
-                opt(p.p_line_pu, 7),
+                opt(p.p_target_pu.or(p.i_target_ka), 7),
+                opt(p.i_line_ka.or(p.p_line_pu), 7),
+                match (p.in_service, p.at_limit) {
+                    (false, _) => "out".to_string(),
+                    (true, Some(l)) => format!("{l} (target not met)"),
+                    (true, None) => "-".to_string(),
+                },
             ]);
         }
         t.write(&mut out);
@@ -307,6 +313,26 @@ pub fn render_table(pf: &PowerFlow) -> String {
                 f(i.losses_mw, 4),
                 f(i.slack_p_mw, 3),
                 f(i.dcdc_in_mw, 3),
+            ]);
+        }
+        t.write(&mut out);
+    }
+    if !pf.violations.is_empty() {
+        out.push_str("\nViolations (quantities beyond their limits)\n");
+        let mut t = Table::new(&[
+            ("element", L),
+            ("id", L),
+            ("quantity", L),
+            ("value", R),
+            ("limit", R),
+        ]);
+        for v in &pf.violations {
+            t.row(vec![
+                v.element.to_string(),
+                v.id.clone(),
+                v.quantity.to_string(),
+                f(v.value, 4),
+                f(v.limit, 4),
             ]);
         }
         t.write(&mut out);
@@ -621,7 +647,7 @@ pub enum CsvTable {
     Dcdcs,
     /// `islands.csv`: `island,buses,base_voltage_kv,losses_mw,slack_p_mw,dcdc_in_mw`.
     Islands,
-    /// `violations.csv`: `element,id,quantity,value,limit` (no limits are checked yet: header only).
+    /// `violations.csv`: `element,id,quantity,value,limit`.
     Violations,
     /// `summary.csv`: one row of case, convergence, losses, bases and error.
     Summary,
@@ -660,10 +686,11 @@ impl CsvTable {
                 "id,from,to,p_from_pu,p_to_pu,p_from_mw,p_to_mw,loss_pu,loss_mw,i_ka,loading_percent,in_service"
             }
             CsvTable::Pfcs => {
-                "id,mode,input,output,n_h,dv_kv,p_pu,p_mw,converter_mw,line,at,p_target_pu,p_line_pu,in_service"
+                "id,mode,input,output,n_h,dv_kv,p_pu,p_mw,converter_mw,line,at,p_target_pu,p_line_pu,\
+                 i_target_ka,i_line_ka,target_met,at_limit,in_service"
             }
             CsvTable::Dcdcs => {
-                "id,mode,input,output,ratio,v_in_kv,v_out_kv,p_mw,p_set_mw,loading_percent,in_service"
+                "id,mode,input,output,ratio,v_in_kv,v_out_kv,p_mw,p_set_mw,loading_percent,target_met,at_limit,in_service"
             }
             CsvTable::Islands => "island,buses,base_voltage_kv,losses_mw,slack_p_mw,dcdc_in_mw",
             CsvTable::Violations => "element,id,quantity,value,limit",
@@ -747,6 +774,10 @@ pub fn csv_table(pf: &PowerFlow, bases: &Bases, table: CsvTable) -> String {
                     p.at.clone().unwrap_or_default(),
                     opt_num(p.p_target_pu),
                     opt_num(p.p_line_pu),
+                    opt_num(p.i_target_ka),
+                    opt_num(p.i_line_ka),
+                    p.target_met.map(|t| t.to_string()).unwrap_or_default(),
+                    p.at_limit.unwrap_or_default().to_string(),
                     p.in_service.to_string(),
                 ]
             })
@@ -766,6 +797,8 @@ pub fn csv_table(pf: &PowerFlow, bases: &Bases, table: CsvTable) -> String {
                     num(d.p_mw),
                     opt_num(d.p_set_mw),
                     opt_num(d.loading_percent),
+                    d.target_met.map(|t| t.to_string()).unwrap_or_default(),
+                    d.at_limit.unwrap_or_default().to_string(),
                     d.in_service.to_string(),
                 ]
             })
@@ -784,7 +817,19 @@ pub fn csv_table(pf: &PowerFlow, bases: &Bases, table: CsvTable) -> String {
                 ]
             })
             .collect(),
-        CsvTable::Violations => Vec::new(),
+        CsvTable::Violations => pf
+            .violations
+            .iter()
+            .map(|v| {
+                vec![
+                    v.element.to_string(),
+                    v.id.clone(),
+                    v.quantity.to_string(),
+                    num(v.value),
+                    num(v.limit),
+                ]
+            })
+            .collect(),
         CsvTable::Summary => vec![vec![
             pf.case.clone(),
             pf.converged.to_string(),

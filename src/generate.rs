@@ -172,6 +172,7 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
         cap_pu.push(f64::from(circuits) * rated / bases.current_ka());
         g_pu.push(1.0 / bases.loop_r_pu(r * length, circuits));
         lines.push(Line {
+            rating_mw: None,
             in_service: true,
             id: format!("L{}", e + 1),
             from: ids[a].clone(),
@@ -224,6 +225,8 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
     let mw = |pu: f64| (bases.p_to_mw(pu) * 10.0).round() / 10.0;
     let mut buses: Vec<Bus> = (0..n)
         .map(|i| Bus {
+            v_min_pu: None,
+            v_max_pu: None,
             base_voltage_kv: None,
             in_service: true,
             id: ids[i].clone(),
@@ -284,6 +287,8 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
             let factor = if rng.below(2) == 0 { 1.05 } else { 0.95 };
             let junction = format!("{}-s{}", bus_id(x), k + 1);
             buses.push(Bus {
+                v_min_pu: None,
+                v_max_pu: None,
                 base_voltage_kv: None,
                 in_service: true,
                 id: junction.clone(),
@@ -296,6 +301,8 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
                 line.from = junction.clone();
             }
             pfcs.push(Pfc {
+                n_h_min: None,
+                rating_mw: None,
                 in_service: true,
                 id: format!("PFC{}", k + 1),
                 input: bus_id(x),

@@ -32,6 +32,8 @@ const INVALID: u8 = 1;
 const USAGE: u8 = 2;
 /// Exit status: the case is valid but the solve failed.
 const SOLVE_FAILED: u8 = 3;
+/// Exit status: solved, but with `--fail-on-violation` a quantity is beyond its limit.
+const VIOLATION: u8 = 4;
 
 /// The name of standard input in messages, when the case is `-`.
 const STDIN_NAME: &str = "<stdin>";
@@ -111,6 +113,13 @@ enum Command {
         /// Newton iteration limit (1 to 1000).
         #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u16).range(1..=1000))]
         max_iterations: u16,
+        /// A target beyond a PFC's or DC/DC converter's limits is an error (exit 3) that says what is
+        /// reachable, instead of holding the converter at the limit and reporting the target unmet.
+        #[arg(long)]
+        strict_limits: bool,
+        /// Exit with status 4 when the solution has a violation (voltage, current, rating).
+        #[arg(long)]
+        fail_on_violation: bool,
         /// Linear solver of the Newton steps: dense LU, sparse LU, or auto (dense for small grids).
         #[arg(long, value_enum, default_value_t = SolverArg::Auto)]
         solver: SolverArg,
@@ -357,13 +366,33 @@ fn main() -> ExitCode {
             tolerance,
             max_iterations,
             solver,
+            strict_limits,
+            fail_on_violation,
         } => {
             let options = SolveOptions {
                 tolerance_pu: tolerance,
                 max_iterations: usize::from(max_iterations),
                 solver: solver.into(),
+                strict_limits,
             };
-            solve(&case, &out, table, output_dir.as_deref(), &pfc, &options)
+            let mut violations = 0;
+            let status = solve(
+                &case,
+                &out,
+                table,
+                output_dir.as_deref(),
+                &pfc,
+                &options,
+                &mut violations,
+            );
+            if fail_on_violation && violations > 0 && status == ExitCode::SUCCESS {
+                report(&format!(
+                    "error: {}: {violations} violation(s) of limits (--fail-on-violation)",
+                    case_name(&case)
+                ));
+                return ExitCode::from(VIOLATION);
+            }
+            status
         }
         Command::Validate { case, out } => validate(&case, &out),
         Command::Generate {
@@ -410,6 +439,7 @@ fn solve(
     output_dir: Option<&Path>,
     overrides: &[PfcOverride],
     options: &SolveOptions,
+    violations: &mut usize,
 ) -> ExitCode {
     // With --output-dir alone the tables go to files and standard output stays empty.
     let format = match (out.format, &out.output, output_dir) {
@@ -438,6 +468,7 @@ fn solve(
     let bases = grid.bases();
     match solve_diagnosed(&grid, options) {
         Ok(pf) => {
+            *violations = pf.violations.len();
             if let Some(dir) = output_dir {
                 let files: Vec<(CsvTable, String)> = CsvTable::ALL
                     .iter()

@@ -67,6 +67,10 @@ pub struct Bus {
     pub base_voltage_kv: Option<f64>,
     /// False for an outage: the bus, and every line and converter at it, is out of the solve.
     pub in_service: bool,
+    /// Lowest voltage before a violation is reported, pu (`None`: the grid's, default 0.9).
+    pub v_min_pu: Option<f64>,
+    /// Highest voltage before a violation is reported, pu (`None`: the grid's, default 1.1).
+    pub v_max_pu: Option<f64>,
 }
 
 /// How a line's resistance is given.
@@ -122,6 +126,9 @@ pub struct Line {
     pub g_us_per_km: f64,
     /// False for an outage: the line carries nothing.
     pub in_service: bool,
+    /// Rating of the whole line, MW (the larger of the two ends' powers), beside or instead of
+    /// `rated_current_ka`: a flow above it is reported as a violation.
+    pub rating_mw: Option<f64>,
 }
 
 /// Operating mode of a PFC.
@@ -136,15 +143,27 @@ pub enum PfcMode {
         /// Power flowing out of the controlled line into its `at` bus, MW.
         p_target_mw: f64,
     },
+    /// `n_H` is an unknown chosen so that the series current of the controlled line, per circuit,
+    /// flowing into its `at` end, is `i_target_ka`.
+    Current {
+        /// Current per circuit flowing out of the controlled line into its `at` bus, kA.
+        i_target_ka: f64,
+    },
 }
 
 impl PfcMode {
+    /// True for the modes whose ratio is an unknown (power and current).
+    pub fn is_controlling(&self) -> bool {
+        matches!(self, PfcMode::Power { .. } | PfcMode::Current { .. })
+    }
+
     /// The keyword used in case files and output.
     pub fn keyword(&self) -> &'static str {
         match self {
             PfcMode::Blocked => "blocked",
             PfcMode::Fixed => "fixed",
             PfcMode::Power { .. } => "power",
+            PfcMode::Current { .. } => "current",
         }
     }
 }
@@ -174,8 +193,13 @@ pub struct Pfc {
     pub n_h: f64,
     /// The controlled line (required in power mode, kept in the others for `--pfc` overrides).
     pub control: Option<ControlledLine>,
-    /// Largest `|n_H|` the device can insert; a power target needing more is out of reach.
+    /// Largest `n_H` the device can insert (and `−n_h_max` the smallest, unless `n_h_min` is
+    /// given); a target needing more is held at this limit and reported as not met.
     pub n_h_max: f64,
+    /// Smallest `n_H` the device can insert (`None`: `−n_h_max`).
+    pub n_h_min: Option<f64>,
+    /// The converter's rating, MW: `|ΔV · I|` above it holds the PFC at its rating.
+    pub rating_mw: Option<f64>,
     /// False for an outage: its two buses are no longer tied.
     pub in_service: bool,
 }
@@ -228,6 +252,9 @@ pub struct Dcdc {
     pub in_service: bool,
 }
 
+/// Default voltage limits of a bus, pu: a violation is reported outside 0.9–1.1 pu.
+pub const DEFAULT_V_LIMITS_PU: (f64, f64) = (0.9, 1.1);
+
 /// Default [`Pfc::n_h_max`]: a series voltage of a quarter of the bus voltage is far beyond any
 /// fractionally rated device, so hitting it means the target cannot be reached by a real SPDC-PFC.
 pub const DEFAULT_N_H_MAX: f64 = 0.25;
@@ -244,6 +271,8 @@ pub struct Grid {
     lines: Vec<Line>,
     pfcs: Vec<Pfc>,
     dcdcs: Vec<Dcdc>,
+    /// Default voltage limits (v_min_pu, v_max_pu) of every bus that gives none.
+    v_limits: (f64, f64),
     /// Bus id → index, so that id look-ups stay O(1) on large grids.
     bus_lookup: HashMap<String, usize>,
     /// Line id → index.
@@ -582,11 +611,34 @@ impl Grid {
             lines,
             pfcs,
             dcdcs,
+            v_limits: DEFAULT_V_LIMITS_PU,
             bus_lookup,
             line_lookup,
         };
         grid.validate()?;
         Ok(grid)
+    }
+
+    /// This grid with other default voltage limits for the buses that give none (`[grid]`'s
+    /// `v_min_pu`, `v_max_pu`; default 0.9 and 1.1 pu).
+    pub fn with_voltage_limits(mut self, v_min_pu: f64, v_max_pu: f64) -> Result<Grid, ValidationError> {
+        self.v_limits = (v_min_pu, v_max_pu);
+        self.validate()?;
+        Ok(self)
+    }
+
+    /// The default voltage limits of the buses that give none, pu.
+    pub fn voltage_limits(&self) -> (f64, f64) {
+        self.v_limits
+    }
+
+    /// The voltage limits of bus `k`, pu: its own, or the grid's defaults.
+    pub fn bus_voltage_limits(&self, k: usize) -> (f64, f64) {
+        let b = &self.buses[k];
+        (
+            b.v_min_pu.unwrap_or(self.v_limits.0),
+            b.v_max_pu.unwrap_or(self.v_limits.1),
+        )
     }
 
     /// DC/DC converters in case order.
@@ -653,7 +705,7 @@ impl Grid {
                     p.id.as_str(),
                     p.input.as_str(),
                     p.output.as_str(),
-                    !matches!(p.mode, PfcMode::Power { .. }),
+                    !p.mode.is_controlling(),
                 )
             })
             .chain(self.dcdcs.iter().filter(|d| self.dcdc_active(d)).map(|d| {
@@ -754,6 +806,13 @@ impl Grid {
                     )
                 })?;
             }
+            let (lo, hi) = self.bus_voltage_limits(k);
+            for (field, v) in [("v_min_pu", lo), ("v_max_pu", hi)] {
+                check_voltage(kind, &b.id, field, v)?;
+            }
+            if lo >= hi {
+                return Err(bad(kind, &b.id, "v_min_pu", lo, "must be below v_max_pu"));
+            }
             match b.kind {
                 BusKind::Slack { v_pu } => check_voltage(kind, &b.id, "v_pu", v_pu)?,
                 BusKind::P { p_mw } => check_power(kind, &b.id, "p_mw", p_mw, &self.bases)?,
@@ -847,6 +906,9 @@ impl Grid {
             }
             if l.circuits == 0 {
                 return Err(bad(kind, &l.id, "circuits", 0.0, "must be at least 1"));
+            }
+            if let Some(r) = l.rating_mw {
+                check_positive(kind, &l.id, "rating_mw", r)?;
             }
             if let Some(r) = l.rated_current_ka {
                 check_positive(kind, &l.id, "rated_current_ka", r)?;
@@ -966,13 +1028,40 @@ impl Grid {
             if let PfcMode::Power { p_target_mw } = p.mode {
                 check_power(kind, &p.id, "p_target_mw", p_target_mw, &self.bases)?;
             }
+            if let PfcMode::Current { i_target_ka } = p.mode {
+                check_finite(kind, &p.id, "i_target_ka", i_target_ka)?;
+                if i_target_ka.abs() > 1e6 {
+                    return Err(bad(
+                        kind,
+                        &p.id,
+                        "i_target_ka",
+                        i_target_ka,
+                        "must lie within ±1e6 kA",
+                    ));
+                }
+            }
+            if let Some(lo) = p.n_h_min {
+                check_finite(kind, &p.id, "n_h_min", lo)?;
+                if !(lo > -1.0 && lo < p.n_h_max) {
+                    return Err(bad(
+                        kind,
+                        &p.id,
+                        "n_h_min",
+                        lo,
+                        "must be greater than -1 and below n_h_max",
+                    ));
+                }
+            }
+            if let Some(r) = p.rating_mw {
+                check_positive(kind, &p.id, "rating_mw", r)?;
+            }
             match (&p.control, p.mode) {
-                (None, PfcMode::Power { .. }) => {
+                (None, mode) if mode.is_controlling() => {
                     return Err(ValidationError::MissingField {
                         kind,
                         id: p.id.clone(),
                         field: "line",
-                        hint: "mode \"power\" needs the controlled line",
+                        hint: "modes \"power\" and \"current\" need the controlled line",
                     })
                 }
                 (Some(c), _) => {
@@ -1093,7 +1182,7 @@ impl Grid {
         // A power-mode PFC whose controlled line is out of the solve cannot control it (checked
         // first: the section it leaves behind would otherwise be reported as floating).
         for p in self.pfcs.iter().filter(|p| self.pfc_active(p)) {
-            if let (PfcMode::Power { .. }, Some(c)) = (p.mode, &p.control) {
+            if let (true, Some(c)) = (p.mode.is_controlling(), &p.control) {
                 if let Some(li) = self.line_index(&c.line) {
                     if !self.line_active(&self.lines[li]) {
                         return Err(ValidationError::UncontrollableLine {
@@ -1176,7 +1265,7 @@ impl Grid {
         let mut controlled: HashMap<&str, &str> = HashMap::new();
         let mut bridges: Option<Bridges> = None;
         for (e, p) in self.pfcs.iter().enumerate() {
-            let (PfcMode::Power { .. }, Some(c), true) = (p.mode, &p.control, self.pfc_active(p)) else {
+            let (true, Some(c), true) = (p.mode.is_controlling(), &p.control, self.pfc_active(p)) else {
                 continue;
             };
             if let Some(other) = controlled.insert(c.line.as_str(), p.id.as_str()) {
@@ -1383,6 +1472,8 @@ impl GridBuilder {
     /// Adds a bus of any kind.
     pub fn bus(mut self, id: impl Into<String>, kind: BusKind) -> Self {
         self.buses.push(Bus {
+            v_min_pu: None,
+            v_max_pu: None,
             base_voltage_kv: None,
             in_service: true,
             id: id.into(),
@@ -1431,6 +1522,7 @@ impl GridBuilder {
         circuits: u32,
     ) -> Self {
         self.line(Line {
+            rating_mw: None,
             in_service: true,
             id: id.into(),
             from: from.into(),
@@ -1453,6 +1545,7 @@ impl GridBuilder {
         r_pu: f64,
     ) -> Self {
         self.line(Line {
+            rating_mw: None,
             in_service: true,
             id: id.into(),
             from: from.into(),
@@ -1483,6 +1576,8 @@ impl GridBuilder {
         p_target_mw: f64,
     ) -> Self {
         self.pfc(Pfc {
+            n_h_min: None,
+            rating_mw: None,
             in_service: true,
             id: id.into(),
             input: input.into(),

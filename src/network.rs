@@ -123,6 +123,18 @@ pub enum PuPfcControl {
         /// Initial guess for `n_H`.
         n_h_initial: f64,
     },
+    /// `n_H` is an unknown; the series current of `line` (all circuits) flowing into bus `at`,
+    /// `(V_o − V_at)·g`, must equal `target_pu` (pu of the line's current base).
+    Current {
+        /// Controlled line.
+        line: LineIx,
+        /// Measuring end.
+        at: BusIx,
+        /// Target current, pu, all circuits.
+        target_pu: f64,
+        /// Initial guess for `n_H`.
+        n_h_initial: f64,
+    },
     /// `n` is an unknown; the power through the device, input → output, must equal `target_pu`
     /// (a DC/DC converter in power mode).
     Throughput {
@@ -239,14 +251,26 @@ impl Network {
                         target_pu: b.p_to_pu(p_target_mw),
                         n_h_initial: p.n_h,
                     },
-                    (PfcMode::Power { .. }, None) => unreachable!("validated grid: power mode has a line"),
+                    (PfcMode::Current { i_target_ka }, Some(c)) => {
+                        let line = grid.line_index(&c.line).expect("validated grid: line exists");
+                        let l = &grid.lines()[line];
+                        // Per circuit in kA → all circuits in pu of the line's own current base.
+                        let i_base_ka = b.power_mw / v_base_kv[bus_ix(&l.from).0];
+                        PuPfcControl::Current {
+                            line: LineIx(line),
+                            at: bus_ix(&c.at),
+                            target_pu: i_target_ka * f64::from(l.circuits) / i_base_ka,
+                            n_h_initial: p.n_h,
+                        }
+                    }
+                    (_, None) => unreachable!("validated grid: power and current modes have a line"),
                 };
                 PuPfc {
                     input: bus_ix(&p.input),
                     output: bus_ix(&p.output),
                     control,
                     n_h_max: p.n_h_max,
-                    n_h_min: -p.n_h_max,
+                    n_h_min: p.n_h_min.unwrap_or(-p.n_h_max),
                 }
             })
             .collect();

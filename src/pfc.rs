@@ -210,7 +210,7 @@ impl Layout {
         }
         for (e, p) in net.pfcs.iter().enumerate() {
             let equation = match p.control {
-                PuPfcControl::Power { .. } => Equation::Control(PfcIx(e)),
+                PuPfcControl::Power { .. } | PuPfcControl::Current { .. } => Equation::Control(PfcIx(e)),
                 PuPfcControl::Throughput { .. } => Equation::Throughput(PfcIx(e)),
                 _ => continue,
             };

@@ -15,7 +15,7 @@ use serde::Serialize;
 
 use crate::error::SolveError;
 use crate::model::{Grid, PfcMode};
-use crate::network::{Network, PfcIx, PuPfcControl};
+use crate::network::{BusIx, Network, PfcIx, PuPfcControl};
 use crate::pfc::{Equation, Layout, Unknown};
 use crate::solver::{Divergence, Outcome, Problem, SolveOptions, Termination};
 
@@ -80,6 +80,10 @@ pub struct DcdcResult {
     pub p_mw: f64,
     /// Power set-point, input → output, MW (mode power).
     pub p_set_mw: Option<f64>,
+    /// Power mode: whether the set-point is met (false when a ratio limit holds the converter).
+    pub target_met: Option<bool>,
+    /// The limit that holds the converter: `ratio_min` or `ratio_max`.
+    pub at_limit: Option<&'static str>,
     /// `|p_mw| / rating_mw · 100`, when rated.
     pub loading_percent: Option<f64>,
     /// False for a converter out of service.
@@ -144,8 +148,32 @@ pub struct PfcResult {
     pub p_target_pu: Option<f64>,
     /// Achieved power out of the line into `at`, pu (power mode).
     pub p_line_pu: Option<f64>,
+    /// Target: series current per circuit out of the line into `at`, kA (current mode).
+    pub i_target_ka: Option<f64>,
+    /// Achieved series current per circuit out of the line into `at`, kA (current mode).
+    pub i_line_ka: Option<f64>,
+    /// Power or current mode: whether the target is met (false when a limit holds the PFC).
+    pub target_met: Option<bool>,
+    /// The limit that holds the PFC: `n_h_min`, `n_h_max` or `rating`.
+    pub at_limit: Option<&'static str>,
     /// False for a PFC out of service (its buses are then not tied).
     pub in_service: bool,
+}
+
+/// A quantity beyond its limit.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Violation {
+    /// `bus`, `line`, `pfc` or `dcdc`.
+    pub element: &'static str,
+    /// Its id.
+    pub id: String,
+    /// `v_pu`, `i_ka` (per circuit, against `rated_current_ka`), `p_mw` (against `rating_mw`) or
+    /// `converter_mw`.
+    pub quantity: &'static str,
+    /// The value.
+    pub value: f64,
+    /// The limit it passes.
+    pub limit: f64,
 }
 
 /// A solved power flow in engineering units.
@@ -169,6 +197,9 @@ pub struct PowerFlow {
     pub pfcs: Vec<PfcResult>,
     /// DC/DC converters, in case order.
     pub dcdcs: Vec<DcdcResult>,
+    /// Every quantity beyond its limit: bus voltages outside `v_min_pu..v_max_pu`, line currents
+    /// above `rated_current_ka`, line, PFC converter and DC/DC powers above `rating_mw`.
+    pub violations: Vec<Violation>,
     /// DC islands, with their losses and slack power.
     pub islands: Vec<IslandResult>,
     /// Sum of all line losses, series and shunt, pu.
@@ -268,7 +299,36 @@ impl PowerFlow {
     }
 
     /// Builds the report of a converged outcome of `grid`'s own network and layout.
-    pub(crate) fn from_outcome(grid: &Grid, net: &Network, layout: &Layout, out: &Outcome) -> PowerFlow {
+    /// The report of an outcome of `problem`, built from `grid` (with `Network::from_grid`, set-points
+    /// possibly changed in place since): a typed error for a failed outcome or a non-finite
+    /// number, the results by element id otherwise. For studies that drive a [`Problem`] and a
+    /// [`crate::Workspace`] themselves (time series, sweeps); limits are not held here.
+    pub fn from_problem(grid: &Grid, problem: &Problem, out: &Outcome) -> Result<PowerFlow, SolveError> {
+        let (net, layout) = (problem.network(), problem.layout());
+        if net.n_bus() != grid.buses().len() || net.lines.len() != grid.lines().len() || out.v_pu.len() != net.n_bus() {
+            return Err(SolveError::NonFiniteResult {
+                element: "the problem (not built from this grid)".to_string(),
+                quantity: "v_pu",
+            });
+        }
+        if let Some(e) = solve_error(grid, net, layout, out) {
+            return Err(e);
+        }
+        let pf = Self::from_outcome_held(grid, net, layout, out, &[]);
+        match pf.first_non_finite() {
+            Some((element, quantity)) => Err(SolveError::NonFiniteResult { element, quantity }),
+            None => Ok(pf),
+        }
+    }
+
+    /// As `from_outcome`, with the converters that limits hold (by converter index).
+    pub(crate) fn from_outcome_held(
+        grid: &Grid,
+        net: &Network,
+        layout: &Layout,
+        out: &Outcome,
+        held: &[Option<&'static str>],
+    ) -> PowerFlow {
         let b = &net.bases;
         let v = &out.v_pu;
         let n = net.n_bus();
@@ -311,7 +371,7 @@ impl PowerFlow {
                 dcdc_in_mw: 0.0,
             })
             .collect();
-        let buses = grid
+        let buses: Vec<BusResult> = grid
             .buses()
             .iter()
             .enumerate()
@@ -340,7 +400,7 @@ impl PowerFlow {
             .collect();
         let mut losses_pu = 0.0;
         let mut shunt_losses_pu = 0.0;
-        let lines = grid
+        let lines: Vec<LineResult> = grid
             .lines()
             .iter()
             .zip(&net.lines)
@@ -371,7 +431,7 @@ impl PowerFlow {
                 }
             })
             .collect();
-        let pfcs = grid
+        let pfcs: Vec<PfcResult> = grid
             .pfcs()
             .iter()
             .zip(&net.pfcs)
@@ -390,25 +450,36 @@ impl PowerFlow {
                 };
                 let p_through = -p_in_to_out;
                 let converter_pu = (nh / (1.0 + nh) * p_in_to_out).abs();
-                let (line, at, target, achieved) = match (p.control, &pfc.control) {
-                    (
-                        PuPfcControl::Power {
-                            line, at, target_pu, ..
-                        },
-                        Some(c),
-                    ) => {
-                        let l = &net.lines[line.0];
+                // The controlled line, as the case gives it (a PFC held at a limit is solved with a
+                // fixed ratio; its target stays the case's).
+                let controlled = pfc.control.as_ref().filter(|_| pfc.mode.is_controlling());
+                let (line, at, target, achieved, i_target, i_achieved) = match (pfc.mode, controlled) {
+                    (mode, Some(c)) => {
+                        let li = grid.line_index(&c.line).unwrap_or(0);
+                        let l = &net.lines[li];
+                        let at = BusIx(grid.bus_index(&c.at).unwrap_or(0));
                         let o = if l.from == at { l.to } else { l.from };
                         let achieved = -l.p_into(v[at.0], v[o.0]);
+                        let i_base_ka = b.power_mw / net.v_base_kv[l.from.0];
+                        let i_into_at =
+                            (v[o.0] - v[at.0]) * l.g_series_pu / f64::from(l.circuits) * i_base_ka;
+                        let (p_t, i_t, i_a) = match mode {
+                            PfcMode::Power { p_target_mw } => (Some(b.p_to_pu(p_target_mw)), None, None),
+                            PfcMode::Current { i_target_ka } => (None, Some(i_target_ka), Some(i_into_at)),
+                            _ => (None, None, None),
+                        };
                         (
                             Some(c.line.clone()),
                             Some(c.at.clone()),
-                            Some(target_pu),
+                            p_t,
                             Some(achieved),
+                            i_t,
+                            i_a,
                         )
                     }
-                    _ => (None, None, None, None),
+                    _ => (None, None, None, None, None, None),
                 };
+                let held_at = held.get(e).copied().flatten();
                 PfcResult {
                     id: pfc.id.clone(),
                     mode: pfc.mode.keyword(),
@@ -423,6 +494,10 @@ impl PowerFlow {
                     at,
                     p_target_pu: target,
                     p_line_pu: achieved,
+                    i_target_ka: i_target,
+                    i_line_ka: i_achieved,
+                    target_met: pfc.mode.is_controlling().then_some(held_at.is_none()),
+                    at_limit: held_at,
                     in_service: grid.pfc_active(pfc),
                 }
             })
@@ -464,11 +539,15 @@ impl PowerFlow {
                         crate::model::DcdcMode::Power { p_mw } => Some(p_mw),
                         crate::model::DcdcMode::Fixed => None,
                     },
+                    target_met: matches!(d.mode, crate::model::DcdcMode::Power { .. })
+                        .then_some(held.get(e).copied().flatten().is_none()),
+                    at_limit: held.get(e).copied().flatten(),
                     loading_percent: d.rating_mw.map(|r| p_mw.abs() / r * 100.0),
                     in_service: grid.dcdc_active(d),
                 }
             })
             .collect();
+        let violations = violations(grid, &buses, &lines, &pfcs, &dcdcs);
         PowerFlow {
             case: grid.name().to_string(),
             converged: out.converged(),
@@ -479,6 +558,7 @@ impl PowerFlow {
             lines,
             pfcs,
             dcdcs,
+            violations,
             islands,
             losses_pu,
             losses_mw: b.p_to_mw(losses_pu),
@@ -486,6 +566,63 @@ impl PowerFlow {
             shunt_losses_mw: b.p_to_mw(shunt_losses_pu),
         }
     }
+}
+
+/// Every quantity beyond its limit, in element order.
+fn violations(
+    grid: &Grid,
+    buses: &[BusResult],
+    lines: &[LineResult],
+    pfcs: &[PfcResult],
+    dcdcs: &[DcdcResult],
+) -> Vec<Violation> {
+    let mut out = Vec::new();
+    let mut add = |element, id: &str, quantity, value: f64, limit: f64| {
+        out.push(Violation {
+            element,
+            id: id.to_string(),
+            quantity,
+            value,
+            limit,
+        })
+    };
+    for (k, b) in buses.iter().enumerate().filter(|(_, b)| b.in_service) {
+        let (lo, hi) = grid.bus_voltage_limits(k);
+        if b.v_pu < lo {
+            add("bus", &b.id, "v_pu", b.v_pu, lo);
+        } else if b.v_pu > hi {
+            add("bus", &b.id, "v_pu", b.v_pu, hi);
+        }
+    }
+    for (line, l) in grid.lines().iter().zip(lines).filter(|(_, l)| l.in_service) {
+        if let Some(r) = line.rated_current_ka {
+            if l.i_ka.abs() > r {
+                add("line", &l.id, "i_ka", l.i_ka.abs(), r);
+            }
+        }
+        if let Some(r) = line.rating_mw {
+            let p = l.p_from_mw.abs().max(l.p_to_mw.abs());
+            if p > r {
+                add("line", &l.id, "p_mw", p, r);
+            }
+        }
+    }
+    for (pfc, p) in grid.pfcs().iter().zip(pfcs).filter(|(_, p)| p.in_service) {
+        if let Some(r) = pfc.rating_mw {
+            // A PFC held at its rating sits at it (to the solver's precision): not a violation.
+            if p.converter_mw > r * (1.0 + 1e-6) {
+                add("pfc", &p.id, "converter_mw", p.converter_mw, r);
+            }
+        }
+    }
+    for (dcdc, d) in grid.dcdcs().iter().zip(dcdcs).filter(|(_, d)| d.in_service) {
+        if let Some(r) = dcdc.rating_mw {
+            if d.p_mw.abs() > r {
+                add("dcdc", &d.id, "p_mw", d.p_mw.abs(), r);
+            }
+        }
+    }
+    out
 }
 
 /// The island of every bus in service: components of the lines and PFCs in the solve, numbered
@@ -625,12 +762,15 @@ pub(crate) fn solve_error(grid: &Grid, net: &Network, layout: &Layout, out: &Out
                 iterations: out.iterations,
                 pfc: p.id.clone(),
                 line: p.control.as_ref().map(|c| c.line.clone()).unwrap_or_default(),
-                target_pu: match p.mode {
-                    PfcMode::Power { p_target_mw } => grid.bases().p_to_pu(p_target_mw),
+                target_pu: match (p.mode, &net.pfcs[pfc.0].control) {
+                    (PfcMode::Power { p_target_mw }, _) => grid.bases().p_to_pu(p_target_mw),
+                    (_, PuPfcControl::Current { target_pu, .. }) => *target_pu,
                     _ => f64::NAN,
                 },
                 n_h: out.n_h[pfc.0],
                 n_h_max: p.n_h_max,
+                current: matches!(p.mode, PfcMode::Current { .. }),
+                reachable: None,
             }
         }
     })
@@ -711,44 +851,159 @@ fn describe_equation(grid: &Grid, layout: &Layout, row: usize) -> Option<String>
 /// As [`solve`], but a failure keeps the last iterate, the mismatch history and the worst
 /// equation ([`SolveFailure`]), for diagnostics such as the CLI's JSON document on exit 3.
 pub fn solve_diagnosed(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow, Box<SolveFailure>> {
-    let problem = Problem::from_network(Network::from_grid(grid));
-    let net = problem.network();
-    let out = problem.solve(options);
-    let error = solve_error(grid, net, problem.layout(), &out).or_else(|| {
-        let pf = PowerFlow::from_outcome(grid, net, problem.layout(), &out);
-        pf.first_non_finite()
-            .map(|(element, quantity)| SolveError::NonFiniteResult { element, quantity })
-    });
-    match error {
-        None => Ok(PowerFlow::from_outcome(grid, net, problem.layout(), &out)),
-        Some(error) => Err(Box::new(SolveFailure {
-            message: error.to_string(),
-            error,
-            iterations: out.iterations,
-            mismatch_history_pu: out.mismatch_history.clone(),
-            worst_equation: out
-                .worst_row
-                .and_then(|r| describe_equation(grid, problem.layout(), r)),
-            last_iterate_buses: grid
-                .buses()
-                .iter()
-                .zip(&out.v_pu)
-                .map(|(b, &v_pu)| BusIterate {
-                    id: b.id.clone(),
-                    v_pu,
-                })
-                .collect(),
-            last_iterate_pfcs: grid
-                .pfcs()
-                .iter()
-                .zip(&out.n_h)
-                .map(|(p, &n_h)| PfcIterate {
-                    id: p.id.clone(),
-                    n_h,
-                })
-                .collect(),
-        })),
+    let base = Network::from_grid(grid);
+    // Converters held at a limit: (which limit, the ratio n they are held at).
+    let mut held: Vec<Option<(&'static str, f64)>> = vec![None; base.pfcs.len()];
+    let max_rounds = 3 * base.pfcs.len() + 8;
+    let mut round = 0;
+    loop {
+        round += 1;
+        let mut net = base.clone();
+        for (p, h) in net.pfcs.iter_mut().zip(&held) {
+            if let Some((_, n_h)) = *h {
+                p.control = PuPfcControl::Fixed { n_h };
+            }
+        }
+        let problem = Problem::from_network(net);
+        let net = problem.network();
+        let out = problem.solve(options);
+        let kinds: Vec<Option<&'static str>> = held.iter().map(|h| h.map(|(k, _)| k)).collect();
+        // A target beyond a ratio limit: hold the converter at that limit and solve again.
+        if let Termination::TargetOutOfReach { pfc } = out.termination {
+            let e = pfc.0;
+            let p = &base.pfcs[e];
+            let n = out.n_h[e];
+            let (kind, at) = if n > p.n_h_max {
+                (if e < base.n_pfc { "n_h_max" } else { "ratio_max" }, p.n_h_max)
+            } else {
+                (if e < base.n_pfc { "n_h_min" } else { "ratio_min" }, p.n_h_min)
+            };
+            if options.strict_limits || held[e].is_some() || round > max_rounds {
+                let mut error =
+                    solve_error(grid, net, problem.layout(), &out).unwrap_or(SolveError::NotConverged {
+                        iterations: out.iterations,
+                        max_mismatch_pu: out.max_mismatch_pu(),
+                    });
+                if let SolveError::TargetOutOfReach { reachable, .. } = &mut error {
+                    *reachable = reachable_at(grid, &base, &held, e, at, options);
+                }
+                return Err(failure(grid, &problem, &out, error));
+            }
+            held[e] = Some((kind, at));
+            continue;
+        }
+        if let Some(error) = solve_error(grid, net, problem.layout(), &out) {
+            return Err(failure(grid, &problem, &out, error));
+        }
+        let pf = PowerFlow::from_outcome_held(grid, net, problem.layout(), &out, &kinds);
+        if let Some((element, quantity)) = pf.first_non_finite() {
+            return Err(failure(
+                grid,
+                &problem,
+                &out,
+                SolveError::NonFiniteResult { element, quantity },
+            ));
+        }
+        // A PFC converter above its rating: hold it at the rating (its converter power is about
+        // proportional to n), refined by a few solves.
+        let mut again = false;
+        for (e, (pfc, r)) in grid.pfcs().iter().zip(&pf.pfcs).enumerate() {
+            let (Some(rating), true) = (pfc.rating_mw, pfc.mode.is_controlling() && r.in_service) else {
+                continue;
+            };
+            let held_at_rating = matches!(held[e], Some(("rating", _)));
+            let off = (r.converter_mw - rating).abs() > 1e-9 * rating;
+            if (r.converter_mw > rating && held[e].is_none()) || (held_at_rating && off) {
+                if options.strict_limits {
+                    let error = SolveError::RatingExceeded {
+                        pfc: pfc.id.clone(),
+                        converter_mw: r.converter_mw,
+                        rating_mw: rating,
+                    };
+                    return Err(failure(grid, &problem, &out, error));
+                }
+                if round <= max_rounds && r.converter_mw > 0.0 {
+                    held[e] = Some(("rating", r.n_h * rating / r.converter_mw));
+                    again = true;
+                }
+            }
+        }
+        if !again {
+            return Ok(pf);
+        }
     }
+}
+
+/// The state a PFC in power or current mode reaches held at a ratio limit: `(n, what the line
+/// carries)`, for the message of a target out of reach.
+fn reachable_at(
+    grid: &Grid,
+    base: &Network,
+    held: &[Option<(&'static str, f64)>],
+    e: usize,
+    n_h: f64,
+    options: &SolveOptions,
+) -> Option<(f64, f64)> {
+    let (PuPfcControl::Power { line, at, .. } | PuPfcControl::Current { line, at, .. }) =
+        base.pfcs[e].control
+    else {
+        return None;
+    };
+    let mut net = base.clone();
+    for (k, p) in net.pfcs.iter_mut().enumerate() {
+        if let Some((_, n)) = held[k] {
+            p.control = PuPfcControl::Fixed { n_h: n };
+        }
+    }
+    let current = matches!(base.pfcs[e].control, PuPfcControl::Current { .. });
+    net.pfcs[e].control = PuPfcControl::Fixed { n_h };
+    let problem = Problem::from_network(net);
+    let out = problem.solve(options);
+    if !out.converged() || solve_error(grid, problem.network(), problem.layout(), &out).is_some() {
+        return None;
+    }
+    let l = &problem.network().lines[line.0];
+    let o = if l.from == at { l.to } else { l.from };
+    let (va, vo) = (out.v_pu[at.0], out.v_pu[o.0]);
+    Some((
+        n_h,
+        if current {
+            (vo - va) * l.g_series_pu
+        } else {
+            -l.p_into(va, vo)
+        },
+    ))
+}
+
+/// A [`SolveFailure`] from a failed outcome.
+fn failure(grid: &Grid, problem: &Problem, out: &Outcome, error: SolveError) -> Box<SolveFailure> {
+    Box::new(SolveFailure {
+        message: error.to_string(),
+        error,
+        iterations: out.iterations,
+        mismatch_history_pu: out.mismatch_history.clone(),
+        worst_equation: out
+            .worst_row
+            .and_then(|r| describe_equation(grid, problem.layout(), r)),
+        last_iterate_buses: grid
+            .buses()
+            .iter()
+            .zip(&out.v_pu)
+            .map(|(b, &v_pu)| BusIterate {
+                id: b.id.clone(),
+                v_pu,
+            })
+            .collect(),
+        last_iterate_pfcs: grid
+            .pfcs()
+            .iter()
+            .zip(&out.n_h)
+            .map(|(p, &n_h)| PfcIterate {
+                id: p.id.clone(),
+                n_h,
+            })
+            .collect(),
+    })
 }
 
 impl Grid {

@@ -114,6 +114,10 @@ pub struct SolveOptions {
     pub max_iterations: usize,
     /// Factorization. Default [`SolverKind::Auto`].
     pub solver: SolverKind,
+    /// A target beyond a converter's limits (PFC `n_h_min`/`n_h_max`/`rating_mw`, DC/DC
+    /// `ratio_min`/`ratio_max`) is an error when true; by default the converter is held at the
+    /// binding limit and its target reported as not met, like a PV bus at its reactive limit.
+    pub strict_limits: bool,
 }
 
 impl Default for SolveOptions {
@@ -122,6 +126,7 @@ impl Default for SolveOptions {
             tolerance_pu: 1e-10,
             max_iterations: 20,
             solver: SolverKind::Auto,
+            strict_limits: false,
         }
     }
 }
@@ -515,10 +520,15 @@ impl Problem {
         Ok(())
     }
 
-    /// Sets the power target (pu) of PFC `pfc`, which must be in power mode.
+    /// Sets the target (pu) of PFC `pfc` in power or current mode, or the power set-point of a
+    /// DC/DC converter in power mode.
     pub fn set_pfc_target(&mut self, pfc: PfcIx, target_pu: f64) -> Result<(), SetPointError> {
         match self.net.pfcs.get_mut(pfc.0).map(|p| &mut p.control) {
-            Some(PuPfcControl::Power { target_pu: t, .. }) => {
+            Some(
+                PuPfcControl::Power { target_pu: t, .. }
+                | PuPfcControl::Current { target_pu: t, .. }
+                | PuPfcControl::Throughput { target_pu: t, .. },
+            ) => {
                 *t = target_pu;
                 Ok(())
             }
@@ -627,9 +637,9 @@ impl Problem {
             let n = match p.control {
                 PuPfcControl::Blocked | PuPfcControl::Out => 0.0,
                 PuPfcControl::Fixed { n_h } => n_h,
-                PuPfcControl::Power { .. } | PuPfcControl::Throughput { .. } => {
-                    self.layout.ratio_unknown[e].map_or(0.0, |j| x[j])
-                }
+                PuPfcControl::Power { .. }
+                | PuPfcControl::Current { .. }
+                | PuPfcControl::Throughput { .. } => self.layout.ratio_unknown[e].map_or(0.0, |j| x[j]),
             };
             st.n_h[e] = n;
             st.t[e] = 1.0 + n;
@@ -666,18 +676,21 @@ impl Problem {
         }
     }
 
-    /// The measuring end, other end and target of a control row.
-    fn control(&self, e: PfcIx) -> (usize, usize, usize, f64) {
-        match self.net.pfcs[e.0].control {
+    /// The line, measuring end, other end, target and whether it is a current target, of a
+    /// control row.
+    fn control(&self, e: PfcIx) -> (usize, usize, usize, f64, bool) {
+        let (line, at, target_pu, current) = match self.net.pfcs[e.0].control {
             PuPfcControl::Power {
                 line, at, target_pu, ..
-            } => {
-                let l = &self.net.lines[line.0];
-                let o = if l.from == at { l.to.0 } else { l.from.0 };
-                (line.0, at.0, o, target_pu)
-            }
-            _ => unreachable!("control equations exist only for PFCs in power mode"),
-        }
+            } => (line, at, target_pu, false),
+            PuPfcControl::Current {
+                line, at, target_pu, ..
+            } => (line, at, target_pu, true),
+            _ => unreachable!("control equations exist only for PFCs in power or current mode"),
+        };
+        let l = &self.net.lines[line.0];
+        let o = if l.from == at { l.to.0 } else { l.from.0 };
+        (line.0, at.0, o, target_pu, current)
     }
 
     /// Residual and round-off floor of every row into `st.f`, `st.floor`. Requires `state`.
@@ -719,13 +732,19 @@ impl Problem {
                     )
                 }
                 Equation::Control(e) => {
-                    let (line, a, o, target) = self.control(e);
+                    let (line, a, o, target, current) = self.control(e);
                     let l = &self.net.lines[line];
                     let (va, vo) = (st.v[a], st.v[o]);
-                    let scale = va.abs() * (va.abs() + vo.abs()) * l.g_series_pu
-                        + 0.5 * l.g_shunt_pu * va * va
-                        + target.abs();
-                    (-l.p_into(va, vo) - target, scale)
+                    if current {
+                        // Series current into `at`: (V_o − V_a)·g − I*.
+                        let scale = (va.abs() + vo.abs()) * l.g_series_pu + target.abs();
+                        ((vo - va) * l.g_series_pu - target, scale)
+                    } else {
+                        let scale = va.abs() * (va.abs() + vo.abs()) * l.g_series_pu
+                            + 0.5 * l.g_shunt_pu * va * va
+                            + target.abs();
+                        (-l.p_into(va, vo) - target, scale)
+                    }
                 }
             };
             let floor = eps2 * scale;
@@ -794,16 +813,22 @@ impl Problem {
                     }
                 }
                 Equation::Control(e) => {
-                    let (line, a, o, _) = self.control(e);
+                    let (line, a, o, _, current) = self.control(e);
                     let l = &self.net.lines[line];
                     let (va, vo) = (st.v[a], st.v[o]);
-                    voltage(
-                        sink,
-                        r,
-                        a,
-                        -(2.0 * va * (l.g_series_pu + 0.5 * l.g_shunt_pu) - vo * l.g_series_pu),
-                    );
-                    voltage(sink, r, o, va * l.g_series_pu);
+                    if current {
+                        // ∂/∂V_a = −g, ∂/∂V_o = g.
+                        voltage(sink, r, a, -l.g_series_pu);
+                        voltage(sink, r, o, l.g_series_pu);
+                    } else {
+                        voltage(
+                            sink,
+                            r,
+                            a,
+                            -(2.0 * va * (l.g_series_pu + 0.5 * l.g_shunt_pu) - vo * l.g_series_pu),
+                        );
+                        voltage(sink, r, o, va * l.g_series_pu);
+                    }
                 }
             }
         }
@@ -868,9 +893,9 @@ impl Problem {
         x.extend(self.layout.unknowns.iter().map(|u| match *u {
             Unknown::Voltage(b) => self.v_start[self.layout.group_of[b.0]],
             Unknown::Ratio(e) => match self.net.pfcs[e.0].control {
-                PuPfcControl::Power { n_h_initial, .. } | PuPfcControl::Throughput { n_h_initial, .. } => {
-                    n_h_initial
-                }
+                PuPfcControl::Power { n_h_initial, .. }
+                | PuPfcControl::Current { n_h_initial, .. }
+                | PuPfcControl::Throughput { n_h_initial, .. } => n_h_initial,
                 _ => 0.0,
             },
         }));

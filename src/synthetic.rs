@@ -96,6 +96,8 @@ pub fn insert_pfcs(grid: &Grid, count: usize, seed: u64) -> Result<Grid, Validat
         let old_to = lines[li].to.clone();
         let new_bus = format!("{old_to}s{k}");
         buses.push(Bus {
+            v_min_pu: None,
+            v_max_pu: None,
             base_voltage_kv: None,
             in_service: true,
             id: new_bus.clone(),
@@ -103,6 +105,8 @@ pub fn insert_pfcs(grid: &Grid, count: usize, seed: u64) -> Result<Grid, Validat
         });
         lines[li].to = new_bus.clone();
         pfcs.push(Pfc {
+            n_h_min: None,
+            rating_mw: None,
             in_service: true,
             id: format!("PFC-{k}"),
             input: old_to,

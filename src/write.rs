@@ -68,6 +68,10 @@ pub fn to_toml(grid: &Grid) -> String {
     let _ = writeln!(s, "base_power_mw = {}", toml_float(b.power_mw));
     let _ = writeln!(s, "base_voltage_kv = {}", toml_float(b.voltage_kv));
     let _ = writeln!(s, "configuration = {}", toml_string(b.configuration.keyword()));
+    if grid.voltage_limits() != crate::model::DEFAULT_V_LIMITS_PU {
+        let _ = writeln!(s, "v_min_pu = {}", toml_float(grid.voltage_limits().0));
+        let _ = writeln!(s, "v_max_pu = {}", toml_float(grid.voltage_limits().1));
+    }
     for bus in grid.buses() {
         let _ = writeln!(s, "\n[[bus]]");
         let _ = writeln!(s, "id = {}", toml_string(&bus.id));
@@ -95,6 +99,11 @@ pub fn to_toml(grid: &Grid) -> String {
         }
         if let Some(kv) = bus.base_voltage_kv {
             let _ = writeln!(s, "base_voltage_kv = {}", toml_float(kv));
+        }
+        for (key, v) in [("v_min_pu", bus.v_min_pu), ("v_max_pu", bus.v_max_pu)] {
+            if let Some(v) = v {
+                let _ = writeln!(s, "{key} = {}", toml_float(v));
+            }
         }
         if !bus.in_service {
             let _ = writeln!(s, "in_service = false");
@@ -133,6 +142,9 @@ pub fn to_toml(grid: &Grid) -> String {
         if l.g_us_per_km != 0.0 {
             let _ = writeln!(s, "g_us_per_km = {}", toml_float(l.g_us_per_km));
         }
+        if let Some(r) = l.rating_mw {
+            let _ = writeln!(s, "rating_mw = {}", toml_float(r));
+        }
         if !l.in_service {
             let _ = writeln!(s, "in_service = false");
         }
@@ -153,6 +165,14 @@ pub fn to_toml(grid: &Grid) -> String {
         }
         if let PfcMode::Power { p_target_mw } = p.mode {
             let _ = writeln!(s, "p_target_mw = {}", toml_float(p_target_mw));
+        }
+        if let PfcMode::Current { i_target_ka } = p.mode {
+            let _ = writeln!(s, "i_target_ka = {}", toml_float(i_target_ka));
+        }
+        for (key, v) in [("n_h_min", p.n_h_min), ("rating_mw", p.rating_mw)] {
+            if let Some(v) = v {
+                let _ = writeln!(s, "{key} = {}", toml_float(v));
+            }
         }
         if !p.in_service {
             let _ = writeln!(s, "in_service = false");

@@ -637,7 +637,9 @@ fn negative_infinite_power() {
 #[test]
 fn target_out_of_reach() {
     let case = data("cigre_dcs3.toml");
-    let out = run(&["solve", &case, "--pfc", "SPDC-1=p_pu:1000"]);
+    // Strict limits: the target beyond n_h_max is an error (by default the PFC is held at the
+    // limit instead; see tests/limits.rs).
+    let out = run(&["solve", &case, "--pfc", "SPDC-1=p_pu:1000", "--strict-limits"]);
     assert_fails(
         &out,
         3,
@@ -696,7 +698,15 @@ fn failed_solve_json_document() {
 #[test]
 fn out_of_reach_json_document() {
     let case = data("cigre_dcs3.toml");
-    let out = run(&["solve", &case, "--pfc", "SPDC-1=p_pu:1000", "--format", "json"]);
+    let out = run(&[
+        "solve",
+        &case,
+        "--pfc",
+        "SPDC-1=p_pu:1000",
+        "--format",
+        "json",
+        "--strict-limits",
+    ]);
     assert_fails(&out, 3, &["SPDC-1"]);
     let doc = json(&out);
     assert_eq!(doc["converged"], false);

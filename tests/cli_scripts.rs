@@ -198,7 +198,8 @@ const BUSES_HEADER: &str = "id,type,v_pu,v_kv,p_pu,p_mw,island,in_service";
 const LINES_HEADER: &str =
     "id,from,to,p_from_pu,p_to_pu,p_from_mw,p_to_mw,loss_pu,loss_mw,i_ka,loading_percent,in_service";
 const PFCS_HEADER: &str =
-    "id,mode,input,output,n_h,dv_kv,p_pu,p_mw,converter_mw,line,at,p_target_pu,p_line_pu,in_service";
+    "id,mode,input,output,n_h,dv_kv,p_pu,p_mw,converter_mw,line,at,p_target_pu,p_line_pu,\
+i_target_ka,i_line_ka,target_met,at_limit,in_service";
 const VIOLATIONS_HEADER: &str = "element,id,quantity,value,limit";
 const SUMMARY_HEADER: &str = "case,converged,iterations,max_mismatch_pu,losses_pu,losses_mw,\
 shunt_losses_pu,shunt_losses_mw,base_power_mw,base_voltage_kv,configuration,error";
@@ -333,7 +334,7 @@ fn output_dir_writes_seven_plain_tables() {
         ("pfcs.csv", PFCS_HEADER, 1),
         (
             "dcdcs.csv",
-            "id,mode,input,output,ratio,v_in_kv,v_out_kv,p_mw,p_set_mw,loading_percent,in_service",
+            "id,mode,input,output,ratio,v_in_kv,v_out_kv,p_mw,p_set_mw,loading_percent,target_met,at_limit,in_service",
             0,
         ),
         (
@@ -545,7 +546,7 @@ fn validate_a_good_and_a_bad_case() {
         "far-target.toml",
         &text.replace("p_target_pu = 0.5 ", "p_target_pu = 1000 "),
     );
-    assert_eq!(status(&run(&["solve", far.path()])), 3);
+    assert_eq!(status(&run(&["solve", far.path(), "--strict-limits"])), 3);
     let out = run(&["validate", far.path(), "--quiet"]);
     assert_eq!(status(&out), 0, "{}", stderr(&out));
     assert_eq!(stdout(&out), "8 buses, 8 lines, 1 PFCs: valid\n");

@@ -112,17 +112,28 @@ fn a_fixed_ratio_dcdc_sets_the_level_of_a_grid_without_slack() {
 }
 
 #[test]
-fn a_dcdc_set_point_beyond_its_ratio_limits_is_out_of_reach() {
+fn a_dcdc_set_point_beyond_its_ratio_limits_is_held_at_the_limit() {
     let text = TWO_LEVELS.replace(
         "DCDC",
         "mode = \"power\"\np_mw = 300.0\nratio_min = 0.5\nratio_max = 0.505",
     );
-    let err = case(&text).solve(&SolveOptions::default()).unwrap_err();
-    let msg = err.to_string();
+    let g = case(&text);
+    // Strict: an error that names the converter.
+    let strict = SolveOptions {
+        strict_limits: true,
+        ..SolveOptions::default()
+    };
+    let msg = g.solve(&strict).unwrap_err().to_string();
     assert!(
         msg.contains("dcdc \"D\"") && msg.contains("out of reach"),
         "{msg}"
     );
+    // By default: held at the binding ratio limit, the set-point reported as not met.
+    let pf = solve_checked(&g);
+    let d = pf.dcdc("D").unwrap();
+    assert_eq!((d.target_met, d.at_limit), (Some(false), Some("ratio_max")));
+    assert!((d.ratio - 0.505).abs() < 1e-12, "{}", d.ratio);
+    assert!(d.p_mw < 300.0);
 }
 
 #[test]

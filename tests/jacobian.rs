@@ -24,11 +24,7 @@ fn check(grid: &Grid, states: usize, seed: u64) {
         .iter()
         .filter(|u| matches!(u, Unknown::Ratio(_)))
         .count();
-    let power_pfcs = grid
-        .pfcs()
-        .iter()
-        .filter(|p| matches!(p.mode, hvdcflow::PfcMode::Power { .. }))
-        .count();
+    let power_pfcs = grid.pfcs().iter().filter(|p| p.mode.is_controlling()).count();
     let power_dcdcs = grid
         .dcdcs()
         .iter()
@@ -204,6 +200,21 @@ p_mw = 300.0
     let g = hvdcflow::parse_case(&reversed, "dcdc-reversed.toml").unwrap();
     check(&g, 10, 78);
     solve_checked(&g);
+}
+
+#[test]
+fn current_mode_control_row() {
+    // A PFC holding a line current: its row is (V_o − V_at)·g − I*, ∂/∂V_at = −g, ∂/∂V_o = g.
+    let text = std::fs::read_to_string(path("data/cigre_dcs3.toml"))
+        .unwrap()
+        .replace("mode = \"power\"", "mode = \"current\"")
+        .replace("p_target_pu = 0.5 ", "i_target_ka = 0.3 ");
+    check(&hvdcflow::parse_case(&text, "current.toml").unwrap(), 10, 91);
+    check(
+        &reversed(&hvdcflow::parse_case(&text, "current.toml").unwrap()),
+        10,
+        92,
+    );
 }
 
 #[test]

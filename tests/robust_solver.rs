@@ -141,6 +141,7 @@ p_target_pu = 0.3
 fn symmetric_start_grid(v_slack: f64, v_base_kv: f64) -> Grid {
     let r_ohm = 0.01 * 800.0 * 800.0 / 500.0 / 2.0; // r_pu 0.01 on 800 kV, per conductor
     let line = |id: &str, f: &str, t: &str| Line {
+        rating_mw: None,
         in_service: true,
         id: id.into(),
         from: f.into(),
@@ -153,6 +154,8 @@ fn symmetric_start_grid(v_slack: f64, v_base_kv: f64) -> Grid {
         g_us_per_km: 0.0,
     };
     let pfc = |id: &str, i: &str, o: &str, l: &str, at: &str, p_mw: f64| Pfc {
+        n_h_min: None,
+        rating_mw: None,
         in_service: true,
         id: id.into(),
         input: i.into(),
@@ -248,6 +251,8 @@ fn pfc_chain(k: usize) -> Grid {
         .line_pu("S-J0", "S", "J0", 0.01);
     for i in 0..k {
         b = b.p_bus(format!("J{}", i + 1), 0.0).pfc(Pfc {
+            n_h_min: None,
+            rating_mw: None,
             in_service: true,
             id: format!("P{i}"),
             input: format!("J{i}"),
@@ -358,18 +363,24 @@ fn a_bus_without_lines_in_a_pfc_group() {
         dcs3().bases(),
         vec![
             Bus {
+                v_min_pu: None,
+                v_max_pu: None,
                 base_voltage_kv: None,
                 in_service: true,
                 id: "S".into(),
                 kind: BusKind::Slack { v_pu: 1.0 },
             },
             Bus {
+                v_min_pu: None,
+                v_max_pu: None,
                 base_voltage_kv: None,
                 in_service: true,
                 id: "A".into(),
                 kind: BusKind::P { p_mw: -50.0 },
             },
             Bus {
+                v_min_pu: None,
+                v_max_pu: None,
                 base_voltage_kv: None,
                 in_service: true,
                 id: "J".into(),
@@ -377,6 +388,7 @@ fn a_bus_without_lines_in_a_pfc_group() {
             },
         ],
         vec![Line {
+            rating_mw: None,
             in_service: true,
             id: "S-A".into(),
             from: "S".into(),
@@ -389,6 +401,8 @@ fn a_bus_without_lines_in_a_pfc_group() {
             g_us_per_km: 0.0,
         }],
         vec![Pfc {
+            n_h_min: None,
+            rating_mw: None,
             in_service: true,
             id: "P".into(),
             input: "A".into(),

@@ -94,6 +94,8 @@ fn with_busbar_link(r_pu: f64) -> Grid {
         c.at = "Bb-B4x".into();
     }
     buses.push(hvdcflow::Bus {
+        v_min_pu: None,
+        v_max_pu: None,
         base_voltage_kv: None,
         in_service: true,
         id: "Bb-B4x".into(),
@@ -133,6 +135,8 @@ fn weakly_connected_bus_is_not_mistaken_for_singular() {
     // but well defined (V_X = V of its neighbour, as no current flows).
     let (name, bases, mut buses, mut lines, pfcs) = dcs3().into_parts();
     buses.push(hvdcflow::Bus {
+        v_min_pu: None,
+        v_max_pu: None,
         base_voltage_kv: None,
         in_service: true,
         id: "X".into(),

@@ -234,6 +234,7 @@ pub fn make_line(id: String, from: String, to: String, s: &LineSpec, bases: &Bas
     let g_us_per_km = s.g_pu * cond / (1e-6 * s.len_km * f64::from(circuits) * z);
     let needs_length = s.form == 2 || g_us_per_km > 0.0;
     Line {
+        rating_mw: None,
         in_service: true,
         id,
         from,
@@ -302,6 +303,8 @@ pub fn build(spec: &GridSpec) -> Grid {
         }
         for (k, kind) in kinds.into_iter().enumerate() {
             buses.push(Bus {
+                v_min_pu: None,
+                v_max_pu: None,
                 base_voltage_kv: None,
                 in_service: true,
                 id: id(k),
@@ -353,6 +356,8 @@ pub fn build(spec: &GridSpec) -> Grid {
             line.to = new.clone();
         }
         buses.push(Bus {
+            v_min_pu: None,
+            v_max_pu: None,
             base_voltage_kv: None,
             in_service: true,
             id: new.clone(),
@@ -371,6 +376,8 @@ pub fn build(spec: &GridSpec) -> Grid {
             power.push((pfcs.len(), factor, offset_pu));
         }
         pfcs.push(Pfc {
+            n_h_min: None,
+            rating_mw: None,
             in_service: true,
             id: format!("PFC-{k}"),
             input,

@@ -177,7 +177,40 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
         match pfc.mode {
             PfcMode::Blocked => assert_eq!(p.n_h, 0.0),
             PfcMode::Fixed => assert_eq!(p.n_h, pfc.n_h),
+            // A PFC held at a limit does not meet its target: it must say so, and sit at the limit.
+            PfcMode::Power { .. } | PfcMode::Current { .. } if p.target_met == Some(false) => {
+                let at = p.at_limit.expect("a target not met names its limit");
+                let (lo, hi) = (pfc.n_h_min.unwrap_or(-pfc.n_h_max), pfc.n_h_max);
+                match at {
+                    "n_h_max" => assert!((p.n_h - hi).abs() < 1e-12, "pfc {}", p.id),
+                    "n_h_min" => assert!((p.n_h - lo).abs() < 1e-12, "pfc {}", p.id),
+                    "rating" => {
+                        let r = pfc.rating_mw.expect("held at a rating it has");
+                        assert!(
+                            (p.converter_mw - r).abs() < 1e-6 * r,
+                            "pfc {}: {} vs {r}",
+                            p.id,
+                            p.converter_mw
+                        )
+                    }
+                    other => panic!("pfc {}: unknown limit {other}", p.id),
+                }
+            }
+            PfcMode::Current { i_target_ka } => {
+                let c = pfc.control.as_ref().unwrap();
+                let l = pf.line(&c.line).unwrap();
+                let into_at = if c.at == l.to { l.i_ka } else { -l.i_ka };
+                assert!(
+                    (into_at - i_target_ka).abs() < 1e-9 * i_target_ka.abs().max(1.0),
+                    "pfc {}: line {} carries {into_at} kA into {}, target {i_target_ka}",
+                    p.id,
+                    c.line,
+                    c.at
+                );
+                assert_eq!(p.i_line_ka.map(|x| (x - into_at).abs() < 1e-12), Some(true));
+            }
             PfcMode::Power { p_target_mw } => {
+                assert_eq!(p.target_met, Some(true));
                 let c = pfc.control.as_ref().unwrap();
                 let l = pf.line(&c.line).unwrap();
                 let into_at = if c.at == l.to { -l.p_to_pu } else { -l.p_from_pu };
@@ -210,7 +243,18 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
         );
         match dcdc.mode {
             hvdcflow::DcdcMode::Fixed => assert!((d.ratio - dcdc.ratio).abs() < 1e-12 * dcdc.ratio),
+            hvdcflow::DcdcMode::Power { .. } if d.target_met == Some(false) => {
+                // Held at a ratio limit: that limit, not the set-point.
+                let limit = match d.at_limit {
+                    Some("ratio_min") => dcdc.ratio_min,
+                    Some("ratio_max") => dcdc.ratio_max,
+                    other => panic!("dcdc {}: unknown limit {other:?}", d.id),
+                };
+                let limit = limit.expect("held at a limit it has");
+                assert!((d.ratio - limit).abs() < 1e-12 * limit, "dcdc {}", d.id);
+            }
             hvdcflow::DcdcMode::Power { p_mw } => {
+                assert_eq!(d.target_met, Some(true));
                 assert!(
                     (d.p_mw - p_mw).abs() < INVARIANT_TOL * s_base,
                     "dcdc {}: {} MW, set-point {p_mw}",

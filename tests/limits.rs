@@ -1,0 +1,180 @@
+//! Operating limits (issue 8 items 1–2): a PFC held at its binding limit (n_h_min, n_h_max,
+//! rating) with the target reported as not met, or an error with what is reachable under strict
+//! limits; the current target mode; bus, line and converter violations; `--fail-on-violation`.
+
+mod common;
+use common::*;
+use hvdcflow::{parse_case, Grid, SolveError, SolveOptions};
+
+fn dcs3_with(from: &str, to: &str) -> Grid {
+    let text = std::fs::read_to_string(path("data/cigre_dcs3.toml")).unwrap();
+    assert!(text.contains(from), "{from}");
+    parse_case(&text.replacen(from, to, 1), "dcs3.toml").unwrap_or_else(|e| panic!("{e}"))
+}
+
+const STRICT: SolveOptions = SolveOptions {
+    tolerance_pu: 1e-10,
+    max_iterations: 20,
+    solver: hvdcflow::SolverKind::Auto,
+    strict_limits: true,
+};
+
+#[test]
+fn a_pfc_beyond_its_ratio_limit_is_held_there_and_says_so() {
+    // Table III needs n_H = −0.0019749; allow only ±0.001.
+    let g = dcs3_with(
+        "n_h = 0.0                        # initial guess",
+        "n_h = 0.0\nn_h_max = 0.001",
+    );
+    let pf = solve_checked(&g);
+    let p = pf.pfc("SPDC-1").unwrap();
+    assert_eq!((p.target_met, p.at_limit), (Some(false), Some("n_h_min")));
+    assert!((p.n_h + 0.001).abs() < 1e-15);
+    // Held at −0.001 the line carries less than the 0.5 pu asked, more than the blocked 0.3708.
+    let carried = p.p_line_pu.unwrap();
+    assert!(carried > 0.3708 && carried < 0.5, "{carried}");
+    // Strict: an error that says what is reachable.
+    match g.solve(&STRICT) {
+        Err(SolveError::TargetOutOfReach {
+            reachable: Some((n, p_pu)),
+            ..
+        }) => {
+            assert!((n + 0.001).abs() < 1e-15);
+            assert!((p_pu - carried).abs() < 1e-9, "{p_pu} vs {carried}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // An explicit n_h_min holds the other side.
+    let g = dcs3_with(
+        "n_h = 0.0                        # initial guess",
+        "n_h = 0.0\nn_h_min = -0.0015",
+    );
+    let p = solve_checked(&g).pfc("SPDC-1").unwrap().clone();
+    assert_eq!(p.at_limit, Some("n_h_min"));
+    assert!((p.n_h + 0.0015).abs() < 1e-15);
+}
+
+#[test]
+fn a_pfc_beyond_its_rating_is_held_at_the_rating() {
+    // Table III's SPDC-1 handles 0.4947 MW; rate it at 0.3 MW.
+    let g = dcs3_with(
+        "n_h = 0.0                        # initial guess",
+        "n_h = 0.0\nrating_mw = 0.3",
+    );
+    let pf = solve_checked(&g);
+    let p = pf.pfc("SPDC-1").unwrap();
+    assert_eq!((p.target_met, p.at_limit), (Some(false), Some("rating")));
+    assert!((p.converter_mw - 0.3).abs() < 1e-6, "{}", p.converter_mw);
+    assert!(pf.violations.is_empty(), "{:?}", pf.violations);
+    let err = g.solve(&STRICT).unwrap_err().to_string();
+    assert!(
+        err.contains("pfc \"SPDC-1\"") && err.contains("rating_mw = 0.3"),
+        "{err}"
+    );
+    // Within its rating nothing is held.
+    let g = dcs3_with(
+        "n_h = 0.0                        # initial guess",
+        "n_h = 0.0\nrating_mw = 0.6",
+    );
+    let p = solve_checked(&g).pfc("SPDC-1").unwrap().clone();
+    assert_eq!((p.target_met, p.at_limit), (Some(true), None));
+}
+
+#[test]
+fn a_pfc_in_current_mode_holds_the_line_current() {
+    // 0.3 kA per circuit into Bb-B4s (Table III's 0.5 pu is 0.3128 kA).
+    let text = std::fs::read_to_string(path("data/cigre_dcs3.toml")).unwrap();
+    let text = text
+        .replace("mode = \"power\"", "mode = \"current\"")
+        .replace("p_target_pu = 0.5 ", "i_target_ka = 0.3 ");
+    let g = parse_case(&text, "current.toml").unwrap();
+    let pf = solve_checked(&g);
+    let p = pf.pfc("SPDC-1").unwrap();
+    assert!((p.i_line_ka.unwrap() - 0.3).abs() < 1e-9);
+    assert!((pf.line("B1-B4s").unwrap().i_ka - 0.3).abs() < 1e-9);
+    // 0.3128 kA is the 0.5 pu state: the same n_H as Table III.
+    let text2 = text.replace("i_target_ka = 0.3 ", "i_target_ka = 0.31278 ");
+    let n = solve_checked(&parse_case(&text2, "c.toml").unwrap()).pfcs[0].n_h;
+    assert!((n - -0.0019749).abs() < 2e-6, "{n}");
+}
+
+#[test]
+fn violations_name_the_element_the_quantity_and_the_limit() {
+    // Bb-D1 sits at 1.0078 pu; the A1-C2 cable carries 0.9916 kA.
+    let g = dcs3_with("id = \"Bb-D1\"", "id = \"Bb-D1\"\nv_max_pu = 1.005");
+    let pf = solve_checked(&g);
+    assert_eq!(pf.violations.len(), 1, "{:?}", pf.violations);
+    let v = &pf.violations[0];
+    assert_eq!(
+        (v.element, v.id.as_str(), v.quantity, v.limit),
+        ("bus", "Bb-D1", "v_pu", 1.005)
+    );
+    assert!((v.value - pf.bus("Bb-D1").unwrap().v_pu).abs() < 1e-15);
+    let g = dcs3_with("rated_current_ka = 2.265", "rated_current_ka = 0.9");
+    let pf = solve_checked(&g);
+    let v = pf
+        .violations
+        .iter()
+        .find(|v| v.id == "A1-C2")
+        .expect("A1-C2 over its rating");
+    assert_eq!((v.quantity, v.limit), ("i_ka", 0.9));
+    let g = dcs3_with("id = \"A1-C2\"", "id = \"A1-C2\"\nrating_mw = 700.0");
+    let pf = solve_checked(&g);
+    let v = pf.violations.iter().find(|v| v.id == "A1-C2").unwrap();
+    assert_eq!((v.quantity, v.limit), ("p_mw", 700.0));
+    assert!((v.value - pf.line("A1-C2").unwrap().p_to_mw.abs()).abs() < 1e-9);
+    // Grid-wide limits in [grid].
+    let g = dcs3_with(
+        "configuration = \"bipolar\"",
+        "configuration = \"bipolar\"\nv_min_pu = 0.99\nv_max_pu = 1.001",
+    );
+    let pf = solve_checked(&g);
+    let ids: Vec<&str> = pf.violations.iter().map(|v| v.id.as_str()).collect();
+    assert!(
+        ids.contains(&"Bb-C2") && ids.contains(&"Bb-D1") && !ids.contains(&"Bb-A1"),
+        "{ids:?}"
+    );
+    // Limits that make no sense are input errors.
+    let text = std::fs::read_to_string(path("data/cigre_dcs3.toml")).unwrap();
+    let bad = text.replacen("id = \"Bb-D1\"", "id = \"Bb-D1\"\nv_min_pu = 1.2", 1);
+    let err = parse_case(&bad, "bad.toml").unwrap_err().to_string();
+    assert!(err.contains("bus \"Bb-D1\"") && err.contains("v_min_pu"), "{err}");
+}
+
+#[test]
+fn fail_on_violation_has_its_own_exit_status() {
+    let text = std::fs::read_to_string(path("data/cigre_dcs3.toml")).unwrap();
+    let dir = std::env::temp_dir().join(format!("hvdcflow-limits-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let case = dir.join("violating.toml");
+    std::fs::write(
+        &case,
+        text.replacen("id = \"Bb-D1\"", "id = \"Bb-D1\"\nv_max_pu = 1.005", 1),
+    )
+    .unwrap();
+    let run = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
+            .arg("solve")
+            .arg(&case)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    assert_eq!(run(&[]).status.code(), Some(0));
+    let out = run(&["--fail-on-violation", "--format", "json"]);
+    assert_eq!(out.status.code(), Some(4));
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["violations"][0]["id"], "Bb-D1");
+    assert_eq!(doc["violations"][0]["quantity"], "v_pu");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("violation"));
+    // Without a violation the flag changes nothing.
+    let clean = std::process::Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
+        .args([
+            "solve",
+            &path("data/cigre_dcs3.toml").display().to_string(),
+            "--fail-on-violation",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(clean.status.code(), Some(0));
+}
