@@ -36,6 +36,7 @@ pub mod error;
 pub mod format;
 pub mod generate;
 pub mod linalg;
+pub mod matacdc;
 pub mod model;
 pub mod network;
 pub mod pfc;
@@ -54,6 +55,10 @@ pub use case::{load_case, parse_case};
 pub use error::{CaseError, ElementKind, SolveError, ValidationError};
 pub use format::{render, render_failure_json, Format};
 pub use generate::{generate, GenerateError, GenerateOptions};
+pub use matacdc::{
+    export as export_matacdc, import as import_matacdc, load_matacdc, Export, ExportOptions, Import,
+    ImportOptions, MatacdcError, PfcExport,
+};
 pub use model::{
     Bus, BusKind, ControlledLine, Dcdc, DcdcMode, Grid, GridBuilder, Line, LineKind, Pfc, PfcMode,
     PfcOverride, PfcSetting, Resistance, DEFAULT_N_H_MAX,
