@@ -1,0 +1,721 @@
+//! MATACDC import and export (`hvdcflow::matacdc`).
+//!
+//! - The hand-written cases of `tests/cases/matacdc/` against hand derivations in MATACDC's own
+//!   formulation (`P_i = pol · V_i · Σ_j Y_ij V_j`, per-pole `r`), written here independently of
+//!   hvdcflow's per-unit code: a closed form for the point-to-point link, a small Newton iteration
+//!   for the meshed grids.
+//! - Garbage input: typed errors naming the file, line, matrix, row and column; never a panic.
+//! - Round trip: `import(export(grid))` solves to the same voltages and line flows (1e-12 pu) on
+//!   the shipped, test and generated cases.
+
+mod common;
+
+use hvdcflow::matacdc::{
+    export, import, load_matacdc, ExportOptions, ImportOptions, MatacdcError, PfcExport,
+};
+use hvdcflow::{generate, parse_case, BusKind, GenerateOptions, Grid, PfcMode, PowerFlow, SolveOptions};
+
+fn case(name: &str) -> String {
+    common::path(&format!("tests/cases/matacdc/{name}"))
+        .display()
+        .to_string()
+}
+
+fn load(name: &str) -> hvdcflow::matacdc::Import {
+    load_matacdc(case(name), &ImportOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+fn solve(grid: &Grid) -> PowerFlow {
+    let options = SolveOptions {
+        tolerance_pu: 1e-13,
+        ..SolveOptions::default()
+    };
+    grid.solve(&options)
+        .unwrap_or_else(|e| panic!("{}: {e}", grid.name()))
+}
+
+fn v(pf: &PowerFlow, id: &str) -> f64 {
+    pf.bus(id).unwrap_or_else(|| panic!("no bus {id}")).v_pu
+}
+
+/// What a MATACDC bus does, in MATACDC's own terms (MW, pu voltage).
+#[derive(Clone, Copy)]
+enum Spec {
+    /// DC slack at this voltage.
+    Slack(f64),
+    /// Power injected into the DC grid, MW.
+    P(f64),
+    /// Droop: P_MW = −PDCSET − PDC − (V − V_ref) / DROOP, deadband around VDCSET.
+    Droop {
+        pdcset: f64,
+        pdc: f64,
+        droop: f64,
+        vset: f64,
+        band: f64,
+    },
+}
+
+/// MATACDC's DC power flow, written from its equations: unknowns the non-slack voltages,
+/// mismatch `P_spec,i − pol · V_i · Σ_j Y_ij V_j` (pu on `base_mva`), Newton with a
+/// central-difference Jacobian (the mismatch is exact, so the root is exact).
+fn matacdc_newton(pol: f64, base_mva: f64, buses: &[Spec], branches: &[(usize, usize, f64)]) -> Vec<f64> {
+    let n = buses.len();
+    let mut y = vec![vec![0.0; n]; n];
+    for &(f, t, r) in branches {
+        y[f][f] += 1.0 / r;
+        y[t][t] += 1.0 / r;
+        y[f][t] -= 1.0 / r;
+        y[t][f] -= 1.0 / r;
+    }
+    let free: Vec<usize> = (0..n).filter(|&i| !matches!(buses[i], Spec::Slack(_))).collect();
+    let mut v: Vec<f64> = buses
+        .iter()
+        .map(|b| if let Spec::Slack(x) = b { *x } else { 1.0 })
+        .collect();
+    let mismatch = |v: &[f64], i: usize| {
+        let p_net: f64 = pol * v[i] * (0..n).map(|j| y[i][j] * v[j]).sum::<f64>();
+        let spec = match buses[i] {
+            Spec::Slack(_) => unreachable!(),
+            Spec::P(p) => p / base_mva,
+            Spec::Droop {
+                pdcset,
+                pdc,
+                droop,
+                vset,
+                band,
+            } => {
+                let vref = if (v[i] - vset).abs() <= band {
+                    v[i]
+                } else if v[i] > vset {
+                    vset + band
+                } else {
+                    vset - band
+                };
+                (-pdcset - pdc - (v[i] - vref) / droop) / base_mva
+            }
+        };
+        spec - p_net
+    };
+    for _ in 0..50 {
+        let f: Vec<f64> = free.iter().map(|&i| mismatch(&v, i)).collect();
+        if f.iter().all(|x| x.abs() < 1e-15) {
+            break;
+        }
+        let m = free.len();
+        let mut a = vec![vec![0.0; m + 1]; m];
+        for (c, &j) in free.iter().enumerate() {
+            let h = 1e-7;
+            let (mut vp, mut vm) = (v.clone(), v.clone());
+            vp[j] += h;
+            vm[j] -= h;
+            for (r, &i) in free.iter().enumerate() {
+                a[r][c] = (mismatch(&vp, i) - mismatch(&vm, i)) / (2.0 * h);
+            }
+        }
+        for r in 0..m {
+            a[r][m] = -f[r];
+        }
+        // Gaussian elimination with partial pivoting.
+        for k in 0..m {
+            let p = (k..m)
+                .max_by(|&x, &z| a[x][k].abs().total_cmp(&a[z][k].abs()))
+                .unwrap();
+            a.swap(k, p);
+            for r in k + 1..m {
+                let q = a[r][k] / a[k][k];
+                for c in k..=m {
+                    a[r][c] -= q * a[k][c];
+                }
+            }
+        }
+        let mut dx = vec![0.0; m];
+        for k in (0..m).rev() {
+            dx[k] = (a[k][m] - (k + 1..m).map(|c| a[k][c] * dx[c]).sum::<f64>()) / a[k][k];
+        }
+        for (k, &i) in free.iter().enumerate() {
+            v[i] += dx[k];
+        }
+    }
+    v
+}
+
+fn assert_close(what: &str, a: f64, b: f64, tol: f64) {
+    assert!(
+        (a - b).abs() <= tol,
+        "{what}: {a} vs {b} (difference {:e})",
+        (a - b).abs()
+    );
+}
+
+#[test]
+fn p2p_link_matches_the_closed_form() {
+    let imported = load("p2p_link.m");
+    let grid = &imported.grid;
+    assert_eq!(grid.name(), "p2p_link");
+    assert_eq!(grid.buses().len(), 2);
+    assert_eq!(grid.buses()[0].id, "1");
+    assert_eq!(grid.buses()[0].kind, BusKind::Slack { v_pu: 1.0 });
+    assert_eq!(grid.buses()[1].kind, BusKind::P { p_mw: -200.0 });
+    // pole-to-pole base for pol = 2
+    assert_eq!(grid.buses()[1].base_voltage_kv, Some(640.0));
+    assert_eq!(grid.lines()[0].id, "1-2");
+    assert_eq!(
+        grid.lines()[0].resistance,
+        hvdcflow::Resistance::PerUnit { r_pu: 0.026 }
+    );
+    assert_eq!(grid.lines()[0].rated_current_ka, Some(1000.0 / 640.0));
+    assert!(imported
+        .warnings
+        .iter()
+        .any(|w| w.contains("converter losses neglected")));
+    assert!(imported
+        .warnings
+        .iter()
+        .any(|w| w.contains("dropped") && w.contains("VDCMAX")));
+    // MATACDC: P2 = pol · V2 (V2 − V1) / r = −200 MW / 100 MVA
+    // ⇒ V2² − V1 V2 + 2 r / pol = 0 ⇒ V2 = (V1 + sqrt(V1² − 4 · 2 r / pol)) / 2.
+    let (v1, r, pol, p) = (1.0f64, 0.052, 2.0, 2.0);
+    let v2 = (v1 + (v1 * v1 - 4.0 * p * r / pol).sqrt()) / 2.0;
+    let pf = solve(grid);
+    assert_close("V2", v(&pf, "2"), v2, 1e-12);
+    assert_close("kV", pf.bus("2").unwrap().v_kv, v2 * 640.0, 1e-9);
+    // The slack supplies the load plus pol · (V1 − V2)² / r of losses.
+    let loss = pol * (v1 - v2).powi(2) / r;
+    assert_close("slack P", pf.bus("1").unwrap().p_pu, p + loss, 1e-12);
+}
+
+#[test]
+fn p2p_link_with_converter_losses() {
+    let imported = load_matacdc(
+        case("p2p_link.m"),
+        &ImportOptions {
+            converter_losses: true,
+        },
+    )
+    .unwrap();
+    // Inverter at bus 2: I = sqrt(200² + 20²) / (√3 · 1.0 · 345) kA, LossCinv = 4.371 Ω.
+    let i = (200.0f64 * 200.0 + 20.0 * 20.0).sqrt() / (3f64.sqrt() * 345.0);
+    let loss = 1.103 + 0.887 * i + 4.371 * i * i;
+    let BusKind::P { p_mw } = imported.grid.buses()[1].kind else {
+        panic!("bus 2 is not a P bus")
+    };
+    assert_close("P2 with losses", p_mw, -200.0 - loss, 1e-12);
+    assert!(imported
+        .warnings
+        .iter()
+        .any(|w| w.contains("LossCinv") && w.contains("Vtar")));
+}
+
+fn meshed(band: f64) -> Vec<Spec> {
+    vec![
+        Spec::Slack(1.0),
+        Spec::Droop {
+            pdcset: -120.0,
+            pdc: 0.0,
+            droop: 0.005,
+            vset: 1.0,
+            band,
+        },
+        Spec::P(-250.0 - 15.0),
+    ]
+}
+
+const MESHED_BRANCHES: [(usize, usize, f64); 3] = [(0, 1, 0.052), (1, 2, 0.073), (0, 2, 0.04)];
+
+#[test]
+fn meshed_droop_matches_matacdc_equations() {
+    let imported = load("meshed3_droop.m");
+    let grid = &imported.grid;
+    assert_eq!(
+        grid.buses()[1].kind,
+        BusKind::Droop {
+            v_set_pu: 1.0,
+            p_set_mw: 120.0,
+            droop_pu: 0.5,
+            deadband_pu: 0.0
+        }
+    );
+    assert_eq!(grid.buses()[2].kind, BusKind::P { p_mw: -265.0 });
+    let expect = matacdc_newton(2.0, 100.0, &meshed(0.0), &MESHED_BRANCHES);
+    let pf = solve(grid);
+    for (k, id) in ["1", "2", "3"].iter().enumerate() {
+        assert_close(&format!("V{id}"), v(&pf, id), expect[k], 1e-10);
+    }
+    // The droop bus's power follows its characteristic.
+    assert_close(
+        "P2",
+        pf.bus("2").unwrap().p_pu,
+        1.2 - (expect[1] - 1.0) / 0.5,
+        1e-10,
+    );
+}
+
+#[test]
+fn meshed_deadband_matches_matacdc_equations() {
+    let imported = load("meshed3_deadband.m");
+    let BusKind::Droop { deadband_pu, .. } = imported.grid.buses()[1].kind else {
+        panic!("bus 2 is not a droop bus")
+    };
+    assert_eq!(deadband_pu, 0.002);
+    let expect = matacdc_newton(2.0, 100.0, &meshed(0.002), &MESHED_BRANCHES);
+    let without = matacdc_newton(2.0, 100.0, &meshed(0.0), &MESHED_BRANCHES);
+    // The case is built so that the deadband matters: bus 2 leaves the band.
+    assert!(
+        (expect[1] - 1.0).abs() > 0.002,
+        "V2 = {} stays inside the band",
+        expect[1]
+    );
+    assert!((expect[1] - without[1]).abs() > 1e-4);
+    let pf = solve(&imported.grid);
+    for (k, id) in ["1", "2", "3"].iter().enumerate() {
+        assert_close(&format!("V{id}"), v(&pf, id), expect[k], 1e-10);
+    }
+}
+
+#[test]
+fn two_grids_at_different_voltages() {
+    let imported = load("two_grids.m");
+    let grid = &imported.grid;
+    let bases: Vec<Option<f64>> = grid.buses().iter().map(|b| b.base_voltage_kv).collect();
+    assert_eq!(
+        bases,
+        [Some(300.0), Some(300.0), Some(600.0), Some(600.0), Some(600.0)]
+    );
+    assert_eq!(grid.lines()[3].rated_current_ka, None);
+    assert_eq!(grid.lines()[1].rated_current_ka, Some(2.0));
+    let pf = solve(grid);
+    // Grid 1: the closed form of the link.
+    let v2 = (1.0 + (1.0f64 - 4.0 * 0.8 * 0.11 / 2.0).sqrt()) / 2.0;
+    assert_close("V2", v(&pf, "2"), v2, 1e-12);
+    assert_close("V2 kV", pf.bus("2").unwrap().v_kv, v2 * 300.0, 1e-9);
+    // Grid 2: MATACDC's equations.
+    let expect = matacdc_newton(
+        2.0,
+        100.0,
+        &[Spec::Slack(1.02), Spec::P(300.0), Spec::P(-350.0 - 40.0)],
+        &[(0, 1, 0.021), (1, 2, 0.034), (0, 2, 0.027)],
+    );
+    for (k, id) in ["3", "4", "5"].iter().enumerate() {
+        assert_close(&format!("V{id}"), v(&pf, id), expect[k], 1e-10);
+    }
+    assert_close("V5 kV", pf.bus("5").unwrap().v_kv, expect[2] * 600.0, 1e-8);
+}
+
+#[test]
+fn outages_of_a_branch_and_a_converter() {
+    let imported = load("outages.m");
+    let grid = &imported.grid;
+    assert_eq!(
+        grid.bases().configuration,
+        hvdcflow::Configuration::AsymmetricMonopole
+    );
+    assert_eq!(grid.buses()[2].kind, BusKind::P { p_mw: -30.0 });
+    assert!(imported
+        .warnings
+        .iter()
+        .any(|w| w.contains("convdc row 3") && w.contains("out of service")));
+    let ids: Vec<&str> = grid.lines().iter().map(|l| l.id.as_str()).collect();
+    assert_eq!(ids, ["1-2", "2-3", "1-3", "2-4", "1-2#2"]);
+    assert!(!grid.lines()[2].in_service);
+    // pol = 1: r_pu = r.
+    assert_eq!(
+        grid.lines()[0].resistance,
+        hvdcflow::Resistance::PerUnit { r_pu: 0.015 }
+    );
+    let expect = matacdc_newton(
+        1.0,
+        100.0,
+        &[Spec::Slack(1.0), Spec::P(-150.0), Spec::P(-30.0), Spec::P(0.0)],
+        &[(0, 1, 0.015), (1, 2, 0.020), (1, 3, 0.010), (0, 1, 0.030)],
+    );
+    let pf = solve(grid);
+    for (k, id) in ["1", "2", "3", "4"].iter().enumerate() {
+        assert_close(&format!("V{id}"), v(&pf, id), expect[k], 1e-10);
+    }
+    assert_close("line 1-3", pf.line("1-3").unwrap().p_from_pu, 0.0, 0.0);
+}
+
+/// The hand derivation of the per-unit mapping: with MATACDC's r and pol, hvdcflow's loop
+/// resistance r / pol gives the same pu voltage for any link (and the test can fail: r alone
+/// does not).
+#[test]
+fn loop_resistance_is_r_over_pol() {
+    let text = std::fs::read_to_string(case("p2p_link.m")).unwrap();
+    let imported = import(&text, "p2p_link.m", &ImportOptions::default()).unwrap();
+    let pf = solve(&imported.grid);
+    let v_matacdc = (1.0 + (1.0f64 - 4.0 * 2.0 * 0.052 / 2.0).sqrt()) / 2.0;
+    let v_wrong = (1.0 + (1.0f64 - 4.0 * 2.0 * 0.052).sqrt()) / 2.0;
+    assert_close("V2", v(&pf, "2"), v_matacdc, 1e-12);
+    assert!((v(&pf, "2") - v_wrong).abs() > 1e-3);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Errors.
+// ---------------------------------------------------------------------------------------------
+
+const GOOD: &str = "function [baseMVAac, baseMVAdc, pol, busdc, convdc, branchdc] = t
+baseMVAac = 100;
+baseMVAdc = 100;
+pol = 2;
+busdc = [
+  1 1 1 0 1 320 1.1 0.9 0;
+  2 2 1 0 1 320 1.1 0.9 0;
+];
+convdc = [
+  1 2 1 0 0 1 0 0.1 0 0 0.1 345 1.1 0.9 1.1 1 0 0 0 0;
+  2 1 1 50 0 1 0 0.1 0 0 0.1 345 1.1 0.9 1.1 1 0 0 0 0;
+];
+branchdc = [
+  1 2 0.05 0 0 100 100 100 1;
+];
+";
+
+fn err(text: &str) -> String {
+    match import(text, "bad.m", &ImportOptions::default()) {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn the_good_case_imports() {
+    let imported = import(GOOD, "good.m", &ImportOptions::default()).unwrap();
+    assert_eq!(imported.grid.buses().len(), 2);
+}
+
+#[test]
+fn bad_values_name_the_file_line_matrix_row_and_column() {
+    let cases: &[(&str, &str, &[&str])] = &[
+        (
+            "320 1.1 0.9 0;\n  2 2",
+            "-320 1.1 0.9 0;\n  2 2",
+            &["bad.m:6:", "busdc row 1, column 6 (BASE_KVDC)", "-320"],
+        ),
+        (
+            "0.05 0 0 100 100 100 1",
+            "0.05 0 0 100 100 100 7",
+            &["bad.m:14:", "branchdc row 1, column 9 (status)"],
+        ),
+        (
+            "1 2 0.05",
+            "1 3 0.05",
+            &[
+                "bad.m:14:",
+                "branchdc row 1, column 2 (T_BUSDC)",
+                "not a bus number",
+            ],
+        ),
+        (
+            "1 2 0.05",
+            "1 2 -0.05",
+            &["branchdc row 1, column 3 (r)", "positive"],
+        ),
+        (
+            "  2 1 1 50",
+            "  2 4 1 50",
+            &["bad.m:11:", "convdc row 2, column 2 (CONVTYPE_DC)"],
+        ),
+        (
+            "  2 2 1 0 1",
+            "  1.5 2 1 0 1",
+            &["bad.m:7:", "busdc row 2, column 1 (BUSDC_I)", "whole number"],
+        ),
+        (
+            "  2 2 1 0 1",
+            "  1 2 1 0 1",
+            &["busdc row 2, column 1", "earlier row"],
+        ),
+        ("pol = 2;", "pol = 3;", &["bad.m:4:", "pol = 3"]),
+        (
+            "  2 1 1 50",
+            "  3 1 1 50",
+            &["bad.m:11:", "convdc row 2, column 1 (CONV_BUS)"],
+        ),
+    ];
+    for (from, to, wants) in cases {
+        assert!(GOOD.contains(from), "{from}");
+        let msg = err(&GOOD.replacen(from, to, 1));
+        for want in *wants {
+            assert!(msg.contains(want), "`{msg}` lacks `{want}`");
+        }
+    }
+}
+
+#[test]
+fn syntax_errors_name_the_file_and_line() {
+    let cases: &[(&str, &str, &[&str])] = &[
+        (
+            "0.05 0 0",
+            "Inf 0 0",
+            &["bad.m:14:", "branchdc", "row 1, column 3", "Inf"],
+        ),
+        ("0.05 0 0", "NaN 0 0", &["bad.m:14:", "NaN"]),
+        ("0.05 0 0", "1e999 0 0", &["bad.m:14:", "finite"]),
+        ("0.05 0 0", "0.05-1 0 0", &["bad.m:14:", "arithmetic"]),
+        (
+            "  2 2 1 0 1 320 1.1 0.9 0;",
+            "  2 2 1 0 1 320 1.1 0.9;",
+            &["bad.m:7:", "`busdc` row 2 has 8 columns, row 1 has 9"],
+        ),
+        (
+            "baseMVAdc = 100;",
+            "baseMVAdc 100;",
+            &["bad.m:3:", "expected `=`"],
+        ),
+        ("baseMVAdc = 100;", "baseMVAdc = 'x';", &["bad.m:3:"]),
+        ("1 2 0.05", "1 2 0.0.5", &["bad.m:14:", "not a number"]),
+        ("1 2 0.05", "1 2 5e", &["bad.m:14:", "not a number"]),
+        ("1 2 0.05", "1 2 abc", &["bad.m:14:", "only numbers"]),
+    ];
+    for (from, to, wants) in cases {
+        assert!(GOOD.contains(from), "{from}");
+        let msg = err(&GOOD.replacen(from, to, 1));
+        for want in *wants {
+            assert!(msg.contains(want), "`{msg}` lacks `{want}`");
+        }
+    }
+}
+
+#[test]
+fn missing_parts_and_short_rows() {
+    let msg = err(&GOOD[..GOOD.len() - 3]);
+    assert!(msg.contains("bad.m:14:") && msg.contains("not closed"), "{msg}");
+    let msg = err(&GOOD.replace("baseMVAdc = 100;", ""));
+    assert!(msg.contains("baseMVAdc"), "{msg}");
+    let msg = err(&GOOD.replace("branchdc", "branchesdc"));
+    assert!(msg.contains("`branchdc`"), "{msg}");
+    let short = GOOD.replace(" 0 0 100 100 100 1;", " 0 0;");
+    let msg = err(&short);
+    assert!(
+        msg.contains("bad.m:14: branchdc row 1 has 5 columns, at least 9"),
+        "{msg}"
+    );
+    // An island without a voltage-setting bus is a validation error, with the file.
+    let msg = err(&GOOD.replace("  1 2 1 0 0 1", "  1 1 1 0 0 1"));
+    assert!(msg.starts_with("bad.m: "), "{msg}");
+    assert!(matches!(
+        import(
+            &GOOD.replace("  1 2 1 0 0 1", "  1 1 1 0 0 1"),
+            "x",
+            &ImportOptions::default()
+        ),
+        Err(MatacdcError::Invalid { .. })
+    ));
+}
+
+#[test]
+fn garbage_never_panics() {
+    let mut texts: Vec<String> = Vec::new();
+    for n in 0..GOOD.len() {
+        if GOOD.is_char_boundary(n) {
+            texts.push(GOOD[..n].to_string());
+        }
+    }
+    let junk = [
+        "", "[", "]", ";", "...", "%", "-", "+", ".", "e", "=", "\0", "é", "1e", "-.", "inf", "'", "(", "\n",
+    ];
+    let bytes: Vec<char> = GOOD.chars().collect();
+    for k in 0..bytes.len() {
+        for j in junk {
+            let mut s: String = bytes[..k].iter().collect();
+            s.push_str(j);
+            s.extend(&bytes[k + 1..]);
+            texts.push(s);
+        }
+    }
+    texts.push("function".into());
+    texts.push("x = [1 2; 3 4]".into());
+    texts.push("busdc = [".into());
+    texts.push("... \n...".into());
+    texts.push(GOOD.replace("0.05", "1e-320"));
+    texts.push(GOOD.replace("320", "1e300"));
+    texts.push(GOOD.replace("100;", "1e-300;"));
+    for t in &texts {
+        for losses in [false, true] {
+            if let Ok(imported) = import(
+                t,
+                "g.m",
+                &ImportOptions {
+                    converter_losses: losses,
+                },
+            ) {
+                let _ = imported.grid.solve(&SolveOptions::default());
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Round trip.
+// ---------------------------------------------------------------------------------------------
+
+/// Every PFC blocked (the form `PfcExport::Blocked` writes).
+fn all_blocked(grid: &Grid) -> Grid {
+    let (name, bases, buses, lines, mut pfcs, dcdcs) = grid.clone().into_all_parts();
+    for p in &mut pfcs {
+        p.mode = PfcMode::Blocked;
+        p.n_h = 0.0;
+    }
+    Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).unwrap()
+}
+
+fn without_shunt(grid: &Grid) -> Grid {
+    let (name, bases, buses, mut lines, pfcs, dcdcs) = grid.clone().into_all_parts();
+    for l in &mut lines {
+        l.g_us_per_km = 0.0;
+    }
+    Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).unwrap()
+}
+
+/// Exports, imports and compares the solutions bus by bus and line by line; returns the largest
+/// voltage difference.
+fn round_trip(grid: &Grid, reference: &Grid) -> f64 {
+    let exported = export(
+        grid,
+        &ExportOptions {
+            pfc: PfcExport::Blocked,
+        },
+    )
+    .unwrap_or_else(|e| panic!("{}: {e}", grid.name()));
+    let back = import(&exported.text, "exported.m", &ImportOptions::default())
+        .unwrap_or_else(|e| panic!("{}: {e}\n{}", grid.name(), exported.text));
+    let a = solve(reference);
+    let b = solve(&back.grid);
+    let mut worst: f64 = 0.0;
+    for (id, number) in &exported.bus_numbers {
+        let d = (v(&a, id) - v(&b, &number.to_string())).abs();
+        worst = worst.max(d);
+        assert!(d <= 1e-12, "{}: bus {id} ({number}): {d:e}", grid.name());
+    }
+    assert_eq!(
+        exported.bus_numbers.len(),
+        reference.buses().iter().filter(|b| b.in_service).count()
+    );
+    // Lines in order, except those between merged buses.
+    let number = |id: &str| {
+        exported
+            .bus_numbers
+            .iter()
+            .find(|(b, _)| b == id)
+            .map(|(_, n)| *n)
+    };
+    let kept: Vec<_> = reference
+        .lines()
+        .iter()
+        .filter(|l| number(&l.from).is_some() && number(&l.to).is_some() && number(&l.from) != number(&l.to))
+        .collect();
+    assert_eq!(kept.len(), back.grid.lines().len(), "{}", grid.name());
+    for (l, m) in kept.iter().zip(back.grid.lines()) {
+        let (pa, pb) = (a.line(&l.id).unwrap().p_from_pu, b.line(&m.id).unwrap().p_from_pu);
+        // A flow is a voltage difference over a small r: 1e-12 pu of voltage is up to 1e-10 here.
+        assert!(
+            (pa - pb).abs() <= 1e-10,
+            "{}: line {}: {pa} vs {pb}",
+            grid.name(),
+            l.id
+        );
+    }
+    worst
+}
+
+#[test]
+fn round_trip_dcs3_with_spdc_blocked() {
+    let grid = common::dcs3();
+    assert!(matches!(
+        export(&grid, &ExportOptions::default()),
+        Err(MatacdcError::Export { .. })
+    ));
+    let exported = export(
+        &grid,
+        &ExportOptions {
+            pfc: PfcExport::Blocked,
+        },
+    )
+    .unwrap();
+    assert!(exported.text.contains("%   1 -> Bb-A1"), "{}", exported.text);
+    assert!(exported
+        .warnings
+        .iter()
+        .any(|w| w.contains("SPDC-1") && w.contains("blocked")));
+    assert!(exported.warnings.iter().any(|w| w.contains("numbered 1..N")));
+    round_trip(&grid, &all_blocked(&grid));
+}
+
+#[test]
+fn round_trip_dcs3_shunt_drops_the_shunt() {
+    let grid = common::dcs3_shunt();
+    let exported = export(
+        &grid,
+        &ExportOptions {
+            pfc: PfcExport::Blocked,
+        },
+    )
+    .unwrap();
+    assert!(exported.warnings.iter().any(|w| w.contains("shunt")));
+    round_trip(&grid, &all_blocked(&without_shunt(&grid)));
+}
+
+#[test]
+fn round_trip_test_cases() {
+    let dir = common::path("tests/cases");
+    let mut done = 0;
+    let mut names: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    names.sort();
+    for path in names
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+    {
+        let text = std::fs::read_to_string(path).unwrap();
+        let Ok(grid) = parse_case(&text, &path.display().to_string()) else {
+            continue;
+        };
+        if !grid.dcdcs().is_empty() {
+            continue;
+        }
+        round_trip(&grid, &all_blocked(&without_shunt(&grid)));
+        done += 1;
+    }
+    assert!(done >= 7, "only {done} cases");
+}
+
+#[test]
+fn round_trip_generated_grids() {
+    for (n, seed, pfcs) in [(5, 1, 0), (30, 2, 0), (80, 3, 2), (200, 4, 4)] {
+        let grid = generate(&GenerateOptions::new(n, seed).with_pfcs(pfcs)).unwrap();
+        round_trip(&grid, &all_blocked(&without_shunt(&grid)));
+    }
+}
+
+#[test]
+fn round_trip_of_the_matacdc_cases() {
+    for name in [
+        "p2p_link.m",
+        "meshed3_droop.m",
+        "meshed3_deadband.m",
+        "two_grids.m",
+        "outages.m",
+    ] {
+        let grid = load(name).grid;
+        let exported = export(&grid, &ExportOptions::default()).unwrap();
+        // Numeric ids are kept: no table.
+        assert!(!exported.text.contains("->"), "{name}");
+        round_trip(&grid, &grid);
+    }
+}
+
+#[test]
+fn export_renumbers_and_keeps_numeric_ids() {
+    let grid = load("two_grids.m").grid;
+    let exported = export(&grid, &ExportOptions::default()).unwrap();
+    let numbers: Vec<u64> = exported.bus_numbers.iter().map(|(_, n)| *n).collect();
+    assert_eq!(numbers, [1, 2, 3, 4, 5]);
+    assert!(
+        exported.text.contains("    3 3 1 0.0 1.02 300.0"),
+        "{}",
+        exported.text
+    );
+}
