@@ -20,8 +20,9 @@ use hvdcflow::format::{
     render_table, CsvTable,
 };
 use hvdcflow::{
-    generate, load_case, parse_case, render, solve_diagnosed, to_toml, CaseError, Format, GenerateOptions,
-    Grid, PfcOverride, SolveOptions, SolverKind,
+    export_matacdc, generate, load_case, load_matacdc, parse_case, render, solve_diagnosed, to_toml,
+    CaseError, ExportOptions, Format, GenerateOptions, Grid, ImportOptions, PfcExport, PfcOverride,
+    SolveOptions, SolverKind,
 };
 
 /// Exit status: solved, valid, written.
@@ -140,6 +141,43 @@ enum Command {
         #[arg(short, long)]
         quiet: bool,
     },
+    /// Read a MATACDC DC case (busdc, convdc, branchdc) and write it as a TOML case; what the
+    /// mapping estimates or drops is printed on standard error.
+    ImportMatacdc {
+        /// The MATACDC case file (a MATLAB function file, .m).
+        case: PathBuf,
+        /// Write the TOML case to FILE instead of standard output (- for standard output).
+        #[arg(short = 'o', long = "output", value_name = "FILE")]
+        output: Option<PathBuf>,
+        /// Apply MATACDC's converter loss model at each constant-P converter's AC set-point
+        /// (default: losses neglected, DC power = -P_g).
+        #[arg(long)]
+        converter_losses: bool,
+        /// No warnings or information lines on standard error (errors are still printed).
+        #[arg(short, long)]
+        quiet: bool,
+    },
+    /// Write a case as a MATACDC DC case (.m); what cannot be represented is printed on standard error.
+    ExportMatacdc {
+        /// The case file (TOML), or - for standard input.
+        case: PathBuf,
+        /// Write the MATACDC case to FILE instead of standard output (- for standard output).
+        #[arg(short = 'o', long = "output", value_name = "FILE")]
+        output: Option<PathBuf>,
+        /// PFCs (and unit-ratio DC/DC converters): refuse the case, or write them blocked (n_H = 0),
+        /// their two buses merged into one.
+        #[arg(long, value_enum, default_value_t = PfcExportArg::Refuse)]
+        pfc: PfcExportArg,
+        /// No warnings or information lines on standard error (errors are still printed).
+        #[arg(short, long)]
+        quiet: bool,
+    },
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PfcExportArg {
+    Blocked,
+    Refuse,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -387,6 +425,56 @@ fn main() -> ExitCode {
                     sink.emit(&to_toml(&grid), OK)
                 }
                 Err(e) => sink.fail(&format!("generate: {e}"), USAGE),
+            }
+        }
+        Command::ImportMatacdc {
+            case,
+            output,
+            converter_losses,
+            quiet,
+        } => {
+            let sink = Sink {
+                output,
+                quiet,
+                json: false,
+            };
+            match load_matacdc(&case, &ImportOptions { converter_losses }) {
+                Ok(imported) => {
+                    for w in &imported.warnings {
+                        sink.info(&format!("warning: {}: {w}", case_name(&case)));
+                    }
+                    sink.emit(&to_toml(&imported.grid), OK)
+                }
+                Err(e) => sink.fail(&e.to_string(), INVALID),
+            }
+        }
+        Command::ExportMatacdc {
+            case,
+            output,
+            pfc,
+            quiet,
+        } => {
+            let sink = Sink {
+                output,
+                quiet,
+                json: false,
+            };
+            let grid = match read_case(&case) {
+                Ok(g) => g,
+                Err(e) => return sink.fail(&e.to_string(), INVALID),
+            };
+            let pfc = match pfc {
+                PfcExportArg::Blocked => PfcExport::Blocked,
+                PfcExportArg::Refuse => PfcExport::Refuse,
+            };
+            match export_matacdc(&grid, &ExportOptions { pfc }) {
+                Ok(exported) => {
+                    for w in &exported.warnings {
+                        sink.info(&format!("warning: {}: {w}", case_name(&case)));
+                    }
+                    sink.emit(&exported.text, OK)
+                }
+                Err(e) => sink.fail(&format!("{}: {e}", case_name(&case)), INVALID),
             }
         }
     }

@@ -1123,7 +1123,8 @@ fn as_number(id: &str) -> Option<u64> {
 /// Writes `grid` as a MATACDC DC case. P buses are written as `busdc` PDC (no converter), slack
 /// and droop buses as converters of type 2 and 3 whose AC-side columns are placeholders; every
 /// line as one branch with `r = pol · r_pu` (its loop resistance in pu on its bus's base).
-/// A name that is not a MATLAB identifier is replaced by `hvdcflow_case`.
+/// The function name is the case name with every character that MATLAB does not allow in a name
+/// replaced by `_` (and `case_` in front unless it starts with a letter).
 pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcError> {
     let mut warnings = Vec::new();
     let bases = grid.bases();
@@ -1287,19 +1288,15 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
     }
 
     let mut s = String::new();
-    let name = {
-        let ok = grid
-            .name()
-            .chars()
-            .next()
-            .is_some_and(|c| c.is_ascii_alphabetic())
-            && grid.name().chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
-        if ok {
-            grid.name().to_string()
-        } else {
-            "hvdcflow_case".to_string()
-        }
-    };
+    // A MATLAB identifier: letters, digits and `_`, starting with a letter.
+    let mut name: String = grid
+        .name()
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    if !name.starts_with(|c: char| c.is_ascii_alphabetic()) {
+        name = format!("case_{name}");
+    }
     s.push_str(&format!(
         "function [baseMVAac, baseMVAdc, pol, busdc, convdc, branchdc] = {name}\n"
     ));
