@@ -655,7 +655,7 @@ impl Cell<'_> {
     /// A bus number: a positive whole number.
     fn bus_number(&self, col: usize) -> Result<u64, MatacdcError> {
         let x = self.get(col);
-        if x >= 1.0 && x <= 9.007_199_254_740_992e15 && x.fract() == 0.0 {
+        if (1.0..=9.007_199_254_740_992e15).contains(&x) && x.fract() == 0.0 {
             Ok(x as u64)
         } else {
             Err(self.err(col, "must be a positive whole number (a bus number)"))
@@ -671,8 +671,8 @@ impl Cell<'_> {
     }
     fn status(&self, col: usize) -> Result<bool, MatacdcError> {
         match self.get(col) {
-            x if x == 1.0 => Ok(true),
-            x if x == 0.0 => Ok(false),
+            1.0 => Ok(true),
+            0.0 => Ok(false),
             _ => Err(self.err(col, "must be 1 (in service) or 0 (out of service)")),
         }
     }
@@ -762,8 +762,8 @@ pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import,
         }
     }
     let pol = match pol_s.0 {
-        x if x == 1.0 => 1.0,
-        x if x == 2.0 => 2.0,
+        1.0 => 1.0,
+        2.0 => 2.0,
         _ => return Err(bad_scalar("pol", pol_s, "must be 1 (monopole) or 2 (bipole)")),
     };
     let (mva_ac, mva_dc) = (mva_ac.0, mva_dc.0);
@@ -1117,7 +1117,7 @@ fn m_num(x: f64) -> String {
 /// A positive whole number written canonically (no sign, no leading zero), below 2^53.
 fn as_number(id: &str) -> Option<u64> {
     let n: u64 = id.parse().ok()?;
-    (n >= 1 && n <= (1u64 << 53) && n.to_string() == id).then_some(n)
+    ((1..=(1u64 << 53)).contains(&n) && n.to_string() == id).then_some(n)
 }
 
 /// Writes `grid` as a MATACDC DC case. P buses are written as `busdc` PDC (no converter), slack
@@ -1279,8 +1279,8 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
     }
     // Power per written bus: sum of the P buses of its group (PDC = −p).
     let mut p_sum = vec![0.0; n];
-    for k in 0..n {
-        if let (true, BusKind::P { p_mw }) = (buses[k].in_service, &buses[k].kind) {
+    for (k, bus) in buses.iter().enumerate() {
+        if let (true, BusKind::P { p_mw }) = (bus.in_service, &bus.kind) {
             if let Some(h) = head(&mut rep, k) {
                 p_sum[h] += p_mw;
             }

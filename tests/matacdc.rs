@@ -112,8 +112,8 @@ fn matacdc_newton(pol: f64, base_mva: f64, buses: &[Spec], branches: &[(usize, u
                 a[r][c] = (mismatch(&vp, i) - mismatch(&vm, i)) / (2.0 * h);
             }
         }
-        for r in 0..m {
-            a[r][m] = -f[r];
+        for (row, fr) in a.iter_mut().zip(&f) {
+            row[m] = -fr;
         }
         // Gaussian elimination with partial pivoting.
         for k in 0..m {
@@ -121,10 +121,11 @@ fn matacdc_newton(pol: f64, base_mva: f64, buses: &[Spec], branches: &[(usize, u
                 .max_by(|&x, &z| a[x][k].abs().total_cmp(&a[z][k].abs()))
                 .unwrap();
             a.swap(k, p);
-            for r in k + 1..m {
-                let q = a[r][k] / a[k][k];
-                for c in k..=m {
-                    a[r][c] -= q * a[k][c];
+            let pivot = a[k].clone();
+            for row in a.iter_mut().skip(k + 1) {
+                let q = row[k] / pivot[k];
+                for (x, p) in row.iter_mut().zip(&pivot).skip(k) {
+                    *x -= q * p;
                 }
             }
         }
