@@ -594,6 +594,12 @@ fn round_trip(grid: &Grid, reference: &Grid) -> f64 {
     .unwrap_or_else(|e| panic!("{}: {e}", grid.name()));
     let back = import(&exported.text, "exported.m", &ImportOptions::default())
         .unwrap_or_else(|e| panic!("{}: {e}\n{}", grid.name(), exported.text));
+    println!(
+        "{}: {} warnings: {:?}",
+        grid.name(),
+        exported.warnings.len(),
+        exported.warnings
+    );
     let a = solve(reference);
     let b = solve(&back.grid);
     let mut worst: f64 = 0.0;
@@ -630,6 +636,7 @@ fn round_trip(grid: &Grid, reference: &Grid) -> f64 {
             l.id
         );
     }
+    println!("{}: largest voltage difference {worst:e} pu", grid.name());
     worst
 }
 
@@ -813,4 +820,69 @@ fn cli_export_refuses_a_pfc_unless_blocked() {
     assert_close("Bb-D1", v(&pf, "6"), 1.0079869, 5e-8);
     let (code, _, err) = run(&["export-matacdc", "data/cigre_dcs3.toml", "--pfc", "sometimes"]);
     assert_eq!(code, 2, "{err}");
+}
+
+#[test]
+fn export_of_an_out_of_service_bus_and_a_dcdc() {
+    let (name, bases, mut buses, lines, pfcs, _) = load("outages.m").grid.into_all_parts();
+    buses[3].in_service = false;
+    let grid = Grid::with_dcdcs(name, bases, buses, lines, pfcs, Vec::new()).unwrap();
+    let exported = export(&grid, &ExportOptions::default()).unwrap();
+    assert!(exported
+        .warnings
+        .iter()
+        .any(|w| w.contains("out of service") && w.contains('4')));
+    assert!(!exported.text.contains("    4 4 1"), "{}", exported.text);
+    round_trip(&grid, &grid);
+
+    // A fixed unit-ratio DC/DC between buses of one base is merged with --pfc blocked only.
+    let (name, bases, mut buses, lines, pfcs, _) = load("p2p_link.m").grid.into_all_parts();
+    let mut extra = buses[1].clone();
+    extra.id = "3".into();
+    extra.kind = BusKind::P { p_mw: -100.0 };
+    buses.push(extra);
+    let dcdc = hvdcflow::Dcdc {
+        id: "DC1".into(),
+        input: "2".into(),
+        output: "3".into(),
+        mode: hvdcflow::DcdcMode::Fixed,
+        ratio: 1.0,
+        ratio_min: None,
+        ratio_max: None,
+        rating_mw: None,
+        in_service: true,
+    };
+    let grid = Grid::with_dcdcs(
+        name.clone(),
+        bases,
+        buses.clone(),
+        lines.clone(),
+        pfcs.clone(),
+        vec![dcdc.clone()],
+    )
+    .unwrap();
+    assert!(matches!(
+        export(&grid, &ExportOptions::default()),
+        Err(MatacdcError::Export { .. })
+    ));
+    let exported = export(
+        &grid,
+        &ExportOptions {
+            pfc: PfcExport::Blocked,
+        },
+    )
+    .unwrap();
+    assert!(exported.warnings.iter().any(|w| w.contains("DC1")));
+    assert!(exported.text.contains("    2 2 1 300.0 "), "{}", exported.text);
+    round_trip(&grid, &grid);
+    let ratio = hvdcflow::Dcdc { ratio: 1.01, ..dcdc };
+    let grid = Grid::with_dcdcs(name, bases, buses, lines, pfcs, vec![ratio]).unwrap();
+    let e = export(
+        &grid,
+        &ExportOptions {
+            pfc: PfcExport::Blocked,
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("DC1"), "{e}");
 }
