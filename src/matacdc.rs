@@ -809,6 +809,8 @@ pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import,
         let base = row.positive(6)?;
         let v = row.positive(5)?;
         buses.push(Bus {
+            v_min_pu: None,
+            v_max_pu: None,
             id: n.to_string(),
             kind: BusKind::P { p_mw: 0.0 },
             base_voltage_kv: Some(pol * base),
@@ -962,6 +964,7 @@ pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import,
             id.push('\'');
         }
         lines.push(Line {
+            rating_mw: None,
             id,
             from: f.to_string(),
             to: t.to_string(),
