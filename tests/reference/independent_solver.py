@@ -15,6 +15,14 @@ Formulation (deliberately different from "merge a PFC's two buses into one node"
                  + [ PFC constraint: V_out(d) - (1 + n_d) V_in(d) = 0 ]          (one per PFC)
                  + [ control: -p_into(line, at) - p_target = 0 ]                 (power mode only)
 
+  DC/DC converters (ideal, lossless two-ports between buses of possibly different voltage bases)
+  add, per converter d: the unknown P_d (power input -> output, same sign use as a PFC's in the bus
+  balances), the kV ratio equation  ratio_d V_in(d) kV_in / kV_out - V_out(d) = 0  (per unit of the
+  output bus's base), and in power mode the unknown ratio_d with the equation  P_d - P_set = 0.
+  A fixed-mode converter's ratio is a constant.  Per-bus voltage bases (base_voltage_kv on a bus,
+  default the grid's) enter only through a line's Z_base (a line joins buses of one base) and the
+  kV ratio equation; the power base is one for the whole system.
+
   with p_into(line, a) = V_a (V_a - V_o) g_series + (g_shunt / 2) V_a^2, the power flowing from
   bus a into the line (o the line's other end), and P_ext_i the bus's scheduled injection:
   P-bus: P_set; droop: P_set - (V - V_set) / k.  Slack voltages are constants.  A slack bus's
@@ -74,7 +82,9 @@ def load(path):
     buses = []
     for b in case.get("bus", []):
         t = b["type"]
-        rec = {"id": b["id"], "type": t}
+        if not b.get("in_service", True) or float(b.get("deadband_pu", 0.0)) != 0.0:
+            raise CaseError(f"bus {b['id']}: in_service = false and deadband_pu are not modelled here")
+        rec = {"id": b["id"], "type": t, "kv": float(b.get("base_voltage_kv", v_base))}
         if t == "slack":
             rec["v"] = float(b["v_pu"])
         elif t == "p":
@@ -92,6 +102,12 @@ def load(path):
 
     lines = []
     for ln in case.get("line", []):
+        if not ln.get("in_service", True):
+            raise CaseError(f"line {ln['id']}: in_service = false is not modelled here")
+        kv_f, kv_t = buses[idx[ln["from"]]]["kv"], buses[idx[ln["to"]]]["kv"]
+        if kv_f != kv_t:
+            raise CaseError(f"line {ln['id']}: joins buses of different voltage bases")
+        z_base = kv_f * kv_f / s_base
         circuits = int(ln.get("circuits", 1))
         which = one_of(ln, ["r_pu", "r_ohm", "r_ohm_per_km"], ln["id"])
         if which == "r_pu":
@@ -123,7 +139,23 @@ def load(path):
         else:
             raise CaseError(f"pfc {p['id']}: unknown mode")
         pfcs.append(rec)
-    return {"name": grid.get("name", ""), "s_base": s_base, "buses": buses, "lines": lines, "pfcs": pfcs}
+
+    dcdcs = []
+    for d in case.get("dcdc", []):
+        if not d.get("in_service", True):
+            raise CaseError(f"dcdc {d['id']}: in_service = false is not modelled here")
+        i, o = idx[d["input"]], idx[d["output"]]
+        rec = {"id": d["id"], "in": i, "out": o, "mode": d["mode"],
+               "kv_in": buses[i]["kv"], "kv_out": buses[o]["kv"],
+               # default ratio: that of the two bases (1 pu/pu)
+               "ratio": float(d.get("ratio", buses[o]["kv"] / buses[i]["kv"]))}
+        if d["mode"] == "power":
+            rec["p_set"] = power_pu(d, "p", s_base, d["id"])
+        elif d["mode"] != "fixed":
+            raise CaseError(f"dcdc {d['id']}: unknown mode")
+        dcdcs.append(rec)
+    return {"name": grid.get("name", ""), "s_base": s_base, "buses": buses, "lines": lines, "pfcs": pfcs,
+            "dcdcs": dcdcs}
 
 
 def apply_override(net, text):
@@ -170,7 +202,10 @@ class Problem:
         self.vbus = [i for i, x in enumerate(b) if x["type"] != "slack"]  # voltage unknowns
         self.npd = len(net["pfcs"])
         self.pw = [d for d, p in enumerate(net["pfcs"]) if p["mode"] == "power"]  # n unknowns
-        self.size = len(self.vbus) + self.npd + len(self.pw)
+        self.ndc = len(net["dcdcs"])  # P_d unknowns of the DC/DCs
+        self.dpw = [d for d, c in enumerate(net["dcdcs"]) if c["mode"] == "power"]  # ratio unknowns
+        self.o_dc = len(self.vbus) + self.npd + len(self.pw)
+        self.size = self.o_dc + self.ndc + len(self.dpw)
 
     def unpack(self, x):
         b = self.net["buses"]
@@ -183,6 +218,14 @@ class Problem:
         for k, d in enumerate(self.pw):
             nn[d] = x[o + self.npd + k]
         return v, pd, nn
+
+    def unpack_dc(self, x):
+        o = self.o_dc
+        pc = x[o:o + self.ndc]
+        rr = [c["ratio"] for c in self.net["dcdcs"]]
+        for k, d in enumerate(self.dpw):
+            rr[d] = x[o + self.ndc + k]
+        return pc, rr
 
     def p_ext(self, i, vi):
         b = self.net["buses"][i]
@@ -205,12 +248,22 @@ class Problem:
                 bal[p["out"]] += pd[d]
             if p["in"] in bal:
                 bal[p["in"]] -= pd[d]
+        pc_dc, rr = self.unpack_dc(x)
+        for d, c in enumerate(self.net["dcdcs"]):
+            if c["out"] in bal:
+                bal[c["out"]] += pc_dc[d]
+            if c["in"] in bal:
+                bal[c["in"]] -= pc_dc[d]
         F = [bal[i] for i in self.vbus]
         for d, p in enumerate(self.net["pfcs"]):
             F.append(v[p["out"]] - (1.0 + nn[d]) * v[p["in"]])
         for d in self.pw:
             p = self.net["pfcs"][d]
             F.append(-p_into(self.net["lines"][p["line"]], p["at"], v) - p["target"])
+        for d, c in enumerate(self.net["dcdcs"]):
+            F.append(rr[d] * v[c["in"]] * c["kv_in"] / c["kv_out"] - v[c["out"]])
+        for d in self.dpw:
+            F.append(pc_dc[d] - self.net["dcdcs"][d]["p_set"])
         return F
 
     def jacobian(self, x):
@@ -253,6 +306,26 @@ class Problem:
             if b_ in col:
                 J[r][col[b_]] += v[a] * line["g"]
             r += 1
+        pc_dc, rr = self.unpack_dc(x)
+        od = self.o_dc
+        for rb, i in enumerate(self.vbus):
+            for d, c in enumerate(self.net["dcdcs"]):
+                if c["out"] == i:
+                    J[rb][od + d] += 1.0
+                if c["in"] == i:
+                    J[rb][od + d] -= 1.0
+        for d, c in enumerate(self.net["dcdcs"]):
+            k = c["kv_in"] / c["kv_out"]
+            if c["in"] in col:
+                J[r][col[c["in"]]] += rr[d] * k
+            if c["out"] in col:
+                J[r][col[c["out"]]] -= 1.0
+            if d in self.dpw:
+                J[r][od + self.ndc + self.dpw.index(d)] = v[c["in"]] * k
+            r += 1
+        for d in self.dpw:
+            J[r][od + d] = 1.0
+            r += 1
         return J
 
     def fd_jacobian(self, x, h=1e-7):
@@ -268,7 +341,9 @@ class Problem:
         return J
 
     def flat_start(self):
-        return [1.0] * len(self.vbus) + [0.0] * self.npd + [0.0] * len(self.pw)
+        # DC/DC: P_d = 0 and the case's ratio (its initial guess in power mode)
+        ratios = [self.net["dcdcs"][d]["ratio"] for d in self.dpw]
+        return [1.0] * len(self.vbus) + [0.0] * self.npd + [0.0] * len(self.pw) + [0.0] * self.ndc + ratios
 
 
 def gauss_solve(A, b):
@@ -316,6 +391,7 @@ def solve(net, check_jacobian=False):
     prob = Problem(net)
     x, iters, hist = newton(prob, check_jacobian=check_jacobian)
     v, pd, nn = prob.unpack(x)
+    pc_dc, rr = prob.unpack_dc(x)
     pc = prob.p_calc(v)
     buses = {}
     for i, b in enumerate(net["buses"]):
@@ -326,9 +402,14 @@ def solve(net, check_jacobian=False):
                     p += pd[d]
                 if q["out"] == i:
                     p -= pd[d]
+            for d, c in enumerate(net["dcdcs"]):
+                if c["in"] == i:
+                    p += pc_dc[d]
+                if c["out"] == i:
+                    p -= pc_dc[d]
         else:
             p = prob.p_ext(i, v[i])
-        buses[b["id"]] = {"v_pu": v[i], "p_pu": p}
+        buses[b["id"]] = {"v_pu": v[i], "p_pu": p, "v_kv": v[i] * b["kv"]}
     lines = {}
     losses = 0.0
     for l in net["lines"]:
@@ -338,6 +419,11 @@ def solve(net, check_jacobian=False):
     pfcs = {}
     for d, q in enumerate(net["pfcs"]):
         pfcs[q["id"]] = {"n_h": nn[d], "p_in_to_out_pu": pd[d]}
+    dcdcs = {}
+    for d, c in enumerate(net["dcdcs"]):
+        dcdcs[c["id"]] = {"ratio": rr[d], "p_in_to_out_pu": pc_dc[d],
+                          "v_in_kv": v[c["in"]] * c["kv_in"], "v_out_kv": v[c["out"]] * c["kv_out"]}
+    islands = island_summary(net, v, buses, lines, pc_dc)
     return {
         "case": net["name"],
         "iterations": iters,
@@ -346,16 +432,53 @@ def solve(net, check_jacobian=False):
         "buses": buses,
         "lines": lines,
         "pfcs": pfcs,
+        "dcdcs": dcdcs,
+        "islands": islands,
         "losses_pu": losses,
         "total_injection_pu": sum(b["p_pu"] for b in buses.values()),
     }
+
+
+def island_summary(net, v, buses, lines, pc_dc):
+    """Islands = buses joined by lines and PFCs (DC/DCs join islands), numbered from 1 in order of
+    their first bus; per island: buses, losses, slack power and DC/DC power brought in (pu)."""
+    n = len(net["buses"])
+    parent = list(range(n))
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for e in net["lines"] + net["pfcs"]:
+        a, b = (e["f"], e["t"]) if "f" in e else (e["in"], e["out"])
+        parent[find(a)] = find(b)
+    number = {}
+    for i in range(n):
+        number.setdefault(find(i), len(number) + 1)
+    out = {}
+    for i, b in enumerate(net["buses"]):
+        k = number[find(i)]
+        isl = out.setdefault(k, {"buses": 0, "base_voltage_kv": b["kv"], "losses_pu": 0.0,
+                                 "slack_p_pu": 0.0, "dcdc_in_pu": 0.0})
+        isl["buses"] += 1
+        if b["type"] == "slack":
+            isl["slack_p_pu"] += buses[b["id"]]["p_pu"]
+    for l in net["lines"]:
+        out[number[find(l["f"])]]["losses_pu"] += lines[l["id"]]["p_from_pu"] + lines[l["id"]]["p_to_pu"]
+    for d, c in enumerate(net["dcdcs"]):
+        out[number[find(c["out"])]]["dcdc_in_pu"] += pc_dc[d]
+        out[number[find(c["in"])]]["dcdc_in_pu"] -= pc_dc[d]
+    return {str(k): out[k] for k in sorted(out)}
 
 
 SOURCE = (
     "tests/reference/independent_solver.py (independent formulation: unknowns V of every non-slack "
     "bus, device power P_d of every PFC and n_H of every power-mode PFC; equations: power balance at "
     "every non-slack bus with the device power as an extra term, V_out - (1+n_H) V_in = 0 per PFC, "
-    "line-power control equation per power-mode PFC; Newton-Raphson with analytic Jacobian, flat "
+    "line-power control equation per power-mode PFC; DC/DC converters: device power P_d input -> "
+    "output, kV ratio equation, ratio unknown and P_d = P_set in power mode; per-bus voltage bases; Newton-Raphson with analytic Jacobian, flat "
     "start, max mismatch < 1e-12)"
 )
 
@@ -376,7 +499,7 @@ def main(argv):
     net = load(path)
     for o in overrides:
         apply_override(net, o)
-    res = solve(net, check_jacobian=check)
+    res = solved = solve(net, check_jacobian=check)
     if fixture:
         res = {
             "source": SOURCE,
@@ -386,6 +509,9 @@ def main(argv):
             "pfcs": res["pfcs"],
             "losses_pu": res["losses_pu"],
         }
+        if net["dcdcs"]:
+            res["dcdcs"] = solved["dcdcs"]
+            res["islands"] = solved["islands"]
     json.dump(res, sys.stdout, indent=2)
     sys.stdout.write("\n")
 
