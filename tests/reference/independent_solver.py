@@ -2,7 +2,7 @@
 """Independent reference DC power flow for hvdcflow test fixtures (pure Python 3.11, stdlib only).
 
 Written from the specification only (docs/interfaces §1 and §3, the paper's eqs. 1, 6, 7 and the
-per-unit conventions of shared/data/cigre_dcs3.md), without reading the Rust solver.
+per-unit conventions of docs/cigre_dcs3.md), without reading the Rust solver.
 
 Formulation (deliberately different from "merge a PFC's two buses into one node"):
 
