@@ -1,12 +1,13 @@
 //! Criterion benchmarks: CIGRE DCS3 blocked and controlled, the conductance matrix, and generated
-//! meshed grids of 200 buses. `cargo bench` runs them; medians are quoted in the README.
+//! overlay grids of 200 buses (see benches/scaling.rs for larger ones). `cargo bench` runs them; medians are quoted in the README.
 
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hvdcflow::network::conductance_matrix;
-use hvdcflow::synthetic::{insert_pfcs, meshed_grid, targets_from_blocked};
-use hvdcflow::{parse_case, Grid, Network, PfcOverride, Problem, SolveOptions, SolverKind};
+use hvdcflow::{
+    generate, parse_case, GenerateOptions, Grid, Network, PfcOverride, Problem, SolveOptions, SolverKind,
+};
 
 const DCS3: &str = include_str!("../data/cigre_dcs3.toml");
 
@@ -69,8 +70,9 @@ fn bench_dcs3(c: &mut Criterion) {
 
 fn bench_meshed(c: &mut Criterion) {
     let opts = SolveOptions::default();
-    let plain = meshed_grid(200, 42).expect("generated grid");
-    let with_pfcs = targets_from_blocked(&insert_pfcs(&plain, 4, 42).expect("pfcs"), 1.1).expect("targets");
+    // Realistic overlay grids (geographic neighbours), not the ring with random chords.
+    let plain = generate(&GenerateOptions::new(200, 42)).expect("generated grid");
+    let with_pfcs = generate(&GenerateOptions::new(200, 42).with_pfcs(4)).expect("generated grid");
     let net_plain = Network::from_grid(&plain);
     let net_pfcs = Network::from_grid(&with_pfcs);
     let mut g = c.benchmark_group("meshed_200");
