@@ -17,16 +17,20 @@ Case file (TOML; unknown keys are errors; give each power as _mw or _pu, not bot
 docs/case-format.md has every key, unit and default):
   [grid]    name, base_power_mw (MW, whole grid), base_voltage_kv (kV, across the current loop:
             pole to pole for bipolar/symmetric monopole), configuration = bipolar |
-            symmetric_monopole | asymmetric_monopole
+            symmetric_monopole | asymmetric_monopole, v_min_pu (0.9), v_max_pu (1.1)
   [[bus]]   id, type = slack (v_pu) | p (p_mw or p_pu, default 0) |
-            droop (v_set_pu, p_set_mw or p_set_pu, droop_pu: P = P_set - (V - V_set)/k)
+            droop (v_set_pu, p_set_mw or p_set_pu, droop_pu: P = P_set - (V - V_set)/k,
+            deadband_pu (0)), base_voltage_kv (the grid's), v_min_pu, v_max_pu, in_service
   [[line]]  id, from, to, one of r_ohm_per_km (Ohm/km per conductor and circuit, with length_km)
             | r_ohm (per conductor and circuit) | r_pu (loop, whole line, circuits = 1),
             circuits (1), rated_current_ka (per circuit), g_us_per_km (uS/km per conductor),
-            kind = cable | overhead
+            kind = cable | overhead, rating_mw, in_service
   [[pfc]]   id, input (shunt terminal), output (series terminal), mode = blocked | fixed (n_h)
-            | power (line, at = output, p_target_pu or p_target_mw), n_h (initial guess),
-            n_h_max (0.25)";
+            | power (line, at = output, p_target_pu or p_target_mw) | current (line, at,
+            i_target_ka), n_h (initial guess), n_h_max (0.25), n_h_min (-n_h_max), rating_mw,
+            in_service
+  [[dcdc]]  id, input, output, mode = fixed (ratio: V_out/V_in in kV) | power (p_mw or p_pu,
+            input -> output), ratio_min, ratio_max, rating_mw, in_service";
 
 /// The sign conventions.
 pub const SIGNS: &str = "\
@@ -35,7 +39,8 @@ Sign conventions:
   line p_from  power from the from bus into the line; p_to: from the to bus into the line;
                loss = p_from + p_to, received at to = -p_to; i_ka per circuit, from -> to
   pfc          V_out = (1 + n_H) * V_in; p: power through the device, output -> input;
-               converter_mw = |dV * I|; a power target is the power out of the line into `at`";
+               converter_mw = |dV * I|; a power target is the power out of the line into `at`
+  dcdc         V_out = ratio * V_in in kV; p_mw: power through the device, input -> output";
 
 /// Output conventions and exit statuses.
 pub const OUTPUT_AND_EXIT: &str = "\
@@ -45,10 +50,10 @@ Output (solve and validate):
                   exit 1 and 2: {\"error\", \"exit_status\"}; exit 3 adds iterations,
                   mismatch_history_pu, worst_equation and last_iterate
   --format csv    one plain CSV table (one header row): the buses, or the table chosen with
-                  --table buses|lines|pfcs|violations|summary; --table all gives the older
+                  --table buses|lines|pfcs|dcdcs|islands|violations|summary; --table all gives the older
                   sectioned CSV (blank-line separated tables, not one table)
   -o FILE         write that output to FILE instead of standard output (-: standard output)
-  --output-dir D  write buses.csv, lines.csv, pfcs.csv, violations.csv and summary.csv to D
+  --output-dir D  write buses, lines, pfcs, dcdcs, islands, violations and summary .csv to D
                   (standard output then stays empty unless --format or -o is given too)
   --quiet         no information lines on standard error; errors are still printed there
   CASE = -        read the case from standard input (at most 256 MiB)
@@ -57,7 +62,9 @@ Exit status:
   0  solved (validate: the case is valid; generate: the case was written)
   1  the case could not be read or is invalid (file, element, field and value are named)
   2  bad command-line usage (also a bad --pfc, generate's bad sizes, an unwritable -o/--output-dir)
-  3  the case is valid but the solve failed (no convergence, singular Jacobian, target out of reach)";
+  3  the case is valid but the solve failed (no convergence, singular Jacobian, a line too short
+     to resolve, a non-finite result; with --strict-limits a target beyond a converter's limits)
+  4  solved, but with --fail-on-violation a voltage, current or rating is beyond its limit";
 
 /// Examples of the other subcommands, shown by the top-level `--help` only.
 pub const OTHER_EXAMPLES: &str = "\
