@@ -708,9 +708,15 @@ pub(crate) fn solve_error(grid: &Grid, net: &Network, layout: &Layout, out: &Out
                 Divergence::Voltage { bus, value } => {
                     format!("voltage of bus \"{}\" became {value:e}", grid.buses()[bus.0].id)
                 }
-                Divergence::Ratio { pfc, value } => format!(
+                Divergence::Ratio { pfc, value } if pfc.0 < grid.pfcs().len() => format!(
                     "n_h of pfc \"{}\" became {value:e} (1 + n_h must be positive)",
                     grid.pfcs()[pfc.0].id
+                ),
+                // A DC/DC converter's unknown is 1 + n = ratio · V_base,in / V_base,out.
+                Divergence::Ratio { pfc, value } => format!(
+                    "the ratio of dcdc \"{}\" left the positive numbers (1 + n = {:e})",
+                    grid.dcdcs()[pfc.0 - grid.pfcs().len()].id,
+                    1.0 + value
                 ),
                 Divergence::NoDescent => {
                     "no step along the Newton direction (down to 1/4096 of it) reduces the mismatch"
