@@ -42,6 +42,7 @@ pub mod pfc;
 pub mod report;
 pub mod solver;
 pub mod synthetic;
+pub mod timeseries;
 pub mod units;
 pub mod write;
 
@@ -65,5 +66,6 @@ pub use report::{
 pub use solver::{
     Divergence, Outcome, Problem, SetPointError, SolveOptions, SolverKind, Termination, Workspace,
 };
+pub use timeseries::{Profile, ProfileError, StepResult, StepState, TimeSeriesOptions};
 pub use units::{Bases, Configuration};
 pub use write::to_toml;

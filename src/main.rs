@@ -140,6 +140,71 @@ enum Command {
         #[arg(short, long)]
         quiet: bool,
     },
+    /// Solve one power flow per row of a profile CSV (set-points and outages per step) and write
+    /// one CSV row per step.
+    #[command(after_help = TIMESERIES_HELP)]
+    Timeseries {
+        /// The case file (TOML), or - for standard input.
+        case: PathBuf,
+        /// The profile (CSV): a `step` column, then `<element id>.<field>` columns.
+        profile: PathBuf,
+        /// Output format (CSV only).
+        #[arg(long, value_enum)]
+        format: Option<TimeseriesFormat>,
+        /// Write the CSV to FILE instead of standard output (- for standard output).
+        #[arg(short = 'o', long = "output", value_name = "FILE")]
+        output: Option<PathBuf>,
+        /// Write timeseries.csv and summary.csv to DIR.
+        #[arg(long, value_name = "DIR")]
+        output_dir: Option<PathBuf>,
+        /// No progress bar and no information lines (errors are still printed).
+        #[arg(short, long)]
+        quiet: bool,
+        /// Solve only data rows A..B (0-based, B exclusive, clamped to the profile).
+        #[arg(long, value_name = "A..B", value_parser = step_range)]
+        steps: Option<std::ops::Range<usize>>,
+        /// Leave out the header row (to append a part with `cat`).
+        #[arg(long)]
+        no_header: bool,
+        /// Convergence tolerance on the largest power mismatch, pu (1e-14 to 1e-3).
+        #[arg(long, default_value = "1e-10", value_parser = tolerance)]
+        tolerance: f64,
+        /// Newton iteration limit per step (1 to 1000).
+        #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u16).range(1..=1000))]
+        max_iterations: u16,
+        /// Linear solver of the Newton steps: dense LU, sparse LU, or auto (dense for small grids).
+        #[arg(long, value_enum, default_value_t = SolverArg::Auto)]
+        solver: SolverArg,
+    },
+}
+
+/// The long help of `timeseries`.
+const TIMESERIES_HELP: &str = "\
+Profile (CSV): the first column is `step` (a label, copied unchanged); every other column is
+`<element id>.<field>`, overriding that case-file field for the step: bus p_mw|p_pu (P buses),
+p_set_mw|p_set_pu and v_set_pu (droop buses), v_pu (slack buses); pfc p_target_mw|p_target_pu
+(power mode) and n_h (fixed mode); in_service (0|1) of any bus, line, pfc or dcdc. An empty cell
+keeps the case value.
+
+Output (CSV, one row per step): step, converged, iterations, max_mismatch_pu, losses_mw, then
+<bus>.v_pu, <bus>.p_mw; <line>.p_from_mw, <line>.p_to_mw, <line>.loading_percent;
+<pfc>.n_h, <pfc>.p_mw, <pfc>.converter_mw, <pfc>.target_met; violations. A failed step has
+converged = false and empty state cells; the run goes on.
+
+Parts: every part writes the header unless --no-header, so parts concatenate with
+  hvdcflow timeseries C P --steps 0..4380 -o a.csv; hvdcflow timeseries C P --steps 4380..8760 --no-header >> a.csv
+or with `tail -n +2` on every part but the first.
+
+Exit status: 0 every step converged; 1 the case or the profile is invalid (the message names the
+line, the column and the value; nothing is solved); 2 bad usage; 3 some step failed (standard
+error names them).
+
+Example:
+  hvdcflow timeseries data/cigre_dcs3.toml data/cigre_dcs3_year.csv --output-dir results/";
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum TimeseriesFormat {
+    Csv,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -391,6 +456,42 @@ fn main() -> ExitCode {
                 Err(e) => sink.fail(&format!("generate: {e}"), USAGE),
             }
         }
+        Command::Timeseries {
+            case,
+            profile,
+            format: _,
+            output,
+            output_dir,
+            quiet,
+            steps,
+            no_header,
+            tolerance,
+            max_iterations,
+            solver,
+        } => {
+            let options = hvdcflow::TimeSeriesOptions {
+                solve: SolveOptions {
+                    tolerance_pu: tolerance,
+                    max_iterations: usize::from(max_iterations),
+                    solver: solver.into(),
+                },
+                steps,
+                ..hvdcflow::TimeSeriesOptions::default()
+            };
+            let sink = Sink {
+                output,
+                quiet,
+                json: false,
+            };
+            timeseries(
+                &case,
+                &profile,
+                output_dir.as_deref(),
+                !no_header,
+                &options,
+                &sink,
+            )
+        }
     }
 }
 
@@ -569,4 +670,108 @@ fn csv_quote(s: &str) -> String {
     } else {
         s.to_string()
     }
+}
+
+/// `--steps A..B`: two non-negative integers with A <= B.
+fn step_range(s: &str) -> Result<std::ops::Range<usize>, String> {
+    let shown = esc(s);
+    let (a, b) = s
+        .split_once("..")
+        .ok_or_else(|| format!("`{shown}` is not a range A..B of data rows"))?;
+    let (a, b) = match (a.trim().parse::<usize>(), b.trim().parse::<usize>()) {
+        (Ok(a), Ok(b)) => (a, b),
+        _ => return Err(format!("`{shown}` is not a range A..B of non-negative integers")),
+    };
+    if a > b {
+        return Err(format!("`{shown}`: the start is after the end"));
+    }
+    Ok(a..b)
+}
+
+/// `hvdcflow timeseries`: every step solved, one CSV row each; exit 3 when a step failed.
+fn timeseries(
+    case: &Path,
+    profile_path: &Path,
+    output_dir: Option<&Path>,
+    header: bool,
+    options: &hvdcflow::TimeSeriesOptions,
+    sink: &Sink,
+) -> ExitCode {
+    use hvdcflow::timeseries;
+    let grid = match read_case(case) {
+        Ok(g) => g,
+        Err(e) => return sink.fail(&e.to_string(), INVALID),
+    };
+    let loaded = if profile_path == Path::new("-") {
+        hvdcflow::Profile::read(std::io::stdin().lock(), STDIN_NAME, &grid)
+    } else {
+        hvdcflow::Profile::load(profile_path, &grid)
+    };
+    let profile = match loaded {
+        Ok(p) => p,
+        Err(e) => return sink.fail(&e.to_string(), INVALID),
+    };
+    let n = timeseries::step_range(&profile, options.steps.clone()).len();
+    let bar = if sink.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        // Drawn on standard error only when it is a terminal.
+        indicatif::ProgressBar::new(n as u64)
+    };
+    let results = match timeseries::run_with_progress(&grid, &profile, options, &|k| bar.inc(k as u64)) {
+        Ok(r) => r,
+        Err(e) => return sink.fail(&e.to_string(), INVALID),
+    };
+    bar.finish_and_clear();
+    let csv = timeseries::to_csv(&grid, &profile, &results, header);
+    if let Some(dir) = output_dir {
+        let summary = timeseries::summary_csv(&grid, &profile, &results);
+        let shown = esc(&dir.display().to_string());
+        let written = std::fs::create_dir_all(dir)
+            .and_then(|_| std::fs::write(dir.join("timeseries.csv"), &csv))
+            .and_then(|_| std::fs::write(dir.join("summary.csv"), &summary));
+        if let Err(e) = written {
+            report(&format!(
+                "error: --output-dir {shown}: cannot write: {}",
+                esc(&e.to_string())
+            ));
+            return ExitCode::from(USAGE);
+        }
+        sink.info(&format!("wrote timeseries.csv and summary.csv to {shown}"));
+    }
+    let failed: Vec<&timeseries::StepResult> = results.iter().filter(|r| !r.converged).collect();
+    let status = if failed.is_empty() { OK } else { SOLVE_FAILED };
+    if failed.is_empty() {
+        sink.info(&format!("{}: {} steps solved", case_name(case), results.len()));
+    } else {
+        let named: Vec<String> = failed
+            .iter()
+            .take(10)
+            .map(|r| {
+                let label = profile.labels().get(r.row).map(String::as_str).unwrap_or("");
+                let line = profile.lines().get(r.row).copied().unwrap_or(0);
+                format!(
+                    "{} (line {line}: {})",
+                    esc(label),
+                    esc(r.error.as_deref().unwrap_or("failed"))
+                )
+            })
+            .collect();
+        let more = if failed.len() > 10 {
+            format!("; and {} more", failed.len() - 10)
+        } else {
+            String::new()
+        };
+        report(&format!(
+            "error: {}: {} of {} steps failed: {}{more}",
+            case_name(case),
+            failed.len(),
+            results.len(),
+            named.join("; ")
+        ));
+    }
+    if output_dir.is_some() && sink.output.is_none() {
+        return ExitCode::from(status);
+    }
+    sink.emit(&csv, status)
 }
