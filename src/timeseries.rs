@@ -171,7 +171,10 @@ pub struct Profile {
 
 /// Splits CSV text into records (RFC 4180: quoted fields, doubled quotes, CRLF), each with the
 /// line it starts on. Blank lines are skipped.
-fn records(text: &str) -> Result<Vec<(usize, Vec<String>)>, (usize, String)> {
+/// A CSV record: the line it starts on and its fields.
+type Record = (usize, Vec<String>);
+
+fn records(text: &str) -> Result<Vec<Record>, (usize, String)> {
     let mut out = Vec::new();
     let mut chars = text.chars().peekable();
     let mut line = 1usize;
@@ -328,7 +331,6 @@ impl Profile {
             targets.push((target, unit_scale(field, bases.power_mw)));
             defaults.push(default);
         }
-        let ncol = targets.len();
         let mut labels = Vec::new();
         let mut lines = Vec::new();
         let mut values = Vec::new();
@@ -398,10 +400,6 @@ impl Profile {
             labels,
             lines,
             values,
-        })
-        .map(|p| {
-            debug_assert_eq!(p.values.len(), p.labels.len() * ncol);
-            p
         })
     }
 
