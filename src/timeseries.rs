@@ -1105,7 +1105,8 @@ pub fn to_csv(grid: &Grid, profile: &Profile, results: &[StepResult], header: bo
         out.push_str(&h.join(","));
         out.push('\n');
     }
-    let state_cells = cols.len() - 5;
+    // Every field after the mismatch: losses_mw and the state.
+    let state_cells = cols.len() - 4;
     for r in results {
         use std::fmt::Write;
         let label = profile.labels.get(r.row).map(String::as_str).unwrap_or("");

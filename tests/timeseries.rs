@@ -1,0 +1,463 @@
+//! `hvdcflow timeseries` and `hvdcflow::timeseries`: the profile contract (columns, errors before
+//! solving), failed steps, parallel = sequential, warm = cold, `--steps` parts, outages, and the
+//! shipped DCS3 year through the binary.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use hvdcflow::timeseries::{self, run, Profile, StepResult, TimeSeriesOptions};
+use hvdcflow::{parse_case, BusKind, Grid, PfcMode, SolveOptions};
+
+const DCS3: &str = include_str!("../data/cigre_dcs3.toml");
+const YEAR: &str = include_str!("../data/cigre_dcs3_year.csv");
+const CASE: &str = "data/cigre_dcs3.toml";
+
+fn dcs3() -> Grid {
+    parse_case(DCS3, "cigre_dcs3.toml").expect("shipped case")
+}
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_hvdcflow"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hvdcflow-ts-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir.join(name)
+}
+
+fn write(name: &str, text: &str) -> PathBuf {
+    let p = tmp(name);
+    std::fs::write(&p, text).expect("write profile");
+    p
+}
+
+fn ts(args: &[&str]) -> Output {
+    bin().arg("timeseries").args(args).output().expect("run hvdcflow")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8(o.stdout.clone()).expect("utf-8")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8(o.stderr.clone()).expect("utf-8")
+}
+
+/// The first `n` data rows of the shipped year, with its header.
+fn year_slice(n: usize) -> String {
+    YEAR.lines().take(n + 1).map(|l| format!("{l}\n")).collect()
+}
+
+/// Parses CSV output without quotes (ids of DCS3 need none) into rows of cells.
+fn cells(text: &str) -> Vec<Vec<String>> {
+    text.lines()
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+fn expected_columns(grid: &Grid) -> Vec<String> {
+    let mut h: Vec<String> = ["step", "converged", "iterations", "max_mismatch_pu", "losses_mw"]
+        .map(String::from)
+        .to_vec();
+    for b in grid.buses() {
+        h.push(format!("{}.v_pu", b.id));
+        h.push(format!("{}.p_mw", b.id));
+    }
+    for l in grid.lines() {
+        h.push(format!("{}.p_from_mw", l.id));
+        h.push(format!("{}.p_to_mw", l.id));
+        h.push(format!("{}.loading_percent", l.id));
+    }
+    for p in grid.pfcs() {
+        for f in ["n_h", "p_mw", "converter_mw", "target_met"] {
+            h.push(format!("{}.{f}", p.id));
+        }
+    }
+    h.push("violations".into());
+    h
+}
+
+#[test]
+fn columns_are_the_contracts_in_order() {
+    let grid = dcs3();
+    let p = write("cols.csv", &year_slice(3));
+    let o = ts(&[CASE, p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let rows = cells(&stdout(&o));
+    let expected = expected_columns(&grid);
+    assert_eq!(rows[0], expected);
+    assert_eq!(timeseries::columns(&grid), expected);
+    assert_eq!(rows.len(), 4);
+    for (k, r) in rows[1..].iter().enumerate() {
+        assert_eq!(r.len(), expected.len());
+        // The label is copied unchanged.
+        assert_eq!(r[0], YEAR.lines().nth(k + 1).unwrap().split(',').next().unwrap());
+        assert_eq!(r[1], "true");
+        assert_eq!(r.last().unwrap(), "0");
+    }
+    // --quiet: nothing on standard error.
+    assert!(o.stderr.is_empty(), "{}", stderr(&o));
+}
+
+#[test]
+fn a_failed_step_has_empty_cells_and_the_run_goes_on() {
+    let text = "step,Bb-B1.p_mw\nok0,-250\nabsurd,-1e5\nok2,-300\n";
+    let p = write("fail.csv", text);
+    let o = ts(&[CASE, p.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let rows = cells(&stdout(&o));
+    let n = expected_columns(&dcs3()).len();
+    assert_eq!(rows.len(), 4);
+    assert!(rows.iter().all(|r| r.len() == n));
+    assert_eq!(rows[1][1], "true");
+    assert_eq!(rows[3][1], "true");
+    let bad = &rows[2];
+    assert_eq!(bad[0], "absurd");
+    assert_eq!(bad[1], "false");
+    assert!(bad[5..].iter().all(String::is_empty), "{bad:?}");
+    assert!(bad[4].is_empty());
+    let err = stderr(&o);
+    assert!(err.contains("1 of 3 steps failed"), "{err}");
+    assert!(err.contains("absurd (line 3"), "{err}");
+    // The step after the failure is the cold solve of its own set-points.
+    let grid = dcs3();
+    let pf = with_bus_p(&grid, "Bb-B1", -300.0)
+        .solve(&SolveOptions::default())
+        .unwrap();
+    let v: f64 = rows[3][7].parse().unwrap();
+    assert!((v - pf.bus("Bb-B1").unwrap().v_pu).abs() < 1e-10);
+}
+
+fn with_bus_p(grid: &Grid, id: &str, p_mw: f64) -> Grid {
+    let (name, bases, mut buses, lines, pfcs, dcdcs) = grid.clone().into_all_parts();
+    for b in &mut buses {
+        if b.id == id {
+            b.kind = BusKind::P { p_mw };
+        }
+    }
+    Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).unwrap()
+}
+
+#[test]
+fn bad_profiles_are_exit_1_naming_line_column_and_value() {
+    let cases: &[(&str, &[&str])] = &[
+        (
+            "step,Bb-X.p_mw\n0,1\n",
+            &["line 1", "column \"Bb-X.p_mw\"", "Bb-X"],
+        ),
+        (
+            "step,Bb-B1.q_mw\n0,1\n",
+            &["line 1", "column \"Bb-B1.q_mw\"", "q_mw"],
+        ),
+        ("step,Bb-A1.p_mw\n0,1\n", &["line 1", "Bb-A1.p_mw", "slack"]),
+        ("step,SPDC-1.n_h\n0,0.01\n", &["line 1", "SPDC-1.n_h", "fixed"]),
+        (
+            "step,SPDC-1.i_target_ka\n0,0.1\n",
+            &["line 1", "not supported yet"],
+        ),
+        (
+            "step,Bb-B1.p_mw\n0,-250\n1,-250\n2,abc\n",
+            &["line 4", "column \"Bb-B1.p_mw\"", "value \"abc\""],
+        ),
+        (
+            "step,Bb-B1.p_mw,Bb-B1.p_pu\n0,-250,-0.5\n",
+            &["line 1", "Bb-B1.p_pu", "same quantity"],
+        ),
+        (
+            "step,A1-B1.in_service\n0,1\n1,2\n",
+            &["line 3", "A1-B1.in_service", "value \"2\"", "0 or 1"],
+        ),
+        (
+            "step,Bb-A1.v_pu\n0,1\n1,50\n",
+            &["line 3", "Bb-A1.v_pu", "value \"50\""],
+        ),
+        ("step,Bb-B1.p_mw\n0,-250\n1,-250,7\n", &["line 3", "3 cells"]),
+        ("time,Bb-B1.p_mw\n0,-250\n", &["line 1", "`step`"]),
+        ("step,Bb-B1.p_mw\n0,NaN\n", &["line 2", "value \"NaN\""]),
+    ];
+    let grid = dcs3();
+    for (k, (text, needles)) in cases.iter().enumerate() {
+        let p = write(&format!("bad{k}.csv"), text);
+        let o = ts(&[CASE, p.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(1), "{text}: {}", stderr(&o));
+        assert!(o.stdout.is_empty(), "{text}: nothing is solved or printed");
+        let err = stderr(&o);
+        assert_eq!(err.lines().count(), 1, "{err}");
+        for n in *needles {
+            assert!(err.contains(n), "{text}: `{n}` not in {err}");
+        }
+        // The library gives the same error, with its parts.
+        let e = Profile::parse(text, "p.csv", &grid).unwrap_err();
+        assert!(e.line.is_some(), "{e}");
+    }
+    let e = Profile::parse("step,Bb-B1.p_mw\n0,-250\n1,x\n", "p.csv", &grid).unwrap_err();
+    assert_eq!(
+        (e.line, e.column.as_deref(), e.value.as_deref()),
+        (Some(3), Some("Bb-B1.p_mw"), Some("x"))
+    );
+}
+
+fn assert_same(a: &[StepResult], b: &[StepResult], tol: f64) {
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(b) {
+        assert_eq!((x.row, x.converged), (y.row, y.converged));
+        let (Some(s), Some(t)) = (&x.state, &y.state) else {
+            assert!(x.state.is_none() && y.state.is_none());
+            continue;
+        };
+        let pairs = [
+            (&s.bus_v_pu, &t.bus_v_pu, 1.0),
+            (&s.pfc_n_h, &t.pfc_n_h, 1.0),
+            // Powers, MW: within ten times the state tolerance in pu (500 MW base); they are
+            // sums of terms the mismatch tolerance bounds.
+            (&s.bus_p_mw, &t.bus_p_mw, 5000.0),
+            (&s.line_p_from_mw, &t.line_p_from_mw, 5000.0),
+            (&s.line_p_to_mw, &t.line_p_to_mw, 5000.0),
+            (&s.pfc_p_mw, &t.pfc_p_mw, 5000.0),
+        ];
+        for (u, w, scale) in pairs {
+            for (p, q) in u.iter().zip(w.iter()) {
+                assert!((p - q).abs() <= tol * scale, "row {}: {p} vs {q}", x.row);
+            }
+        }
+        assert!((s.losses_mw - t.losses_mw).abs() <= tol * 5000.0);
+        assert_eq!(s.pfc_target_met, t.pfc_target_met);
+    }
+}
+
+#[test]
+fn parallel_equals_sequential_bitwise() {
+    let grid = dcs3();
+    let profile = Profile::parse(&year_slice(200), "year", &grid).unwrap();
+    for chunk_len in [16, 64, 256] {
+        let par = TimeSeriesOptions {
+            chunk_len,
+            ..TimeSeriesOptions::default()
+        };
+        let seq = TimeSeriesOptions {
+            parallel: false,
+            ..par.clone()
+        };
+        let a = run(&grid, &profile, &par).unwrap();
+        let b = run(&grid, &profile, &seq).unwrap();
+        assert_eq!(a.len(), 200);
+        assert!(a.iter().all(|s| s.converged));
+        assert_eq!(a, b, "chunk {chunk_len}: not bitwise equal");
+    }
+}
+
+#[test]
+fn warm_start_gives_the_cold_state_and_the_full_report() {
+    let grid = dcs3();
+    let profile = Profile::parse(&year_slice(200), "year", &grid).unwrap();
+    let warm = run(&grid, &profile, &TimeSeriesOptions::default()).unwrap();
+    let cold = run(
+        &grid,
+        &profile,
+        &TimeSeriesOptions {
+            warm_start: false,
+            ..TimeSeriesOptions::default()
+        },
+    )
+    .unwrap();
+    assert_same(&warm, &cold, 1e-10);
+    // Warm starts save iterations.
+    let it = |r: &[StepResult]| r.iter().map(|s| s.iterations).sum::<usize>();
+    assert!(it(&warm) < it(&cold), "{} vs {}", it(&warm), it(&cold));
+    // Every 25th step against the library's full report of the case with the step's set-points.
+    for r in (0..200).step_by(25) {
+        let row = profile.row(r).unwrap();
+        let mut g = with_bus_p(&grid, "Bb-C2", row[0] * 500.0);
+        g = with_bus_p(&g, "Bb-D1", row[1] * 500.0);
+        g = with_bus_p(&g, "Bb-B1", row[2] * 500.0);
+        g = with_bus_p(&g, "Bb-B2", row[3] * 500.0);
+        let (name, bases, buses, lines, mut pfcs, dcdcs) = g.into_all_parts();
+        pfcs[0].mode = PfcMode::Power {
+            p_target_mw: row[4] * 500.0,
+        };
+        let g = Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).unwrap();
+        let pf = g.solve(&SolveOptions::default()).unwrap();
+        let s = warm[r].state.as_ref().unwrap();
+        for (k, b) in pf.buses.iter().enumerate() {
+            assert!((s.bus_v_pu[k] - b.v_pu).abs() < 1e-10, "step {r} bus {}", b.id);
+            assert!((s.bus_p_mw[k] - b.p_mw).abs() < 1e-7, "step {r} bus {}", b.id);
+        }
+        for (k, l) in pf.lines.iter().enumerate() {
+            assert!(
+                (s.line_p_from_mw[k] - l.p_from_mw).abs() < 1e-7,
+                "step {r} line {}",
+                l.id
+            );
+            assert!((s.line_p_to_mw[k] - l.p_to_mw).abs() < 1e-7);
+            let (a, b) = (s.line_loading_percent[k].unwrap(), l.loading_percent.unwrap());
+            assert!((a - b).abs() < 1e-7);
+        }
+        let p = &pf.pfcs[0];
+        assert!((s.pfc_n_h[0] - p.n_h).abs() < 1e-10);
+        assert!((s.pfc_p_mw[0] - p.p_mw).abs() < 1e-7);
+        assert!((s.pfc_converter_mw[0] - p.converter_mw).abs() < 1e-7);
+        assert!((s.losses_mw - pf.losses_mw).abs() < 1e-7);
+        // The target is met: the line delivers it into Bb-B4s.
+        assert!((-pf.line("B1-B4s").unwrap().p_to_mw - row[4] * 500.0).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn steps_parts_concatenate_to_the_whole() {
+    let p = write("parts.csv", &year_slice(600));
+    let p = p.to_str().unwrap();
+    let whole = ts(&[CASE, p, "--quiet"]);
+    assert_eq!(whole.status.code(), Some(0));
+    let whole = stdout(&whole);
+    // Split at the chunk boundary (256): bitwise the same text, by cat with --no-header.
+    let a = ts(&[CASE, p, "--quiet", "--steps", "0..256"]);
+    let b = ts(&[CASE, p, "--quiet", "--steps", "256..512", "--no-header"]);
+    let c = ts(&[CASE, p, "--quiet", "--steps", "512..100000", "--no-header"]);
+    for o in [&a, &b, &c] {
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(o));
+    }
+    assert_eq!(format!("{}{}{}", stdout(&a), stdout(&b), stdout(&c)), whole);
+    // Split anywhere, every part with its header, joined by `tail -n +2`: the same rows, equal to
+    // the solver tolerance (the second part starts cold where the whole run was warm).
+    let d = stdout(&ts(&[CASE, p, "--quiet", "--steps", "0..100"]));
+    let e = stdout(&ts(&[CASE, p, "--quiet", "--steps", "100..600"]));
+    let mut joined = d.clone();
+    joined.extend(e.lines().skip(1).map(|l| format!("{l}\n")));
+    let (w, j) = (cells(&whole), cells(&joined));
+    assert_eq!(w.len(), 601);
+    assert_eq!(w.len(), j.len());
+    for (x, y) in w.iter().zip(&j) {
+        assert_eq!(x.len(), y.len());
+        assert_eq!(x[0..2], y[0..2]);
+        for (p, q) in x[4..].iter().zip(&y[4..]) {
+            match (p.parse::<f64>(), q.parse::<f64>()) {
+                (Ok(p), Ok(q)) => assert!((p - q).abs() < 1e-7, "{p} vs {q}"),
+                _ => assert_eq!(p, q),
+            }
+        }
+    }
+    // A bad range is a usage error.
+    let o = ts(&[CASE, p, "--steps", "5..2"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = ts(&[CASE, p, "--steps", "x"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn outages_rebuild_the_problem_and_an_invalid_one_fails_its_step() {
+    let grid = dcs3();
+    let text = "step,A1-B1.in_service,Bb-A1.in_service,Bb-A1.v_pu\n\
+                0,1,1,1.0\n1,0,1,1.0\n2,1,1,1.01\n3,1,0,1.0\n4,0,1,0.99\n";
+    let profile = Profile::parse(text, "out.csv", &grid).unwrap();
+    let r = run(&grid, &profile, &TimeSeriesOptions::default()).unwrap();
+    assert_eq!(
+        r.iter().map(|s| s.converged).collect::<Vec<_>>(),
+        [true, true, true, false, true]
+    );
+    // A1-B1 out: no flow, and the state is that of the case with the line out.
+    let s1 = r[1].state.as_ref().unwrap();
+    let k = grid.line_index("A1-B1").unwrap();
+    assert_eq!((s1.line_p_from_mw[k], s1.line_p_to_mw[k]), (0.0, 0.0));
+    let (name, bases, buses, mut lines, pfcs, dcdcs) = grid.clone().into_all_parts();
+    lines[k].in_service = false;
+    let out = Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).unwrap();
+    let pf = out.solve(&SolveOptions::default()).unwrap();
+    for (i, b) in pf.buses.iter().enumerate() {
+        assert!((s1.bus_v_pu[i] - b.v_pu).abs() < 1e-10);
+    }
+    // The slack's voltage follows v_pu, also on the rebuilt problem.
+    assert_eq!(r[2].state.as_ref().unwrap().bus_v_pu[0], 1.01);
+    assert_eq!(r[4].state.as_ref().unwrap().bus_v_pu[0], 0.99);
+    // Without the slack the case is invalid: that step fails with the reason, the others run.
+    assert!(
+        r[3].error.as_deref().unwrap().contains("invalid"),
+        "{:?}",
+        r[3].error
+    );
+}
+
+#[test]
+fn output_dir_writes_timeseries_and_summary() {
+    let p = write("dir.csv", "step,Bb-B1.p_mw\n0,-250\n1,-1e5\n");
+    let dir = tmp("out");
+    let o = ts(&[CASE, p.to_str().unwrap(), "--output-dir", dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(3));
+    assert!(
+        o.stdout.is_empty(),
+        "--output-dir alone leaves standard output empty"
+    );
+    let t = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    assert_eq!(t.lines().count(), 3);
+    let s = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
+    let rows = cells(&s);
+    assert_eq!(
+        rows[0][..5],
+        ["case", "profile", "steps", "converged_steps", "failed_steps"]
+    );
+    assert_eq!(rows[1][2..5], ["2", "1", "1"]);
+    assert_eq!(rows[1].last().unwrap(), "1");
+    // -o FILE as well.
+    let f = tmp("o.csv");
+    let o = ts(&[CASE, p.to_str().unwrap(), "-o", f.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(3));
+    assert_eq!(std::fs::read_to_string(&f).unwrap(), t);
+}
+
+#[test]
+fn the_shipped_year_runs_through_the_binary() {
+    assert_eq!(YEAR.lines().count(), 8761, "8,760 hourly rows and a header");
+    let started = std::time::Instant::now();
+    let o = ts(&[CASE, "data/cigre_dcs3_year.csv", "--quiet"]);
+    let took = started.elapsed();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let rows = cells(&stdout(&o));
+    assert_eq!(rows.len(), 8761);
+    let h = &rows[0];
+    let loading: Vec<usize> = (0..h.len())
+        .filter(|&k| h[k].ends_with(".loading_percent"))
+        .collect();
+    let mut max_loading = 0.0f64;
+    for r in &rows[1..] {
+        assert_eq!(r[1], "true");
+        assert_eq!(r[h.len() - 2], "true", "SPDC-1 meets its target");
+        for &k in &loading {
+            max_loading = max_loading.max(r[k].parse().unwrap());
+        }
+    }
+    assert!(
+        max_loading < 100.0,
+        "every line within its rating: {max_loading} %"
+    );
+    assert!(took.as_secs_f64() < 30.0, "{took:?}");
+}
+
+#[test]
+fn profile_on_standard_input_and_a_mismatched_grid() {
+    let mut child = bin()
+        .args(["timeseries", CASE, "-", "--quiet"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        use std::io::Write;
+        let mut stdin = child.stdin.take().unwrap();
+        stdin.write_all(b"step,Bb-C2.p_pu\n\"a,b\",0.5\n").unwrap();
+    }
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    assert!(stdout(&o).lines().nth(1).unwrap().starts_with("\"a,b\",true,"));
+    // A profile parsed against another grid is refused, not solved.
+    let other = hvdcflow::GridBuilder::new("two", 500.0, 800.0, hvdcflow::Configuration::Bipolar)
+        .slack("S", 1.0)
+        .p_bus("A", -100.0)
+        .line_per_km("S-A", "S", "A", 0.0114, 100.0, 1)
+        .build()
+        .unwrap();
+    let profile = Profile::parse("step,A.p_mw\n0,-50\n", "p", &other).unwrap();
+    assert!(run(&dcs3(), &profile, &TimeSeriesOptions::default()).is_err());
+    assert!(Path::new(env!("CARGO_BIN_EXE_hvdcflow")).exists());
+}
