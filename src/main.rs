@@ -503,6 +503,7 @@ fn main() -> ExitCode {
                     tolerance_pu: tolerance,
                     max_iterations: usize::from(max_iterations),
                     solver: solver.into(),
+                    ..SolveOptions::default()
                 },
                 steps,
                 ..hvdcflow::TimeSeriesOptions::default()

@@ -305,7 +305,10 @@ impl PowerFlow {
     /// [`crate::Workspace`] themselves (time series, sweeps); limits are not held here.
     pub fn from_problem(grid: &Grid, problem: &Problem, out: &Outcome) -> Result<PowerFlow, SolveError> {
         let (net, layout) = (problem.network(), problem.layout());
-        if net.n_bus() != grid.buses().len() || net.lines.len() != grid.lines().len() || out.v_pu.len() != net.n_bus() {
+        if net.n_bus() != grid.buses().len()
+            || net.lines.len() != grid.lines().len()
+            || out.v_pu.len() != net.n_bus()
+        {
             return Err(SolveError::NonFiniteResult {
                 element: "the problem (not built from this grid)".to_string(),
                 quantity: "v_pu",

@@ -13,6 +13,7 @@
 //! | droop bus | `p_set_mw` or `p_set_pu`, `v_set_pu` |
 //! | slack bus | `v_pu` |
 //! | PFC in power mode | `p_target_mw` or `p_target_pu` |
+//! | PFC in current mode | `i_target_ka` (per circuit, into the controlled line's `at` end) |
 //! | PFC in fixed mode | `n_h` |
 //! | any bus, line, PFC or DC/DC converter | `in_service` (`0` or `1`) |
 //!
@@ -20,7 +21,6 @@
 //! element's type does not have, a column given twice (also in both unit forms), a value that does
 //! not parse or is outside the case file's bounds, a row with the wrong number of cells — is found
 //! by [`Profile::parse`] before anything is solved and names the line, the column and the value.
-//! `i_target_ka` (a PFC current target) is recognised but reported as not supported yet.
 //!
 //! # The run
 //!
@@ -32,6 +32,11 @@
 //! [`Problem::set_pfc_target`], [`Problem::set_pfc_ratio`]), so the factorization's symbolic
 //! analysis is reused. Because the chunk boundaries do not depend on the number of threads, the
 //! parallel result is bitwise the sequential one.
+//!
+//! A step whose PFC (or DC/DC) target lies beyond the device's limits is solved again by
+//! [`crate::solve`], which holds the device at the binding limit and reports `target_met = false`
+//! (with [`SolveOptions::strict_limits`] the step fails instead). `violations` counts the limit
+//! violations as the full report lists them.
 //!
 //! ```
 //! use hvdcflow::timeseries::{run, Profile, TimeSeriesOptions};
@@ -150,6 +155,8 @@ pub enum Target {
     DroopV(usize),
     /// A power-mode PFC's target, pu.
     PfcTarget(usize),
+    /// A current-mode PFC's target, pu of the controlled line's current base (all circuits).
+    PfcCurrent(usize),
     /// A fixed-mode PFC's ratio.
     PfcRatio(usize),
     /// An element in service (1) or out (0).
@@ -309,7 +316,6 @@ impl Profile {
                 "the first column must be `step`".into(),
             ));
         }
-        let bases = grid.bases();
         let mut targets = Vec::new();
         let mut defaults = Vec::new();
         let mut seen: BTreeMap<String, String> = BTreeMap::new();
@@ -319,7 +325,7 @@ impl Profile {
             let Some((id, field)) = h.rsplit_once('.') else {
                 return Err(bad("a column must be named `<element id>.<field>`".into()));
             };
-            let (target, default) = resolve(grid, id, field).map_err(bad)?;
+            let (target, default, scale) = resolve(grid, id, field).map_err(bad)?;
             // One column per quantity: `p_mw` and `p_pu` of one bus are the same quantity.
             let key = format!("{target:?}");
             if let Some(prev) = seen.insert(key, h.to_string()) {
@@ -328,7 +334,7 @@ impl Profile {
                     esc(&prev)
                 )));
             }
-            targets.push((target, unit_scale(field, bases.power_mw)));
+            targets.push((target, scale));
             defaults.push(default);
         }
         let mut labels = Vec::new();
@@ -360,9 +366,9 @@ impl Profile {
                 }
                 let v = x * scale;
                 match target {
-                    Target::BusP(_) | Target::DroopP(_) | Target::PfcTarget(_) => {
+                    Target::BusP(_) | Target::DroopP(_) | Target::PfcTarget(_) | Target::PfcCurrent(_) => {
                         if v.abs() > MAX_P_PU || !v.is_finite() {
-                            return Err(bad("a power beyond 1e6 pu in magnitude"));
+                            return Err(bad("beyond 1e6 pu in magnitude"));
                         }
                     }
                     Target::SlackV(_) | Target::DroopV(_) => {
@@ -464,8 +470,38 @@ fn unit_scale(field: &str, base_power_mw: f64) -> f64 {
     }
 }
 
-/// Resolves `<id>.<field>` against the grid: what it sets and the case value (stored unit).
-fn resolve(grid: &Grid, id: &str, field: &str) -> Result<(Target, f64), String> {
+/// Resolves `<id>.<field>` against the grid: what it sets, the case value (stored unit) and the
+/// factor from the column's unit to the stored one.
+fn resolve(grid: &Grid, id: &str, field: &str) -> Result<(Target, f64, f64), String> {
+    let b = grid.bases();
+    let scale = unit_scale(field, b.power_mw);
+    resolve_target(grid, id, field).map(|(t, v)| match t {
+        // kA per circuit → pu of the line's current base, all circuits (as `network.rs`).
+        Target::PfcCurrent(e) => {
+            let k = current_scale(grid, e);
+            (t, v * k, k)
+        }
+        _ => (t, v, scale),
+    })
+}
+
+/// kA per circuit of PFC `e`'s controlled line → pu of its current base, all circuits.
+fn current_scale(grid: &Grid, e: usize) -> f64 {
+    let line = grid.pfcs()[e]
+        .control
+        .as_ref()
+        .and_then(|c| grid.line_index(&c.line));
+    match line {
+        Some(l) => {
+            let line = &grid.lines()[l];
+            let from = grid.bus_index(&line.from).unwrap_or(0);
+            f64::from(line.circuits) * grid.bus_base_kv(from) / grid.bases().power_mw
+        }
+        None => f64::NAN,
+    }
+}
+
+fn resolve_target(grid: &Grid, id: &str, field: &str) -> Result<(Target, f64), String> {
     let b = grid.bases();
     let bus = grid.bus_index(id);
     let pfc = grid.pfc_index(id);
@@ -536,9 +572,14 @@ fn resolve(grid: &Grid, id: &str, field: &str) -> Result<(Target, f64), String> 
                 esc(id),
                 m.keyword()
             )),
-            ("i_target_ka", _) => Err("`i_target_ka` (current control) is not supported yet".into()),
+            ("i_target_ka", PfcMode::Current { i_target_ka }) => Ok((Target::PfcCurrent(k), i_target_ka)),
+            ("i_target_ka", m) => Err(format!(
+                "`i_target_ka` applies to a pfc in current mode; pfc \"{}\" is {}",
+                esc(id),
+                m.keyword()
+            )),
             _ => Err(format!(
-                "unknown pfc field `{}` (p_target_mw, p_target_pu, n_h, in_service)",
+                "unknown pfc field `{}` (p_target_mw, p_target_pu, i_target_ka, n_h, in_service)",
                 esc(field)
             )),
         };
@@ -603,7 +644,9 @@ pub struct StepState {
     pub pfc_converter_mw: Vec<f64>,
     /// Whether a power-mode PFC met its target (`None` for blocked, fixed or out of service).
     pub pfc_target_met: Vec<Option<bool>>,
-    /// Limit violations (0 until limits are checked).
+    /// Limit violations, counted as the full report lists them: bus voltages outside their
+    /// limits, line currents and powers beyond their ratings, PFC converter and DC/DC powers beyond
+    /// theirs.
     pub violations: usize,
 }
 
@@ -730,7 +773,7 @@ pub fn run_with_progress(
     for (c, t) in profile.targets.iter().enumerate() {
         let bus = match *t {
             Target::BusP(k) | Target::SlackV(k) | Target::DroopP(k) | Target::DroopV(k) => k,
-            Target::PfcTarget(e) | Target::PfcRatio(e) => {
+            Target::PfcTarget(e) | Target::PfcCurrent(e) | Target::PfcRatio(e) => {
                 pfc_cols.push((e, c));
                 continue;
             }
@@ -907,7 +950,9 @@ fn solve_step(plan: &Plan<'_>, slots: &mut [Option<Slot>], r: usize) -> StepResu
     }
     for &(e, c) in &plan.pfc_cols {
         let result = match slot.problem.network().pfcs.get(e).map(|p| p.control) {
-            Some(PuPfcControl::Power { .. }) => slot.problem.set_pfc_target(PfcIx(e), val(c)),
+            Some(PuPfcControl::Power { .. } | PuPfcControl::Current { .. }) => {
+                slot.problem.set_pfc_target(PfcIx(e), val(c))
+            }
             Some(PuPfcControl::Fixed { .. }) => slot.problem.set_pfc_ratio(PfcIx(e), val(c)),
             _ => Ok(()), // out of service (or at a bus out of service): nothing to set
         };
@@ -932,6 +977,13 @@ fn solve_step(plan: &Plan<'_>, slots: &mut [Option<Slot>], r: usize) -> StepResu
     let out = ws.outcome();
     if !converged {
         *last = None;
+        // A target beyond a PFC's or DC/DC converter's limits: the full solve holds it at the
+        // binding limit (unless strict limits are asked for), as `hvdcflow solve` does.
+        if matches!(out.termination, Termination::TargetOutOfReach { .. }) && !opts.strict_limits {
+            if let Some(held) = solve_held(plan, built, row, r) {
+                return held;
+            }
+        }
         return failed(r, Some(out), describe(&built.grid, out));
     }
     match last {
@@ -954,6 +1006,74 @@ fn solve_step(plan: &Plan<'_>, slots: &mut [Option<Slot>], r: usize) -> StepResu
         state: Some(state),
         error: None,
     }
+}
+
+/// The step's grid (its outages and set-points) solved by [`crate::solve`], which holds targets
+/// beyond a limit at the limit; `None` when that fails too.
+fn solve_held(plan: &Plan<'_>, built: &Built, row: &[f64], r: usize) -> Option<StepResult> {
+    let grid = &built.grid;
+    let base = grid.bases();
+    let (name, bases, mut buses, lines, mut pfcs, dcdcs) = grid.clone().into_all_parts();
+    for (c, t) in plan.profile.targets.iter().enumerate() {
+        let x = *row.get(c)?;
+        match *t {
+            Target::BusP(k) => {
+                if let BusKind::P { p_mw } = &mut buses[k].kind {
+                    *p_mw = base.p_to_mw(x);
+                }
+            }
+            Target::SlackV(k) => {
+                if let BusKind::Slack { v_pu } = &mut buses[k].kind {
+                    *v_pu = x;
+                }
+            }
+            Target::DroopP(k) => {
+                if let BusKind::Droop { p_set_mw, .. } = &mut buses[k].kind {
+                    *p_set_mw = base.p_to_mw(x);
+                }
+            }
+            Target::DroopV(k) => {
+                if let BusKind::Droop { v_set_pu, .. } = &mut buses[k].kind {
+                    *v_set_pu = x;
+                }
+            }
+            Target::PfcTarget(e) => {
+                if let PfcMode::Power { p_target_mw } = &mut pfcs[e].mode {
+                    *p_target_mw = base.p_to_mw(x);
+                }
+            }
+            Target::PfcCurrent(e) => {
+                if let PfcMode::Current { i_target_ka } = &mut pfcs[e].mode {
+                    *i_target_ka = x / current_scale(grid, e);
+                }
+            }
+            Target::PfcRatio(e) => pfcs[e].n_h = x,
+            Target::InService(_) => {}
+        }
+    }
+    let g = Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).ok()?;
+    let pf = crate::solve(&g, &plan.options.solve).ok()?;
+    let state = StepState {
+        losses_mw: pf.losses_mw,
+        bus_v_pu: pf.buses.iter().map(|b| b.v_pu).collect(),
+        bus_p_mw: pf.buses.iter().map(|b| b.p_mw).collect(),
+        line_p_from_mw: pf.lines.iter().map(|l| l.p_from_mw).collect(),
+        line_p_to_mw: pf.lines.iter().map(|l| l.p_to_mw).collect(),
+        line_loading_percent: pf.lines.iter().map(|l| l.loading_percent).collect(),
+        pfc_n_h: pf.pfcs.iter().map(|p| p.n_h).collect(),
+        pfc_p_mw: pf.pfcs.iter().map(|p| p.p_mw).collect(),
+        pfc_converter_mw: pf.pfcs.iter().map(|p| p.converter_mw).collect(),
+        pfc_target_met: pf.pfcs.iter().map(|p| p.target_met).collect(),
+        violations: pf.violations.len(),
+    };
+    Some(StepResult {
+        row: r,
+        converged: true,
+        iterations: pf.iterations,
+        max_mismatch_pu: pf.max_mismatch_pu,
+        state: Some(state),
+        error: None,
+    })
 }
 
 fn non_finite(s: &StepState) -> Option<&'static str> {
@@ -1004,6 +1124,12 @@ fn step_state(grid: &Grid, problem: &Problem, out: &Outcome) -> StepState {
             through[t.parent.0] += through[c.0];
         }
     }
+    // Limit violations, as the full report counts them (`report.rs`).
+    let mut violations = 0usize;
+    for (k, _) in grid.buses().iter().enumerate().filter(|(_, bus)| bus.in_service) {
+        let (lo, hi) = grid.bus_voltage_limits(k);
+        violations += usize::from(v[k] < lo || v[k] > hi);
+    }
     let mut losses_pu = 0.0;
     let nl = net.lines.len();
     let (mut pf_mw, mut pt_mw, mut loading) = (
@@ -1017,8 +1143,13 @@ fn step_state(grid: &Grid, problem: &Problem, out: &Outcome) -> StepState {
         losses_pu += pf + pt;
         let i_base_ka = b.power_mw / net.v_base_kv[l.from.0];
         let i_ka = (vf - vt) * l.g_series_pu / f64::from(l.circuits) * i_base_ka;
-        pf_mw.push(b.p_to_mw(pf));
-        pt_mw.push(b.p_to_mw(pt));
+        let (pf, pt) = (b.p_to_mw(pf), b.p_to_mw(pt));
+        if grid.line_active(line) {
+            violations += usize::from(line.rated_current_ka.is_some_and(|r| i_ka.abs() > r));
+            violations += usize::from(line.rating_mw.is_some_and(|r| pf.abs().max(pt.abs()) > r));
+        }
+        pf_mw.push(pf);
+        pt_mw.push(pt);
         loading.push(line.rated_current_ka.map(|r| i_ka.abs() / r * 100.0));
     }
     let np = grid.pfcs().len();
@@ -1028,23 +1159,35 @@ fn step_state(grid: &Grid, problem: &Problem, out: &Outcome) -> StepState {
         Vec::with_capacity(np),
         Vec::with_capacity(np),
     );
-    for (e, p) in net.pfcs.iter().enumerate().take(np) {
-        let n_e = out.n_h.get(e).copied().unwrap_or(f64::NAN);
-        let far = layout.far_terminal(net, PfcIx(e));
-        let p_in_to_out = if p.control == PuPfcControl::Out {
+    // Device power input → output: what the side away from the group root draws.
+    let p_in_to_out = |e: usize| {
+        let p = &net.pfcs[e];
+        if p.control == PuPfcControl::Out {
             0.0
-        } else if far == p.output {
+        } else if layout.far_terminal(net, PfcIx(e)) == p.output {
             through[p.output.0]
         } else {
             -through[p.input.0]
-        };
+        }
+    };
+    for (e, pfc) in grid.pfcs().iter().enumerate() {
+        let n_e = out.n_h.get(e).copied().unwrap_or(f64::NAN);
+        let p_io = p_in_to_out(e);
+        let converter_mw = b.p_to_mw((n_e / (1.0 + n_e) * p_io).abs());
+        if grid.pfc_active(pfc) {
+            violations += usize::from(pfc.rating_mw.is_some_and(|r| converter_mw > r * (1.0 + 1e-6)));
+        }
         nh.push(n_e);
-        pp.push(b.p_to_mw(-p_in_to_out));
-        conv.push(b.p_to_mw((n_e / (1.0 + n_e) * p_in_to_out).abs()));
-        met.push(match p.control {
-            PuPfcControl::Power { .. } => Some(true),
-            _ => None,
-        });
+        pp.push(b.p_to_mw(-p_io));
+        conv.push(converter_mw);
+        // This path solved every target (one beyond a limit is held by `solve_held`).
+        met.push(pfc.mode.is_controlling().then_some(true));
+    }
+    for (k, d) in grid.dcdcs().iter().enumerate() {
+        if grid.dcdc_active(d) {
+            let p_mw = b.p_to_mw(p_in_to_out(net.n_pfc + k));
+            violations += usize::from(d.rating_mw.is_some_and(|r| p_mw.abs() > r));
+        }
     }
     StepState {
         losses_mw: b.p_to_mw(losses_pu),
@@ -1057,7 +1200,7 @@ fn step_state(grid: &Grid, problem: &Problem, out: &Outcome) -> StepState {
         pfc_p_mw: pp,
         pfc_converter_mw: conv,
         pfc_target_met: met,
-        violations: 0,
+        violations,
     }
 }
 

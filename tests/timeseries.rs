@@ -156,7 +156,7 @@ fn bad_profiles_are_exit_1_naming_line_column_and_value() {
         ("step,SPDC-1.n_h\n0,0.01\n", &["line 1", "SPDC-1.n_h", "fixed"]),
         (
             "step,SPDC-1.i_target_ka\n0,0.1\n",
-            &["line 1", "not supported yet"],
+            &["line 1", "current mode", "is power"],
         ),
         (
             "step,Bb-B1.p_mw\n0,-250\n1,-250\n2,abc\n",
@@ -300,6 +300,8 @@ fn warm_start_gives_the_cold_state_and_the_full_report() {
         assert!((s.pfc_p_mw[0] - p.p_mw).abs() < 1e-7);
         assert!((s.pfc_converter_mw[0] - p.converter_mw).abs() < 1e-7);
         assert!((s.losses_mw - pf.losses_mw).abs() < 1e-7);
+        assert_eq!(s.pfc_target_met[0], p.target_met);
+        assert_eq!(s.violations, pf.violations.len());
         // The target is met: the line delivers it into Bb-B4s.
         assert!((-pf.line("B1-B4s").unwrap().p_to_mw - row[4] * 500.0).abs() < 1e-6);
     }
@@ -460,4 +462,90 @@ fn profile_on_standard_input_and_a_mismatched_grid() {
     let profile = Profile::parse("step,A.p_mw\n0,-50\n", "p", &other).unwrap();
     assert!(run(&dcs3(), &profile, &TimeSeriesOptions::default()).is_err());
     assert!(Path::new(env!("CARGO_BIN_EXE_hvdcflow")).exists());
+}
+
+fn with_pfc_mode(grid: &Grid, mode: PfcMode) -> Grid {
+    let (name, bases, buses, lines, mut pfcs, dcdcs) = grid.clone().into_all_parts();
+    pfcs[0].mode = mode;
+    Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).unwrap()
+}
+
+#[test]
+fn a_target_beyond_the_limit_is_held_and_reported_not_met() {
+    // SPDC-1 with |n_H| <= 0.003: 0.5 pu needs -0.00197, 1.5 pu needs more.
+    let (name, bases, buses, lines, mut pfcs, dcdcs) = dcs3().into_all_parts();
+    pfcs[0].n_h_max = 0.003;
+    let grid = Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).unwrap();
+    let case = write("lim.toml", &hvdcflow::to_toml(&grid));
+    let text = "step,SPDC-1.p_target_pu\n0,0.5\n1,1.5\n2,0.45\n";
+    let profile = Profile::parse(text, "lim.csv", &grid).unwrap();
+    let r = run(&grid, &profile, &TimeSeriesOptions::default()).unwrap();
+    assert!(r.iter().all(|s| s.converged), "{:?}", r[1].error);
+    let met: Vec<Option<bool>> = r
+        .iter()
+        .map(|s| s.state.as_ref().unwrap().pfc_target_met[0])
+        .collect();
+    assert_eq!(met, [Some(true), Some(false), Some(true)]);
+    // The held step is the library's solve of that target.
+    let g = with_pfc_mode(&grid, PfcMode::Power { p_target_mw: 750.0 });
+    let pf = g.solve(&SolveOptions::default()).unwrap();
+    let s = r[1].state.as_ref().unwrap();
+    assert_eq!(s.pfc_n_h[0], pf.pfcs[0].n_h);
+    assert_eq!(s.pfc_n_h[0].abs(), 0.003, "held at the limit");
+    assert_eq!(s.violations, pf.violations.len());
+    // With strict limits the step fails instead, and the run goes on.
+    let strict = TimeSeriesOptions {
+        solve: SolveOptions {
+            strict_limits: true,
+            ..SolveOptions::default()
+        },
+        ..TimeSeriesOptions::default()
+    };
+    let r = run(&grid, &profile, &strict).unwrap();
+    assert_eq!(
+        r.iter().map(|s| s.converged).collect::<Vec<_>>(),
+        [true, false, true]
+    );
+    assert!(r[1].error.as_deref().unwrap().contains("out of reach"));
+    // Through the binary: target_met is false in the CSV, exit 0.
+    let p = write("lim.csv", text);
+    let o = ts(&[case.to_str().unwrap(), p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let rows = cells(&stdout(&o));
+    let n = rows[0].len();
+    assert_eq!(rows[2][n - 2], "false");
+    assert_eq!(rows[1][n - 2], "true");
+}
+
+#[test]
+fn violations_are_counted_as_the_report_lists_them() {
+    let grid = dcs3();
+    // A slack at 1.099 pu puts the offshore buses above the default 1.1 pu limit.
+    let text = "step,Bb-A1.v_pu\n0,1.0\n1,1.099\n";
+    let profile = Profile::parse(text, "v.csv", &grid).unwrap();
+    let r = run(&grid, &profile, &TimeSeriesOptions::default()).unwrap();
+    let (name, bases, mut buses, lines, pfcs, dcdcs) = grid.clone().into_all_parts();
+    buses[0].kind = BusKind::Slack { v_pu: 1.099 };
+    let g = Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).unwrap();
+    let pf = g.solve(&SolveOptions::default()).unwrap();
+    assert!(!pf.violations.is_empty());
+    assert_eq!(r[0].state.as_ref().unwrap().violations, 0);
+    assert_eq!(r[1].state.as_ref().unwrap().violations, pf.violations.len());
+}
+
+#[test]
+fn current_mode_targets_follow_i_target_ka() {
+    let grid = with_pfc_mode(&dcs3(), PfcMode::Current { i_target_ka: 0.3 });
+    let text = "step,SPDC-1.i_target_ka\n0,0.3\n1,0.25\n2,\n";
+    let profile = Profile::parse(text, "i.csv", &grid).unwrap();
+    let r = run(&grid, &profile, &TimeSeriesOptions::default()).unwrap();
+    for (k, i_ka) in [(0, 0.3), (1, 0.25), (2, 0.3)] {
+        let pf = with_pfc_mode(&grid, PfcMode::Current { i_target_ka: i_ka })
+            .solve(&SolveOptions::default())
+            .unwrap();
+        let s = r[k].state.as_ref().unwrap();
+        assert!((s.pfc_n_h[0] - pf.pfcs[0].n_h).abs() < 1e-10, "step {k}");
+        assert!((pf.pfcs[0].i_line_ka.unwrap() - i_ka).abs() < 1e-8);
+        assert_eq!(s.pfc_target_met[0], Some(true));
+    }
 }
