@@ -725,6 +725,17 @@ struct Slot {
     problem: Problem,
     ws: Workspace,
     last: Option<Vec<f64>>,
+    scratch: Scratch,
+}
+
+/// Buffers of [`step_state`], reused across the steps of a chunk.
+#[derive(Default)]
+struct Scratch {
+    cur: Vec<f64>,
+    size: Vec<f64>,
+    p_calc: Vec<f64>,
+    p_ext: Vec<f64>,
+    through: Vec<f64>,
 }
 
 /// How bus set-points are rebuilt each step from the profile's columns.
@@ -913,6 +924,7 @@ fn solve_step(plan: &Plan<'_>, slots: &mut [Option<Slot>], r: usize) -> StepResu
             problem,
             ws,
             last: None,
+            scratch: Scratch::default(),
         }
     });
     let row = plan.profile.row(r).unwrap_or(&[]);
@@ -964,7 +976,12 @@ fn solve_step(plan: &Plan<'_>, slots: &mut [Option<Slot>], r: usize) -> StepResu
             );
         }
     }
-    let Slot { problem, ws, last } = slot;
+    let Slot {
+        problem,
+        ws,
+        last,
+        scratch,
+    } = slot;
     let mut converged = false;
     if plan.options.warm_start {
         if let Some(x0) = last.as_deref() {
@@ -993,7 +1010,7 @@ fn solve_step(plan: &Plan<'_>, slots: &mut [Option<Slot>], r: usize) -> StepResu
         }
         None => *last = Some(out.x.clone()),
     }
-    let state = step_state(&built.grid, problem, out);
+    let state = step_state(&built.grid, problem, out, scratch);
     if let Some(bad) = non_finite(&state) {
         *last = None;
         return failed(r, Some(out), format!("a result is not finite ({bad})"));
@@ -1096,16 +1113,28 @@ fn non_finite(s: &StepState) -> Option<&'static str> {
 
 /// The state of a converged outcome, as the full report computes it (`report.rs`), restricted to
 /// the columns of the time series.
-fn step_state(grid: &Grid, problem: &Problem, out: &Outcome) -> StepState {
+fn step_state(grid: &Grid, problem: &Problem, out: &Outcome, scratch: &mut Scratch) -> StepState {
     let net = problem.network();
     let layout = problem.layout();
     let b = &net.bases;
     let v = &out.v_pu;
     let n = net.n_bus();
-    let (mut cur, mut size) = (vec![0.0; n], vec![0.0; n]);
-    net.g.current_into(v, &mut cur, &mut size);
-    let p_calc: Vec<f64> = (0..n).map(|i| v[i] * cur[i]).collect();
-    let mut p_ext: Vec<f64> = (0..n).map(|i| net.buses[i].scheduled(v[i]).0).collect();
+    let Scratch {
+        cur,
+        size,
+        p_calc,
+        p_ext,
+        through,
+    } = scratch;
+    for buf in [&mut *cur, &mut *size] {
+        buf.clear();
+        buf.resize(n, 0.0);
+    }
+    net.g.current_into(v, cur, size);
+    p_calc.clear();
+    p_calc.extend((0..n).map(|i| v[i] * cur[i]));
+    p_ext.clear();
+    p_ext.extend((0..n).map(|i| net.buses[i].scheduled(v[i]).0));
     for (gi, g) in layout.groups.iter().enumerate() {
         if g.fixed_v_pu.is_some() {
             let r = g.root.0;
@@ -1118,7 +1147,8 @@ fn step_state(grid: &Grid, problem: &Problem, out: &Outcome) -> StepState {
                     .sum::<f64>();
         }
     }
-    let mut through: Vec<f64> = (0..n).map(|c| p_calc[c] - p_ext[c]).collect();
+    through.clear();
+    through.extend((0..n).map(|c| p_calc[c] - p_ext[c]));
     for &c in layout.order.iter().rev() {
         if let Some(t) = layout.parent[c.0] {
             through[t.parent.0] += through[c.0];
