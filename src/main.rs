@@ -818,6 +818,9 @@ fn timeseries(
     sink: &Sink,
 ) -> ExitCode {
     use hvdcflow::timeseries;
+    if case == Path::new("-") && profile_path == Path::new("-") {
+        return sink.fail("the case and the profile cannot both be standard input", USAGE);
+    }
     let grid = match read_case(case) {
         Ok(g) => g,
         Err(e) => return sink.fail(&e.to_string(), INVALID),

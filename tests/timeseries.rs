@@ -452,6 +452,16 @@ fn profile_on_standard_input_and_a_mismatched_grid() {
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(0));
     assert!(stdout(&o).lines().nth(1).unwrap().starts_with("\"a,b\",true,"));
+    let o = ts(&["-", "-"]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "case and profile both on standard input"
+    );
+    // A missing profile file is exit 1, naming it.
+    let o = ts(&[CASE, "no/such/profile.csv"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("no/such/profile.csv"));
     // A profile parsed against another grid is refused, not solved.
     let other = hvdcflow::GridBuilder::new("two", 500.0, 800.0, hvdcflow::Configuration::Bipolar)
         .slack("S", 1.0)
