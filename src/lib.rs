@@ -41,6 +41,7 @@ pub mod network;
 pub mod pfc;
 pub mod report;
 pub mod solver;
+pub mod studies;
 pub mod synthetic;
 pub mod units;
 pub mod write;
@@ -64,6 +65,10 @@ pub use report::{
 };
 pub use solver::{
     Divergence, Outcome, Problem, SetPointError, SolveOptions, SolverKind, Termination, Workspace,
+};
+pub use studies::{
+    contingency, place, sweep, ContingencyOptions, ContingencyReport, PlaceOptions, PlaceReport, Sweep,
+    SweepQuantity, SweepSpec,
 };
 pub use units::{Bases, Configuration};
 pub use write::to_toml;

@@ -1,0 +1,131 @@
+//! Planning studies on top of the power flow: a set-point sweep of one PFC ([`sweep()`]), a
+//! sensitivity ranking of candidate PFC locations ([`place()`]) and an N-1 contingency screen
+//! ([`contingency()`]), with a plot of a sweep ([`plot_sweep_svg`]).
+//!
+//! Every study is a library call that returns plain data (serializable to JSON) with `to_csv` /
+//! `to_table` renderings; the CLI's `sweep`, `place` and `contingency` subcommands only parse,
+//! call and print.
+//!
+//! **Violations.** Until the case format carries limits (bus `v_min`/`v_max`, line `rating_mw`,
+//! PFC `n_h` limits), a study counts as a violation every in-service line above 100 % of its
+//! current rating and every in-service bus outside 0.9–1.1 pu ([`screen_violations`]).
+
+pub mod contingency;
+pub mod place;
+pub mod plot;
+pub mod sweep;
+
+pub use contingency::{
+    contingency, outages, ContingencyCase, ContingencyOptions, ContingencyReport, ContingencyRun, Outage,
+};
+pub use place::{candidate_grid, place, Candidate, PlaceError, PlaceOptions, PlaceReport};
+pub use plot::{plot_sweep_svg, sweep_svg, PlotError};
+pub use sweep::{sweep, Sweep, SweepError, SweepPoint, SweepQuantity, SweepSpec, MAX_SWEEP_POINTS};
+
+use crate::report::PowerFlow;
+
+/// Lowest bus voltage that is not a violation in the studies' own screen, pu.
+pub const SCREEN_V_MIN_PU: f64 = 0.9;
+/// Highest bus voltage that is not a violation in the studies' own screen, pu.
+pub const SCREEN_V_MAX_PU: f64 = 1.1;
+/// Highest line loading that is not a violation in the studies' own screen, percent.
+pub const SCREEN_LOADING_MAX_PERCENT: f64 = 100.0;
+
+/// Number of limit violations in a solved power flow: in-service lines loaded above
+/// [`SCREEN_LOADING_MAX_PERCENT`] and in-service buses outside
+/// [`SCREEN_V_MIN_PU`]..=[`SCREEN_V_MAX_PU`].
+///
+/// (Computed here from the results until the power flow reports its own `violations` list.)
+///
+/// ```
+/// let grid = hvdcflow::parse_case(include_str!("../../data/cigre_dcs3.toml"), "dcs3").unwrap();
+/// let pf = grid.solve(&hvdcflow::SolveOptions::default()).unwrap();
+/// assert_eq!(hvdcflow::studies::screen_violations(&pf), 0);
+/// ```
+pub fn screen_violations(pf: &PowerFlow) -> usize {
+    let lines = pf
+        .lines
+        .iter()
+        .filter(|l| l.in_service && l.loading_percent.is_some_and(|x| x > SCREEN_LOADING_MAX_PERCENT))
+        .count();
+    let buses = pf
+        .buses
+        .iter()
+        .filter(|b| b.in_service && !(SCREEN_V_MIN_PU..=SCREEN_V_MAX_PU).contains(&b.v_pu))
+        .count();
+    lines + buses
+}
+
+/// The most loaded in-service line: (id, loading %), None when no line has a rating.
+pub fn worst_loading(pf: &PowerFlow) -> Option<(String, f64)> {
+    pf.lines
+        .iter()
+        .filter(|l| l.in_service)
+        .filter_map(|l| l.loading_percent.map(|x| (l.id.clone(), x)))
+        .filter(|(_, x)| x.is_finite())
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+}
+
+/// Power of the slack buses, MW (+ = into the grid).
+pub fn slack_mw(pf: &PowerFlow) -> f64 {
+    pf.buses
+        .iter()
+        .filter(|b| b.in_service && b.kind == "slack")
+        .map(|b| b.p_mw)
+        .sum()
+}
+
+/// Quotes a CSV field when needed (RFC 4180).
+pub(crate) fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// A number for CSV: full precision, empty when absent or not finite.
+pub(crate) fn csv_num(x: Option<f64>) -> String {
+    match x {
+        Some(v) if v.is_finite() => format!("{v}"),
+        _ => String::new(),
+    }
+}
+
+/// Aligned text table: a header row, a rule, the rows; every column as wide as its widest cell.
+pub(crate) fn text_table(header: &[String], rows: &[Vec<String>]) -> String {
+    let mut width: Vec<usize> = header.iter().map(|h| h.chars().count()).collect();
+    for r in rows {
+        for (k, c) in r.iter().enumerate() {
+            if k < width.len() {
+                width[k] = width[k].max(c.chars().count());
+            }
+        }
+    }
+    let line = |cells: &[String]| {
+        let parts: Vec<String> = cells
+            .iter()
+            .zip(&width)
+            .map(|(c, &w)| format!("{c:>w$}"))
+            .collect();
+        parts.join("  ").trim_end().to_string()
+    };
+    let mut out = line(header);
+    out.push('\n');
+    let rule: Vec<String> = width.iter().map(|&w| "-".repeat(w)).collect();
+    out.push_str(&rule.join("  "));
+    out.push('\n');
+    for r in rows {
+        out.push_str(&line(r));
+        out.push('\n');
+    }
+    out
+}
+
+/// A cell for a text table: `x` with `digits` decimals, `-` when absent or not finite.
+pub(crate) fn cell(x: Option<f64>, digits: usize) -> String {
+    match x {
+        Some(v) if v.is_finite() => format!("{v:.digits$}"),
+        _ => "-".to_string(),
+    }
+}

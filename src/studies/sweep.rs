@@ -1,0 +1,448 @@
+//! A set-point sweep of one PFC: its power target (pu or MW) or a fixed `n_H`, over a range,
+//! each point warm-started from the previous one in one [`Problem`] and [`Workspace`].
+
+use serde::Serialize;
+
+use crate::model::{Grid, PfcOverride, PfcSetting};
+use crate::network::{Network, PfcIx};
+use crate::report::{solve_error, PowerFlow};
+use crate::solver::{Problem, SolveOptions};
+use crate::ValidationError;
+
+use super::{cell, csv_field, csv_num, screen_violations, slack_mw, text_table, worst_loading};
+
+/// Largest number of points of one sweep.
+pub const MAX_SWEEP_POINTS: usize = 1_000_000;
+
+/// What a sweep varies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SweepQuantity {
+    /// The power target (PFC in power mode), pu.
+    PPu,
+    /// The power target (PFC in power mode), MW.
+    PMw,
+    /// A fixed ratio `n_H` (PFC in fixed mode).
+    NH,
+}
+
+impl SweepQuantity {
+    /// The keyword of the CLI's `--quantity`: `p_pu`, `p_mw`, `n_h`.
+    pub fn keyword(self) -> &'static str {
+        match self {
+            SweepQuantity::PPu => "p_pu",
+            SweepQuantity::PMw => "p_mw",
+            SweepQuantity::NH => "n_h",
+        }
+    }
+}
+
+impl std::str::FromStr for SweepQuantity {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "p_pu" => Ok(SweepQuantity::PPu),
+            "p_mw" => Ok(SweepQuantity::PMw),
+            "n_h" => Ok(SweepQuantity::NH),
+            _ => Err(format!(
+                "`{}` is not a sweep quantity (p_pu, p_mw or n_h)",
+                crate::error::esc(s)
+            )),
+        }
+    }
+}
+
+/// What to sweep: one PFC, one quantity, `steps` evenly spaced values from `from` to `to`
+/// (both included; one point at `from` when `steps` is 1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepSpec {
+    /// PFC id.
+    pub pfc: String,
+    /// The quantity varied.
+    pub quantity: SweepQuantity,
+    /// First value.
+    pub from: f64,
+    /// Last value.
+    pub to: f64,
+    /// Number of points, 1..=[`MAX_SWEEP_POINTS`].
+    pub steps: usize,
+}
+
+impl SweepSpec {
+    /// The values of the sweep, in order.
+    pub fn values(&self) -> Vec<f64> {
+        if self.steps <= 1 {
+            return vec![self.from];
+        }
+        let last = (self.steps - 1) as f64;
+        (0..self.steps)
+            .map(|k| {
+                if k + 1 == self.steps {
+                    self.to
+                } else {
+                    self.from + (self.to - self.from) * (k as f64 / last)
+                }
+            })
+            .collect()
+    }
+
+    fn setting(&self, value: f64) -> PfcOverride {
+        PfcOverride {
+            id: self.pfc.clone(),
+            setting: match self.quantity {
+                SweepQuantity::PPu => PfcSetting::TargetPu(value),
+                SweepQuantity::PMw => PfcSetting::TargetMw(value),
+                SweepQuantity::NH => PfcSetting::FixedNh(value),
+            },
+        }
+    }
+}
+
+/// Why a sweep could not start (a point that fails is a [`SweepPoint`] with `converged = false`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SweepError {
+    /// No PFC has this id.
+    #[error("pfc \"{}\": no such PFC in the case", crate::error::esc(.0))]
+    UnknownPfc(String),
+    /// The PFC is out of service (or at a bus out of service).
+    #[error("pfc \"{}\": out of service, nothing to sweep", crate::error::esc(.0))]
+    OutOfService(String),
+    /// `steps` is 0 or above [`MAX_SWEEP_POINTS`], or a bound is not finite.
+    #[error("bad sweep range: {0}")]
+    BadRange(String),
+    /// The case with the PFC in the sweep's mode is invalid (e.g. no controlled line for a power
+    /// sweep).
+    #[error("{0}")]
+    Invalid(#[from] ValidationError),
+}
+
+/// One point of a sweep. Quantities of a point that failed are absent (`None`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepPoint {
+    /// The swept value (unit of the sweep's quantity).
+    pub value: f64,
+    /// True when the solve converged.
+    pub converged: bool,
+    /// Newton iterations of this point.
+    pub iterations: usize,
+    /// The error of a failed point.
+    pub error: Option<String>,
+    /// `n_H`.
+    pub n_h: Option<f64>,
+    /// Series voltage `V_output − V_input`, kV.
+    pub dv_kv: Option<f64>,
+    /// Converter power `|ΔV·I|`, MW.
+    pub converter_mw: Option<f64>,
+    /// Power of the controlled line into its `at` end, MW (when the PFC names a line).
+    pub p_line_mw: Option<f64>,
+    /// Line losses, MW.
+    pub losses_mw: Option<f64>,
+    /// Power of the slack buses, MW.
+    pub slack_mw: Option<f64>,
+    /// Violations ([`super::screen_violations`]).
+    pub violations: Option<usize>,
+    /// The most loaded line.
+    pub worst_line: Option<String>,
+    /// Its loading, %.
+    pub worst_loading_percent: Option<f64>,
+    /// Loading of every line (in [`Sweep::lines`] order), %; absent for a line without a rating.
+    pub loading_percent: Vec<Option<f64>>,
+}
+
+/// The result of a sweep: one point per value, failed ones included.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Sweep {
+    /// Case name.
+    pub case: String,
+    /// The PFC swept.
+    pub pfc: String,
+    /// The quantity swept.
+    pub quantity: SweepQuantity,
+    /// Line ids, the order of [`SweepPoint::loading_percent`].
+    pub lines: Vec<String>,
+    /// The points, in sweep order.
+    pub points: Vec<SweepPoint>,
+}
+
+/// Sweeps one PFC's set-point: every point is solved in one [`Problem`] (the PFC in power mode
+/// for a power sweep, in fixed mode for an `n_H` sweep) with one [`Workspace`], through
+/// [`Problem::set_pfc_target`] / [`Problem::set_pfc_ratio`], warm-started from the last point
+/// that converged. A point that fails is kept with `converged = false` and its error.
+///
+/// [`Workspace`]: crate::solver::Workspace
+///
+/// ```
+/// use hvdcflow::studies::{sweep, SweepQuantity, SweepSpec};
+/// let grid = hvdcflow::parse_case(include_str!("../../data/cigre_dcs3.toml"), "dcs3").unwrap();
+/// let spec = SweepSpec { pfc: "SPDC-1".into(), quantity: SweepQuantity::PPu, from: 0.3, to: 0.6, steps: 4 };
+/// let s = sweep(&grid, &spec, &hvdcflow::SolveOptions::default()).unwrap();
+/// assert_eq!(s.points.len(), 4);
+/// assert!(s.points.iter().all(|p| p.converged));
+/// // 0.5 pu is the paper's Table III point (the third value).
+/// assert!((s.points[2].n_h.unwrap() - (-0.0019749)).abs() < 1e-6);
+/// println!("{}", s.to_csv());
+/// ```
+pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sweep, SweepError> {
+    let k = grid
+        .pfc_index(&spec.pfc)
+        .ok_or_else(|| SweepError::UnknownPfc(spec.pfc.clone()))?;
+    if !grid.pfc_active(&grid.pfcs()[k]) {
+        return Err(SweepError::OutOfService(spec.pfc.clone()));
+    }
+    if spec.steps == 0 || spec.steps > MAX_SWEEP_POINTS {
+        return Err(SweepError::BadRange(format!(
+            "steps = {} must lie within 1..={MAX_SWEEP_POINTS}",
+            spec.steps
+        )));
+    }
+    if !(spec.from.is_finite() && spec.to.is_finite()) {
+        return Err(SweepError::BadRange(
+            "--from and --to must be finite numbers".into(),
+        ));
+    }
+    let values = spec.values();
+    // The structure: the PFC in the sweep's mode at the first value. A first n_H that is itself
+    // invalid (1 + n_H ≤ 0) is reported at its point; the structure is built at n_H = 0.
+    let first = match spec.quantity {
+        SweepQuantity::NH if 1.0 + values[0] <= 0.0 => 0.0,
+        _ => values[0],
+    };
+    let base = grid.with_override(&spec.setting(first))?;
+    let mut problem = Problem::from_network(Network::from_grid(&base));
+    let mut ws = problem.workspace(options.solver);
+    let mut warm: Option<Vec<f64>> = None;
+    let bases = grid.bases();
+    let mut points = Vec::with_capacity(values.len());
+    for &value in &values {
+        let failed = |error: String| SweepPoint {
+            value,
+            converged: false,
+            iterations: 0,
+            error: Some(error),
+            n_h: None,
+            dv_kv: None,
+            converter_mw: None,
+            p_line_mw: None,
+            losses_mw: None,
+            slack_mw: None,
+            violations: None,
+            worst_line: None,
+            worst_loading_percent: None,
+            loading_percent: vec![None; grid.lines().len()],
+        };
+        let set = match spec.quantity {
+            SweepQuantity::PPu => problem.set_pfc_target(PfcIx(k), value),
+            SweepQuantity::PMw => problem.set_pfc_target(PfcIx(k), bases.p_to_pu(value)),
+            SweepQuantity::NH if 1.0 + value <= 0.0 => {
+                points.push(failed(format!(
+                    "pfc \"{}\": n_h = {value} gives 1 + n_h <= 0",
+                    crate::error::esc(&spec.pfc)
+                )));
+                continue;
+            }
+            SweepQuantity::NH => problem.set_pfc_ratio(PfcIx(k), value),
+        };
+        if let Err(e) = set {
+            points.push(failed(e.to_string()));
+            continue;
+        }
+        let out = match &warm {
+            Some(x) => match problem.solve_from_in(&mut ws, x, options) {
+                Ok(out) => out,
+                Err(e) => {
+                    points.push(failed(e.to_string()));
+                    continue;
+                }
+            },
+            None => problem.solve_in(&mut ws, options),
+        };
+        // The grid of this point, for the report's ids and set-points (a cheap clone).
+        let point_grid = match grid.with_override(&spec.setting(value)) {
+            Ok(g) => g,
+            Err(e) => {
+                points.push(failed(e.to_string()));
+                continue;
+            }
+        };
+        let layout = problem.layout();
+        let error = solve_error(&point_grid, problem.network(), layout, out).map(|e| e.to_string());
+        let pf = match error {
+            Some(e) => {
+                let mut p = failed(e);
+                p.iterations = out.iterations;
+                points.push(p);
+                continue;
+            }
+            None => PowerFlow::from_outcome(&point_grid, problem.network(), layout, out),
+        };
+        if let Some((element, quantity)) = pf.first_non_finite() {
+            points.push(failed(format!(
+                "the solution has a non-finite {quantity} at {element}"
+            )));
+            continue;
+        }
+        warm = Some(out.x.clone());
+        let iterations = out.iterations;
+        points.push(point(&pf, &spec.pfc, value, iterations, &bases));
+    }
+    Ok(Sweep {
+        case: grid.name().to_string(),
+        pfc: spec.pfc.clone(),
+        quantity: spec.quantity,
+        lines: grid.lines().iter().map(|l| l.id.clone()).collect(),
+        points,
+    })
+}
+
+fn point(pf: &PowerFlow, pfc: &str, value: f64, iterations: usize, bases: &crate::Bases) -> SweepPoint {
+    let r = pf.pfc(pfc);
+    // The controlled line's power into its `at` end, in every mode.
+    let p_line_mw = r.and_then(|r| {
+        let line = r.line.as_ref()?;
+        let at = r.at.as_ref()?;
+        let l = pf.line(line)?;
+        Some(if &l.to == at { -l.p_to_mw } else { -l.p_from_mw })
+    });
+    let worst = worst_loading(pf);
+    SweepPoint {
+        value,
+        converged: true,
+        iterations,
+        error: None,
+        n_h: r.map(|r| r.n_h),
+        dv_kv: r.map(|r| r.dv_kv),
+        converter_mw: r.map(|r| r.converter_mw),
+        p_line_mw: p_line_mw.or_else(|| r.and_then(|r| r.p_line_pu).map(|p| bases.p_to_mw(p))),
+        losses_mw: Some(pf.losses_mw),
+        slack_mw: Some(slack_mw(pf)),
+        violations: Some(screen_violations(pf)),
+        worst_line: worst.as_ref().map(|w| w.0.clone()),
+        worst_loading_percent: worst.map(|w| w.1),
+        loading_percent: pf.lines.iter().map(|l| l.loading_percent).collect(),
+    }
+}
+
+impl Sweep {
+    /// The column name of the swept value: `p_target_pu`, `p_target_mw` or `n_h_set`.
+    pub fn value_column(&self) -> &'static str {
+        match self.quantity {
+            SweepQuantity::PPu => "p_target_pu",
+            SweepQuantity::PMw => "p_target_mw",
+            SweepQuantity::NH => "n_h_set",
+        }
+    }
+
+    /// One plain CSV table, one row per point: the swept value, `converged`, `iterations`, `n_h`,
+    /// `dv_kv`, `converter_mw`, `p_line_mw`, `losses_mw`, `slack_mw`, `violations`, `worst_line`,
+    /// `worst_loading_percent`, one `loading_percent:LINE` column per line, and `error` (empty
+    /// fields for absent values).
+    pub fn to_csv(&self) -> String {
+        let mut header = vec![
+            self.value_column().to_string(),
+            "converged".into(),
+            "iterations".into(),
+            "n_h".into(),
+            "dv_kv".into(),
+            "converter_mw".into(),
+            "p_line_mw".into(),
+            "losses_mw".into(),
+            "slack_mw".into(),
+            "violations".into(),
+            "worst_line".into(),
+            "worst_loading_percent".into(),
+        ];
+        header.extend(self.lines.iter().map(|l| format!("loading_percent:{l}")));
+        header.push("error".into());
+        let mut out: String = header.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(",");
+        out.push('\n');
+        for p in &self.points {
+            let mut row = vec![
+                csv_num(Some(p.value)),
+                p.converged.to_string(),
+                p.iterations.to_string(),
+                csv_num(p.n_h),
+                csv_num(p.dv_kv),
+                csv_num(p.converter_mw),
+                csv_num(p.p_line_mw),
+                csv_num(p.losses_mw),
+                csv_num(p.slack_mw),
+                p.violations.map(|v| v.to_string()).unwrap_or_default(),
+                csv_field(p.worst_line.as_deref().unwrap_or("")),
+                csv_num(p.worst_loading_percent),
+            ];
+            row.extend(p.loading_percent.iter().map(|&x| csv_num(x)));
+            row.push(csv_field(p.error.as_deref().unwrap_or("")));
+            out.push_str(&row.join(","));
+            out.push('\n');
+        }
+        out
+    }
+
+    /// An aligned text table: one row per point, the PFC's quantities, totals and every line's
+    /// loading.
+    pub fn to_table(&self) -> String {
+        let unit = match self.quantity {
+            SweepQuantity::PPu => "target (pu)",
+            SweepQuantity::PMw => "target (MW)",
+            SweepQuantity::NH => "n_H set",
+        };
+        let mut header: Vec<String> = [
+            unit,
+            "conv",
+            "n_H",
+            "dV (kV)",
+            "converter (MW)",
+            "P line (MW)",
+            "losses (MW)",
+            "slack (MW)",
+            "viol",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        header.extend(self.lines.iter().map(|l| format!("{} (%)", crate::error::esc(l))));
+        let rows: Vec<Vec<String>> = self
+            .points
+            .iter()
+            .map(|p| {
+                let mut r = vec![
+                    format!("{}", p.value),
+                    if p.converged { "yes".into() } else { "NO".into() },
+                    cell(p.n_h, 7),
+                    cell(p.dv_kv, 4),
+                    cell(p.converter_mw, 4),
+                    cell(p.p_line_mw, 3),
+                    cell(p.losses_mw, 4),
+                    cell(p.slack_mw, 3),
+                    p.violations.map_or("-".into(), |v| v.to_string()),
+                ];
+                r.extend(p.loading_percent.iter().map(|&x| cell(x, 1)));
+                r
+            })
+            .collect();
+        let converged = self.points.iter().filter(|p| p.converged).count();
+        let mut out = format!(
+            "{}: sweep of pfc {} ({}), {} points, {} converged\n\n",
+            crate::error::esc(&self.case),
+            crate::error::esc(&self.pfc),
+            self.quantity.keyword(),
+            self.points.len(),
+            converged
+        );
+        out.push_str(&text_table(&header, &rows));
+        for p in self.points.iter().filter(|p| !p.converged) {
+            out.push_str(&format!(
+                "point {}: {}\n",
+                p.value,
+                crate::error::esc(p.error.as_deref().unwrap_or("failed"))
+            ));
+        }
+        out
+    }
+
+    /// One JSON document (the [`Sweep`] fields; absent values are `null`).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    }
+}
