@@ -123,6 +123,54 @@ enum Command {
         #[command(flatten)]
         out: OutputArgs,
     },
+    /// Sweep one PFC's set-point (power target or fixed n_H) and report each point (CSV: one row per point).
+    Sweep {
+        /// The case file (TOML), or - for standard input.
+        case: PathBuf,
+        #[command(flatten)]
+        out: OutputArgs,
+        /// The PFC swept.
+        #[arg(long = "pfc", value_name = "ID")]
+        pfc: String,
+        /// First value.
+        #[arg(long, allow_negative_numbers = true)]
+        from: f64,
+        /// Last value.
+        #[arg(long, allow_negative_numbers = true)]
+        to: f64,
+        /// Number of points (both ends included), 1 to 1000000.
+        #[arg(long)]
+        steps: usize,
+        /// What is swept: the power target in pu or MW (power mode), or a fixed n_H.
+        #[arg(long, default_value = "p_pu", value_parser = ["p_pu", "p_mw", "n_h"])]
+        quantity: String,
+        /// Write sweep.csv (plain CSV) to DIR.
+        #[arg(long, value_name = "DIR")]
+        output_dir: Option<PathBuf>,
+        /// Write an SVG plot of n_H, the converter rating and the 3 most loaded lines to FILE.
+        #[arg(long, value_name = "FILE")]
+        plot: Option<PathBuf>,
+    },
+    /// Rank every line end as a PFC location by the n_H needed to shift that line's flow.
+    Place {
+        /// The case file (TOML), or - for standard input.
+        case: PathBuf,
+        #[command(flatten)]
+        out: OutputArgs,
+        /// The flow shift, MW (into the candidate's end).
+        #[arg(long, default_value_t = 50.0, allow_negative_numbers = true)]
+        shift_mw: f64,
+    },
+    /// N-1 screen: each line (and with --converters each converter bus) out in turn, PFCs blocked vs controlling.
+    Contingency {
+        /// The case file (TOML), or - for standard input.
+        case: PathBuf,
+        #[command(flatten)]
+        out: OutputArgs,
+        /// Also take out each converter bus (slack, droop, P buses with a non-zero injection).
+        #[arg(long)]
+        converters: bool,
+    },
     /// Generate a realistic meshed test grid and write it as a TOML case (to standard output or -o).
     Generate {
         /// Number of buses before the PFC junctions (each PFC adds one), 2 or more.
@@ -366,6 +414,32 @@ fn main() -> ExitCode {
             solve(&case, &out, table, output_dir.as_deref(), &pfc, &options)
         }
         Command::Validate { case, out } => validate(&case, &out),
+        Command::Sweep {
+            case,
+            out,
+            pfc,
+            from,
+            to,
+            steps,
+            quantity,
+            output_dir,
+            plot,
+        } => {
+            let spec = hvdcflow::SweepSpec {
+                pfc,
+                quantity: quantity.parse().unwrap_or(hvdcflow::SweepQuantity::PPu),
+                from,
+                to,
+                steps,
+            };
+            sweep(&case, &out, &spec, output_dir.as_deref(), plot.as_deref())
+        }
+        Command::Place { case, out, shift_mw } => place(&case, &out, shift_mw),
+        Command::Contingency {
+            case,
+            out,
+            converters,
+        } => contingency(&case, &out, converters),
         Command::Generate {
             buses,
             seed,
@@ -560,6 +634,132 @@ fn validate(case: &Path, out: &OutputArgs) -> ExitCode {
         }
     };
     sink.emit(&text, OK)
+}
+
+/// The sink and format of a study subcommand; with --output-dir alone standard output stays empty.
+fn study_sink(out: &OutputArgs, files_only: bool) -> (Sink, Option<OutputFormat>) {
+    let format = match (out.format, &out.output, files_only) {
+        (Some(f), _, _) => Some(f),
+        (None, None, true) => None,
+        (None, _, _) => Some(OutputFormat::Table),
+    };
+    let sink = Sink {
+        output: out.output.clone(),
+        quiet: out.quiet,
+        json: format == Some(OutputFormat::Json),
+    };
+    (sink, format)
+}
+
+fn sweep(
+    case: &Path,
+    out: &OutputArgs,
+    spec: &hvdcflow::SweepSpec,
+    output_dir: Option<&Path>,
+    plot: Option<&Path>,
+) -> ExitCode {
+    let (sink, format) = study_sink(out, output_dir.is_some() || plot.is_some());
+    let grid = match read_case(case) {
+        Ok(g) => g,
+        Err(e) => return sink.fail(&e.to_string(), INVALID),
+    };
+    let result = match hvdcflow::sweep(&grid, spec, &SolveOptions::default()) {
+        Ok(r) => r,
+        Err(e) => return sink.fail(&format!("sweep: {e}"), USAGE),
+    };
+    if let Some(dir) = output_dir {
+        let shown = esc(&dir.display().to_string());
+        if let Err(e) =
+            std::fs::create_dir_all(dir).and_then(|_| std::fs::write(dir.join("sweep.csv"), result.to_csv()))
+        {
+            report(&format!(
+                "error: --output-dir {shown}: cannot write sweep.csv: {}",
+                esc(&e.to_string())
+            ));
+            return ExitCode::from(USAGE);
+        }
+        sink.info(&format!("wrote sweep.csv to {shown}"));
+    }
+    if let Some(path) = plot {
+        match hvdcflow::studies::plot_sweep_svg(&result, path) {
+            Ok(()) => sink.info(&format!("wrote {}", esc(&path.display().to_string()))),
+            Err(e) => return sink.fail(&format!("--plot: {e}"), USAGE),
+        }
+    }
+    let failed = result.points.iter().filter(|p| !p.converged).count();
+    if failed > 0 {
+        report(&format!(
+            "error: {}: {failed} of {} sweep points did not solve",
+            case_name(case),
+            result.points.len()
+        ));
+    }
+    let status = if failed > 0 { SOLVE_FAILED } else { OK };
+    match format {
+        None => ExitCode::from(status),
+        Some(OutputFormat::Table) => sink.emit(&result.to_table(), status),
+        Some(OutputFormat::Json) => sink.emit(&with_exit_status(&result, status), status),
+        Some(OutputFormat::Csv) => sink.emit(&result.to_csv(), status),
+    }
+}
+
+fn place(case: &Path, out: &OutputArgs, shift_mw: f64) -> ExitCode {
+    let (sink, format) = study_sink(out, false);
+    let grid = match read_case(case) {
+        Ok(g) => g,
+        Err(e) => return sink.fail(&e.to_string(), INVALID),
+    };
+    let opts = hvdcflow::PlaceOptions {
+        shift_mw,
+        lines: None,
+    };
+    match hvdcflow::place(&grid, &opts, &SolveOptions::default()) {
+        Ok(r) => match format {
+            Some(OutputFormat::Json) => sink.emit(&with_exit_status(&r, OK), OK),
+            Some(OutputFormat::Csv) => sink.emit(&r.to_csv(), OK),
+            _ => sink.emit(&r.to_table(), OK),
+        },
+        Err(e @ hvdcflow::studies::PlaceError::Base(_)) => {
+            sink.fail(&format!("{}: place: {e}", case_name(case)), SOLVE_FAILED)
+        }
+        Err(e) => sink.fail(&format!("place: {e}"), USAGE),
+    }
+}
+
+fn contingency(case: &Path, out: &OutputArgs, converters: bool) -> ExitCode {
+    let (sink, format) = study_sink(out, false);
+    let grid = match read_case(case) {
+        Ok(g) => g,
+        Err(e) => return sink.fail(&e.to_string(), INVALID),
+    };
+    let r = hvdcflow::contingency(
+        &grid,
+        &hvdcflow::ContingencyOptions { converters },
+        &SolveOptions::default(),
+    );
+    // The outcomes of the outages are the result; only a base case that does not solve fails.
+    let status = if r.base.converged { OK } else { SOLVE_FAILED };
+    if !r.base.converged {
+        report(&format!(
+            "error: {}: the base case does not solve: {}",
+            case_name(case),
+            esc(r.base.error.as_deref().unwrap_or("failed"))
+        ));
+    }
+    match format {
+        Some(OutputFormat::Json) => sink.emit(&with_exit_status(&r, status), status),
+        Some(OutputFormat::Csv) => sink.emit(&r.to_csv(), status),
+        _ => sink.emit(&r.to_table(), status),
+    }
+}
+
+/// A study result as one JSON document with an `"exit_status"` field.
+fn with_exit_status(result: &impl serde::Serialize, status: u8) -> String {
+    let mut v = serde_json::to_value(result).unwrap_or_default();
+    if let Some(m) = v.as_object_mut() {
+        m.insert("exit_status".into(), status.into());
+    }
+    serde_json::to_string_pretty(&v).unwrap_or_default()
 }
 
 /// Quotes a CSV field when needed (RFC 4180).

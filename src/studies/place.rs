@@ -375,6 +375,15 @@ fn estimate(
     })
 }
 
+/// `s` cut to `n` characters, with `...` when cut.
+fn truncate(s: &str, n: usize) -> String {
+    if s.chars().count() <= n {
+        s.to_string()
+    } else {
+        format!("{}...", s.chars().take(n).collect::<String>())
+    }
+}
+
 impl PlaceReport {
     /// An aligned text table, ranked.
     pub fn to_table(&self) -> String {
@@ -388,7 +397,7 @@ impl PlaceReport {
             "converter (MW)",
             "d losses (MW)",
             "d worst (%)",
-            "note",
+            "note (in full in CSV/JSON)",
         ]
         .iter()
         .map(|s| s.to_string())
@@ -408,7 +417,7 @@ impl PlaceReport {
                     cell(c.converter_mw, 4),
                     cell(c.d_losses_mw, 4),
                     cell(c.d_worst_loading_percent, 3),
-                    crate::error::esc(c.note.as_deref().unwrap_or("")),
+                    crate::error::esc(&truncate(c.note.as_deref().unwrap_or(""), 90)),
                 ]
             })
             .collect();

@@ -78,11 +78,10 @@ impl SweepSpec {
         let last = (self.steps - 1) as f64;
         (0..self.steps)
             .map(|k| {
-                if k + 1 == self.steps {
-                    self.to
-                } else {
-                    self.from + (self.to - self.from) * (k as f64 / last)
-                }
+                // Weighted form: exact at both ends, and 0.3..0.7 in 5 steps gives 0.4, not
+                // 0.39999999999999997.
+                let kf = k as f64;
+                (self.from * (last - kf) + self.to * kf) / last
             })
             .collect()
     }
@@ -284,7 +283,7 @@ pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sw
         }
         warm = Some(out.x.clone());
         let iterations = out.iterations;
-        points.push(point(&pf, &spec.pfc, value, iterations, &bases));
+        points.push(point(&pf, &grid.pfcs()[k], value, iterations));
     }
     Ok(Sweep {
         case: grid.name().to_string(),
@@ -295,14 +294,12 @@ pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sw
     })
 }
 
-fn point(pf: &PowerFlow, pfc: &str, value: f64, iterations: usize, bases: &crate::Bases) -> SweepPoint {
-    let r = pf.pfc(pfc);
-    // The controlled line's power into its `at` end, in every mode.
-    let p_line_mw = r.and_then(|r| {
-        let line = r.line.as_ref()?;
-        let at = r.at.as_ref()?;
-        let l = pf.line(line)?;
-        Some(if &l.to == at { -l.p_to_mw } else { -l.p_from_mw })
+fn point(pf: &PowerFlow, pfc: &crate::Pfc, value: f64, iterations: usize) -> SweepPoint {
+    let r = pf.pfc(&pfc.id);
+    // The controlled line's power into its `at` end, in every mode (the case's line in fixed mode).
+    let p_line_mw = pfc.control.as_ref().and_then(|c| {
+        let l = pf.line(&c.line)?;
+        Some(if l.to == c.at { -l.p_to_mw } else { -l.p_from_mw })
     });
     let worst = worst_loading(pf);
     SweepPoint {
@@ -313,7 +310,7 @@ fn point(pf: &PowerFlow, pfc: &str, value: f64, iterations: usize, bases: &crate
         n_h: r.map(|r| r.n_h),
         dv_kv: r.map(|r| r.dv_kv),
         converter_mw: r.map(|r| r.converter_mw),
-        p_line_mw: p_line_mw.or_else(|| r.and_then(|r| r.p_line_pu).map(|p| bases.p_to_mw(p))),
+        p_line_mw,
         losses_mw: Some(pf.losses_mw),
         slack_mw: Some(slack_mw(pf)),
         violations: Some(screen_violations(pf)),
@@ -407,7 +404,7 @@ impl Sweep {
             .iter()
             .map(|p| {
                 let mut r = vec![
-                    format!("{}", p.value),
+                    format!("{}", (p.value * 1e12).round() / 1e12),
                     if p.converged { "yes".into() } else { "NO".into() },
                     cell(p.n_h, 7),
                     cell(p.dv_kv, 4),
