@@ -30,10 +30,13 @@ fn draw_err<E: std::fmt::Display>(e: E) -> PlotError {
     PlotError::Draw(e.to_string())
 }
 
+/// Polylines of (x, y) points.
+type Runs = Vec<Vec<(f64, f64)>>;
+
 /// Runs of consecutive converged points of one series, as (x, y) lists (a failed point breaks a
 /// line rather than being bridged).
-fn runs(sweep: &Sweep, y: impl Fn(usize) -> Option<f64>) -> Vec<Vec<(f64, f64)>> {
-    let mut out: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+fn runs(sweep: &Sweep, y: impl Fn(usize) -> Option<f64>) -> Runs {
+    let mut out: Runs = vec![Vec::new()];
     for (k, p) in sweep.points.iter().enumerate() {
         match y(k).filter(|v| v.is_finite() && p.converged) {
             Some(v) => out.last_mut().map_or((), |r| r.push((p.value, v))),
@@ -148,7 +151,7 @@ pub fn sweep_svg(sweep: &Sweep) -> Result<String, PlotError> {
         }
         // Loading of the most loaded lines, with a legend box in headroom above the data.
         let palette = [RGBColor(0, 114, 178), RGBColor(213, 94, 0), RGBColor(0, 158, 115)];
-        let series: Vec<(String, Vec<Vec<(f64, f64)>>)> = peak
+        let series: Vec<(String, Runs)> = peak
             .iter()
             .map(|&(l, _)| {
                 (
@@ -178,14 +181,17 @@ pub fn sweep_svg(sweep: &Sweep) -> Result<String, PlotError> {
             .map_err(draw_err)?;
         for (k, (id, runs)) in series.into_iter().enumerate() {
             let color = palette[k % palette.len()];
+            // The second series is drawn wider, under the third: lines with equal loading (two
+            // lines in series carry one current) stay both visible.
+            let width = if k == 1 { 5 } else { 2 };
             let mut first = true;
             for r in runs {
                 let s = chart
-                    .draw_series(LineSeries::new(r, color.stroke_width(2)))
+                    .draw_series(LineSeries::new(r, color.stroke_width(width)))
                     .map_err(draw_err)?;
                 if first {
                     s.label(id.clone()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(width))
                     });
                     first = false;
                 }
