@@ -20,8 +20,9 @@ use hvdcflow::format::{
     render_table, CsvTable,
 };
 use hvdcflow::{
-    generate, load_case, parse_case, render, solve_diagnosed, to_toml, CaseError, Format, GenerateOptions,
-    Grid, PfcOverride, SolveOptions, SolverKind,
+    export_matacdc, generate, load_case, load_matacdc, parse_case, render, solve_diagnosed, to_toml,
+    CaseError, ExportOptions, Format, GenerateOptions, Grid, ImportOptions, PfcExport, PfcOverride,
+    SolveOptions, SolverKind,
 };
 
 /// Exit status: solved, valid, written.
@@ -32,6 +33,8 @@ const INVALID: u8 = 1;
 const USAGE: u8 = 2;
 /// Exit status: the case is valid but the solve failed.
 const SOLVE_FAILED: u8 = 3;
+/// Exit status: solved, but with `--fail-on-violation` a quantity is beyond its limit.
+const VIOLATION: u8 = 4;
 
 /// The name of standard input in messages, when the case is `-`.
 const STDIN_NAME: &str = "<stdin>";
@@ -111,6 +114,13 @@ enum Command {
         /// Newton iteration limit (1 to 1000).
         #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u16).range(1..=1000))]
         max_iterations: u16,
+        /// A target beyond a PFC's or DC/DC converter's limits is an error (exit 3) that says what is
+        /// reachable, instead of holding the converter at the limit and reporting the target unmet.
+        #[arg(long)]
+        strict_limits: bool,
+        /// Exit with status 4 when the solution has a violation (voltage, current, rating).
+        #[arg(long)]
+        fail_on_violation: bool,
         /// Linear solver of the Newton steps: dense LU, sparse LU, or auto (dense for small grids).
         #[arg(long, value_enum, default_value_t = SolverArg::Auto)]
         solver: SolverArg,
@@ -188,6 +198,43 @@ enum Command {
         #[arg(short, long)]
         quiet: bool,
     },
+    /// Read a MATACDC DC case (busdc, convdc, branchdc) and write it as a TOML case; what the
+    /// mapping estimates or drops is printed on standard error.
+    ImportMatacdc {
+        /// The MATACDC case file (a MATLAB function file, .m).
+        case: PathBuf,
+        /// Write the TOML case to FILE instead of standard output (- for standard output).
+        #[arg(short = 'o', long = "output", value_name = "FILE")]
+        output: Option<PathBuf>,
+        /// Apply MATACDC's converter loss model at each constant-P converter's AC set-point
+        /// (default: losses neglected, DC power = -P_g).
+        #[arg(long)]
+        converter_losses: bool,
+        /// No warnings or information lines on standard error (errors are still printed).
+        #[arg(short, long)]
+        quiet: bool,
+    },
+    /// Write a case as a MATACDC DC case (.m); what cannot be represented is printed on standard error.
+    ExportMatacdc {
+        /// The case file (TOML), or - for standard input.
+        case: PathBuf,
+        /// Write the MATACDC case to FILE instead of standard output (- for standard output).
+        #[arg(short = 'o', long = "output", value_name = "FILE")]
+        output: Option<PathBuf>,
+        /// PFCs (and unit-ratio DC/DC converters): refuse the case, or write them blocked (n_H = 0),
+        /// their two buses merged into one.
+        #[arg(long, value_enum, default_value_t = PfcExportArg::Refuse)]
+        pfc: PfcExportArg,
+        /// No warnings or information lines on standard error (errors are still printed).
+        #[arg(short, long)]
+        quiet: bool,
+    },
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PfcExportArg {
+    Blocked,
+    Refuse,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -405,13 +452,33 @@ fn main() -> ExitCode {
             tolerance,
             max_iterations,
             solver,
+            strict_limits,
+            fail_on_violation,
         } => {
             let options = SolveOptions {
                 tolerance_pu: tolerance,
                 max_iterations: usize::from(max_iterations),
                 solver: solver.into(),
+                strict_limits,
             };
-            solve(&case, &out, table, output_dir.as_deref(), &pfc, &options)
+            let mut violations = 0;
+            let status = solve(
+                &case,
+                &out,
+                table,
+                output_dir.as_deref(),
+                &pfc,
+                &options,
+                &mut violations,
+            );
+            if fail_on_violation && violations > 0 && status == ExitCode::SUCCESS {
+                report(&format!(
+                    "error: {}: {violations} violation(s) of limits (--fail-on-violation)",
+                    case_name(&case)
+                ));
+                return ExitCode::from(VIOLATION);
+            }
+            status
         }
         Command::Validate { case, out } => validate(&case, &out),
         Command::Sweep {
@@ -465,6 +532,56 @@ fn main() -> ExitCode {
                 Err(e) => sink.fail(&format!("generate: {e}"), USAGE),
             }
         }
+        Command::ImportMatacdc {
+            case,
+            output,
+            converter_losses,
+            quiet,
+        } => {
+            let sink = Sink {
+                output,
+                quiet,
+                json: false,
+            };
+            match load_matacdc(&case, &ImportOptions { converter_losses }) {
+                Ok(imported) => {
+                    for w in &imported.warnings {
+                        sink.info(&format!("warning: {}: {w}", case_name(&case)));
+                    }
+                    sink.emit(&to_toml(&imported.grid), OK)
+                }
+                Err(e) => sink.fail(&e.to_string(), INVALID),
+            }
+        }
+        Command::ExportMatacdc {
+            case,
+            output,
+            pfc,
+            quiet,
+        } => {
+            let sink = Sink {
+                output,
+                quiet,
+                json: false,
+            };
+            let grid = match read_case(&case) {
+                Ok(g) => g,
+                Err(e) => return sink.fail(&e.to_string(), INVALID),
+            };
+            let pfc = match pfc {
+                PfcExportArg::Blocked => PfcExport::Blocked,
+                PfcExportArg::Refuse => PfcExport::Refuse,
+            };
+            match export_matacdc(&grid, &ExportOptions { pfc }) {
+                Ok(exported) => {
+                    for w in &exported.warnings {
+                        sink.info(&format!("warning: {}: {w}", case_name(&case)));
+                    }
+                    sink.emit(&exported.text, OK)
+                }
+                Err(e) => sink.fail(&format!("{}: {e}", case_name(&case)), INVALID),
+            }
+        }
     }
 }
 
@@ -484,6 +601,7 @@ fn solve(
     output_dir: Option<&Path>,
     overrides: &[PfcOverride],
     options: &SolveOptions,
+    violations: &mut usize,
 ) -> ExitCode {
     // With --output-dir alone the tables go to files and standard output stays empty.
     let format = match (out.format, &out.output, output_dir) {
@@ -512,6 +630,7 @@ fn solve(
     let bases = grid.bases();
     match solve_diagnosed(&grid, options) {
         Ok(pf) => {
+            *violations = pf.violations.len();
             if let Some(dir) = output_dir {
                 let files: Vec<(CsvTable, String)> = CsvTable::ALL
                     .iter()
