@@ -151,8 +151,9 @@ enum Command {
         /// Number of points (both ends included), 1 to 1000000.
         #[arg(long)]
         steps: usize,
-        /// What is swept: the power target in pu or MW (power mode), or a fixed n_H.
-        #[arg(long, default_value = "p_pu", value_parser = ["p_pu", "p_mw", "n_h"])]
+        /// What is swept: the power target in pu or MW (power mode), the current target in kA per
+        /// circuit (current mode), or a fixed n_H.
+        #[arg(long, default_value = "p_pu", value_parser = ["p_pu", "p_mw", "i_ka", "n_h"])]
         quantity: String,
         /// Write sweep.csv (plain CSV) to DIR.
         #[arg(long, value_name = "DIR")]

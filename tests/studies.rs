@@ -118,21 +118,28 @@ fn mw_sweep_equals_pu_sweep_and_n_h_sweep_hits_table_ii() {
 #[test]
 fn failed_points_are_reported_not_dropped() {
     let grid = dcs3();
-    // 0.4, 25.5 (far out of reach of n_h_max), 50.6?: a 3-point sweep 0.4 .. 50.6 has 25.5 in
-    // the middle; then a sweep from a reachable point on both sides of an unreachable one.
+    // Targets beyond n_h_max: converged, held at the limit, target not met.
     let s = sweep(&grid, &spec("SPDC-1", SweepQuantity::PPu, 0.4, 40.0, 3), &opts()).unwrap();
     assert_eq!(s.points.len(), 3);
-    assert!(s.points[0].converged);
-    assert!(!s.points[1].converged && !s.points[2].converged);
+    assert!(s.points.iter().all(|p| p.converged));
+    assert_eq!(s.points[0].target_met, Some(true));
+    assert_eq!(s.points[1].target_met, Some(false));
+    assert!(s.points[1].at_limit.is_some());
+    assert!(s.points[1].violations.unwrap() > 0);
+    // A solve that fails (one Newton iteration allowed from a cold start): reported, not dropped.
+    let one = SolveOptions {
+        max_iterations: 1,
+        ..SolveOptions::default()
+    };
+    let s = sweep(&grid, &spec("SPDC-1", SweepQuantity::PPu, 0.2, 0.8, 3), &one).unwrap();
+    assert_eq!(s.points.len(), 3);
+    assert!(!s.points[0].converged);
     assert!(
-        s.points[1].error.as_deref().unwrap().contains("SPDC-1"),
+        s.points[0].error.as_deref().unwrap().contains("converge"),
         "{:?}",
-        s.points[1].error
+        s.points[0].error
     );
-    assert_eq!(s.points[1].n_h, None);
-    // A later reachable point still converges (warm start from the last good point).
-    let s = sweep(&grid, &spec("SPDC-1", SweepQuantity::PPu, 20.0, 0.4, 2), &opts()).unwrap();
-    assert!(!s.points[0].converged && s.points[1].converged);
+    assert_eq!(s.points[0].n_h, None);
     // 1 + n_H <= 0 is a failed point too.
     let s = sweep(&grid, &spec("SPDC-1", SweepQuantity::NH, -1.5, 0.0, 4), &opts()).unwrap();
     assert!(!s.points[0].converged && s.points[0].error.as_deref().unwrap().contains("1 + n_h"));
@@ -229,7 +236,7 @@ fn sweep_plot_is_an_svg_with_labelled_axes() {
         assert!(svg.contains(line), "missing {line}");
     }
     // Nothing converged: no plot.
-    let bad = sweep(&grid, &spec("SPDC-1", SweepQuantity::PPu, 30.0, 40.0, 2), &opts()).unwrap();
+    let bad = sweep(&grid, &spec("SPDC-1", SweepQuantity::NH, -2.0, -1.5, 2), &opts()).unwrap();
     assert!(matches!(sweep_svg(&bad), Err(PlotError::NoData)));
 }
 
@@ -334,11 +341,12 @@ fn place_ranks_and_reports_uncontrollable_candidates() {
         Err(PlaceError::UnknownLine(_))
     ));
     // A base case that does not solve.
-    let bad = grid
-        .with_override(&"SPDC-1=p_pu:40".parse::<PfcOverride>().unwrap())
-        .unwrap();
+    let one = SolveOptions {
+        max_iterations: 1,
+        ..SolveOptions::default()
+    };
     assert!(matches!(
-        place(&bad, &PlaceOptions::default(), &opts()),
+        place(&grid, &PlaceOptions::default(), &one),
         Err(PlaceError::Base(_))
     ));
 }
@@ -519,22 +527,23 @@ fn cli_sweep_place_contingency() {
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["points"].as_array().unwrap().len(), 3);
     assert_eq!(v["exit_status"], 0);
-    // A failed point: exit 3, still reported.
+    // A failed point (1 + n_H <= 0): exit 3, still reported.
     let (code, out, err) = cli(&[
         "sweep",
         "data/cigre_dcs3.toml",
         "--pfc",
         "SPDC-1",
-        "--from",
-        "0.5",
+        "--from=-1.5",
         "--to",
-        "40",
+        "0",
         "--steps",
         "2",
+        "--quantity",
+        "n_h",
         "--format",
         "csv",
     ]);
-    assert_eq!(code, 3);
+    assert_eq!(code, 3, "{err}");
     assert_eq!(out.lines().count(), 3);
     assert!(err.contains("1 of 2 sweep points"));
     // Usage errors: unknown PFC (2), bad quantity (2), unreadable case (1).
@@ -586,4 +595,33 @@ fn cli_sweep_place_contingency() {
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["cases"].as_array().unwrap().len(), 8);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn current_sweep_holds_the_line_current() {
+    let grid = dcs3();
+    let s = sweep(&grid, &spec("SPDC-1", SweepQuantity::IKa, 0.2, 0.4, 3), &opts()).unwrap();
+    for p in &s.points {
+        assert!(p.converged, "{p:?}");
+        // Received at Bb-B4s, the line's `to` end: i_ka (from → to) is the target.
+        let g = hvdcflow::Grid::with_dcdcs(
+            "x",
+            grid.bases(),
+            grid.buses().to_vec(),
+            grid.lines().to_vec(),
+            grid.pfcs()
+                .iter()
+                .cloned()
+                .map(|mut q| {
+                    q.mode = hvdcflow::PfcMode::Current { i_target_ka: p.value };
+                    q
+                })
+                .collect(),
+            vec![],
+        )
+        .unwrap();
+        let pf = g.solve(&opts()).unwrap();
+        assert!((pf.line("B1-B4s").unwrap().i_ka - p.value).abs() < 1e-9);
+        assert!(close(p.n_h, Some(pf.pfc("SPDC-1").unwrap().n_h), 1e-9));
+    }
 }

@@ -13,7 +13,7 @@ use crate::report::{solve_diagnosed, PowerFlow};
 use crate::solver::SolveOptions;
 use crate::units::Bases;
 
-use super::{csv_field, csv_num, screen_violations, text_table, worst_loading};
+use super::{csv_field, csv_num, text_table, violation_count, worst_loading};
 
 /// Options of [`contingency`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -62,7 +62,7 @@ pub struct ContingencyRun {
     pub islands: Option<usize>,
     /// Islands more than in the base case.
     pub islands_created: Option<usize>,
-    /// Violations ([`super::screen_violations`]).
+    /// Number of limit violations (`PowerFlow::violations`).
     pub violations: Option<usize>,
     /// The most loaded line.
     pub worst_line: Option<String>,
@@ -118,6 +118,7 @@ fn run(
     if !controlling {
         for p in pfcs.iter_mut() {
             p.mode = PfcMode::Blocked;
+            p.n_h = 0.0; // a blocked PFC must not carry an initial guess
         }
     }
     let mut result = ContingencyRun {
@@ -143,13 +144,12 @@ fn run(
         ) {
             Ok(g) => break g,
             Err(e) => {
-                let blocked = blamed_pfc(&e).and_then(|id| {
-                    pfcs.iter_mut()
-                        .find(|p| p.id == id && matches!(p.mode, PfcMode::Power { .. }))
-                });
+                let blocked = blamed_pfc(&e)
+                    .and_then(|id| pfcs.iter_mut().find(|p| p.id == id && p.mode.is_controlling()));
                 match blocked {
                     Some(p) => {
                         p.mode = PfcMode::Blocked;
+                        p.n_h = 0.0;
                         fallbacks.push(format!("{} blocked: {e}", p.id));
                     }
                     None => {
@@ -185,7 +185,7 @@ fn fill(r: &mut ContingencyRun, pf: &PowerFlow, base_islands: Option<usize>) {
             .len()
             .saturating_sub(base_islands.unwrap_or(pf.islands.len())),
     );
-    r.violations = Some(screen_violations(pf));
+    r.violations = Some(violation_count(pf));
     if let Some((id, x)) = worst_loading(pf) {
         r.worst_line = Some(id);
         r.worst_loading_percent = Some(x);
@@ -315,7 +315,7 @@ impl ContingencyReport {
             })
             .collect();
         let mut out = format!(
-            "{}: N-1 screen, {} contingencies (violations: lines over 100 % loading, buses outside 0.9-1.1 pu)\nbase case: {}, violations {}, worst {}\n\n",
+            "{}: N-1 screen, {} contingencies (violations: the case's limits, PowerFlow::violations)\nbase case: {}, violations {}, worst {}\n\n",
             crate::error::esc(&self.case),
             self.cases.len(),
             self.base.outcome,

@@ -6,9 +6,9 @@
 //! `to_table` renderings; the CLI's `sweep`, `place` and `contingency` subcommands only parse,
 //! call and print.
 //!
-//! **Violations.** Until the case format carries limits (bus `v_min`/`v_max`, line `rating_mw`,
-//! PFC `n_h` limits), a study counts as a violation every in-service line above 100 % of its
-//! current rating and every in-service bus outside 0.9–1.1 pu ([`screen_violations`]).
+//! **Violations** are the power flow's own list ([`PowerFlow::violations`]): bus voltages outside
+//! `v_min..v_max` (grid defaults 0.9/1.1 pu), line currents above `rated_current_ka`, line, PFC
+//! converter and DC/DC powers above `rating_mw`.
 
 pub mod contingency;
 pub mod place;
@@ -24,36 +24,15 @@ pub use sweep::{sweep, Sweep, SweepError, SweepPoint, SweepQuantity, SweepSpec, 
 
 use crate::report::PowerFlow;
 
-/// Lowest bus voltage that is not a violation in the studies' own screen, pu.
-pub const SCREEN_V_MIN_PU: f64 = 0.9;
-/// Highest bus voltage that is not a violation in the studies' own screen, pu.
-pub const SCREEN_V_MAX_PU: f64 = 1.1;
-/// Highest line loading that is not a violation in the studies' own screen, percent.
-pub const SCREEN_LOADING_MAX_PERCENT: f64 = 100.0;
-
-/// Number of limit violations in a solved power flow: in-service lines loaded above
-/// [`SCREEN_LOADING_MAX_PERCENT`] and in-service buses outside
-/// [`SCREEN_V_MIN_PU`]..=[`SCREEN_V_MAX_PU`].
-///
-/// (Computed here from the results until the power flow reports its own `violations` list.)
+/// Number of limit violations in a solved power flow ([`PowerFlow::violations`]).
 ///
 /// ```
 /// let grid = hvdcflow::parse_case(include_str!("../../data/cigre_dcs3.toml"), "dcs3").unwrap();
 /// let pf = grid.solve(&hvdcflow::SolveOptions::default()).unwrap();
-/// assert_eq!(hvdcflow::studies::screen_violations(&pf), 0);
+/// assert_eq!(hvdcflow::studies::violation_count(&pf), 0);
 /// ```
-pub fn screen_violations(pf: &PowerFlow) -> usize {
-    let lines = pf
-        .lines
-        .iter()
-        .filter(|l| l.in_service && l.loading_percent.is_some_and(|x| x > SCREEN_LOADING_MAX_PERCENT))
-        .count();
-    let buses = pf
-        .buses
-        .iter()
-        .filter(|b| b.in_service && !(SCREEN_V_MIN_PU..=SCREEN_V_MAX_PU).contains(&b.v_pu))
-        .count();
-    lines + buses
+pub fn violation_count(pf: &PowerFlow) -> usize {
+    pf.violations.len()
 }
 
 /// The most loaded in-service line: (id, loading %), None when no line has a rating.

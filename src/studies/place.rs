@@ -144,6 +144,8 @@ pub fn candidate_grid(
         kind: BusKind::P { p_mw: 0.0 },
         base_voltage_kv: base_kv,
         in_service: true,
+        v_min_pu: None,
+        v_max_pu: None,
     });
     for l in lines.iter_mut().filter(|l| l.id == line) {
         if l.from == end {
@@ -170,6 +172,8 @@ pub fn candidate_grid(
             at: new_bus.clone(),
         }),
         n_h_max: DEFAULT_N_H_MAX,
+        n_h_min: None,
+        rating_mw: None,
         in_service: true,
     });
     let g = Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs)?;
@@ -188,9 +192,9 @@ fn voltages(problem: &Problem, y: &[f64]) -> Vec<f64> {
             1.0 + match p.control {
                 PuPfcControl::Blocked | PuPfcControl::Out => 0.0,
                 PuPfcControl::Fixed { n_h } => n_h,
-                PuPfcControl::Power { .. } | PuPfcControl::Throughput { .. } => {
-                    layout.ratio_unknown[e].map_or(0.0, |j| y[j])
-                }
+                PuPfcControl::Power { .. }
+                | PuPfcControl::Current { .. }
+                | PuPfcControl::Throughput { .. } => layout.ratio_unknown[e].map_or(0.0, |j| y[j]),
             }
         })
         .collect();

@@ -88,6 +88,7 @@ pub fn sweep_svg(sweep: &Sweep) -> Result<String, PlotError> {
         SweepQuantity::PPu => format!("target of {} (pu)", sweep.pfc),
         SweepQuantity::PMw => format!("target of {} (MW)", sweep.pfc),
         SweepQuantity::NH => format!("fixed n_H of {} (pu)", sweep.pfc),
+        SweepQuantity::IKa => format!("current target of {} (kA per circuit)", sweep.pfc),
     };
     // The three most loaded lines over the sweep.
     let mut peak: Vec<(usize, f64)> = (0..sweep.lines.len())

@@ -3,13 +3,14 @@
 
 use serde::Serialize;
 
-use crate::model::{Grid, PfcOverride, PfcSetting};
+use crate::model::{Grid, PfcMode, PfcOverride, PfcSetting};
 use crate::network::{Network, PfcIx};
-use crate::report::{solve_error, PowerFlow};
+use crate::report::{solve, PowerFlow};
 use crate::solver::{Problem, SolveOptions};
+use crate::SolveError;
 use crate::ValidationError;
 
-use super::{cell, csv_field, csv_num, screen_violations, slack_mw, text_table, worst_loading};
+use super::{cell, csv_field, csv_num, slack_mw, text_table, violation_count, worst_loading};
 
 /// Largest number of points of one sweep.
 pub const MAX_SWEEP_POINTS: usize = 1_000_000;
@@ -24,6 +25,8 @@ pub enum SweepQuantity {
     PMw,
     /// A fixed ratio `n_H` (PFC in fixed mode).
     NH,
+    /// The current target (PFC in current mode), kA per circuit, out of the line into its `at` end.
+    IKa,
 }
 
 impl SweepQuantity {
@@ -33,6 +36,7 @@ impl SweepQuantity {
             SweepQuantity::PPu => "p_pu",
             SweepQuantity::PMw => "p_mw",
             SweepQuantity::NH => "n_h",
+            SweepQuantity::IKa => "i_ka",
         }
     }
 }
@@ -45,8 +49,9 @@ impl std::str::FromStr for SweepQuantity {
             "p_pu" => Ok(SweepQuantity::PPu),
             "p_mw" => Ok(SweepQuantity::PMw),
             "n_h" => Ok(SweepQuantity::NH),
+            "i_ka" => Ok(SweepQuantity::IKa),
             _ => Err(format!(
-                "`{}` is not a sweep quantity (p_pu, p_mw or n_h)",
+                "`{}` is not a sweep quantity (p_pu, p_mw, i_ka or n_h)",
                 crate::error::esc(s)
             )),
         }
@@ -86,15 +91,25 @@ impl SweepSpec {
             .collect()
     }
 
-    fn setting(&self, value: f64) -> PfcOverride {
-        PfcOverride {
+    /// The grid with the swept PFC in the sweep's mode at `value`, validated.
+    fn grid_at(&self, grid: &Grid, value: f64) -> Result<Grid, ValidationError> {
+        let setting = match self.quantity {
+            SweepQuantity::PPu => PfcSetting::TargetPu(value),
+            SweepQuantity::PMw => PfcSetting::TargetMw(value),
+            SweepQuantity::NH => PfcSetting::FixedNh(value),
+            SweepQuantity::IKa => {
+                // No `--pfc` override for the current mode: set it on the parts.
+                let (name, bases, buses, lines, mut pfcs, dcdcs) = grid.clone().into_all_parts();
+                if let Some(p) = pfcs.iter_mut().find(|p| p.id == self.pfc) {
+                    p.mode = PfcMode::Current { i_target_ka: value };
+                }
+                return Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs);
+            }
+        };
+        grid.with_override(&PfcOverride {
             id: self.pfc.clone(),
-            setting: match self.quantity {
-                SweepQuantity::PPu => PfcSetting::TargetPu(value),
-                SweepQuantity::PMw => PfcSetting::TargetMw(value),
-                SweepQuantity::NH => PfcSetting::FixedNh(value),
-            },
-        }
+            setting,
+        })
     }
 }
 
@@ -133,13 +148,17 @@ pub struct SweepPoint {
     pub dv_kv: Option<f64>,
     /// Converter power `|ΔV·I|`, MW.
     pub converter_mw: Option<f64>,
+    /// Whether a power or current target is met (false: held at a limit, see `at_limit`).
+    pub target_met: Option<bool>,
+    /// The limit the PFC is held at, if any.
+    pub at_limit: Option<String>,
     /// Power of the controlled line into its `at` end, MW (when the PFC names a line).
     pub p_line_mw: Option<f64>,
     /// Line losses, MW.
     pub losses_mw: Option<f64>,
     /// Power of the slack buses, MW.
     pub slack_mw: Option<f64>,
-    /// Violations ([`super::screen_violations`]).
+    /// Number of limit violations (`PowerFlow::violations`).
     pub violations: Option<usize>,
     /// The most loaded line.
     pub worst_line: Option<String>,
@@ -201,17 +220,28 @@ pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sw
         ));
     }
     let values = spec.values();
+    let bases = grid.bases();
     // The structure: the PFC in the sweep's mode at the first value. A first n_H that is itself
     // invalid (1 + n_H ≤ 0) is reported at its point; the structure is built at n_H = 0.
     let first = match spec.quantity {
         SweepQuantity::NH if 1.0 + values[0] <= 0.0 => 0.0,
         _ => values[0],
     };
-    let base = grid.with_override(&spec.setting(first))?;
+    let base = spec.grid_at(grid, first)?;
+    // kA per circuit → pu, all circuits, on the controlled line's own current base (as
+    // `Network::from_grid` converts a current target).
+    let current_scale = grid.pfcs()[k]
+        .control
+        .as_ref()
+        .and_then(|c| grid.line_index(&c.line))
+        .map_or(f64::NAN, |l| {
+            let line = &grid.lines()[l];
+            let from = grid.bus_index(&line.from).unwrap_or(0);
+            f64::from(line.circuits) * grid.bus_base_kv(from) / bases.power_mw
+        });
     let mut problem = Problem::from_network(Network::from_grid(&base));
     let mut ws = problem.workspace(options.solver);
     let mut warm: Option<Vec<f64>> = None;
-    let bases = grid.bases();
     let mut points = Vec::with_capacity(values.len());
     for &value in &values {
         let failed = |error: String| SweepPoint {
@@ -222,6 +252,8 @@ pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sw
             n_h: None,
             dv_kv: None,
             converter_mw: None,
+            target_met: None,
+            at_limit: None,
             p_line_mw: None,
             losses_mw: None,
             slack_mw: None,
@@ -241,6 +273,7 @@ pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sw
                 continue;
             }
             SweepQuantity::NH => problem.set_pfc_ratio(PfcIx(k), value),
+            SweepQuantity::IKa => problem.set_pfc_target(PfcIx(k), value * current_scale),
         };
         if let Err(e) = set {
             points.push(failed(e.to_string()));
@@ -257,30 +290,30 @@ pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sw
             None => problem.solve_in(&mut ws, options),
         };
         // The grid of this point, for the report's ids and set-points (a cheap clone).
-        let point_grid = match grid.with_override(&spec.setting(value)) {
+        let point_grid = match spec.grid_at(grid, value) {
             Ok(g) => g,
             Err(e) => {
                 points.push(failed(e.to_string()));
                 continue;
             }
         };
-        let layout = problem.layout();
-        let error = solve_error(&point_grid, problem.network(), layout, out).map(|e| e.to_string());
-        let pf = match error {
-            Some(e) => {
-                let mut p = failed(e);
-                p.iterations = out.iterations;
+        let pf = match PowerFlow::from_problem(&point_grid, &problem, out) {
+            Ok(pf) => pf,
+            Err(e) => {
+                let iterations = out.iterations;
+                // A target beyond the PFC's limits: the full solve holds the PFC at its binding
+                // limit (target_met = false) where the bare Newton iteration stops. Such a point
+                // is converged; it does not become the next warm start.
+                if let (SolveError::TargetOutOfReach { .. }, Ok(pf)) = (&e, solve(&point_grid, options)) {
+                    points.push(point(&pf, &grid.pfcs()[k], value, pf.iterations));
+                    continue;
+                }
+                let mut p = failed(e.to_string());
+                p.iterations = iterations;
                 points.push(p);
                 continue;
             }
-            None => PowerFlow::from_outcome(&point_grid, problem.network(), layout, out),
         };
-        if let Some((element, quantity)) = pf.first_non_finite() {
-            points.push(failed(format!(
-                "the solution has a non-finite {quantity} at {element}"
-            )));
-            continue;
-        }
         warm = Some(out.x.clone());
         let iterations = out.iterations;
         points.push(point(&pf, &grid.pfcs()[k], value, iterations));
@@ -310,10 +343,12 @@ fn point(pf: &PowerFlow, pfc: &crate::Pfc, value: f64, iterations: usize) -> Swe
         n_h: r.map(|r| r.n_h),
         dv_kv: r.map(|r| r.dv_kv),
         converter_mw: r.map(|r| r.converter_mw),
+        target_met: r.and_then(|r| r.target_met),
+        at_limit: r.and_then(|r| r.at_limit).map(str::to_string),
         p_line_mw,
         losses_mw: Some(pf.losses_mw),
         slack_mw: Some(slack_mw(pf)),
-        violations: Some(screen_violations(pf)),
+        violations: Some(violation_count(pf)),
         worst_line: worst.as_ref().map(|w| w.0.clone()),
         worst_loading_percent: worst.map(|w| w.1),
         loading_percent: pf.lines.iter().map(|l| l.loading_percent).collect(),
@@ -327,11 +362,12 @@ impl Sweep {
             SweepQuantity::PPu => "p_target_pu",
             SweepQuantity::PMw => "p_target_mw",
             SweepQuantity::NH => "n_h_set",
+            SweepQuantity::IKa => "i_target_ka",
         }
     }
 
     /// One plain CSV table, one row per point: the swept value, `converged`, `iterations`, `n_h`,
-    /// `dv_kv`, `converter_mw`, `p_line_mw`, `losses_mw`, `slack_mw`, `violations`, `worst_line`,
+    /// `dv_kv`, `converter_mw`, `target_met`, `at_limit`, `p_line_mw`, `losses_mw`, `slack_mw`, `violations`, `worst_line`,
     /// `worst_loading_percent`, one `loading_percent:LINE` column per line, and `error` (empty
     /// fields for absent values).
     pub fn to_csv(&self) -> String {
@@ -342,6 +378,8 @@ impl Sweep {
             "n_h".into(),
             "dv_kv".into(),
             "converter_mw".into(),
+            "target_met".into(),
+            "at_limit".into(),
             "p_line_mw".into(),
             "losses_mw".into(),
             "slack_mw".into(),
@@ -361,6 +399,8 @@ impl Sweep {
                 csv_num(p.n_h),
                 csv_num(p.dv_kv),
                 csv_num(p.converter_mw),
+                p.target_met.map(|t| t.to_string()).unwrap_or_default(),
+                csv_field(p.at_limit.as_deref().unwrap_or("")),
                 csv_num(p.p_line_mw),
                 csv_num(p.losses_mw),
                 csv_num(p.slack_mw),
@@ -383,6 +423,7 @@ impl Sweep {
             SweepQuantity::PPu => "target (pu)",
             SweepQuantity::PMw => "target (MW)",
             SweepQuantity::NH => "n_H set",
+            SweepQuantity::IKa => "target (kA)",
         };
         let mut header: Vec<String> = [
             unit,
@@ -390,6 +431,7 @@ impl Sweep {
             "n_H",
             "dV (kV)",
             "converter (MW)",
+            "at limit",
             "P line (MW)",
             "losses (MW)",
             "slack (MW)",
@@ -409,6 +451,7 @@ impl Sweep {
                     cell(p.n_h, 7),
                     cell(p.dv_kv, 4),
                     cell(p.converter_mw, 4),
+                    p.at_limit.clone().unwrap_or_else(|| "-".into()),
                     cell(p.p_line_mw, 3),
                     cell(p.losses_mw, 4),
                     cell(p.slack_mw, 3),
