@@ -34,6 +34,9 @@ use crate::{SolveError, ValidationError};
 
 use super::{cell, csv_field, csv_num, text_table, worst_loading};
 
+/// Largest grid [`place`] accepts: each candidate factors a dense `m × m` Jacobian.
+pub const MAX_PLACE_BUSES: usize = 2000;
+
 /// Options of [`place`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlaceOptions {
@@ -103,6 +106,11 @@ pub enum PlaceError {
     /// The shift is not a finite number.
     #[error("--shift-mw must be a finite number, got {0}")]
     BadShift(f64),
+    /// The grid is too large for the dense augmented Jacobian of each candidate.
+    #[error(
+        "{0} buses: place uses a dense Jacobian per candidate and accepts at most {MAX_PLACE_BUSES} buses"
+    )]
+    TooLarge(usize),
     /// A line named in [`PlaceOptions::lines`] is not in the case.
     #[error("line \"{}\": no such line in the case", crate::error::esc(.0))]
     UnknownLine(String),
@@ -250,6 +258,9 @@ fn loading(grid: &Grid, net: &Network, k: usize, v: &[f64]) -> Option<f64> {
 pub fn place(grid: &Grid, opts: &PlaceOptions, options: &SolveOptions) -> Result<PlaceReport, PlaceError> {
     if !opts.shift_mw.is_finite() {
         return Err(PlaceError::BadShift(opts.shift_mw));
+    }
+    if grid.buses().len() > MAX_PLACE_BUSES {
+        return Err(PlaceError::TooLarge(grid.buses().len()));
     }
     if let Some(ids) = &opts.lines {
         if let Some(bad) = ids.iter().find(|id| grid.line_index(id).is_none()) {

@@ -15,6 +15,9 @@ use super::{cell, csv_field, csv_num, slack_mw, text_table, violation_count, wor
 /// Largest number of points of one sweep.
 pub const MAX_SWEEP_POINTS: usize = 1_000_000;
 
+/// Largest `points × lines` of one sweep (the line loadings it keeps).
+pub const MAX_SWEEP_CELLS: usize = 50_000_000;
+
 /// What a sweep varies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -212,6 +215,13 @@ pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sw
         return Err(SweepError::BadRange(format!(
             "steps = {} must lie within 1..={MAX_SWEEP_POINTS}",
             spec.steps
+        )));
+    }
+    if spec.steps.saturating_mul(grid.lines().len().max(1)) > MAX_SWEEP_CELLS {
+        return Err(SweepError::BadRange(format!(
+            "{} points × {} lines is more than {MAX_SWEEP_CELLS} line loadings to keep",
+            spec.steps,
+            grid.lines().len()
         )));
     }
     if !(spec.from.is_finite() && spec.to.is_finite()) {
