@@ -42,6 +42,7 @@ pub mod network;
 pub mod pfc;
 pub mod report;
 pub mod solver;
+pub mod studies;
 pub mod synthetic;
 pub mod timeseries;
 pub mod units;
@@ -70,6 +71,10 @@ pub use report::{
 };
 pub use solver::{
     Divergence, Outcome, Problem, SetPointError, SolveOptions, SolverKind, Termination, Workspace,
+};
+pub use studies::{
+    contingency, place, sweep, ContingencyOptions, ContingencyReport, PlaceOptions, PlaceReport, Sweep,
+    SweepQuantity, SweepSpec,
 };
 pub use timeseries::{Profile, ProfileError, StepResult, StepState, TimeSeriesOptions};
 pub use units::{Bases, Configuration};
