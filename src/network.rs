@@ -51,6 +51,27 @@ pub enum PuBus {
 }
 
 impl PuBus {
+    /// A bus type and its set-points in per unit (powers on `bases`).
+    pub fn from_kind(kind: &BusKind, bases: &Bases) -> PuBus {
+        match *kind {
+            BusKind::Slack { v_pu } => PuBus::Slack { v_pu },
+            BusKind::P { p_mw } => PuBus::P {
+                p_pu: bases.p_to_pu(p_mw),
+            },
+            BusKind::Droop {
+                v_set_pu,
+                p_set_mw,
+                droop_pu,
+                deadband_pu,
+            } => PuBus::Droop {
+                v_set_pu,
+                p_set_pu: bases.p_to_pu(p_set_mw),
+                k_pu: droop_pu,
+                deadband_pu,
+            },
+        }
+    }
+
     /// The scheduled injection at voltage `v` (slack: not defined, returns 0), and its derivative.
     pub fn scheduled(&self, v: f64) -> (f64, f64) {
         match *self {
@@ -198,24 +219,13 @@ impl Network {
         let buses = grid
             .buses()
             .iter()
-            .map(|bus| match bus.kind {
-                // A bus out of service sits at a fixed 0 pu with nothing connected.
-                _ if !bus.in_service => PuBus::Slack { v_pu: 0.0 },
-                BusKind::Slack { v_pu } => PuBus::Slack { v_pu },
-                BusKind::P { p_mw } => PuBus::P {
-                    p_pu: b.p_to_pu(p_mw),
-                },
-                BusKind::Droop {
-                    v_set_pu,
-                    p_set_mw,
-                    droop_pu,
-                    deadband_pu,
-                } => PuBus::Droop {
-                    v_set_pu,
-                    p_set_pu: b.p_to_pu(p_set_mw),
-                    k_pu: droop_pu,
-                    deadband_pu,
-                },
+            .map(|bus| {
+                if bus.in_service {
+                    PuBus::from_kind(&bus.kind, &b)
+                } else {
+                    // A bus out of service sits at a fixed 0 pu with nothing connected.
+                    PuBus::Slack { v_pu: 0.0 }
+                }
             })
             .collect();
         let lines: Vec<PuLine> = grid

@@ -240,21 +240,28 @@ impl PowerFlow {
 
     /// The first quantity of the report that is not a finite number, as (element, field).
     pub fn first_non_finite(&self) -> Option<(String, &'static str)> {
-        let bad = |x: f64| !x.is_finite();
+        // An absent optional quantity counts as finite; the element is named only when found.
+        let opt = |x: Option<f64>| x.unwrap_or(0.0);
+        let find = |element: &dyn Fn() -> String, quantities: &[(&'static str, f64)]| {
+            quantities
+                .iter()
+                .find(|(_, x)| !x.is_finite())
+                .map(|&(q, _)| (element(), q))
+        };
+        let named = |kind: &'static str, id: &str| format!("{kind} \"{id}\"");
         for b in &self.buses {
-            for (q, x) in [
+            let q = [
                 ("v_pu", b.v_pu),
                 ("v_kv", b.v_kv),
                 ("p_pu", b.p_pu),
                 ("p_mw", b.p_mw),
-            ] {
-                if bad(x) {
-                    return Some((format!("bus \"{}\"", b.id), q));
-                }
+            ];
+            if let Some(r) = find(&|| named("bus", &b.id), &q) {
+                return Some(r);
             }
         }
         for l in &self.lines {
-            for (q, x) in [
+            let q = [
                 ("p_from_pu", l.p_from_pu),
                 ("p_to_pu", l.p_to_pu),
                 ("p_from_mw", l.p_from_mw),
@@ -262,43 +269,59 @@ impl PowerFlow {
                 ("loss_pu", l.loss_pu),
                 ("loss_mw", l.loss_mw),
                 ("i_ka", l.i_ka),
-                ("loading_percent", l.loading_percent.unwrap_or(0.0)),
-            ] {
-                if bad(x) {
-                    return Some((format!("line \"{}\"", l.id), q));
-                }
+                ("loading_percent", opt(l.loading_percent)),
+            ];
+            if let Some(r) = find(&|| named("line", &l.id), &q) {
+                return Some(r);
             }
         }
         for p in &self.pfcs {
-            for (q, x) in [
+            let q = [
                 ("n_h", p.n_h),
                 ("dv_kv", p.dv_kv),
                 ("p_pu", p.p_pu),
                 ("p_mw", p.p_mw),
                 ("converter_mw", p.converter_mw),
-                ("p_target_pu", p.p_target_pu.unwrap_or(0.0)),
-                ("p_line_pu", p.p_line_pu.unwrap_or(0.0)),
-            ] {
-                if bad(x) {
-                    return Some((format!("pfc \"{}\"", p.id), q));
-                }
+                ("p_target_pu", opt(p.p_target_pu)),
+                ("p_line_pu", opt(p.p_line_pu)),
+                ("i_line_ka", opt(p.i_line_ka)),
+            ];
+            if let Some(r) = find(&|| named("pfc", &p.id), &q) {
+                return Some(r);
             }
         }
-        for (q, x) in [
+        for d in &self.dcdcs {
+            let q = [
+                ("ratio", d.ratio),
+                ("v_in_kv", d.v_in_kv),
+                ("v_out_kv", d.v_out_kv),
+                ("p_mw", d.p_mw),
+                ("loading_percent", opt(d.loading_percent)),
+            ];
+            if let Some(r) = find(&|| named("dcdc", &d.id), &q) {
+                return Some(r);
+            }
+        }
+        for i in &self.islands {
+            let q = [
+                ("losses_mw", i.losses_mw),
+                ("slack_p_mw", i.slack_p_mw),
+                ("dcdc_in_mw", i.dcdc_in_mw),
+            ];
+            if let Some(r) = find(&|| format!("island {}", i.island), &q) {
+                return Some(r);
+            }
+        }
+        let q = [
             ("losses_pu", self.losses_pu),
             ("losses_mw", self.losses_mw),
             ("shunt_losses_pu", self.shunt_losses_pu),
             ("shunt_losses_mw", self.shunt_losses_mw),
             ("max_mismatch_pu", self.max_mismatch_pu),
-        ] {
-            if bad(x) {
-                return Some(("totals".to_string(), q));
-            }
-        }
-        None
+        ];
+        find(&|| "totals".to_string(), &q)
     }
 
-    /// Builds the report of a converged outcome of `grid`'s own network and layout.
     /// The report of an outcome of `problem`, built from `grid` (with `Network::from_grid`, set-points
     /// possibly changed in place since): a typed error for a failed outcome or a non-finite
     /// number, the results by element id otherwise. For studies that drive a [`Problem`] and a

@@ -795,7 +795,7 @@ pub fn run_with_progress(
         };
         let plan = buses.entry(bus).or_insert_with(|| BusPlan {
             bus,
-            base: base_bus(&grid.buses()[bus].kind, &b),
+            base: PuBus::from_kind(&grid.buses()[bus].kind, &b),
             p_col: None,
             v_col: None,
         });
@@ -874,27 +874,6 @@ pub fn step_range(profile: &Profile, steps: Option<Range<usize>>) -> Range<usize
     match steps {
         None => 0..n,
         Some(r) => r.start.min(n)..r.end.min(n).max(r.start.min(n)),
-    }
-}
-
-/// A bus's case set-points in per unit.
-fn base_bus(kind: &BusKind, b: &crate::units::Bases) -> PuBus {
-    match *kind {
-        BusKind::Slack { v_pu } => PuBus::Slack { v_pu },
-        BusKind::P { p_mw } => PuBus::P {
-            p_pu: b.p_to_pu(p_mw),
-        },
-        BusKind::Droop {
-            v_set_pu,
-            p_set_mw,
-            droop_pu,
-            deadband_pu,
-        } => PuBus::Droop {
-            v_set_pu,
-            p_set_pu: b.p_to_pu(p_set_mw),
-            k_pu: droop_pu,
-            deadband_pu,
-        },
     }
 }
 
