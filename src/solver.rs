@@ -934,16 +934,14 @@ impl Problem {
             }
             ws.analyzed = Some(self.pattern_id);
         }
-        let start = ws.x.clone();
         self.newton(ws, options);
+        // Singular before the first step: `ws.x` is still the start (no step was taken).
         let singular_start = matches!(ws.outcome.termination, Termination::SingularJacobian { .. })
             && ws.outcome.iterations == 0;
-        let ratios: Vec<usize> = self.layout.ratio_unknown.iter().flatten().copied().collect();
-        if singular_start && !ratios.is_empty() {
+        if singular_start && self.layout.ratio_unknown.iter().any(Option::is_some) {
             let first = ws.outcome.clone();
-            ws.x.clear();
-            ws.x.extend_from_slice(&start);
-            for (k, &j) in ratios.iter().enumerate() {
+            let ratios = self.layout.ratio_unknown.iter().flatten().copied();
+            for (k, j) in ratios.enumerate() {
                 let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
                 ws.x[j] += sign * 0.01 * (1 + k % 4) as f64;
             }
