@@ -1,6 +1,6 @@
 //! The TOML case file: serde records that mirror the file (syntax only, unknown keys rejected),
 //! and their conversion into a validated [`Grid`]. The format is specified in
-//! `../shared/design/interfaces.md` §1 and in the README.
+//! `docs/case-format.md` and in the README.
 
 use std::io::Read;
 use std::path::Path;

@@ -29,6 +29,10 @@
 //! assert!((pf2.bus("Bb-B1").unwrap().v_pu - 1.0010572).abs() < 1e-6);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+//!
+//! The case file, key by key with units, defaults, bounds and the MATACDC mapping, is specified in
+//! `docs/case-format.md` (in the repository and the crate package); the README gives the command
+//! line, the conventions and the measured figures.
 #![deny(missing_docs)]
 
 pub mod case;

@@ -2,7 +2,7 @@
 //! `--pfc SPDC-1=blocked`.
 //!
 //! Expected values and their sources:
-//! - REF: independent reference values of `../shared/data/cigre_dcs3.md` (published data, no fitting,
+//! - REF: independent reference values of `docs/cigre_dcs3.md` (published data, no fitting,
 //!   solved to a mismatch < 1e-12 by another implementation), printed there with 7 decimals.
 //! - PAPER: the paper's Table II, printed with 5 decimals.
 

@@ -1,7 +1,7 @@
 //! The paper's Table III (SPDC-1 holds 0.5 pu received at Bb-B4s), the Section V re-dispatch
 //! (0.4 pu), the two orientations of n_H, and the shunt-conductance variant.
 //!
-//! Sources: REF = independent reference values of `../shared/data/cigre_dcs3.md` (7 decimals);
+//! Sources: REF = independent reference values of `docs/cigre_dcs3.md` (7 decimals);
 //! PAPER = the paper's Table III (5 decimals) and its text.
 
 mod common;

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Checks independent_solver.py against the independent reference values printed in
-shared/data/cigre_dcs3.md (7 decimals for voltages, slack power and n_H; 6 for line powers and
+docs/cigre_dcs3.md (7 decimals for voltages, slack power and n_H; 6 for line powers and
 losses).  Agreement must be within 1e-7 (printed rounding is at most 5e-8) for 7-decimal figures,
 and within 1e-6 for the 6-decimal ones.  Run from the crate root."""
 
