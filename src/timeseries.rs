@@ -28,7 +28,7 @@
 //! counted from the profile's first row, and solves the chunks in parallel (rayon). Within a chunk
 //! every step starts from the previous step's solution (a warm start); a warm-started solve that
 //! fails is retried once from the flat start. Each chunk keeps one [`Problem`] and
-//! [`Workspace`](crate::solver::Workspace) per set of outages and changes the set-points in place
+//! [`Workspace`] per set of outages and changes the set-points in place
 //! ([`Problem::set_bus`],
 //! [`Problem::set_pfc_target`], [`Problem::set_pfc_ratio`]), so the factorization's symbolic
 //! analysis is reused. Because the chunk boundaries do not depend on the number of threads, the

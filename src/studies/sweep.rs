@@ -1,5 +1,5 @@
 //! A set-point sweep of one PFC: its power target (pu or MW) or a fixed `n_H`, over a range,
-//! each point warm-started from the previous one in one [`Problem`] and [`Workspace`].
+//! each point warm-started from the previous one in one [`Problem`] and [`Workspace`](crate::solver::Workspace).
 
 use serde::Serialize;
 
