@@ -1044,3 +1044,37 @@ impl Grid {
         solve(self, options)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Regression: a DC/DC converter's ratio leaving the domain was described through the PFC
+    /// list and panicked (index out of bounds); the property tests found it on mutated CIGRE B4
+    /// cases. The message must name the converter.
+    #[test]
+    fn a_dcdc_ratio_divergence_names_the_converter() {
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/cigre_b4.toml"))
+            .expect("shipped case");
+        let grid = crate::parse_case(&text, "cigre_b4.toml").expect("valid");
+        let problem = Problem::from_network(Network::from_grid(&grid));
+        let mut out = problem.solve(&SolveOptions::default());
+        let e = grid.pfcs().len() + 1; // the second DC/DC converter, Cd-E1
+        out.termination = Termination::Diverged {
+            reason: Divergence::Ratio {
+                pfc: PfcIx(e),
+                value: -1.5,
+            },
+        };
+        let err = solve_error(&grid, problem.network(), problem.layout(), &out).expect("a failure");
+        let msg = err.to_string();
+        assert!(msg.contains("dcdc \"Cd-E1\""), "{msg}");
+        out.termination = Termination::SingularJacobian {
+            column: problem.dim() - 1,
+        };
+        let msg = solve_error(&grid, problem.network(), problem.layout(), &out)
+            .expect("a failure")
+            .to_string();
+        assert!(msg.contains("ratio of dcdc"), "{msg}");
+    }
+}
