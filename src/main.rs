@@ -265,6 +265,13 @@ enum Command {
         /// Linear solver of the Newton steps: dense LU, sparse LU, or auto (dense for small grids).
         #[arg(long, value_enum, default_value_t = SolverArg::Auto)]
         solver: SolverArg,
+        /// A step whose target is beyond a converter's limits fails (instead of holding the
+        /// converter at the limit and reporting the target unmet).
+        #[arg(long)]
+        strict_limits: bool,
+        /// Exit with status 4 when every step converged but some step has a violation.
+        #[arg(long)]
+        fail_on_violation: bool,
     },
 }
 
@@ -660,13 +667,15 @@ fn main() -> ExitCode {
             tolerance,
             max_iterations,
             solver,
+            strict_limits,
+            fail_on_violation,
         } => {
             let options = hvdcflow::TimeSeriesOptions {
                 solve: SolveOptions {
                     tolerance_pu: tolerance,
                     max_iterations: usize::from(max_iterations),
                     solver: solver.into(),
-                    ..SolveOptions::default()
+                    strict_limits,
                 },
                 steps,
                 ..hvdcflow::TimeSeriesOptions::default()
@@ -683,6 +692,7 @@ fn main() -> ExitCode {
                 !no_header,
                 &options,
                 &sink,
+                fail_on_violation,
             )
         }
     }
@@ -1017,6 +1027,7 @@ fn timeseries(
     header: bool,
     options: &hvdcflow::TimeSeriesOptions,
     sink: &Sink,
+    fail_on_violation: bool,
 ) -> ExitCode {
     use hvdcflow::timeseries;
     if case == Path::new("-") && profile_path == Path::new("-") {
@@ -1064,7 +1075,21 @@ fn timeseries(
         sink.info(&format!("wrote timeseries.csv and summary.csv to {shown}"));
     }
     let failed: Vec<&timeseries::StepResult> = results.iter().filter(|r| !r.converged).collect();
-    let status = if failed.is_empty() { OK } else { SOLVE_FAILED };
+    let violating = results
+        .iter()
+        .filter(|r| r.state.as_ref().is_some_and(|s| s.violations > 0))
+        .count();
+    let status = match (failed.is_empty(), fail_on_violation && violating > 0) {
+        (false, _) => SOLVE_FAILED,
+        (true, true) => {
+            report(&format!(
+                "error: {}: {violating} step(s) with violations of limits (--fail-on-violation)",
+                case_name(case)
+            ));
+            VIOLATION
+        }
+        (true, false) => OK,
+    };
     if failed.is_empty() {
         sink.info(&format!("{}: {} steps solved", case_name(case), results.len()));
     } else {

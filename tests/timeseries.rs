@@ -559,3 +559,37 @@ fn current_mode_targets_follow_i_target_ka() {
         assert_eq!(s.pfc_target_met[0], Some(true));
     }
 }
+
+#[test]
+fn strict_limits_and_fail_on_violation_on_the_command_line() {
+    // SPDC-1 may insert only ±0.001 while 0.5 pu needs −0.00197: held by default, a failed step
+    // with --strict-limits. Bb-D1's band ends at 1.005 pu while it sits near 1.008: a violation.
+    let case = DCS3
+        .replacen(
+            "n_h = 0.0                        # initial guess",
+            "n_h = 0.0\nn_h_max = 0.001",
+            1,
+        )
+        .replacen("id = \"Bb-D1\"", "id = \"Bb-D1\"\nv_max_pu = 1.005", 1);
+    let case = write("limits-case.toml", &case);
+    let profile = write("limits-profile.csv", "step,SPDC-1.p_target_pu\n0,0.5\n1,0.45\n");
+    let (case, profile) = (case.to_str().unwrap(), profile.to_str().unwrap());
+    let held = ts(&[case, profile, "--quiet"]);
+    assert_eq!(held.status.code(), Some(0), "{}", stderr(&held));
+    let rows = cells(&stdout(&held));
+    let met = rows[0]
+        .iter()
+        .position(|c| c == "SPDC-1.target_met")
+        .expect("target_met column");
+    assert_eq!(rows[1][met], "false");
+    let strict = ts(&[case, profile, "--quiet", "--strict-limits"]);
+    assert_eq!(strict.status.code(), Some(3), "{}", stderr(&strict));
+    assert!(stderr(&strict).contains("out of reach"), "{}", stderr(&strict));
+    let violating = ts(&[case, profile, "--quiet", "--fail-on-violation"]);
+    assert_eq!(violating.status.code(), Some(4), "{}", stderr(&violating));
+    assert!(stderr(&violating).contains("violation"));
+    // The shipped year has none: the flag changes nothing there.
+    let clean = write("clean.csv", &year_slice(24));
+    let out = ts(&[CASE, clean.to_str().unwrap(), "--quiet", "--fail-on-violation"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+}
