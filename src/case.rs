@@ -139,11 +139,11 @@ pub struct PfcRecord {
     pub input: String,
     /// Series terminal bus.
     pub output: String,
-    /// `blocked` | `fixed` | `power`.
+    /// `blocked` | `fixed` | `power` | `current`.
     pub mode: String,
-    /// Ratio (fixed) or initial guess (power).
+    /// Ratio (fixed) or initial guess (power, current).
     pub n_h: Option<f64>,
-    /// Limit on |n_H|.
+    /// Upper limit of n_H (and −n_h_max the lower one unless n_h_min is given).
     pub n_h_max: Option<f64>,
     /// Controlled line.
     pub line: Option<String>,

@@ -883,20 +883,22 @@ fn describe_equation(grid: &Grid, layout: &Layout, row: usize) -> Option<String>
 /// As [`solve`], but a failure keeps the last iterate, the mismatch history and the worst
 /// equation ([`SolveFailure`]), for diagnostics such as the CLI's JSON document on exit 3.
 pub fn solve_diagnosed(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow, Box<SolveFailure>> {
-    let base = Network::from_grid(grid);
+    // The case as given; solved first, and the base of the re-solves when a limit binds.
+    let first = Problem::from_network(Network::from_grid(grid));
+    let base = first.network();
     // Converters held at a limit: (which limit, the ratio n they are held at).
     let mut held: Vec<Option<(&'static str, f64)>> = vec![None; base.pfcs.len()];
     let max_rounds = 3 * base.pfcs.len() + 8;
     let mut round = 0;
     loop {
         round += 1;
-        let mut net = base.clone();
-        for (p, h) in net.pfcs.iter_mut().zip(&held) {
-            if let Some((_, n_h)) = *h {
-                p.control = PuPfcControl::Fixed { n_h };
-            }
-        }
-        let problem = Problem::from_network(net);
+        let rebuilt;
+        let problem = if held.iter().all(Option::is_none) {
+            &first
+        } else {
+            rebuilt = Problem::from_network(held_network(base, &held));
+            &rebuilt
+        };
         let net = problem.network();
         let out = problem.solve(options);
         let kinds: Vec<Option<&'static str>> = held.iter().map(|h| h.map(|(k, _)| k)).collect();
@@ -917,21 +919,21 @@ pub fn solve_diagnosed(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow,
                         max_mismatch_pu: out.max_mismatch_pu(),
                     });
                 if let SolveError::TargetOutOfReach { reachable, .. } = &mut error {
-                    *reachable = reachable_at(grid, &base, &held, e, at, options);
+                    *reachable = reachable_at(grid, base, &held, e, at, options);
                 }
-                return Err(failure(grid, &problem, &out, error));
+                return Err(failure(grid, problem, &out, error));
             }
             held[e] = Some((kind, at));
             continue;
         }
         if let Some(error) = solve_error(grid, net, problem.layout(), &out) {
-            return Err(failure(grid, &problem, &out, error));
+            return Err(failure(grid, problem, &out, error));
         }
         let pf = PowerFlow::from_outcome_held(grid, net, problem.layout(), &out, &kinds);
         if let Some((element, quantity)) = pf.first_non_finite() {
             return Err(failure(
                 grid,
-                &problem,
+                problem,
                 &out,
                 SolveError::NonFiniteResult { element, quantity },
             ));
@@ -952,7 +954,7 @@ pub fn solve_diagnosed(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow,
                         converter_mw: r.converter_mw,
                         rating_mw: rating,
                     };
-                    return Err(failure(grid, &problem, &out, error));
+                    return Err(failure(grid, problem, &out, error));
                 }
                 if round <= max_rounds && r.converter_mw > 0.0 {
                     held[e] = Some(("rating", r.n_h * rating / r.converter_mw));
@@ -964,6 +966,17 @@ pub fn solve_diagnosed(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow,
             return Ok(pf);
         }
     }
+}
+
+/// `base` with every converter that a limit holds solved at its held ratio (fixed mode).
+fn held_network(base: &Network, held: &[Option<(&'static str, f64)>]) -> Network {
+    let mut net = base.clone();
+    for (p, h) in net.pfcs.iter_mut().zip(held) {
+        if let Some((_, n_h)) = *h {
+            p.control = PuPfcControl::Fixed { n_h };
+        }
+    }
+    net
 }
 
 /// The state a PFC in power or current mode reaches held at a ratio limit: `(n, what the line
@@ -981,12 +994,7 @@ fn reachable_at(
     else {
         return None;
     };
-    let mut net = base.clone();
-    for (k, p) in net.pfcs.iter_mut().enumerate() {
-        if let Some((_, n)) = held[k] {
-            p.control = PuPfcControl::Fixed { n_h: n };
-        }
-    }
+    let mut net = held_network(base, held);
     let current = matches!(base.pfcs[e].control, PuPfcControl::Current { .. });
     net.pfcs[e].control = PuPfcControl::Fixed { n_h };
     let problem = Problem::from_network(net);
