@@ -1,6 +1,20 @@
-//! Shared helpers for the integration tests: case loading and the invariants every solution must
-//! satisfy, checked from the report alone (engineering-unit results by element id).
+//! Shared helpers for the integration tests, included by every topic binary (`tests/<topic>/main.rs`)
+//! with `#[path = "../common/mod.rs"] mod common;`:
+//!
+//! - this file: paths, the shipped cases, PFC variants, and the invariants every solution must
+//!   satisfy, checked from the report alone (engineering-unit results by element id);
+//! - [`cli`]: the one runner of the `hvdcflow` binary and the assertions on its output;
+//! - [`json`]: reading its JSON documents and the reference fixtures;
+//! - [`temp`]: temporary case files and output paths, removed when dropped;
+//! - [`gen`]: random valid grids for the property tests.
+//!
+//! `tests/golden.rs` stays a test binary of its own, with its own helpers.
 #![allow(dead_code)]
+
+pub mod cli;
+pub mod gen;
+pub mod json;
+pub mod temp;
 
 use std::path::PathBuf;
 
@@ -9,6 +23,16 @@ use hvdcflow::{load_case, BusKind, Grid, PfcMode, PowerFlow, SolveOptions};
 /// Path of a file relative to the crate root.
 pub fn path(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+/// Absolute path of a file in `data/`, as a string for the command line.
+pub fn data(name: &str) -> String {
+    path("data").join(name).display().to_string()
+}
+
+/// The text of the shipped CIGRE DCS3 case, to edit before parsing.
+pub fn dcs3_text() -> String {
+    std::fs::read_to_string(path("data/cigre_dcs3.toml")).expect("shipped case reads")
 }
 
 /// The shipped CIGRE DCS3 case (SPDC-1 in power mode, 0.5 pu at Bb-B4s).

@@ -6,10 +6,10 @@
 //! check the exit status (1 invalid case, 2 bad usage, 3 solve failed) and that standard error names
 //! the file, the element, the field and the value, and never shows a panic.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-use serde_json::Value;
+use crate::common::cli::{assert_fails, assert_success, bin, edited, run, stdout};
+use crate::common::json::{by_id, json, num};
+use crate::common::temp::{case_file, Temp};
+use crate::common::{data, dcs3_text};
 
 /// A valid case: slack A, loads/generators B and C, a droop bus D, and PFC-1 between C and Cs
 /// holding the flow of line A-Cs. Each line gives its resistance in a different form.
@@ -82,57 +82,9 @@ at = "Cs"
 p_target_pu = 0.05
 "#;
 
-/// Runs the binary from the crate root.
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run hvdcflow")
-}
-
-/// Absolute path of a file in `data/`.
-fn data(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("data")
-        .join(name)
-        .display()
-        .to_string()
-}
-
-/// A case file in the temp directory, removed when dropped (also when the test fails).
-struct TempCase(PathBuf);
-
-impl TempCase {
-    fn path(&self) -> &str {
-        self.0.to_str().expect("temp path is UTF-8")
-    }
-}
-
-impl Drop for TempCase {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
-/// Writes `toml` to a file whose name is unique to this test process and `name`.
-fn case_file(name: &str, toml: &str) -> TempCase {
-    let path = std::env::temp_dir().join(format!("hvdcflow-cli-{}-{name}.toml", std::process::id()));
-    std::fs::write(&path, toml).expect("write temp case");
-    TempCase(path)
-}
-
 /// [`BASE`] with each `(from, to)` replaced (each `from` must occur exactly once) and `extra` appended.
 fn variant(edits: &[(&str, &str)], extra: &str) -> String {
-    let mut text = BASE.to_string();
-    for (from, to) in edits {
-        assert_eq!(
-            text.matches(from).count(),
-            1,
-            "edit target {from:?} must occur once"
-        );
-        text = text.replacen(from, to, 1);
-    }
+    let mut text = edited(BASE, edits);
     text.push_str(extra);
     text
 }
@@ -145,62 +97,12 @@ fn line_of(toml: &str, needle: &str) -> usize {
         + 1
 }
 
-fn stdout(out: &Output) -> String {
-    String::from_utf8(out.stdout.clone()).expect("stdout is UTF-8")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8(out.stderr.clone()).expect("stderr is UTF-8")
-}
-
-/// Checks the exit status, that stderr contains every fragment and no panic; returns stderr.
-fn assert_fails(out: &Output, code: i32, fragments: &[&str]) -> String {
-    let err = stderr(out);
-    assert_eq!(out.status.code(), Some(code), "exit status; stderr:\n{err}");
-    assert!(!err.contains("panicked"), "panic on stderr:\n{err}");
-    for f in fragments {
-        assert!(err.contains(f), "stderr lacks {f:?}:\n{err}");
-    }
-    err
-}
-
 /// Solves `toml` and expects exit 1, nothing on stdout, and stderr naming the file and `fragments`.
 fn assert_invalid(name: &str, toml: &str, fragments: &[&str]) {
     let case = case_file(name, toml);
     let out = run(&["solve", case.path()]);
     assert_fails(&out, 1, &[&[case.path()], fragments].concat());
     assert_eq!(stdout(&out), "", "nothing on stdout for an invalid case");
-}
-
-fn assert_success(out: &Output) -> String {
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "exit status; stderr:\n{}",
-        stderr(out)
-    );
-    assert!(!stderr(out).contains("panicked"));
-    stdout(out)
-}
-
-fn json(out: &Output) -> Value {
-    serde_json::from_str(&stdout(out)).expect("stdout is exactly one JSON document")
-}
-
-fn num(v: &Value, field: &str) -> f64 {
-    v[field]
-        .as_f64()
-        .unwrap_or_else(|| panic!("field {field} is not a number in {v}"))
-}
-
-/// The element of `array` with `"id": id`.
-fn by_id<'a>(array: &'a Value, id: &str) -> &'a Value {
-    array
-        .as_array()
-        .expect("an array")
-        .iter()
-        .find(|e| e["id"] == id)
-        .unwrap_or_else(|| panic!("no element {id}"))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -221,8 +123,8 @@ fn base_case_solves() {
 
 #[test]
 fn missing_file() {
-    let path = std::env::temp_dir().join(format!("hvdcflow-cli-{}-no-such-file.toml", std::process::id()));
-    let path = path.to_str().unwrap();
+    let missing = Temp::new("no-such-file.toml");
+    let path = missing.path();
     let out = run(&["solve", path]);
     assert_fails(&out, 1, &[path, "cannot read file"]);
 }
@@ -638,7 +540,7 @@ fn negative_infinite_power() {
 fn target_out_of_reach() {
     let case = data("cigre_dcs3.toml");
     // Strict limits: the target beyond n_h_max is an error (by default the PFC is held at the
-    // limit instead; see tests/limits.rs).
+    // limit instead; see tests/solver/limits.rs).
     let out = run(&["solve", &case, "--pfc", "SPDC-1=p_pu:1000", "--strict-limits"]);
     assert_fails(
         &out,
@@ -657,7 +559,7 @@ fn not_converged() {
 #[test]
 fn pfc_on_a_radial_line_is_rejected() {
     // PFC-1 now controls line Cs-L into the leaf bus L, whose fixed load alone sets that line's flow.
-    // (Before validation caught it, this ended in a singular Jacobian; see tests/solver.rs.)
+    // (Before validation caught it, this ended in a singular Jacobian; see tests/solver/solver.rs.)
     let toml = variant(
         &[
             ("line = \"A-Cs\"", "line = \"Cs-L\""),
@@ -904,7 +806,7 @@ fn csv_sections(text: &str) -> Vec<(Vec<String>, Vec<Vec<String>>)> {
 
 #[test]
 fn csv_of_cigre_dcs3() {
-    // The older sectioned CSV, kept as `--table all` (plain tables: tests/cli_scripts.rs).
+    // The older sectioned CSV, kept as `--table all` (plain tables: tests/cli/cli_scripts.rs).
     let text = assert_success(&run(&[
         "solve",
         &data("cigre_dcs3.toml"),
@@ -1042,7 +944,7 @@ fn p_target_mw_without_power_mode_names_p_target_mw() {
 fn duplicate_bus_message_spells_buses() {
     let case = case_file(
         "dup-bus-plural",
-        &variant(&[], "\n[[bus]]\nid = \"B\"\ntype = \"p\"\n"),
+        variant(&[], "\n[[bus]]\nid = \"B\"\ntype = \"p\"\n"),
     );
     let err = assert_fails(&run(&["solve", case.path()]), 1, &["bus \"B\"", "duplicate id"]);
     assert!(!err.contains("buss"), "{err}");
@@ -1057,9 +959,9 @@ fn unknown_key_names_element_id() {
 #[test]
 fn closed_stdout_pipe_is_not_a_panic() {
     // `hvdcflow solve ... | head -1`: the reader goes away before the output is written.
-    use std::process::{Command, Stdio};
+    use std::process::Stdio;
     let case = format!("{}/data/cigre_dcs3.toml", env!("CARGO_MANIFEST_DIR"));
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
+    let mut child = bin()
         .args(["solve", &case, "--format", "csv"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -1126,7 +1028,7 @@ fn controlled_line_in_another_island() {
 
 #[test]
 fn one_line_controlled_by_two_pfcs() {
-    let dcs3 = std::fs::read_to_string(data("cigre_dcs3.toml")).unwrap();
+    let dcs3 = dcs3_text();
     let toml = dcs3.replacen("to = \"Bb-E1\"\nkind = \"cable\"\nlength_km = 200.0\nr_ohm_per_km = 0.0095\ncircuits = 1\nrated_current_ka = 2.265\n\n[[line]]\nid = \"B1-B4s\"", "to = \"Bb-E1s\"\nkind = \"cable\"\nlength_km = 200.0\nr_ohm_per_km = 0.0095\ncircuits = 1\nrated_current_ka = 2.265\n\n[[line]]\nid = \"B1-B4s\"", 1)
         + "\n[[bus]]\nid = \"Bb-E1s\"\ntype = \"p\"\n\n[[pfc]]\nid = \"SPDC-2\"\ninput = \"Bb-E1\"\noutput = \"Bb-E1s\"\n\
            mode = \"power\"\nline = \"B1-B4s\"\nat = \"Bb-B1\"\np_target_mw = -251.0\n";

@@ -2,8 +2,7 @@
 //! ratio and power mode), outages with `in_service = false`, and the droop deadband — each checked
 //! against a hand derivation or an equivalent case, with every invariant of `check_invariants`.
 
-mod common;
-use common::*;
+use crate::common::*;
 use hvdcflow::{parse_case, Grid, SolveOptions, ValidationError};
 
 fn case(text: &str) -> Grid {
@@ -186,10 +185,6 @@ fn beyond_the_deadband_the_droop_law_starts_at_the_band_edge() {
     let pf = solve_checked(&droop(0.95, 0.0, 100.0));
     let d = pf.bus("D").unwrap();
     assert!((d.p_pu - (0.2 - (d.v_pu - 0.95) / 0.05)).abs() < 1e-12);
-}
-
-fn dcs3_text() -> String {
-    std::fs::read_to_string(path("data/cigre_dcs3.toml")).unwrap()
 }
 
 /// DCS3 with `in_service = false` added to the record whose `id` line is `id_line`.

@@ -2,8 +2,7 @@
 //! line ratings and voltage limits with every invariant of `common::check_invariants`; and case
 //! files written by `to_toml` read back to the same grid.
 
-mod common;
-use common::*;
+use crate::common::*;
 use hvdcflow::generate::{generate, GenerateError, GenerateOptions, MAX_GENERATED_BUSES};
 use hvdcflow::{load_case, parse_case, to_toml, Grid, LineKind, PfcMode};
 

@@ -24,16 +24,13 @@
 //! solver starts at the island's set-point, accepts only a round-off floor ≤ 1e-8 pu, and
 //! validation bounds the bases and ratings.
 
-mod common;
-#[path = "common/gen.rs"]
-mod gen;
-
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
-use std::process::Command;
 
-use common::check_invariants;
-use gen::{build, grid_spec, to_toml, GridSpec};
+use crate::common::cli::run;
+use crate::common::gen::{build, grid_spec, to_toml, GridSpec};
+use crate::common::temp::case_file;
+use crate::common::{check_invariants, dcs3_text};
 use hvdcflow::synthetic::SplitMix64;
 use hvdcflow::{parse_case, Bases, BusKind, Grid, Line, PfcMode, PowerFlow, Resistance, SolveOptions};
 use proptest::prelude::*;
@@ -607,17 +604,9 @@ const NUMERIC: &[(&str, &[&str])] = &[
 ];
 
 fn binary_run(text: &str, k: u64) {
-    let path = std::env::temp_dir().join(format!(
-        "hvdcflow-prop-{}-{k}-{:x}.toml",
-        std::process::id(),
-        text.len()
-    ));
-    std::fs::write(&path, text).expect("write temp case");
-    let out = Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
-        .args(["solve", path.to_str().unwrap(), "--format", "json"])
-        .output()
-        .expect("run hvdcflow");
-    let _ = std::fs::remove_file(&path);
+    let case = case_file(&format!("prop-{k}-{:x}", text.len()), text);
+    let out = run(&["solve", case.path(), "--format", "json"]);
+    drop(case);
     let stderr = String::from_utf8_lossy(&out.stderr);
     let code = out.status.code();
     assert!(
@@ -734,7 +723,7 @@ fn the_invariant_check_can_fail() {
 
 /// `data/cigre_dcs3.toml` with the first occurrence of `from` replaced by `to`.
 fn dcs3_with(from: &str, to: &str) -> String {
-    let text = std::fs::read_to_string(common::path("data/cigre_dcs3.toml")).expect("shipped case");
+    let text = dcs3_text();
     assert!(text.contains(from), "{from:?} not in the case");
     text.replacen(from, to, 1)
 }

@@ -2,12 +2,12 @@
 //! rating) with the target reported as not met, or an error with what is reachable under strict
 //! limits; the current target mode; bus, line and converter violations; `--fail-on-violation`.
 
-mod common;
-use common::*;
+use crate::common::temp::case_file;
+use crate::common::*;
 use hvdcflow::{parse_case, Grid, SolveError, SolveOptions};
 
 fn dcs3_with(from: &str, to: &str) -> Grid {
-    let text = std::fs::read_to_string(path("data/cigre_dcs3.toml")).unwrap();
+    let text = dcs3_text();
     assert!(text.contains(from), "{from}");
     parse_case(&text.replacen(from, to, 1), "dcs3.toml").unwrap_or_else(|e| panic!("{e}"))
 }
@@ -83,7 +83,7 @@ fn a_pfc_beyond_its_rating_is_held_at_the_rating() {
 #[test]
 fn a_pfc_in_current_mode_holds_the_line_current() {
     // 0.3 kA per circuit into Bb-B4s (Table III's 0.5 pu is 0.3128 kA).
-    let text = std::fs::read_to_string(path("data/cigre_dcs3.toml")).unwrap();
+    let text = dcs3_text();
     let text = text
         .replace("mode = \"power\"", "mode = \"current\"")
         .replace("p_target_pu = 0.5 ", "i_target_ka = 0.3 ");
@@ -135,7 +135,7 @@ fn violations_name_the_element_the_quantity_and_the_limit() {
         "{ids:?}"
     );
     // Limits that make no sense are input errors.
-    let text = std::fs::read_to_string(path("data/cigre_dcs3.toml")).unwrap();
+    let text = dcs3_text();
     let bad = text.replacen("id = \"Bb-D1\"", "id = \"Bb-D1\"\nv_min_pu = 1.2", 1);
     let err = parse_case(&bad, "bad.toml").unwrap_err().to_string();
     assert!(err.contains("bus \"Bb-D1\"") && err.contains("v_min_pu"), "{err}");
@@ -143,23 +143,12 @@ fn violations_name_the_element_the_quantity_and_the_limit() {
 
 #[test]
 fn fail_on_violation_has_its_own_exit_status() {
-    let text = std::fs::read_to_string(path("data/cigre_dcs3.toml")).unwrap();
-    let dir = std::env::temp_dir().join(format!("hvdcflow-limits-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let case = dir.join("violating.toml");
-    std::fs::write(
-        &case,
+    let text = dcs3_text();
+    let case = case_file(
+        "violating",
         text.replacen("id = \"Bb-D1\"", "id = \"Bb-D1\"\nv_max_pu = 1.005", 1),
-    )
-    .unwrap();
-    let run = |extra: &[&str]| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
-            .arg("solve")
-            .arg(&case)
-            .args(extra)
-            .output()
-            .unwrap()
-    };
+    );
+    let run = |extra: &[&str]| cli::run(&[&["solve", case.path()], extra].concat());
     assert_eq!(run(&[]).status.code(), Some(0));
     let out = run(&["--fail-on-violation", "--format", "json"]);
     assert_eq!(out.status.code(), Some(4));
@@ -168,13 +157,10 @@ fn fail_on_violation_has_its_own_exit_status() {
     assert_eq!(doc["violations"][0]["quantity"], "v_pu");
     assert!(String::from_utf8_lossy(&out.stderr).contains("violation"));
     // Without a violation the flag changes nothing.
-    let clean = std::process::Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
-        .args([
-            "solve",
-            &path("data/cigre_dcs3.toml").display().to_string(),
-            "--fail-on-violation",
-        ])
-        .output()
-        .unwrap();
+    let clean = cli::run(&[
+        "solve",
+        &path("data/cigre_dcs3.toml").display().to_string(),
+        "--fail-on-violation",
+    ]);
     assert_eq!(clean.status.code(), Some(0));
 }

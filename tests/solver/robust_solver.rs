@@ -3,24 +3,18 @@
 //! linear-time layout for long PFC chains, non-finite results never reported as solutions, and
 //! the dense and sparse factorizations agreeing.
 
-mod common;
-use common::*;
+use crate::common::cli::run;
+use crate::common::temp::case_file;
+use crate::common::*;
 use hvdcflow::{
     parse_case, Bus, BusKind, Configuration, Grid, GridBuilder, Line, Pfc, PfcMode, Resistance, SolveError,
     SolveOptions, SolverKind, DEFAULT_N_H_MAX,
 };
 
-fn binary() -> std::process::Command {
-    std::process::Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
-}
-
-/// Writes `toml` to a temporary file named after the test and runs `hvdcflow solve` on it.
+/// Writes `toml` to a temporary case file named after the test and runs `hvdcflow solve` on it.
 fn solve_cli(name: &str, toml: &str, extra: &[&str]) -> std::process::Output {
-    let dir = std::env::temp_dir().join(format!("hvdcflow-robust-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(format!("{name}.toml"));
-    std::fs::write(&path, toml).unwrap();
-    binary().arg("solve").arg(&path).args(extra).output().unwrap()
+    let case = case_file(name, toml);
+    run(&[&["solve", case.path()], extra].concat())
 }
 
 const TINY_LINK: &str = r#"[grid]
@@ -317,7 +311,7 @@ fn overflowing_results_are_never_a_solution() {
 
 /// Every shipped, special and generated grid: the dense and the sparse path give the same voltages
 /// to 1e-12 pu, both solved to a mismatch of 1e-12 pu (at the default 1e-10 pu the voltages are
-/// determined only to about 1e-12 pu; see tests/sparse.rs).
+/// determined only to about 1e-12 pu; see tests/solver/sparse.rs).
 #[test]
 fn dense_and_sparse_paths_agree() {
     let mut grids = vec![

@@ -6,8 +6,7 @@
 //!   solved to a mismatch < 1e-12 by another implementation), printed there with 7 decimals.
 //! - PAPER: the paper's Table II, printed with 5 decimals.
 
-mod common;
-use common::*;
+use crate::common::*;
 use hvdcflow::{PfcOverride, PowerFlow, SolveOptions};
 
 /// REF voltages (pu) for the blocked case.

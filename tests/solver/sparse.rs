@@ -2,8 +2,7 @@
 //! property test), linear memory, the prepared problem with new set-points, and a 10,000-bus
 //! generated case solved in the suite.
 
-mod common;
-use common::*;
+use crate::common::*;
 use hvdcflow::network::{BusIx, PfcIx, PuBus};
 use hvdcflow::{generate, GenerateOptions, Grid, Network, Problem, SolveOptions, SolverKind, Termination};
 use proptest::prelude::*;

@@ -16,9 +16,12 @@
 //! A failure here is a modelling disagreement, not numerical noise: do not loosen these.
 
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use serde_json::Value;
+
+use crate::common::json::fixture_num;
+use crate::common::path;
 
 /// Voltages (pu) and PFC ratios.
 const TOL_V: f64 = 1e-9;
@@ -26,12 +29,7 @@ const TOL_V: f64 = 1e-9;
 const TOL_P: f64 = 1e-8;
 
 fn cases_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests").join("cases")
-}
-
-fn num(v: &Value, what: &str) -> f64 {
-    v.as_f64()
-        .unwrap_or_else(|| panic!("fixture: {what} is not a number"))
+    path("tests/cases")
 }
 
 fn check(name: &str, label: &str, got: f64, want: f64, tol: f64, failures: &mut Vec<String>) {
@@ -69,7 +67,7 @@ fn run_case(name: &str) {
             name,
             &format!("bus {id} v_pu"),
             got.v_pu,
-            num(&want["v_pu"], "v_pu"),
+            fixture_num(&want["v_pu"], "v_pu"),
             TOL_V,
             &mut failures,
         );
@@ -77,7 +75,7 @@ fn run_case(name: &str) {
             name,
             &format!("bus {id} p_pu"),
             got.p_pu,
-            num(&want["p_pu"], "p_pu"),
+            fixture_num(&want["p_pu"], "p_pu"),
             TOL_P,
             &mut failures,
         );
@@ -90,8 +88,8 @@ fn run_case(name: &str) {
             .line(id)
             .unwrap_or_else(|| panic!("{name}: no line {id} in the result"));
         let (pf_want, pt_want) = (
-            num(&want["p_from_pu"], "p_from_pu"),
-            num(&want["p_to_pu"], "p_to_pu"),
+            fixture_num(&want["p_from_pu"], "p_from_pu"),
+            fixture_num(&want["p_to_pu"], "p_to_pu"),
         );
         check(
             name,
@@ -121,14 +119,14 @@ fn run_case(name: &str) {
             name,
             &format!("pfc {id} n_h"),
             got.n_h,
-            num(&want["n_h"], "n_h"),
+            fixture_num(&want["n_h"], "n_h"),
             TOL_V,
             &mut failures,
         );
         // The reference's device power flows input -> output; `PfcResult::p_pu` is documented as
         // the power through the device from output to input.
         if let Some(p) = want.get("p_in_to_out_pu") {
-            let p = num(p, "p_in_to_out_pu");
+            let p = fixture_num(p, "p_in_to_out_pu");
             check(
                 name,
                 &format!("pfc {id} p_pu (= -P_d)"),
@@ -144,7 +142,7 @@ fn run_case(name: &str) {
         name,
         "losses_pu",
         pf.losses_pu,
-        num(&expected["losses_pu"], "losses_pu"),
+        fixture_num(&expected["losses_pu"], "losses_pu"),
         TOL_P,
         &mut failures,
     );
@@ -204,6 +202,6 @@ fn every_fixture_has_a_test() {
     let named: BTreeSet<String> = CASES.iter().map(|s| s.to_string()).collect();
     assert_eq!(
         with_fixture, named,
-        "every tests/cases/*.toml with an .expected.json needs a named test in tests/independent.rs"
+        "every tests/cases/*.toml with an .expected.json needs a named test in tests/paper/independent.rs"
     );
 }

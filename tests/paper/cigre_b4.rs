@@ -16,10 +16,9 @@
 //!   `python3 tests/reference/independent_solver.py data/cigre_b4.toml --fixture > tests/reference/cigre_b4.expected.json`
 //!   (likewise for `cigre_b4_pyf_head` and `cigre_b4_pf_table17`).
 
-mod common;
-use common::*;
-
-use std::process::Command;
+use crate::common::cli::run;
+use crate::common::json::fixture_num;
+use crate::common::*;
 
 use hvdcflow::{Grid, PowerFlow};
 use serde_json::Value;
@@ -244,13 +243,8 @@ fn case_a_kv_on_each_bus_base() {
     assert!((pf.bus("Bb-A1").unwrap().v_kv - 808.0).abs() < 1e-12);
 }
 
-fn num(v: &Value, what: &str) -> f64 {
-    v.as_f64()
-        .unwrap_or_else(|| panic!("fixture: {what} is not a number"))
-}
-
 /// Compares a solve with a fixture of `independent_solver.py`: voltages and ratios to 1e-9, powers
-/// (pu) to 1e-8, as `tests/independent.rs` does.
+/// (pu) to 1e-8, as `tests/paper/independent.rs` does.
 fn against_reference(case: &str, fixture: &str) {
     let grid = load(case);
     let pf = solve_checked(&grid);
@@ -267,9 +261,24 @@ fn against_reference(case: &str, fixture: &str) {
     assert_eq!(buses.len(), pf.buses.len());
     for (id, w) in buses {
         let b = pf.bus(id).unwrap();
-        cmp(format!("{id} v_pu"), b.v_pu, num(&w["v_pu"], "v_pu"), 1e-9);
-        cmp(format!("{id} p_pu"), b.p_pu, num(&w["p_pu"], "p_pu"), 1e-8);
-        cmp(format!("{id} v_kv"), b.v_kv, num(&w["v_kv"], "v_kv"), 1e-6);
+        cmp(
+            format!("{id} v_pu"),
+            b.v_pu,
+            fixture_num(&w["v_pu"], "v_pu"),
+            1e-9,
+        );
+        cmp(
+            format!("{id} p_pu"),
+            b.p_pu,
+            fixture_num(&w["p_pu"], "p_pu"),
+            1e-8,
+        );
+        cmp(
+            format!("{id} v_kv"),
+            b.v_kv,
+            fixture_num(&w["v_kv"], "v_kv"),
+            1e-6,
+        );
     }
     let lines = r["lines"].as_object().unwrap();
     assert_eq!(lines.len(), pf.lines.len());
@@ -278,13 +287,13 @@ fn against_reference(case: &str, fixture: &str) {
         cmp(
             format!("{id} p_from"),
             l.p_from_pu,
-            num(&w["p_from_pu"], "p_from_pu"),
+            fixture_num(&w["p_from_pu"], "p_from_pu"),
             1e-8,
         );
         cmp(
             format!("{id} p_to"),
             l.p_to_pu,
-            num(&w["p_to_pu"], "p_to_pu"),
+            fixture_num(&w["p_to_pu"], "p_to_pu"),
             1e-8,
         );
     }
@@ -292,11 +301,16 @@ fn against_reference(case: &str, fixture: &str) {
     assert_eq!(dcdcs.len(), pf.dcdcs.len());
     for (id, w) in dcdcs {
         let d = pf.dcdc(id).unwrap();
-        cmp(format!("{id} ratio"), d.ratio, num(&w["ratio"], "ratio"), 1e-9);
+        cmp(
+            format!("{id} ratio"),
+            d.ratio,
+            fixture_num(&w["ratio"], "ratio"),
+            1e-9,
+        );
         cmp(
             format!("{id} p"),
             d.p_mw / s_base,
-            num(&w["p_in_to_out_pu"], "p_in_to_out_pu"),
+            fixture_num(&w["p_in_to_out_pu"], "p_in_to_out_pu"),
             1e-8,
         );
     }
@@ -305,31 +319,31 @@ fn against_reference(case: &str, fixture: &str) {
     for isl in &pf.islands {
         let w = &islands[&isl.island.to_string()];
         assert_eq!(isl.buses as u64, w["buses"].as_u64().unwrap());
-        assert_eq!(isl.base_voltage_kv, num(&w["base_voltage_kv"], "base"));
+        assert_eq!(isl.base_voltage_kv, fixture_num(&w["base_voltage_kv"], "base"));
         let n = isl.island;
         cmp(
             format!("island {n} losses"),
             isl.losses_mw / s_base,
-            num(&w["losses_pu"], "losses"),
+            fixture_num(&w["losses_pu"], "losses"),
             1e-8,
         );
         cmp(
             format!("island {n} slack"),
             isl.slack_p_mw / s_base,
-            num(&w["slack_p_pu"], "slack"),
+            fixture_num(&w["slack_p_pu"], "slack"),
             1e-8,
         );
         cmp(
             format!("island {n} dcdc"),
             isl.dcdc_in_mw / s_base,
-            num(&w["dcdc_in_pu"], "dcdc"),
+            fixture_num(&w["dcdc_in_pu"], "dcdc"),
             1e-8,
         );
     }
     cmp(
         "losses".into(),
         pf.losses_pu,
-        num(&r["losses_pu"], "losses_pu"),
+        fixture_num(&r["losses_pu"], "losses_pu"),
         1e-8,
     );
     assert!(
@@ -400,11 +414,7 @@ fn pf_table17_variant_matches_powerfactory() {
 
 #[test]
 fn binary_solves_case_a_as_json() {
-    let out = Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
-        .args(["solve", "data/cigre_b4.toml", "--format", "json"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("runs the binary");
+    let out = run(&["solve", "data/cigre_b4.toml", "--format", "json"]);
     assert_eq!(
         out.status.code(),
         Some(0),
@@ -421,13 +431,13 @@ fn binary_solves_case_a_as_json() {
     assert_eq!(dcdcs.len(), 2);
     assert_eq!(dcdcs[0]["id"], "Cd-B1");
     assert_eq!(dcdcs[1]["id"], "Cd-E1");
-    assert!((num(&dcdcs[1]["p_mw"], "p_mw") - 300.0).abs() < 1e-7);
+    assert!((fixture_num(&dcdcs[1]["p_mw"], "p_mw") - 300.0).abs() < 1e-7);
     for b in buses {
         let isl = b["island"].as_u64().expect("island number");
         let id = b["id"].as_str().unwrap();
         assert!((1..=3).contains(&isl), "bus {id}: island {isl}");
         let base = if id.starts_with("Bm-") { 400.0 } else { 800.0 };
-        assert!((num(&b["v_kv"], "v_kv") - base * num(&b["v_pu"], "v_pu")).abs() < 1e-9);
+        assert!((fixture_num(&b["v_kv"], "v_kv") - base * fixture_num(&b["v_pu"], "v_pu")).abs() < 1e-9);
     }
     let islands = j["islands"].as_array().unwrap();
     assert_eq!(islands.len(), 3);

@@ -2,48 +2,21 @@
 //! solving), failed steps, parallel = sequential, warm = cold, `--steps` parts, outages, and the
 //! shipped DCS3 year through the binary.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 
 use hvdcflow::timeseries::{self, run, Profile, StepResult, TimeSeriesOptions};
-use hvdcflow::{parse_case, BusKind, Grid, PfcMode, SolveOptions};
+use hvdcflow::{BusKind, Grid, PfcMode, SolveOptions};
 
-const DCS3: &str = include_str!("../data/cigre_dcs3.toml");
-const YEAR: &str = include_str!("../data/cigre_dcs3_year.csv");
+use crate::common::cli::{bin, stderr, stdout};
+use crate::common::temp::Temp;
+use crate::common::{dcs3, dcs3_text};
+
+const YEAR: &str = include_str!("../../data/cigre_dcs3_year.csv");
 const CASE: &str = "data/cigre_dcs3.toml";
-
-fn dcs3() -> Grid {
-    parse_case(DCS3, "cigre_dcs3.toml").expect("shipped case")
-}
-
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_hvdcflow"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hvdcflow-ts-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir.join(name)
-}
-
-fn write(name: &str, text: &str) -> PathBuf {
-    let p = tmp(name);
-    std::fs::write(&p, text).expect("write profile");
-    p
-}
 
 fn ts(args: &[&str]) -> Output {
     bin().arg("timeseries").args(args).output().expect("run hvdcflow")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8(o.stdout.clone()).expect("utf-8")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8(o.stderr.clone()).expect("utf-8")
 }
 
 /// The first `n` data rows of the shipped year, with its header.
@@ -83,7 +56,7 @@ fn expected_columns(grid: &Grid) -> Vec<String> {
 #[test]
 fn columns_are_the_contracts_in_order() {
     let grid = dcs3();
-    let p = write("cols.csv", &year_slice(3));
+    let p = Temp::with("cols.csv", year_slice(3));
     let o = ts(&[CASE, p.to_str().unwrap(), "--quiet"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let rows = cells(&stdout(&o));
@@ -105,7 +78,7 @@ fn columns_are_the_contracts_in_order() {
 #[test]
 fn a_failed_step_has_empty_cells_and_the_run_goes_on() {
     let text = "step,Bb-B1.p_mw\nok0,-250\nabsurd,-1e5\nok2,-300\n";
-    let p = write("fail.csv", text);
+    let p = Temp::with("fail.csv", text);
     let o = ts(&[CASE, p.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     let rows = cells(&stdout(&o));
@@ -180,7 +153,7 @@ fn bad_profiles_are_exit_1_naming_line_column_and_value() {
     ];
     let grid = dcs3();
     for (k, (text, needles)) in cases.iter().enumerate() {
-        let p = write(&format!("bad{k}.csv"), text);
+        let p = Temp::with(&format!("bad{k}.csv"), text);
         let o = ts(&[CASE, p.to_str().unwrap()]);
         assert_eq!(o.status.code(), Some(1), "{text}: {}", stderr(&o));
         assert!(o.stdout.is_empty(), "{text}: nothing is solved or printed");
@@ -309,7 +282,7 @@ fn warm_start_gives_the_cold_state_and_the_full_report() {
 
 #[test]
 fn steps_parts_concatenate_to_the_whole() {
-    let p = write("parts.csv", &year_slice(600));
+    let p = Temp::with("parts.csv", year_slice(600));
     let p = p.to_str().unwrap();
     let whole = ts(&[CASE, p, "--quiet"]);
     assert_eq!(whole.status.code(), Some(0));
@@ -383,8 +356,8 @@ fn outages_rebuild_the_problem_and_an_invalid_one_fails_its_step() {
 
 #[test]
 fn output_dir_writes_timeseries_and_summary() {
-    let p = write("dir.csv", "step,Bb-B1.p_mw\n0,-250\n1,-1e5\n");
-    let dir = tmp("out");
+    let p = Temp::with("dir.csv", "step,Bb-B1.p_mw\n0,-250\n1,-1e5\n");
+    let dir = Temp::new("out");
     let o = ts(&[CASE, p.to_str().unwrap(), "--output-dir", dir.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(3));
     assert!(
@@ -402,7 +375,7 @@ fn output_dir_writes_timeseries_and_summary() {
     assert_eq!(rows[1][2..5], ["2", "1", "1"]);
     assert_eq!(rows[1].last().unwrap(), "1");
     // -o FILE as well.
-    let f = tmp("o.csv");
+    let f = Temp::new("o.csv");
     let o = ts(&[CASE, p.to_str().unwrap(), "-o", f.to_str().unwrap(), "--quiet"]);
     assert_eq!(o.status.code(), Some(3));
     assert_eq!(std::fs::read_to_string(&f).unwrap(), t);
@@ -486,7 +459,7 @@ fn a_target_beyond_the_limit_is_held_and_reported_not_met() {
     let (name, bases, buses, lines, mut pfcs, dcdcs) = dcs3().into_all_parts();
     pfcs[0].n_h_max = 0.003;
     let grid = Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).unwrap();
-    let case = write("lim.toml", &hvdcflow::to_toml(&grid));
+    let case = Temp::with("lim.toml", hvdcflow::to_toml(&grid));
     let text = "step,SPDC-1.p_target_pu\n0,0.5\n1,1.5\n2,0.45\n";
     let profile = Profile::parse(text, "lim.csv", &grid).unwrap();
     let r = run(&grid, &profile, &TimeSeriesOptions::default()).unwrap();
@@ -518,7 +491,7 @@ fn a_target_beyond_the_limit_is_held_and_reported_not_met() {
     );
     assert!(r[1].error.as_deref().unwrap().contains("out of reach"));
     // Through the binary: target_met is false in the CSV, exit 0.
-    let p = write("lim.csv", text);
+    let p = Temp::with("lim.csv", text);
     let o = ts(&[case.to_str().unwrap(), p.to_str().unwrap(), "--quiet"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let rows = cells(&stdout(&o));
@@ -564,15 +537,15 @@ fn current_mode_targets_follow_i_target_ka() {
 fn strict_limits_and_fail_on_violation_on_the_command_line() {
     // SPDC-1 may insert only ±0.001 while 0.5 pu needs −0.00197: held by default, a failed step
     // with --strict-limits. Bb-D1's band ends at 1.005 pu while it sits near 1.008: a violation.
-    let case = DCS3
+    let case = dcs3_text()
         .replacen(
             "n_h = 0.0                        # initial guess",
             "n_h = 0.0\nn_h_max = 0.001",
             1,
         )
         .replacen("id = \"Bb-D1\"", "id = \"Bb-D1\"\nv_max_pu = 1.005", 1);
-    let case = write("limits-case.toml", &case);
-    let profile = write("limits-profile.csv", "step,SPDC-1.p_target_pu\n0,0.5\n1,0.45\n");
+    let case = Temp::with("limits-case.toml", &case);
+    let profile = Temp::with("limits-profile.csv", "step,SPDC-1.p_target_pu\n0,0.5\n1,0.45\n");
     let (case, profile) = (case.to_str().unwrap(), profile.to_str().unwrap());
     let held = ts(&[case, profile, "--quiet"]);
     assert_eq!(held.status.code(), Some(0), "{}", stderr(&held));
@@ -589,7 +562,7 @@ fn strict_limits_and_fail_on_violation_on_the_command_line() {
     assert_eq!(violating.status.code(), Some(4), "{}", stderr(&violating));
     assert!(stderr(&violating).contains("violation"));
     // The shipped year has none: the flag changes nothing there.
-    let clean = write("clean.csv", &year_slice(24));
+    let clean = Temp::with("clean.csv", year_slice(24));
     let out = ts(&[CASE, clean.to_str().unwrap(), "--quiet", "--fail-on-violation"]);
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
 }

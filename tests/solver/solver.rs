@@ -1,7 +1,6 @@
 //! The Newton solver's stop reasons and its numerical edge cases, at the library level.
 
-mod common;
-use common::*;
+use crate::common::*;
 use hvdcflow::network::{BusIx, LineIx, PuPfcControl};
 use hvdcflow::{Configuration, Grid, GridBuilder, Network, Problem, SolveError, SolveOptions, Termination};
 

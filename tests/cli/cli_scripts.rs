@@ -4,11 +4,15 @@
 //! standard input, `generate` followed by `solve`, `--solver dense` against `--solver sparse`, and
 //! the help text's exit statuses and sign conventions.
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::path::Path;
+use std::process::Stdio;
 
 use serde_json::Value;
+
+use crate::common::cli::{bin, run, run_with_stdin, status, stderr, stdout};
+use crate::common::json::json;
+use crate::common::temp::Temp;
+use crate::common::{data, dcs3_text};
 
 /// A small valid case whose ids look like numbers or hold CSV specials: they must come out
 /// verbatim (`007` stays `007`, not `7`) and as JSON strings.
@@ -45,88 +49,6 @@ from = "1e3"
 to = "a,b"
 r_pu = 0.02
 "#;
-
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_hvdcflow"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("run hvdcflow")
-}
-
-/// Runs with `input` on standard input.
-fn run_stdin(args: &[&str], input: &[u8]) -> Output {
-    let mut child = bin()
-        .args(args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn hvdcflow");
-    let mut stdin = child.stdin.take().expect("stdin");
-    stdin.write_all(input).expect("write stdin");
-    drop(stdin);
-    child.wait_with_output().expect("wait")
-}
-
-fn data(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("data")
-        .join(name)
-        .display()
-        .to_string()
-}
-
-fn stdout(out: &Output) -> String {
-    String::from_utf8(out.stdout.clone()).expect("stdout is UTF-8")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8(out.stderr.clone()).expect("stderr is UTF-8")
-}
-
-fn status(out: &Output) -> i32 {
-    assert!(!stderr(out).contains("panicked"), "panic: {}", stderr(out));
-    out.status.code().expect("an exit status")
-}
-
-/// A path in the temp directory unique to this process and `name`, removed (file or directory)
-/// when dropped.
-struct Temp(PathBuf);
-
-impl Temp {
-    fn new(name: &str) -> Temp {
-        let p = std::env::temp_dir().join(format!("hvdcflow-scripts-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&p);
-        let _ = std::fs::remove_file(&p);
-        Temp(p)
-    }
-
-    fn with(name: &str, text: &str) -> Temp {
-        let t = Temp::new(name);
-        std::fs::write(&t.0, text).expect("write temp file");
-        t
-    }
-
-    fn path(&self) -> &str {
-        self.0.to_str().expect("temp path is UTF-8")
-    }
-}
-
-impl Drop for Temp {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
-/// Standard output as exactly one JSON document (serde_json rejects trailing data).
-fn json(out: &Output) -> Value {
-    serde_json::from_str(&stdout(out))
-        .unwrap_or_else(|e| panic!("stdout is not one JSON document ({e}):\n{}", stdout(out)))
-}
 
 /// A CSV text parsed as one table (RFC 4180: quoted fields may hold commas, doubled quotes and
 /// line ends), checking that every row has as many fields as the header.
@@ -251,7 +173,7 @@ fn json_on_exit_1() {
         "error also on stderr"
     );
 
-    let bad = Temp::with("bad-json.toml", &ODD_IDS.replace("r_pu = 0.02", "r_pu = -0.02"));
+    let bad = Temp::with("bad-json.toml", ODD_IDS.replace("r_pu = 0.02", "r_pu = -0.02"));
     for cmd in ["solve", "validate"] {
         let out = run(&[cmd, bad.path(), "--format", "json"]);
         assert_eq!(status(&out), 1, "{cmd}");
@@ -532,7 +454,7 @@ fn validate_a_good_and_a_bad_case() {
 
     let bad = Temp::with(
         "bad-validate.toml",
-        &ODD_IDS.replace("to = \"a,b\"", "to = \"nowhere\""),
+        ODD_IDS.replace("to = \"a,b\"", "to = \"nowhere\""),
     );
     let out = run(&["validate", bad.path()]);
     assert_eq!(status(&out), 1);
@@ -540,11 +462,11 @@ fn validate_a_good_and_a_bad_case() {
     let err = stderr(&out);
     assert!(err.contains(bad.path()) && err.contains("nowhere"), "{err}");
     // A case that is valid but does not solve (target out of reach) validates: nothing is solved.
-    let text = std::fs::read_to_string(data("cigre_dcs3.toml")).unwrap();
+    let text = dcs3_text();
     assert_eq!(text.matches("p_target_pu = 0.5 ").count(), 1);
     let far = Temp::with(
         "far-target.toml",
-        &text.replace("p_target_pu = 0.5 ", "p_target_pu = 1000 "),
+        text.replace("p_target_pu = 0.5 ", "p_target_pu = 1000 "),
     );
     assert_eq!(status(&run(&["solve", far.path(), "--strict-limits"])), 3);
     let out = run(&["validate", far.path(), "--quiet"]);
@@ -555,17 +477,17 @@ fn validate_a_good_and_a_bad_case() {
 #[test]
 fn case_on_standard_input() {
     let text = std::fs::read(data("cigre_dcs3.toml")).unwrap();
-    let from_stdin = run_stdin(&["solve", "-", "--format", "json"], &text);
+    let from_stdin = run_with_stdin(&["solve", "-", "--format", "json"], &text);
     assert_eq!(status(&from_stdin), 0, "{}", stderr(&from_stdin));
     let from_file = run(&["solve", &data("cigre_dcs3.toml"), "--format", "json"]);
     assert_eq!(json(&from_stdin), json(&from_file));
-    let out = run_stdin(&["validate", "-"], &text);
+    let out = run_with_stdin(&["validate", "-"], &text);
     assert_eq!(stdout(&out), "8 buses, 8 lines, 1 PFCs: valid\n");
 
-    let out = run_stdin(&["solve", "-"], b"[grid]\nbase_power_mw = \"x\"\n");
+    let out = run_with_stdin(&["solve", "-"], b"[grid]\nbase_power_mw = \"x\"\n");
     assert_eq!(status(&out), 1);
     assert!(stderr(&out).contains("<stdin>"), "{}", stderr(&out));
-    let out = run_stdin(&["validate", "-", "--format", "json"], b"\xff\xfe");
+    let out = run_with_stdin(&["validate", "-", "--format", "json"], b"\xff\xfe");
     assert_eq!(status(&out), 1);
     let doc = json(&out);
     assert!(doc["error"].as_str().unwrap().contains("UTF-8"), "{doc}");
@@ -643,7 +565,7 @@ fn dense_and_sparse_solvers_agree() {
     ]);
     assert_eq!(status(&out), 0);
     // Solved to 1e-12 pu: at the default 1e-10 pu the voltages are determined only to about
-    // 1e-12 pu (see tests/sparse.rs), so the solutions, not the stopping points, are compared.
+    // 1e-12 pu (see tests/solver/sparse.rs), so the solutions, not the stopping points, are compared.
     for case in [data("cigre_dcs3.toml"), generated.path().to_string()] {
         let solve = |solver| {
             voltages(&[

@@ -4,8 +4,7 @@
 //! Sources: REF = independent reference values of `docs/cigre_dcs3.md` (7 decimals);
 //! PAPER = the paper's Table III (5 decimals) and its text.
 
-mod common;
-use common::*;
+use crate::common::*;
 use hvdcflow::PowerFlow;
 
 const IDS: [&str; 8] = [

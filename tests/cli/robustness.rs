@@ -3,8 +3,11 @@
 //! is one line, names the element it is about and prints numbers readably; oversized, endless and
 //! non-UTF-8 files are rejected; a closed standard error never turns into a panic (exit 101).
 
-use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
+
+use crate::common::cli::{assert_fails_one_line, bin, edited, run, stderr};
+use crate::common::data;
+use crate::common::temp::{case_file, Temp};
 
 /// A valid case: slack A, P bus B, droop bus D, P buses C and Cs with PFC-1 holding line A-Cs.
 const BASE: &str = r#"[grid]
@@ -75,91 +78,22 @@ at = "Cs"
 p_target_pu = 0.05
 "#;
 
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_hvdcflow"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("run hvdcflow")
-}
-
-fn data(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("data")
-        .join(name)
-        .display()
-        .to_string()
-}
-
-/// A file in the temp directory, removed when dropped.
-struct Temp(PathBuf);
-
-impl Temp {
-    fn path(&self) -> &str {
-        self.0.to_str().expect("temp path is UTF-8")
-    }
-}
-
-impl Drop for Temp {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
-fn temp_bytes(name: &str, bytes: &[u8]) -> Temp {
-    let path = std::env::temp_dir().join(format!("hvdcflow-rob-{}-{name}.toml", std::process::id()));
-    std::fs::write(&path, bytes).expect("write temp case");
-    Temp(path)
-}
-
 /// [`BASE`] with each `(from, to)` replaced (each `from` must occur exactly once).
 fn variant(edits: &[(&str, &str)]) -> String {
-    let mut text = BASE.to_string();
-    for (from, to) in edits {
-        assert_eq!(
-            text.matches(from).count(),
-            1,
-            "edit target {from:?} must occur once"
-        );
-        text = text.replacen(from, to, 1);
-    }
-    text
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8(out.stderr.clone()).expect("stderr is UTF-8")
-}
-
-/// Checks the status, one line on stderr without a panic, and every fragment; returns stderr.
-fn assert_fails(out: &Output, code: i32, fragments: &[&str]) -> String {
-    let err = stderr(out);
-    assert_eq!(out.status.code(), Some(code), "exit status; stderr:\n{err}");
-    assert!(!err.contains("panicked"), "panic on stderr:\n{err}");
-    assert_eq!(err.lines().count(), 1, "exactly one line on stderr:\n{err}");
-    assert!(err.ends_with('\n'), "stderr ends with a newline: {err:?}");
-    assert!(
-        !err.trim_end_matches('\n').chars().any(|c| c.is_control()),
-        "raw control character on stderr: {err:?}"
-    );
-    for f in fragments {
-        assert!(err.contains(f), "stderr lacks {f:?}:\n{err}");
-    }
-    err
+    edited(BASE, edits)
 }
 
 /// Solves `toml` and expects exit 1, nothing on stdout, and stderr with the file and `fragments`.
 fn assert_invalid(name: &str, toml: &str, fragments: &[&str]) -> String {
-    let case = temp_bytes(name, toml.as_bytes());
+    let case = case_file(name, toml.as_bytes());
     let out = run(&["solve", case.path()]);
     assert_eq!(String::from_utf8_lossy(&out.stdout), "", "nothing on stdout");
-    assert_fails(&out, 1, &[&[case.path()], fragments].concat())
+    assert_fails_one_line(&out, 1, &[&[case.path()], fragments].concat())
 }
 
 #[test]
 fn base_case_solves() {
-    let case = temp_bytes("base", BASE.as_bytes());
+    let case = case_file("base", BASE.as_bytes());
     let out = run(&["solve", case.path()]);
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
 }
@@ -390,9 +324,9 @@ fn non_utf8_input_names_the_byte_offset() {
     let at = BASE.find("id = \"B\"").unwrap() + 6; // the B
     bytes[at] = 0xff;
     let line = BASE[..at].matches('\n').count() + 1;
-    let case = temp_bytes("non-utf8-raw", &bytes);
+    let case = case_file("non-utf8-raw", &bytes);
     let out = run(&["solve", case.path()]);
-    assert_fails(
+    assert_fails_one_line(
         &out,
         1,
         &[
@@ -414,7 +348,7 @@ fn huge_numbers_print_in_exponent_form() {
 #[test]
 fn huge_pfc_override_prints_in_exponent_form() {
     let out = run(&["solve", &data("cigre_dcs3.toml"), "--pfc", "SPDC-1=p_pu:1e300"]);
-    let err = assert_fails(&out, 2, &["--pfc SPDC-1=p_pu:1e300"]);
+    let err = assert_fails_one_line(&out, 2, &["--pfc SPDC-1=p_pu:1e300"]);
     assert!(!err.contains("00000000"), "{err}");
 }
 
@@ -500,20 +434,19 @@ fn empty_bus_references_are_rejected() {
 #[test]
 fn oversized_file_is_rejected_before_reading() {
     // A sparse file just over the limit: its length is checked, it is not read.
-    let path = std::env::temp_dir().join(format!("hvdcflow-rob-{}-big.toml", std::process::id()));
-    let big = Temp(path);
+    let big = Temp::new("big.toml");
     let f = std::fs::File::create(&big.0).unwrap();
     f.set_len(256 * 1024 * 1024 + 1).unwrap();
     drop(f);
     let out = run(&["solve", big.path()]);
-    assert_fails(&out, 1, &[big.path(), "larger than the limit", "268435456 bytes"]);
+    assert_fails_one_line(&out, 1, &[big.path(), "larger than the limit", "268435456 bytes"]);
 }
 
 #[cfg(unix)]
 #[test]
 fn endless_device_is_rejected() {
     let out = run(&["solve", "/dev/zero"]);
-    assert_fails(&out, 1, &["/dev/zero", "larger than the limit"]);
+    assert_fails_one_line(&out, 1, &["/dev/zero", "larger than the limit"]);
 }
 
 // ---- 3. a closed standard error never panics ----
@@ -540,8 +473,8 @@ fn run_closed_stderr(args: &[&str]) -> Output {
 #[cfg(unix)]
 #[test]
 fn closed_stderr_keeps_the_exit_status() {
-    let missing = std::env::temp_dir().join(format!("hvdcflow-rob-{}-missing.toml", std::process::id()));
-    let invalid = temp_bytes(
+    let missing = Temp::new("missing.toml");
+    let invalid = case_file(
         "closed-invalid",
         variant(&[("r_pu = 0.0025", "r_pu = -1.0")]).as_bytes(),
     );
@@ -559,7 +492,7 @@ fn closed_stderr_keeps_the_exit_status() {
     }
     // The same runs with a readable stderr do report (so the statuses above are not vacuous).
     let out = run(&["solve", &dcs3, "--max-iterations", "1"]);
-    assert_fails(&out, 3, &["did not converge"]);
+    assert_fails_one_line(&out, 3, &["did not converge"]);
 }
 
 #[test]
@@ -573,7 +506,7 @@ fn huge_quoted_value_in_a_type_error_is_cut() {
 #[test]
 fn pfc_override_id_with_control_characters_is_escaped() {
     let out = run(&["solve", &data("cigre_dcs3.toml"), "--pfc", "SP\u{1b}DC\n=blocked"]);
-    assert_fails(&out, 2, &["pfc \"SP\\x1bDC\\n\"", "unknown PFC"]);
+    assert_fails_one_line(&out, 2, &["pfc \"SP\\x1bDC\\n\"", "unknown PFC"]);
 }
 
 #[test]

@@ -8,7 +8,9 @@
 //! - Round trip: `import(export(grid))` solves to the same voltages and line flows (1e-12 pu) on
 //!   the shipped, test and generated cases.
 
-mod common;
+use crate::common;
+use crate::common::cli::run_lossy;
+use crate::common::temp::Temp;
 
 use hvdcflow::matacdc::{
     export, import, load_matacdc, ExportOptions, ImportOptions, MatacdcError, PfcExport,
@@ -746,22 +748,9 @@ fn export_renumbers_and_keeps_numeric_ids() {
 // Command line.
 // ---------------------------------------------------------------------------------------------
 
-fn run(args: &[&str]) -> (i32, String, String) {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
 #[test]
 fn cli_import_writes_a_case_that_solves() {
-    let (code, toml, err) = run(&["import-matacdc", "tests/cases/matacdc/meshed3_deadband.m"]);
+    let (code, toml, err) = run_lossy(&["import-matacdc", "tests/cases/matacdc/meshed3_deadband.m"]);
     assert_eq!(code, 0, "{err}");
     assert!(
         err.contains("warning: tests/cases/matacdc/meshed3_deadband.m: not used by the DC power flow"),
@@ -769,7 +758,7 @@ fn cli_import_writes_a_case_that_solves() {
     );
     let grid = parse_case(&toml, "imported.toml").unwrap();
     assert_eq!(grid, load("meshed3_deadband.m").grid);
-    let (code, _, err) = run(&[
+    let (code, _, err) = run_lossy(&[
         "import-matacdc",
         "tests/cases/matacdc/p2p_link.m",
         "--quiet",
@@ -780,11 +769,11 @@ fn cli_import_writes_a_case_that_solves() {
 
 #[test]
 fn cli_import_rejects_a_bad_file_with_exit_1() {
-    let dir = std::env::temp_dir().join(format!("hvdcflow-matacdc-{}", std::process::id()));
+    let dir = Temp::new("matacdc");
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.m");
     std::fs::write(&bad, GOOD.replace("0.05 0 0", "NaN 0 0")).unwrap();
-    let (code, out, err) = run(&["import-matacdc", bad.to_str().unwrap(), "--quiet"]);
+    let (code, out, err) = run_lossy(&["import-matacdc", bad.to_str().unwrap(), "--quiet"]);
     assert_eq!(code, 1);
     assert!(out.is_empty());
     assert!(
@@ -792,25 +781,24 @@ fn cli_import_rejects_a_bad_file_with_exit_1() {
         "{err}"
     );
     assert_eq!(err.lines().count(), 1, "{err}");
-    let (code, _, err) = run(&["import-matacdc", dir.join("missing.m").to_str().unwrap()]);
+    let (code, _, err) = run_lossy(&["import-matacdc", dir.join("missing.m").to_str().unwrap()]);
     assert_eq!(code, 1, "{err}");
     std::fs::write(&bad, [0xffu8, 0xfe, b'\n']).unwrap();
-    let (code, _, err) = run(&["import-matacdc", bad.to_str().unwrap()]);
+    let (code, _, err) = run_lossy(&["import-matacdc", bad.to_str().unwrap()]);
     assert_eq!(code, 1, "{err}");
     assert!(err.contains("not UTF-8"), "{err}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn cli_export_refuses_a_pfc_unless_blocked() {
-    let (code, out, err) = run(&["export-matacdc", "data/cigre_dcs3.toml"]);
+    let (code, out, err) = run_lossy(&["export-matacdc", "data/cigre_dcs3.toml"]);
     assert_eq!(code, 1);
     assert!(out.is_empty());
     assert!(
         err.contains("SPDC-1") && err.contains("MATACDC has no power flow controller"),
         "{err}"
     );
-    let (code, text, err) = run(&["export-matacdc", "data/cigre_dcs3.toml", "--pfc", "blocked"]);
+    let (code, text, err) = run_lossy(&["export-matacdc", "data/cigre_dcs3.toml", "--pfc", "blocked"]);
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("written as blocked"), "{err}");
     let back = import(&text, "cli.m", &ImportOptions::default()).unwrap();
@@ -818,7 +806,7 @@ fn cli_export_refuses_a_pfc_unless_blocked() {
     // Table II (README): Bb-B1 is bus 2, Bb-D1 bus 6.
     assert_close("Bb-B1", v(&pf, "2"), 1.0010572, 5e-8);
     assert_close("Bb-D1", v(&pf, "6"), 1.0079869, 5e-8);
-    let (code, _, err) = run(&["export-matacdc", "data/cigre_dcs3.toml", "--pfc", "sometimes"]);
+    let (code, _, err) = run_lossy(&["export-matacdc", "data/cigre_dcs3.toml", "--pfc", "sometimes"]);
     assert_eq!(code, 2, "{err}");
 }
 

@@ -1,17 +1,15 @@
 //! Planning studies: sweep, place, contingency (library and CLI), on the paper's DCS3 case and on
 //! a generated 200-bus grid.
 
-use std::process::Command;
-
 use hvdcflow::studies::{
     candidate_grid, contingency, place, sweep, sweep_svg, ContingencyOptions, PlaceError, PlaceOptions,
     PlotError, SweepError, SweepQuantity, SweepSpec,
 };
 use hvdcflow::{generate, parse_case, GenerateOptions, Grid, PfcOverride, PfcSetting, SolveOptions};
 
-fn dcs3() -> Grid {
-    parse_case(include_str!("../data/cigre_dcs3.toml"), "cigre_dcs3.toml").unwrap()
-}
+use crate::common::cli::run_lossy;
+use crate::common::temp::Temp;
+use crate::common::{dcs3, dcs3_text};
 
 fn gen200() -> Grid {
     generate(&GenerateOptions::new(200, 1).with_pfcs(4)).unwrap()
@@ -174,7 +172,7 @@ fn sweep_argument_errors() {
         SweepError::BadRange(_)
     ));
     // A power sweep of a PFC without a controlled line is invalid.
-    let mut text = include_str!("../data/cigre_dcs3.toml").replace("mode = \"power\"", "mode = \"blocked\"");
+    let mut text = dcs3_text().replace("mode = \"power\"", "mode = \"blocked\"");
     text = text
         .replace("line = \"B1-B4s\"", "")
         .replace("at = \"Bb-B4s\"", "");
@@ -439,8 +437,7 @@ fn contingency_on_dcs3() {
 #[test]
 fn contingency_violations_are_counted() {
     // Tighten the ratings so that an outage overloads a line.
-    let text =
-        include_str!("../data/cigre_dcs3.toml").replace("rated_current_ka = 2.265", "rated_current_ka = 1.2");
+    let text = dcs3_text().replace("rated_current_ka = 2.265", "rated_current_ka = 1.2");
     let grid = parse_case(&text, "tight").unwrap();
     let r = contingency(&grid, &ContingencyOptions::default(), &opts());
     assert_eq!(r.base.violations, Some(0));
@@ -468,24 +465,12 @@ fn contingency_on_generated_grid() {
 
 // ---------------------------------------------------------------- CLI
 
-fn cli(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
 #[test]
 fn cli_sweep_place_contingency() {
-    let dir = std::env::temp_dir().join(format!("hvdcflow-studies-{}", std::process::id()));
+    let dir = Temp::new("studies");
     let d = dir.to_str().unwrap();
     let svg = dir.join("s.svg");
-    let (code, out, err) = cli(&[
+    let (code, out, err) = run_lossy(&[
         "sweep",
         "data/cigre_dcs3.toml",
         "--pfc",
@@ -507,7 +492,7 @@ fn cli_sweep_place_contingency() {
     assert_eq!(out.lines().count(), 6);
     assert_eq!(std::fs::read_to_string(dir.join("sweep.csv")).unwrap(), out);
     assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
-    let (code, out, _) = cli(&[
+    let (code, out, _) = run_lossy(&[
         "sweep",
         "data/cigre_dcs3.toml",
         "--pfc",
@@ -528,7 +513,7 @@ fn cli_sweep_place_contingency() {
     assert_eq!(v["points"].as_array().unwrap().len(), 3);
     assert_eq!(v["exit_status"], 0);
     // A failed point (1 + n_H <= 0): exit 3, still reported.
-    let (code, out, err) = cli(&[
+    let (code, out, err) = run_lossy(&[
         "sweep",
         "data/cigre_dcs3.toml",
         "--pfc",
@@ -547,7 +532,7 @@ fn cli_sweep_place_contingency() {
     assert_eq!(out.lines().count(), 3);
     assert!(err.contains("1 of 2 sweep points"));
     // Usage errors: unknown PFC (2), bad quantity (2), unreadable case (1).
-    let (code, _, err) = cli(&[
+    let (code, _, err) = run_lossy(&[
         "sweep",
         "data/cigre_dcs3.toml",
         "--pfc",
@@ -560,7 +545,7 @@ fn cli_sweep_place_contingency() {
         "2",
     ]);
     assert_eq!(code, 2, "{err}");
-    let (code, _, _) = cli(&[
+    let (code, _, _) = run_lossy(&[
         "sweep",
         "data/cigre_dcs3.toml",
         "--pfc",
@@ -575,9 +560,9 @@ fn cli_sweep_place_contingency() {
         "volts",
     ]);
     assert_eq!(code, 2);
-    let (code, _, _) = cli(&["place", "/nonexistent.toml"]);
+    let (code, _, _) = run_lossy(&["place", "/nonexistent.toml"]);
     assert_eq!(code, 1);
-    let (code, out, _) = cli(&[
+    let (code, out, _) = run_lossy(&[
         "place",
         "data/cigre_dcs3.toml",
         "--shift-mw",
@@ -587,14 +572,13 @@ fn cli_sweep_place_contingency() {
     ]);
     assert_eq!(code, 0);
     assert_eq!(out.lines().count(), 17);
-    let (code, out, _) = cli(&["contingency", "data/cigre_dcs3.toml", "--converters"]);
+    let (code, out, _) = run_lossy(&["contingency", "data/cigre_dcs3.toml", "--converters"]);
     assert_eq!(code, 0);
     assert!(out.contains("islanded without slack"));
-    let (code, out, _) = cli(&["contingency", "data/cigre_dcs3.toml", "--format", "json"]);
+    let (code, out, _) = run_lossy(&["contingency", "data/cigre_dcs3.toml", "--format", "json"]);
     assert_eq!(code, 0);
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["cases"].as_array().unwrap().len(), 8);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

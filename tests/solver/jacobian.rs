@@ -1,8 +1,7 @@
 //! The analytic Jacobian (eqs. 13–14 and the PFC rows and columns of eqs. 15–24) against central
 //! finite differences of the residual, at random states around the flat start.
 
-mod common;
-use common::*;
+use crate::common::*;
 use hvdcflow::pfc::Unknown;
 use hvdcflow::synthetic::SplitMix64;
 use hvdcflow::{Grid, Network, Problem};
@@ -205,8 +204,7 @@ p_mw = 300.0
 #[test]
 fn current_mode_control_row() {
     // A PFC holding a line current: its row is (V_o − V_at)·g − I*, ∂/∂V_at = −g, ∂/∂V_o = g.
-    let text = std::fs::read_to_string(path("data/cigre_dcs3.toml"))
-        .unwrap()
+    let text = dcs3_text()
         .replace("mode = \"power\"", "mode = \"current\"")
         .replace("p_target_pu = 0.5 ", "i_target_ka = 0.3 ");
     check(&hvdcflow::parse_case(&text, "current.toml").unwrap(), 10, 91);

@@ -2,8 +2,7 @@
 //! case under tests/cases, the special layouts built in code and generated meshed grids.
 //! See `common::check_invariants` for the list.
 
-mod common;
-use common::*;
+use crate::common::*;
 use hvdcflow::{load_case, SolveOptions};
 
 #[test]
