@@ -28,7 +28,7 @@ use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::io::Write as _;
 
-use hvdcflow::synthetic::SplitMix64;
+use hvdcflow::generate::SplitMix64;
 
 /// The fixed seed of the shipped profile.
 const SEED: u64 = 2025;

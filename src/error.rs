@@ -22,6 +22,12 @@ pub enum ElementKind {
     Dcdc,
 }
 
+impl serde::Serialize for ElementKind {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
 impl fmt::Display for ElementKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
@@ -98,6 +104,7 @@ fn num6(x: f64) -> String {
 
 /// Why a grid (from a case file or from the builder) is not a valid power flow problem.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ValidationError {
     /// Two elements of the same kind share an id.
     #[error("{}: duplicate id (another {kind} has the same id)", el(kind, id))]
@@ -350,6 +357,7 @@ pub enum ValidationError {
 
 /// Errors from reading and validating a case file.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum CaseError {
     /// The file could not be read.
     #[error("{}: cannot read file: {}", esc(&path.display().to_string()), esc(&source.to_string()))]
@@ -359,7 +367,7 @@ pub enum CaseError {
         /// The I/O error.
         source: std::io::Error,
     },
-    /// The file is larger than [`crate::case::MAX_CASE_BYTES`]; it is not read.
+    /// The file is larger than [`crate::io::MAX_FILE_BYTES`]; it is not read.
     #[error("{}: file is larger than the limit of {limit} bytes (256 MiB) for a case file", esc(&path.display().to_string()))]
     TooLarge {
         /// The path given.
@@ -404,6 +412,7 @@ pub enum CaseError {
 
 /// Why a valid case could not be solved.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum SolveError {
     /// The iteration limit was reached before the mismatch fell below the tolerance.
     #[error("Newton-Raphson did not converge in {iterations} iterations (largest mismatch {max_mismatch_pu:.3e} pu)")]

@@ -7,12 +7,19 @@
 //! per controller (eqs. 15–24), so the solver finds the `n_H` that holds a line's power at its
 //! set-point.
 //!
-//! Data flows one way:
+//! # The pipeline
+//!
+//! Data flows one way; each stage is a folder and only borrows the one before it:
 //!
 //! ```text
-//! case file (TOML) → case records → Grid (engineering units, ids) → Network (per unit, G matrix)
-//!   → Problem / Newton–Raphson (pure numerics) → Outcome → PowerFlow (engineering units, ids)
-//!   → table / JSON / CSV
+//! io (TOML, MATACDC, profiles; one capped reader)
+//!   → model::Grid        validated case, engineering units, ids resolved to typed indices
+//!   → network::Network   per unit: the one conversion; conductance matrix G (eqs. 5–6)
+//!   → equations          layout of unknowns, device laws written once, residual and Jacobian
+//!   → solve              Newton (pure numerics), the limit driver around it, set-points, sensitivities
+//!   → solution::Flows    per unit, the one post-processing (powers, currents, islands, violations)
+//!   → solution::PowerFlow  engineering units by id          → render: text, CSV, JSON
+//!                          ↘ studies (sweep, place, contingency, time series), the binary
 //! ```
 //!
 //! ```
@@ -35,51 +42,51 @@
 //! line, the conventions and the measured figures.
 #![deny(missing_docs)]
 
-pub mod case;
+pub mod equations;
 pub mod error;
-pub mod format;
 pub mod generate;
+pub mod graph;
+pub mod io;
 pub mod linalg;
-pub mod matacdc;
 pub mod model;
 pub mod network;
-pub mod pfc;
-pub mod report;
-pub mod solver;
+pub mod render;
+pub mod solution;
+pub mod solve;
 pub mod studies;
-pub mod synthetic;
-pub mod timeseries;
 pub mod units;
-pub mod write;
 
 /// The README's code blocks, compiled and run by `cargo test` so the README stays true.
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 pub struct ReadmeDoctests;
 
-pub use case::{load_case, parse_case};
 pub use error::{CaseError, ElementKind, SolveError, ValidationError};
-pub use format::{render, render_failure_json, Format};
 pub use generate::{generate, GenerateError, GenerateOptions};
-pub use matacdc::{
+pub use io::matacdc::{
     export as export_matacdc, import as import_matacdc, load_matacdc, Export, ExportOptions, Import,
     ImportOptions, MatacdcError, PfcExport,
 };
+pub use io::toml::{load_case, parse_case, to_toml};
 pub use model::{
-    Bus, BusKind, ControlledLine, Dcdc, DcdcMode, Grid, GridBuilder, Line, LineKind, Pfc, PfcMode,
-    PfcOverride, PfcSetting, Resistance, DEFAULT_N_H_MAX,
+    Bus, BusIx, BusKind, ControlledLine, Converter, Dcdc, DcdcIx, DcdcMode, ElementIx, Grid, GridBuilder,
+    GridParts, Limit, Line, LineIx, LineKind, Pfc, PfcIx, PfcMode, PfcOverride, PfcSetting, Resistance,
+    DEFAULT_N_H_MAX,
 };
 pub use network::Network;
-pub use report::{
-    solve, solve_diagnosed, BusIterate, BusResult, LineResult, PfcIterate, PfcResult, PowerFlow, SolveFailure,
+pub use render::{render, render_failure_json, Format};
+pub use solution::{
+    solve, solve_diagnosed, BusIterate, BusResult, Flows, LineResult, PfcIterate, PfcResult, PowerFlow,
+    Prepared, SolveFailure,
 };
-pub use solver::{
-    Divergence, Outcome, Problem, SetPointError, SolveOptions, SolverKind, Termination, Workspace,
+pub use solve::{
+    Divergence, Outcome, Power, Problem, SetPoint, SetPointError, SolveOptions, SolverKind, Termination,
+    Workspace,
 };
+pub use studies::timeseries;
+pub use studies::timeseries::{Profile, ProfileError, StepResult, StepState, TimeSeriesOptions};
 pub use studies::{
     contingency, place, sweep, ContingencyOptions, ContingencyReport, PlaceOptions, PlaceReport, Sweep,
     SweepQuantity, SweepSpec,
 };
-pub use timeseries::{Profile, ProfileError, StepResult, StepState, TimeSeriesOptions};
 pub use units::{Bases, Configuration};
-pub use write::to_toml;

@@ -2,16 +2,16 @@
 //! twice — with every PFC blocked, and with the PFCs in their modes.
 //!
 //! An outage changes the conductance matrix's pattern and possibly the groups, so each run builds
-//! its own [`crate::Problem`] (through [`crate::solve_diagnosed`]); what is shared across the
-//! screen is the parsed case and its id look-ups, nothing numeric.
+//! its own problem (through [`crate::solve_diagnosed`]) from the case's parts with the element out
+//! of service: every other field of the case — voltage bands, ratings, limits, DC/DC converters —
+//! is kept, because the parts are the whole case.
 
 use serde::Serialize;
 
 use crate::error::ValidationError;
-use crate::model::{Bus, BusKind, Dcdc, Grid, Line, Pfc, PfcMode};
-use crate::report::{solve_diagnosed, PowerFlow};
-use crate::solver::SolveOptions;
-use crate::units::Bases;
+use crate::model::{BusKind, Grid, GridParts, PfcMode};
+use crate::solution::{solve_diagnosed, PowerFlow};
+use crate::solve::SolveOptions;
 
 use super::{csv_field, csv_num, text_table, violation_count, worst_loading};
 
@@ -49,11 +49,55 @@ impl Outage {
     }
 }
 
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum RunOutcome {
+    /// The power flow converged.
+    Converged,
+    /// The outage leaves an island without a slack or droop bus.
+    IslandedWithoutSlack,
+    /// The case with the outage is invalid for another reason.
+    Invalid,
+    /// The power flow failed.
+    Failed,
+}
+
+impl RunOutcome {
+    /// The words used in outputs: `converged`, `islanded without slack`, `invalid`, `failed`.
+    pub fn keyword(self) -> &'static str {
+        match self {
+            RunOutcome::Converged => "converged",
+            RunOutcome::IslandedWithoutSlack => "islanded without slack",
+            RunOutcome::Invalid => "invalid",
+            RunOutcome::Failed => "failed",
+        }
+    }
+}
+
+impl std::fmt::Display for RunOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.keyword())
+    }
+}
+
+impl PartialEq<&str> for RunOutcome {
+    fn eq(&self, other: &&str) -> bool {
+        self.keyword() == *other
+    }
+}
+
+impl Serialize for RunOutcome {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.keyword())
+    }
+}
+
 /// How one run of one contingency ended.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ContingencyRun {
     /// `converged`, `islanded without slack`, `invalid` or `failed`.
-    pub outcome: String,
+    pub outcome: RunOutcome,
     /// True when the solve converged.
     pub converged: bool,
     /// The validation or solve error, if any.
@@ -94,8 +138,6 @@ pub struct ContingencyReport {
     pub cases: Vec<ContingencyCase>,
 }
 
-type Parts = (String, Bases, Vec<Bus>, Vec<Line>, Vec<Pfc>, Vec<Dcdc>);
-
 /// The PFC a validation error blames, when blocking it can fix the error.
 fn blamed_pfc(e: &ValidationError) -> Option<&str> {
     match e {
@@ -108,21 +150,20 @@ fn blamed_pfc(e: &ValidationError) -> Option<&str> {
 
 /// Builds and solves one run; `base_islands` None for the base case itself.
 fn run(
-    parts: Parts,
+    mut parts: GridParts,
     controlling: bool,
     base_islands: Option<usize>,
     options: &SolveOptions,
 ) -> ContingencyRun {
-    let (name, bases, buses, lines, mut pfcs, dcdcs) = parts;
     let mut fallbacks = Vec::new();
     if !controlling {
-        for p in pfcs.iter_mut() {
+        for p in parts.pfcs.iter_mut() {
             p.mode = PfcMode::Blocked;
             p.n_h = 0.0; // a blocked PFC must not carry an initial guess
         }
     }
     let mut result = ContingencyRun {
-        outcome: String::new(),
+        outcome: RunOutcome::Failed,
         converged: false,
         error: None,
         islands: None,
@@ -134,18 +175,15 @@ fn run(
     };
     // Each fallback blocks one more power-mode PFC, so this ends after at most |PFCs| + 1 tries.
     let grid = loop {
-        match Grid::with_dcdcs(
-            name.clone(),
-            bases,
-            buses.clone(),
-            lines.clone(),
-            pfcs.clone(),
-            dcdcs.clone(),
-        ) {
+        match Grid::from_parts(parts.clone()) {
             Ok(g) => break g,
             Err(e) => {
-                let blocked = blamed_pfc(&e)
-                    .and_then(|id| pfcs.iter_mut().find(|p| p.id == id && p.mode.is_controlling()));
+                let blocked = blamed_pfc(&e).and_then(|id| {
+                    parts
+                        .pfcs
+                        .iter_mut()
+                        .find(|p| p.id == id && p.mode.is_controlling())
+                });
                 match blocked {
                     Some(p) => {
                         p.mode = PfcMode::Blocked;
@@ -154,8 +192,8 @@ fn run(
                     }
                     None => {
                         result.outcome = match e {
-                            ValidationError::IslandWithoutSlack { .. } => "islanded without slack".into(),
-                            _ => "invalid".into(),
+                            ValidationError::IslandWithoutSlack { .. } => RunOutcome::IslandedWithoutSlack,
+                            _ => RunOutcome::Invalid,
                         };
                         result.error = Some(e.to_string());
                         result.fallbacks = fallbacks;
@@ -169,7 +207,7 @@ fn run(
     match solve_diagnosed(&grid, options) {
         Ok(pf) => fill(&mut result, &pf, base_islands),
         Err(f) => {
-            result.outcome = "failed".into();
+            result.outcome = RunOutcome::Failed;
             result.error = Some(f.message);
         }
     }
@@ -177,7 +215,7 @@ fn run(
 }
 
 fn fill(r: &mut ContingencyRun, pf: &PowerFlow, base_islands: Option<usize>) {
-    r.outcome = "converged".into();
+    r.outcome = RunOutcome::Converged;
     r.converged = true;
     r.islands = Some(pf.islands.len());
     r.islands_created = Some(
@@ -234,7 +272,7 @@ pub fn outages(grid: &Grid, opts: &ContingencyOptions) -> Vec<Outage> {
 /// println!("{}", r.to_table());
 /// ```
 pub fn contingency(grid: &Grid, opts: &ContingencyOptions, options: &SolveOptions) -> ContingencyReport {
-    let parts: Parts = grid.clone().into_all_parts();
+    let parts = grid.parts();
     let base = run(parts.clone(), true, None, options);
     let base_islands = base.islands;
     let cases = outages(grid, opts)
@@ -242,16 +280,16 @@ pub fn contingency(grid: &Grid, opts: &ContingencyOptions, options: &SolveOption
         .map(|outage| {
             let mut p = parts.clone();
             match &outage {
-                Outage::Line(id) => {
-                    p.3.iter_mut()
-                        .filter(|l| &l.id == id)
-                        .for_each(|l| l.in_service = false)
-                }
-                Outage::Bus(id) => {
-                    p.2.iter_mut()
-                        .filter(|b| &b.id == id)
-                        .for_each(|b| b.in_service = false)
-                }
+                Outage::Line(id) => p
+                    .lines
+                    .iter_mut()
+                    .filter(|l| &l.id == id)
+                    .for_each(|l| l.in_service = false),
+                Outage::Bus(id) => p
+                    .buses
+                    .iter_mut()
+                    .filter(|b| &b.id == id)
+                    .for_each(|b| b.in_service = false),
             }
             // Base islands: of the same mode's base case would differ only by PFC modes, which
             // do not change islands; use the controlling base.
@@ -273,7 +311,7 @@ pub fn contingency(grid: &Grid, opts: &ContingencyOptions, options: &SolveOption
 
 fn short(r: &ContingencyRun) -> [String; 4] {
     [
-        r.outcome.clone(),
+        r.outcome.to_string(),
         r.islands_created.map_or("-".into(), |x| x.to_string()),
         r.violations.map_or("-".into(), |x| x.to_string()),
         match (&r.worst_line, r.worst_loading_percent) {
@@ -357,7 +395,7 @@ impl ContingencyReport {
                     c.outage.element().to_string(),
                     csv_field(c.outage.id()),
                     which.to_string(),
-                    csv_field(&r.outcome),
+                    csv_field(r.outcome.keyword()),
                     r.converged.to_string(),
                     r.islands.map(|x| x.to_string()).unwrap_or_default(),
                     r.islands_created.map(|x| x.to_string()).unwrap_or_default(),

@@ -1,6 +1,9 @@
 //! Planning studies on top of the power flow: a set-point sweep of one PFC ([`sweep()`]), a
-//! sensitivity ranking of candidate PFC locations ([`place()`]) and an N-1 contingency screen
-//! ([`contingency()`]), with a plot of a sweep ([`plot_sweep_svg`]).
+//! sensitivity ranking of candidate PFC locations ([`place()`]), an N-1 contingency screen
+//! ([`contingency()`]) and a time series ([`timeseries`]), with a plot of a sweep
+//! ([`plot_sweep_svg`]). Each solves through the solve layer ([`crate::solution::Prepared`],
+//! [`crate::solve_diagnosed`]) and reads its results from the one post-processing
+//! ([`crate::solution::Flows`]).
 //!
 //! Every study is a library call that returns plain data (serializable to JSON) with `to_csv` /
 //! `to_table` renderings; the CLI's `sweep`, `place` and `contingency` subcommands only parse,
@@ -14,15 +17,17 @@ pub mod contingency;
 pub mod place;
 pub mod plot;
 pub mod sweep;
+pub mod timeseries;
 
 pub use contingency::{
     contingency, outages, ContingencyCase, ContingencyOptions, ContingencyReport, ContingencyRun, Outage,
+    RunOutcome,
 };
 pub use place::{candidate_grid, place, Candidate, PlaceError, PlaceOptions, PlaceReport};
 pub use plot::{plot_sweep_svg, sweep_svg, PlotError};
 pub use sweep::{sweep, Sweep, SweepError, SweepPoint, SweepQuantity, SweepSpec, MAX_SWEEP_POINTS};
 
-use crate::report::PowerFlow;
+use crate::solution::PowerFlow;
 
 /// Number of limit violations in a solved power flow ([`PowerFlow::violations`]).
 ///

@@ -25,11 +25,11 @@
 
 use serde::Serialize;
 
-use crate::model::{Bus, BusKind, ControlledLine, Grid, Pfc, PfcMode, DEFAULT_N_H_MAX};
-use crate::network::{Network, PuPfcControl};
-use crate::pfc::Equation;
-use crate::report::solve_error;
-use crate::solver::{Problem, SolveOptions};
+use crate::equations::Equation;
+use crate::model::{Bus, BusKind, ControlledLine, Grid, LineIx, Pfc, PfcMode, DEFAULT_N_H_MAX};
+use crate::network::{Network, Tying};
+use crate::solution::failure::solve_error;
+use crate::solve::{Problem, SolveOptions};
 use crate::{SolveError, ValidationError};
 
 use super::{cell, csv_field, csv_num, text_table, worst_loading};
@@ -145,9 +145,9 @@ pub fn candidate_grid(
     };
     let new_bus = unique(&format!("{end}-s"), &|id| grid.bus_index(id).is_some());
     let pfc_id = unique(&format!("PFC@{line}:{end}"), &|id| grid.pfc_index(id).is_some());
-    let base_kv = grid.bus_index(end).and_then(|k| grid.buses()[k].base_voltage_kv);
-    let (name, bases, mut buses, mut lines, mut pfcs, dcdcs) = grid.clone().into_all_parts();
-    buses.push(Bus {
+    let base_kv = grid.bus_index(end).and_then(|k| grid.bus(k).base_voltage_kv);
+    let mut parts = grid.parts().clone();
+    parts.buses.push(Bus {
         id: new_bus.clone(),
         kind: BusKind::P { p_mw: 0.0 },
         base_voltage_kv: base_kv,
@@ -155,21 +155,21 @@ pub fn candidate_grid(
         v_min_pu: None,
         v_max_pu: None,
     });
-    for l in lines.iter_mut().filter(|l| l.id == line) {
+    for l in parts.lines.iter_mut().filter(|l| l.id == line) {
         if l.from == end {
             l.from = new_bus.clone();
         } else if l.to == end {
             l.to = new_bus.clone();
         }
     }
-    for p in pfcs.iter_mut() {
+    for p in parts.pfcs.iter_mut() {
         if let Some(c) = p.control.as_mut() {
             if c.line == line && c.at == end {
                 c.at = new_bus.clone();
             }
         }
     }
-    pfcs.push(Pfc {
+    parts.pfcs.push(Pfc {
         id: pfc_id.clone(),
         input: end.to_string(),
         output: new_bus.clone(),
@@ -184,7 +184,7 @@ pub fn candidate_grid(
         rating_mw: None,
         in_service: true,
     });
-    let g = Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs)?;
+    let g = Grid::from_parts(parts)?;
     Ok((g, pfc_id, new_bus))
 }
 
@@ -193,16 +193,13 @@ fn voltages(problem: &Problem, y: &[f64]) -> Vec<f64> {
     let net = problem.network();
     let layout = problem.layout();
     let t: Vec<f64> = net
-        .pfcs
-        .iter()
+        .converters()
         .enumerate()
-        .map(|(e, p)| {
-            1.0 + match p.control {
-                PuPfcControl::Blocked | PuPfcControl::Out => 0.0,
-                PuPfcControl::Fixed { n_h } => n_h,
-                PuPfcControl::Power { .. }
-                | PuPfcControl::Current { .. }
-                | PuPfcControl::Throughput { .. } => layout.ratio_unknown[e].map_or(0.0, |j| y[j]),
+        .map(|(e, (_, _, _, tying))| {
+            1.0 + match tying {
+                Tying::Out => 0.0,
+                Tying::Known(n) => n,
+                Tying::Unknown { .. } => layout.ratio_unknown[e].map_or(0.0, |j| y[j]),
             }
         })
         .collect();
@@ -215,8 +212,8 @@ fn voltages(problem: &Problem, y: &[f64]) -> Vec<f64> {
         for &b in &layout.order[g.start..g.end] {
             m[b.0] = match layout.parent[b.0] {
                 None => 1.0,
-                Some(tie) if tie.exponent > 0.0 => m[tie.parent.0] * t[tie.pfc.0],
-                Some(tie) => m[tie.parent.0] / t[tie.pfc.0],
+                Some(tie) if tie.exponent > 0.0 => m[tie.parent.0] * t[tie.slot],
+                Some(tie) => m[tie.parent.0] / t[tie.slot],
             };
             v[b.0] = root * m[b.0];
         }
@@ -236,8 +233,7 @@ fn losses(net: &Network, v: &[f64]) -> f64 {
 fn loading(grid: &Grid, net: &Network, k: usize, v: &[f64]) -> Option<f64> {
     let l = &net.lines[k];
     let rating = grid.lines()[k].rated_current_ka?;
-    let i_base_ka = net.bases.power_mw / net.v_base_kv[l.from.0];
-    let i_ka = (v[l.from.0] - v[l.to.0]) * l.g_series_pu / f64::from(l.circuits) * i_base_ka;
+    let i_ka = net.current_pu_to_ka(LineIx(k), l.series_current(v[l.from.0], v[l.to.0]));
     Some(i_ka.abs() / rating * 100.0)
 }
 
@@ -269,12 +265,12 @@ pub fn place(grid: &Grid, opts: &PlaceOptions, options: &SolveOptions) -> Result
     }
     let base = grid.solve(options).map_err(PlaceError::Base)?;
     let worst = worst_loading(&base);
-    let worst_k = worst.as_ref().and_then(|w| grid.line_index(&w.0));
+    let worst_k = worst.as_ref().and_then(|w| grid.line_index(&w.0)).map(|l| l.0);
     let s_base = grid.bases().power_mw;
     let d_pu = opts.shift_mw / s_base;
     let mut candidates = Vec::new();
     for (k, line) in grid.lines().iter().enumerate() {
-        if opts.lines.as_ref().is_some_and(|ids| !ids.contains(&line.id)) || !grid.line_active(line) {
+        if opts.lines.as_ref().is_some_and(|ids| !ids.contains(&line.id)) || !grid.line_active(LineIx(k)) {
             continue;
         }
         let r = &base.lines[k];
@@ -349,16 +345,18 @@ fn estimate(
     let e = g.pfc_index(&pfc_id).ok_or("candidate PFC missing")?;
     let problem = Problem::from_network(Network::from_grid(&g));
     let out = problem.solve(options);
-    if let Some(err) = solve_error(&g, problem.network(), problem.layout(), &out) {
+    if let Some(err) = solve_error(&g, &problem, &out) {
         return Err(format!("the candidate's base state does not solve: {err}"));
     }
     let y = out.x.clone();
     let layout = problem.layout();
-    let col = layout.ratio_unknown[e].ok_or("candidate PFC has no ratio unknown")?;
+    let col = problem
+        .ratio_column(crate::model::Converter::Pfc(e))
+        .ok_or("candidate PFC has no ratio unknown")?;
     let row = layout
         .equations
         .iter()
-        .position(|q| *q == Equation::Control(crate::network::PfcIx(e)))
+        .position(|q| *q == Equation::Control(e))
         .ok_or("candidate PFC has no control equation")?;
     let jac = problem.jacobian(&y).map_err(|e| e.to_string())?;
     let mut rhs = nalgebra::DVector::zeros(y.len());

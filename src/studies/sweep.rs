@@ -1,13 +1,13 @@
-//! A set-point sweep of one PFC: its power target (pu or MW) or a fixed `n_H`, over a range,
-//! each point warm-started from the previous one in one [`Problem`] and [`Workspace`](crate::solver::Workspace).
+//! A set-point sweep of one PFC: its power target (pu or MW), its current target or a fixed
+//! `n_H`, over a range, every point solved through one [`Prepared`] grid (set-points applied in
+//! place, warm-started from the last point, limits held by the solve layer).
 
 use serde::Serialize;
 
-use crate::model::{Grid, PfcMode, PfcOverride, PfcSetting};
-use crate::network::{Network, PfcIx};
-use crate::report::{solve, PowerFlow};
-use crate::solver::{Problem, SolveOptions};
-use crate::SolveError;
+use crate::error::ElementKind;
+use crate::model::{Grid, Limit, PfcOverride, PfcSetting};
+use crate::solution::{PowerFlow, Prepared};
+use crate::solve::{Power, SetPoint, SolveOptions};
 use crate::ValidationError;
 
 use super::{cell, csv_field, csv_num, slack_mw, text_table, violation_count, worst_loading};
@@ -100,14 +100,7 @@ impl SweepSpec {
             SweepQuantity::PPu => PfcSetting::TargetPu(value),
             SweepQuantity::PMw => PfcSetting::TargetMw(value),
             SweepQuantity::NH => PfcSetting::FixedNh(value),
-            SweepQuantity::IKa => {
-                // No `--pfc` override for the current mode: set it on the parts.
-                let (name, bases, buses, lines, mut pfcs, dcdcs) = grid.clone().into_all_parts();
-                if let Some(p) = pfcs.iter_mut().find(|p| p.id == self.pfc) {
-                    p.mode = PfcMode::Current { i_target_ka: value };
-                }
-                return Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs);
-            }
+            SweepQuantity::IKa => PfcSetting::CurrentKa(value),
         };
         grid.with_override(&PfcOverride {
             id: self.pfc.clone(),
@@ -154,7 +147,7 @@ pub struct SweepPoint {
     /// Whether a power or current target is met (false: held at a limit, see `at_limit`).
     pub target_met: Option<bool>,
     /// The limit the PFC is held at, if any.
-    pub at_limit: Option<String>,
+    pub at_limit: Option<Limit>,
     /// Power of the controlled line into its `at` end, MW (when the PFC names a line).
     pub p_line_mw: Option<f64>,
     /// Line losses, MW.
@@ -186,12 +179,11 @@ pub struct Sweep {
     pub points: Vec<SweepPoint>,
 }
 
-/// Sweeps one PFC's set-point: every point is solved in one [`Problem`] (the PFC in power mode
-/// for a power sweep, in fixed mode for an `n_H` sweep) with one [`Workspace`], through
-/// [`Problem::set_pfc_target`] / [`Problem::set_pfc_ratio`], warm-started from the last point
-/// that converged. A point that fails is kept with `converged = false` and its error.
-///
-/// [`Workspace`]: crate::solver::Workspace
+/// Sweeps one PFC's set-point: every point is solved through one [`Prepared`] grid (the PFC in
+/// power mode for a power sweep, current mode for a current sweep, fixed mode for an `n_H` sweep)
+/// by a [`SetPoint`] applied in place, warm-started from the last point that converged and held
+/// nothing, with the limits held by the solve layer. A point that fails is kept with
+/// `converged = false` and its error.
 ///
 /// ```
 /// use hvdcflow::studies::{sweep, SweepQuantity, SweepSpec};
@@ -208,7 +200,7 @@ pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sw
     let k = grid
         .pfc_index(&spec.pfc)
         .ok_or_else(|| SweepError::UnknownPfc(spec.pfc.clone()))?;
-    if !grid.pfc_active(&grid.pfcs()[k]) {
+    if !grid.pfc_active(k) {
         return Err(SweepError::OutOfService(spec.pfc.clone()));
     }
     if spec.steps == 0 || spec.steps > MAX_SWEEP_POINTS {
@@ -225,33 +217,19 @@ pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sw
         )));
     }
     if !(spec.from.is_finite() && spec.to.is_finite()) {
-        return Err(SweepError::BadRange(
-            "--from and --to must be finite numbers".into(),
-        ));
+        return Err(SweepError::BadRange("from and to must be finite numbers".into()));
     }
     let values = spec.values();
-    let bases = grid.bases();
     // The structure: the PFC in the sweep's mode at the first value. A first n_H that is itself
-    // invalid (1 + n_H ≤ 0) is reported at its point; the structure is built at n_H = 0.
+    // invalid is reported at its point; the structure is built at n_H = 0.
+    let n_h_max = grid.pfc(k).n_h_max;
+    let bad_ratio = |n: f64| 1.0 + n <= 0.0 || n.abs() > n_h_max;
     let first = match spec.quantity {
-        SweepQuantity::NH if 1.0 + values[0] <= 0.0 => 0.0,
+        SweepQuantity::NH if bad_ratio(values[0]) => 0.0,
         _ => values[0],
     };
     let base = spec.grid_at(grid, first)?;
-    // kA per circuit → pu, all circuits, on the controlled line's own current base (as
-    // `Network::from_grid` converts a current target).
-    let current_scale = grid.pfcs()[k]
-        .control
-        .as_ref()
-        .and_then(|c| grid.line_index(&c.line))
-        .map_or(f64::NAN, |l| {
-            let line = &grid.lines()[l];
-            let from = grid.bus_index(&line.from).unwrap_or(0);
-            f64::from(line.circuits) * grid.bus_base_kv(from) / bases.power_mw
-        });
-    let mut problem = Problem::from_network(Network::from_grid(&base));
-    let mut ws = problem.workspace(options.solver);
-    let mut warm: Option<Vec<f64>> = None;
+    let mut prepared = Prepared::new(&base, options);
     let mut points = Vec::with_capacity(values.len());
     for &value in &values {
         let failed = |error: String| SweepPoint {
@@ -273,8 +251,14 @@ pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sw
             loading_percent: vec![None; grid.lines().len()],
         };
         let set = match spec.quantity {
-            SweepQuantity::PPu => problem.set_pfc_target(PfcIx(k), value),
-            SweepQuantity::PMw => problem.set_pfc_target(PfcIx(k), bases.p_to_pu(value)),
+            SweepQuantity::PPu => SetPoint::PfcTarget {
+                pfc: k,
+                p: Power::Pu(value),
+            },
+            SweepQuantity::PMw => SetPoint::PfcTarget {
+                pfc: k,
+                p: Power::Mw(value),
+            },
             SweepQuantity::NH if 1.0 + value <= 0.0 => {
                 points.push(failed(format!(
                     "pfc \"{}\": n_h = {value} gives 1 + n_h <= 0",
@@ -282,51 +266,45 @@ pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sw
                 )));
                 continue;
             }
-            SweepQuantity::NH => problem.set_pfc_ratio(PfcIx(k), value),
-            SweepQuantity::IKa => problem.set_pfc_target(PfcIx(k), value * current_scale),
-        };
-        if let Err(e) = set {
-            points.push(failed(e.to_string()));
-            continue;
-        }
-        let out = match &warm {
-            Some(x) => match problem.solve_from_in(&mut ws, x, options) {
-                Ok(out) => out,
-                Err(e) => {
-                    points.push(failed(e.to_string()));
-                    continue;
-                }
-            },
-            None => problem.solve_in(&mut ws, options),
-        };
-        // The grid of this point, for the report's ids and set-points (a cheap clone).
-        let point_grid = match spec.grid_at(grid, value) {
-            Ok(g) => g,
-            Err(e) => {
+            SweepQuantity::NH if value.abs() > n_h_max => {
+                let e = ValidationError::BadValue {
+                    kind: ElementKind::Pfc,
+                    id: spec.pfc.clone(),
+                    field: "n_h",
+                    value,
+                    requirement: "must not exceed n_h_max in magnitude",
+                };
                 points.push(failed(e.to_string()));
                 continue;
             }
+            SweepQuantity::NH => SetPoint::PfcRatio { pfc: k, n_h: value },
+            SweepQuantity::IKa => SetPoint::PfcCurrent { pfc: k, i_ka: value },
         };
-        let pf = match PowerFlow::from_problem(&point_grid, &problem, out) {
-            Ok(pf) => pf,
-            Err(e) => {
-                let iterations = out.iterations;
-                // A target beyond the PFC's limits: the full solve holds the PFC at its binding
-                // limit (target_met = false) where the bare Newton iteration stops. Such a point
-                // is converged; it does not become the next warm start.
-                if let (SolveError::TargetOutOfReach { .. }, Ok(pf)) = (&e, solve(&point_grid, options)) {
-                    points.push(point(&pf, &grid.pfcs()[k], value, pf.iterations));
-                    continue;
+        if let Err(e) = prepared.apply(&set) {
+            points.push(failed(e.to_string()));
+            continue;
+        }
+        match prepared.solve() {
+            Ok(solution) => {
+                let iterations = solution.outcome().iterations;
+                let pf = solution.report();
+                match pf.first_non_finite() {
+                    Some((element, quantity)) => {
+                        let e = crate::SolveError::NonFiniteResult { element, quantity };
+                        let mut p = failed(e.to_string());
+                        p.iterations = iterations;
+                        points.push(p);
+                        prepared.reset_start();
+                    }
+                    None => points.push(point(&pf, grid.pfc(k), value, iterations)),
                 }
-                let mut p = failed(e.to_string());
-                p.iterations = iterations;
-                points.push(p);
-                continue;
             }
-        };
-        warm = Some(out.x.clone());
-        let iterations = out.iterations;
-        points.push(point(&pf, &grid.pfcs()[k], value, iterations));
+            Err(f) => {
+                let mut p = failed(f.message.clone());
+                p.iterations = f.iterations;
+                points.push(p);
+            }
+        }
     }
     Ok(Sweep {
         case: grid.name().to_string(),
@@ -354,7 +332,7 @@ fn point(pf: &PowerFlow, pfc: &crate::Pfc, value: f64, iterations: usize) -> Swe
         dv_kv: r.map(|r| r.dv_kv),
         converter_mw: r.map(|r| r.converter_mw),
         target_met: r.and_then(|r| r.target_met),
-        at_limit: r.and_then(|r| r.at_limit).map(str::to_string),
+        at_limit: r.and_then(|r| r.at_limit),
         p_line_mw,
         losses_mw: Some(pf.losses_mw),
         slack_mw: Some(slack_mw(pf)),
@@ -410,7 +388,7 @@ impl Sweep {
                 csv_num(p.dv_kv),
                 csv_num(p.converter_mw),
                 p.target_met.map(|t| t.to_string()).unwrap_or_default(),
-                csv_field(p.at_limit.as_deref().unwrap_or("")),
+                p.at_limit.map(|l| l.keyword()).unwrap_or("").to_string(),
                 csv_num(p.p_line_mw),
                 csv_num(p.losses_mw),
                 csv_num(p.slack_mw),
@@ -461,7 +439,7 @@ impl Sweep {
                     cell(p.n_h, 7),
                     cell(p.dv_kv, 4),
                     cell(p.converter_mw, 4),
-                    p.at_limit.clone().unwrap_or_else(|| "-".into()),
+                    p.at_limit.map_or_else(|| "-".into(), |l| l.keyword().to_string()),
                     cell(p.p_line_mw, 3),
                     cell(p.losses_mw, 4),
                     cell(p.slack_mw, 3),

@@ -402,7 +402,13 @@ pub fn build(spec: &GridSpec) -> Grid {
         .unwrap_or_else(|e| panic!("generated grid with blocked PFCs does not solve: {e}"));
     let mut grid = blocked;
     for (e, factor, offset_pu) in power {
-        let (_, bases, buses, lines, mut pfcs) = grid.clone().into_parts();
+        let hvdcflow::GridParts {
+            bases,
+            buses,
+            lines,
+            mut pfcs,
+            ..
+        } = grid.clone().into_parts();
         let c = pfcs[e].control.clone().expect("every generated PFC has a line");
         let l = pf.line(&c.line).expect("controlled line");
         let into_at_mw = if c.at == l.to { -l.p_to_mw } else { -l.p_from_mw };

@@ -18,7 +18,7 @@ pub mod temp;
 
 use std::path::PathBuf;
 
-use hvdcflow::{load_case, BusKind, Grid, PfcMode, PowerFlow, SolveOptions};
+use hvdcflow::{load_case, BusKind, Grid, Limit, PfcMode, PowerFlow, SolveOptions};
 
 /// Path of a file relative to the crate root.
 pub fn path(rel: &str) -> PathBuf {
@@ -54,11 +54,12 @@ pub fn with(grid: &Grid, ov: &str) -> Grid {
 /// The grid with every PFC's terminals swapped: the paper's eqs. 21–23 put the input at the line
 /// end, the other orientation of the same device.
 pub fn reversed(grid: &Grid) -> Grid {
-    let (name, bases, buses, lines, mut pfcs) = grid.clone().into_parts();
-    for p in &mut pfcs {
-        std::mem::swap(&mut p.input, &mut p.output);
-    }
-    Grid::new(name, bases, buses, lines, pfcs).expect("reversed grid is valid")
+    grid.edit(|g| {
+        for p in &mut g.pfcs {
+            std::mem::swap(&mut p.input, &mut p.output);
+        }
+    })
+    .expect("reversed grid is valid")
 }
 
 /// Solves with default options and checks the invariants.
@@ -106,7 +107,7 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
         assert!((l.p_from_mw - l.p_from_pu * s_base).abs() < 1e-9);
         assert!((l.p_to_mw - l.p_to_pu * s_base).abs() < 1e-9);
     }
-    for (k, (bus, b)) in grid.buses().iter().zip(&pf.buses).enumerate() {
+    for (k, (bus, b)) in grid.bus_ixs().zip(grid.buses().iter().zip(&pf.buses)) {
         assert_eq!(bus.id, b.id);
         assert!((b.p_mw - b.p_pu * s_base).abs() < 1e-9);
         // kV on the bus's own base (the grid's unless the bus gives one).
@@ -175,8 +176,8 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
             }
         }
     }
-    for (pfc, p) in grid.pfcs().iter().zip(&pf.pfcs) {
-        assert_eq!(p.in_service, grid.pfc_active(pfc));
+    for (k, (pfc, p)) in grid.pfc_ixs().zip(grid.pfcs().iter().zip(&pf.pfcs)) {
+        assert_eq!(p.in_service, grid.pfc_active(k));
         if !p.in_service {
             // Its buses are not tied: no ratio, no power.
             assert_eq!((p.n_h, p.p_pu), (0.0, 0.0), "pfc {} out of service", p.id);
@@ -206,9 +207,9 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
                 let at = p.at_limit.expect("a target not met names its limit");
                 let (lo, hi) = (pfc.n_h_min.unwrap_or(-pfc.n_h_max), pfc.n_h_max);
                 match at {
-                    "n_h_max" => assert!((p.n_h - hi).abs() < 1e-12, "pfc {}", p.id),
-                    "n_h_min" => assert!((p.n_h - lo).abs() < 1e-12, "pfc {}", p.id),
-                    "rating" => {
+                    Limit::NhMax => assert!((p.n_h - hi).abs() < 1e-12, "pfc {}", p.id),
+                    Limit::NhMin => assert!((p.n_h - lo).abs() < 1e-12, "pfc {}", p.id),
+                    Limit::Rating => {
                         let r = pfc.rating_mw.expect("held at a rating it has");
                         assert!(
                             (p.converter_mw - r).abs() < 1e-6 * r,
@@ -270,8 +271,8 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
             hvdcflow::DcdcMode::Power { .. } if d.target_met == Some(false) => {
                 // Held at a ratio limit: that limit, not the set-point.
                 let limit = match d.at_limit {
-                    Some("ratio_min") => dcdc.ratio_min,
-                    Some("ratio_max") => dcdc.ratio_max,
+                    Some(Limit::RatioMin) => dcdc.ratio_min,
+                    Some(Limit::RatioMax) => dcdc.ratio_max,
                     other => panic!("dcdc {}: unknown limit {other:?}", d.id),
                 };
                 let limit = limit.expect("held at a limit it has");
@@ -309,7 +310,7 @@ pub fn check_invariants(grid: &Grid, pf: &PowerFlow) {
     assert_eq!(pf.mismatch_history_pu.len(), pf.iterations + 1);
 }
 
-use hvdcflow::synthetic::{insert_pfcs, meshed_grid, targets_from_blocked};
+use hvdcflow::generate::{insert_pfcs, meshed_grid, targets_from_blocked};
 use hvdcflow::{Configuration, GridBuilder};
 
 /// Grids built in code that exercise the PFC layout beyond DCS3: a PFC at the slack bus, a chain of
@@ -367,10 +368,13 @@ pub fn special_grids() -> Vec<Grid> {
         .pfc_power("P1", "J", "Js", "Js-L", "L", 0.0)
         .build()
         .unwrap();
-    let (_, bases, buses, lines, mut pfcs) = islands.clone().into_parts();
-    pfcs[0].mode = PfcMode::Fixed;
-    pfcs[0].n_h = 0.004;
-    let fixed = Grid::new("fixed-ratio PFC in a droop island", bases, buses, lines, pfcs).unwrap();
+    let fixed = islands
+        .edit(|g| {
+            g.name = "fixed-ratio PFC in a droop island".into();
+            g.pfcs[0].mode = PfcMode::Fixed;
+            g.pfcs[0].n_h = 0.004;
+        })
+        .unwrap();
     let droop_terminal = b("droop bus as a PFC terminal")
         .slack("S", 1.0)
         .droop_bus("D", 1.0, -200.0, 0.05)

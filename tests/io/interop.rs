@@ -130,7 +130,10 @@ fn a_dcdc_set_point_beyond_its_ratio_limits_is_held_at_the_limit() {
     // By default: held at the binding ratio limit, the set-point reported as not met.
     let pf = solve_checked(&g);
     let d = pf.dcdc("D").unwrap();
-    assert_eq!((d.target_met, d.at_limit), (Some(false), Some("ratio_max")));
+    assert_eq!(
+        (d.target_met, d.at_limit),
+        (Some(false), Some(hvdcflow::Limit::RatioMax))
+    );
     assert!((d.ratio - 0.505).abs() < 1e-12, "{}", d.ratio);
     assert!(d.p_mw < 300.0);
 }

@@ -1,4 +1,4 @@
-//! MATACDC import and export (`hvdcflow::matacdc`).
+//! MATACDC import and export (`hvdcflow::io::matacdc`).
 //!
 //! - The hand-written cases of `tests/cases/matacdc/` against hand derivations in MATACDC's own
 //!   formulation (`P_i = pol · V_i · Σ_j Y_ij V_j`, per-pole `r`), written here independently of
@@ -12,7 +12,7 @@ use crate::common;
 use crate::common::cli::run_lossy;
 use crate::common::temp::Temp;
 
-use hvdcflow::matacdc::{
+use hvdcflow::io::matacdc::{
     export, import, load_matacdc, ExportOptions, ImportOptions, MatacdcError, PfcExport,
 };
 use hvdcflow::{generate, parse_case, BusKind, GenerateOptions, Grid, PfcMode, PowerFlow, SolveOptions};
@@ -23,7 +23,7 @@ fn case(name: &str) -> String {
         .to_string()
 }
 
-fn load(name: &str) -> hvdcflow::matacdc::Import {
+fn load(name: &str) -> hvdcflow::io::matacdc::Import {
     load_matacdc(case(name), &ImportOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
@@ -568,7 +568,15 @@ fn garbage_never_panics() {
 
 /// Every PFC blocked (the form `PfcExport::Blocked` writes).
 fn all_blocked(grid: &Grid) -> Grid {
-    let (name, bases, buses, lines, mut pfcs, dcdcs) = grid.clone().into_all_parts();
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        buses,
+        lines,
+        mut pfcs,
+        dcdcs,
+        ..
+    } = grid.clone().into_parts();
     for p in &mut pfcs {
         p.mode = PfcMode::Blocked;
         p.n_h = 0.0;
@@ -577,7 +585,15 @@ fn all_blocked(grid: &Grid) -> Grid {
 }
 
 fn without_shunt(grid: &Grid) -> Grid {
-    let (name, bases, buses, mut lines, pfcs, dcdcs) = grid.clone().into_all_parts();
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        buses,
+        mut lines,
+        pfcs,
+        dcdcs,
+        ..
+    } = grid.clone().into_parts();
     for l in &mut lines {
         l.g_us_per_km = 0.0;
     }
@@ -812,7 +828,14 @@ fn cli_export_refuses_a_pfc_unless_blocked() {
 
 #[test]
 fn export_of_an_out_of_service_bus_and_a_dcdc() {
-    let (name, bases, mut buses, lines, pfcs, _) = load("outages.m").grid.into_all_parts();
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        mut buses,
+        lines,
+        pfcs,
+        ..
+    } = load("outages.m").grid.into_parts();
     buses[3].in_service = false;
     let grid = Grid::with_dcdcs(name, bases, buses, lines, pfcs, Vec::new()).unwrap();
     let exported = export(&grid, &ExportOptions::default()).unwrap();
@@ -824,7 +847,14 @@ fn export_of_an_out_of_service_bus_and_a_dcdc() {
     round_trip(&grid, &grid);
 
     // A fixed unit-ratio DC/DC between buses of one base is merged with --pfc blocked only.
-    let (name, bases, mut buses, lines, pfcs, _) = load("p2p_link.m").grid.into_all_parts();
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        mut buses,
+        lines,
+        pfcs,
+        ..
+    } = load("p2p_link.m").grid.into_parts();
     let mut extra = buses[1].clone();
     extra.id = "3".into();
     extra.kind = BusKind::P { p_mw: -100.0 };

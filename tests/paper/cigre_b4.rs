@@ -235,7 +235,7 @@ fn case_a_kv_on_each_bus_base() {
     let (grid, pf) = case_a();
     for (k, b) in pf.buses.iter().enumerate() {
         let base = if b.id.starts_with("Bm-") { 400.0 } else { 800.0 };
-        assert_eq!(grid.bus_base_kv(k), base, "bus {}", b.id);
+        assert_eq!(grid.bus_base_kv(hvdcflow::BusIx(k)), base, "bus {}", b.id);
         assert!((b.v_kv - b.v_pu * base).abs() < 1e-9, "bus {}", b.id);
         assert!((b.v_kv / base - 1.0).abs() < 0.02, "bus {}: {} kV", b.id, b.v_kv);
     }

@@ -152,7 +152,13 @@ fn written_case_files_read_back_equal() {
         roundtrip(g);
     }
     // Awkward ids and name survive the escaping (control characters in ids are rejected).
-    let (_, bases, mut buses, mut lines, mut pfcs) = dcs3().into_parts();
+    let hvdcflow::GridParts {
+        bases,
+        mut buses,
+        mut lines,
+        mut pfcs,
+        ..
+    } = dcs3().into_parts();
     let weird = "B\"4\\s é";
     let old = "Bb-B4s";
     buses

@@ -31,7 +31,7 @@ use crate::common::cli::run;
 use crate::common::gen::{build, grid_spec, to_toml, GridSpec};
 use crate::common::temp::case_file;
 use crate::common::{check_invariants, dcs3_text};
-use hvdcflow::synthetic::SplitMix64;
+use hvdcflow::generate::SplitMix64;
 use hvdcflow::{parse_case, Bases, BusKind, Grid, Line, PfcMode, PowerFlow, Resistance, SolveOptions};
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
@@ -134,7 +134,8 @@ fn assert_same_by_id(a: &PowerFlow, b: &PowerFlow, tol: f64) {
 }
 
 fn parts(g: &Grid) -> (String, Bases, Vec<hvdcflow::Bus>, Vec<Line>, Vec<hvdcflow::Pfc>) {
-    g.clone().into_parts()
+    let p = g.clone().into_parts();
+    (p.name, p.bases, p.buses, p.lines, p.pfcs)
 }
 
 fn shuffle<T>(v: &mut [T], rng: &mut SplitMix64) {

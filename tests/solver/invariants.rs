@@ -86,7 +86,7 @@ fn floating_section_between_power_mode_pfcs_is_rejected() {
     // In this generated grid, buses N6, N7 and N8s0 are joined to the rest only through PFC-0 and
     // PFC-1. With both in power mode every power into the section is fixed and its voltage level
     // is undetermined (the flat-start Jacobian is exactly singular); validation says so.
-    use hvdcflow::synthetic::{insert_pfcs, meshed_grid, targets_from_blocked, TargetsError};
+    use hvdcflow::generate::{insert_pfcs, meshed_grid, targets_from_blocked, TargetsError};
     use hvdcflow::ValidationError;
     let g = insert_pfcs(&meshed_grid(40, 3).unwrap(), 3, 3).unwrap();
     match targets_from_blocked(&g, 0.9) {
@@ -97,7 +97,14 @@ fn floating_section_between_power_mode_pfcs_is_rejected() {
         other => panic!("expected a floating section, got {other:?}"),
     }
     // One of the two PFCs in power mode is fine: the other's ratio fixes the section's level.
-    let (name, bases, buses, lines, mut pfcs) = targets_from_blocked(&g, 0.9)
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        buses,
+        lines,
+        mut pfcs,
+        ..
+    } = targets_from_blocked(&g, 0.9)
         .map(|g| g.into_parts())
         .unwrap_or_else(|_| g.clone().into_parts());
     assert!(pfcs.iter().all(|p| p.mode == hvdcflow::PfcMode::Blocked));

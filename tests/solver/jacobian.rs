@@ -2,8 +2,8 @@
 //! finite differences of the residual, at random states around the flat start.
 
 use crate::common::*;
-use hvdcflow::pfc::Unknown;
-use hvdcflow::synthetic::SplitMix64;
+use hvdcflow::equations::Unknown;
+use hvdcflow::generate::SplitMix64;
 use hvdcflow::{Grid, Network, Problem};
 
 /// Central differences with step h have truncation error h²·|F'''|/6 and rounding error

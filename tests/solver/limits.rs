@@ -4,7 +4,9 @@
 
 use crate::common::temp::case_file;
 use crate::common::*;
+use hvdcflow::solution::Quantity;
 use hvdcflow::{parse_case, Grid, SolveError, SolveOptions};
+use hvdcflow::{ElementKind, Limit};
 
 fn dcs3_with(from: &str, to: &str) -> Grid {
     let text = dcs3_text();
@@ -28,7 +30,7 @@ fn a_pfc_beyond_its_ratio_limit_is_held_there_and_says_so() {
     );
     let pf = solve_checked(&g);
     let p = pf.pfc("SPDC-1").unwrap();
-    assert_eq!((p.target_met, p.at_limit), (Some(false), Some("n_h_min")));
+    assert_eq!((p.target_met, p.at_limit), (Some(false), Some(Limit::NhMin)));
     assert!((p.n_h + 0.001).abs() < 1e-15);
     // Held at −0.001 the line carries less than the 0.5 pu asked, more than the blocked 0.3708.
     let carried = p.p_line_pu.unwrap();
@@ -50,7 +52,7 @@ fn a_pfc_beyond_its_ratio_limit_is_held_there_and_says_so() {
         "n_h = 0.0\nn_h_min = -0.0015",
     );
     let p = solve_checked(&g).pfc("SPDC-1").unwrap().clone();
-    assert_eq!(p.at_limit, Some("n_h_min"));
+    assert_eq!(p.at_limit, Some(Limit::NhMin));
     assert!((p.n_h + 0.0015).abs() < 1e-15);
 }
 
@@ -63,7 +65,7 @@ fn a_pfc_beyond_its_rating_is_held_at_the_rating() {
     );
     let pf = solve_checked(&g);
     let p = pf.pfc("SPDC-1").unwrap();
-    assert_eq!((p.target_met, p.at_limit), (Some(false), Some("rating")));
+    assert_eq!((p.target_met, p.at_limit), (Some(false), Some(Limit::Rating)));
     assert!((p.converter_mw - 0.3).abs() < 1e-6, "{}", p.converter_mw);
     assert!(pf.violations.is_empty(), "{:?}", pf.violations);
     let err = g.solve(&STRICT).unwrap_err().to_string();
@@ -107,7 +109,7 @@ fn violations_name_the_element_the_quantity_and_the_limit() {
     let v = &pf.violations[0];
     assert_eq!(
         (v.element, v.id.as_str(), v.quantity, v.limit),
-        ("bus", "Bb-D1", "v_pu", 1.005)
+        (ElementKind::Bus, "Bb-D1", Quantity::VPu, 1.005)
     );
     assert!((v.value - pf.bus("Bb-D1").unwrap().v_pu).abs() < 1e-15);
     let g = dcs3_with("rated_current_ka = 2.265", "rated_current_ka = 0.9");
@@ -117,11 +119,11 @@ fn violations_name_the_element_the_quantity_and_the_limit() {
         .iter()
         .find(|v| v.id == "A1-C2")
         .expect("A1-C2 over its rating");
-    assert_eq!((v.quantity, v.limit), ("i_ka", 0.9));
+    assert_eq!((v.quantity, v.limit), (Quantity::IKa, 0.9));
     let g = dcs3_with("id = \"A1-C2\"", "id = \"A1-C2\"\nrating_mw = 700.0");
     let pf = solve_checked(&g);
     let v = pf.violations.iter().find(|v| v.id == "A1-C2").unwrap();
-    assert_eq!((v.quantity, v.limit), ("p_mw", 700.0));
+    assert_eq!((v.quantity, v.limit), (Quantity::PMw, 700.0));
     assert!((v.value - pf.line("A1-C2").unwrap().p_to_mw.abs()).abs() < 1e-9);
     // Grid-wide limits in [grid].
     let g = dcs3_with(

@@ -217,7 +217,14 @@ fn the_start_follows_the_slack_set_point() {
 
 #[test]
 fn dcs3_rescaled_to_a_slack_at_1_5_pu_gives_the_same_physical_state() {
-    let (name, bases, mut buses, lines, mut pfcs) = dcs3().into_parts();
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        mut buses,
+        lines,
+        mut pfcs,
+        ..
+    } = dcs3().into_parts();
     let base = solve_checked(&dcs3());
     let mut bases2 = bases;
     bases2.voltage_kv /= 1.5;

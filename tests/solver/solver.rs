@@ -1,7 +1,7 @@
 //! The Newton solver's stop reasons and its numerical edge cases, at the library level.
 
 use crate::common::*;
-use hvdcflow::network::{BusIx, LineIx, PuPfcControl};
+use hvdcflow::network::PuPfcControl;
 use hvdcflow::{Configuration, Grid, GridBuilder, Network, Problem, SolveError, SolveOptions, Termination};
 
 #[test]
@@ -11,8 +11,8 @@ fn singular_jacobian_is_a_stop_reason_with_its_column() {
     let grid = dcs3();
     let mut net = Network::from_grid(&grid);
     net.pfcs[0].control = PuPfcControl::Power {
-        line: LineIx(grid.line_index("B2-B4").unwrap()),
-        at: BusIx(grid.bus_index("Bb-B4").unwrap()),
+        line: grid.line_index("B2-B4").unwrap(),
+        at: grid.bus_index("Bb-B4").unwrap(),
         target_pu: 0.3,
         n_h_initial: 0.0,
     };
@@ -88,7 +88,14 @@ fn unbounded_iteration_limit_is_harmless() {
 /// ends, and Bb-B4s. Its conductance of 1e7 pu puts the round-off of the mismatch near 1e-9 pu,
 /// above the default tolerance of 1e-10.
 fn with_busbar_link(r_pu: f64) -> Grid {
-    let (name, bases, mut buses, mut lines, mut pfcs) = dcs3().into_parts();
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        mut buses,
+        mut lines,
+        mut pfcs,
+        ..
+    } = dcs3().into_parts();
     if let Some(c) = pfcs[0].control.as_mut() {
         c.at = "Bb-B4x".into();
     }
@@ -132,7 +139,14 @@ fn tiny_resistance_converges_at_the_roundoff_floor() {
 fn weakly_connected_bus_is_not_mistaken_for_singular() {
     // A junction X hangs on a line of r = 1e11 pu: its Jacobian column is tiny next to the others,
     // but well defined (V_X = V of its neighbour, as no current flows).
-    let (name, bases, mut buses, mut lines, pfcs) = dcs3().into_parts();
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        mut buses,
+        mut lines,
+        pfcs,
+        ..
+    } = dcs3().into_parts();
     buses.push(hvdcflow::Bus {
         v_min_pu: None,
         v_max_pu: None,

@@ -3,8 +3,9 @@
 //! generated case solved in the suite.
 
 use crate::common::*;
-use hvdcflow::network::{BusIx, PfcIx, PuBus};
+use hvdcflow::network::PuBus;
 use hvdcflow::{generate, GenerateOptions, Grid, Network, Problem, SolveOptions, SolverKind, Termination};
+use hvdcflow::{BusIx, PfcIx};
 use proptest::prelude::*;
 
 fn opts(solver: SolverKind) -> SolveOptions {

@@ -407,7 +407,15 @@ fn contingency_on_dcs3() {
     assert!(c.controlling.fallbacks[0].contains("SPDC-1"));
     // A1-C2 out: the blocked run matches a hand-made blocked, outaged grid.
     let c = case("A1-C2");
-    let (name, bases, buses, mut lines_v, mut pfcs, dcdcs) = grid.clone().into_all_parts();
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        buses,
+        lines: mut lines_v,
+        mut pfcs,
+        dcdcs,
+        ..
+    } = grid.clone().into_parts();
     lines_v
         .iter_mut()
         .filter(|l| l.id == "A1-C2")
@@ -455,7 +463,7 @@ fn contingency_on_generated_grid() {
     for c in &r.cases {
         for run in [&c.blocked, &c.controlling] {
             assert!(run.converged || run.error.is_some(), "{c:?}");
-            assert!(!run.outcome.is_empty());
+            assert!(!run.outcome.keyword().is_empty());
         }
     }
     // Most outages of a meshed grid solve.

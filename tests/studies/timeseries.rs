@@ -105,7 +105,15 @@ fn a_failed_step_has_empty_cells_and_the_run_goes_on() {
 }
 
 fn with_bus_p(grid: &Grid, id: &str, p_mw: f64) -> Grid {
-    let (name, bases, mut buses, lines, pfcs, dcdcs) = grid.clone().into_all_parts();
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        mut buses,
+        lines,
+        pfcs,
+        dcdcs,
+        ..
+    } = grid.clone().into_parts();
     for b in &mut buses {
         if b.id == id {
             b.kind = BusKind::P { p_mw };
@@ -242,12 +250,21 @@ fn warm_start_gives_the_cold_state_and_the_full_report() {
     assert!(it(&warm) < it(&cold), "{} vs {}", it(&warm), it(&cold));
     // Every 25th step against the library's full report of the case with the step's set-points.
     for r in (0..200).step_by(25) {
+        // The row as written: four bus powers in MW, then SPDC-1's target in pu.
         let row = profile.row(r).unwrap();
-        let mut g = with_bus_p(&grid, "Bb-C2", row[0] * 500.0);
-        g = with_bus_p(&g, "Bb-D1", row[1] * 500.0);
-        g = with_bus_p(&g, "Bb-B1", row[2] * 500.0);
-        g = with_bus_p(&g, "Bb-B2", row[3] * 500.0);
-        let (name, bases, buses, lines, mut pfcs, dcdcs) = g.into_all_parts();
+        let mut g = with_bus_p(&grid, "Bb-C2", row[0]);
+        g = with_bus_p(&g, "Bb-D1", row[1]);
+        g = with_bus_p(&g, "Bb-B1", row[2]);
+        g = with_bus_p(&g, "Bb-B2", row[3]);
+        let hvdcflow::GridParts {
+            name,
+            bases,
+            buses,
+            lines,
+            mut pfcs,
+            dcdcs,
+            ..
+        } = g.into_parts();
         pfcs[0].mode = PfcMode::Power {
             p_target_mw: row[4] * 500.0,
         };
@@ -334,9 +351,17 @@ fn outages_rebuild_the_problem_and_an_invalid_one_fails_its_step() {
     );
     // A1-B1 out: no flow, and the state is that of the case with the line out.
     let s1 = r[1].state.as_ref().unwrap();
-    let k = grid.line_index("A1-B1").unwrap();
+    let k = grid.line_index("A1-B1").unwrap().index();
     assert_eq!((s1.line_p_from_mw[k], s1.line_p_to_mw[k]), (0.0, 0.0));
-    let (name, bases, buses, mut lines, pfcs, dcdcs) = grid.clone().into_all_parts();
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        buses,
+        mut lines,
+        pfcs,
+        dcdcs,
+        ..
+    } = grid.clone().into_parts();
     lines[k].in_service = false;
     let out = Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).unwrap();
     let pf = out.solve(&SolveOptions::default()).unwrap();
@@ -348,7 +373,7 @@ fn outages_rebuild_the_problem_and_an_invalid_one_fails_its_step() {
     assert_eq!(r[4].state.as_ref().unwrap().bus_v_pu[0], 0.99);
     // Without the slack the case is invalid: that step fails with the reason, the others run.
     assert!(
-        r[3].error.as_deref().unwrap().contains("invalid"),
+        r[3].error.as_ref().unwrap().to_string().contains("invalid"),
         "{:?}",
         r[3].error
     );
@@ -448,7 +473,15 @@ fn profile_on_standard_input_and_a_mismatched_grid() {
 }
 
 fn with_pfc_mode(grid: &Grid, mode: PfcMode) -> Grid {
-    let (name, bases, buses, lines, mut pfcs, dcdcs) = grid.clone().into_all_parts();
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        buses,
+        lines,
+        mut pfcs,
+        dcdcs,
+        ..
+    } = grid.clone().into_parts();
     pfcs[0].mode = mode;
     Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).unwrap()
 }
@@ -456,7 +489,15 @@ fn with_pfc_mode(grid: &Grid, mode: PfcMode) -> Grid {
 #[test]
 fn a_target_beyond_the_limit_is_held_and_reported_not_met() {
     // SPDC-1 with |n_H| <= 0.003: 0.5 pu needs -0.00197, 1.5 pu needs more.
-    let (name, bases, buses, lines, mut pfcs, dcdcs) = dcs3().into_all_parts();
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        buses,
+        lines,
+        mut pfcs,
+        dcdcs,
+        ..
+    } = dcs3().into_parts();
     pfcs[0].n_h_max = 0.003;
     let grid = Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).unwrap();
     let case = Temp::with("lim.toml", hvdcflow::to_toml(&grid));
@@ -489,7 +530,7 @@ fn a_target_beyond_the_limit_is_held_and_reported_not_met() {
         r.iter().map(|s| s.converged).collect::<Vec<_>>(),
         [true, false, true]
     );
-    assert!(r[1].error.as_deref().unwrap().contains("out of reach"));
+    assert!(r[1].error.as_ref().unwrap().to_string().contains("out of reach"));
     // Through the binary: target_met is false in the CSV, exit 0.
     let p = Temp::with("lim.csv", text);
     let o = ts(&[case.to_str().unwrap(), p.to_str().unwrap(), "--quiet"]);
@@ -507,7 +548,15 @@ fn violations_are_counted_as_the_report_lists_them() {
     let text = "step,Bb-A1.v_pu\n0,1.0\n1,1.099\n";
     let profile = Profile::parse(text, "v.csv", &grid).unwrap();
     let r = run(&grid, &profile, &TimeSeriesOptions::default()).unwrap();
-    let (name, bases, mut buses, lines, pfcs, dcdcs) = grid.clone().into_all_parts();
+    let hvdcflow::GridParts {
+        name,
+        bases,
+        mut buses,
+        lines,
+        pfcs,
+        dcdcs,
+        ..
+    } = grid.clone().into_parts();
     buses[0].kind = BusKind::Slack { v_pu: 1.099 };
     let g = Grid::with_dcdcs(name, bases, buses, lines, pfcs, dcdcs).unwrap();
     let pf = g.solve(&SolveOptions::default()).unwrap();

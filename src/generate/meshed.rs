@@ -1,42 +1,13 @@
-//! Generated test grids: meshed DC grids of any size, optionally with PFCs, for benchmarks,
-//! invariant tests and scaling studies. Deterministic for a given seed (no external RNG).
+//! Ring-and-chord test grids (the older generator, kept for the tests that were written on it),
+//! and two helpers on any grid: PFCs inserted blocked on random lines, and power-mode targets from
+//! a blocked solve. Deterministic for a given seed ([`SplitMix64`]).
 
 use crate::error::{SolveError, ValidationError};
+use crate::generate::rng::SplitMix64;
 use crate::model::{Bus, BusKind, ControlledLine, Grid, GridBuilder, Pfc, PfcMode, DEFAULT_N_H_MAX};
-use crate::report::solve;
-use crate::solver::SolveOptions;
+use crate::solution::solve;
+use crate::solve::SolveOptions;
 use crate::units::Configuration;
-
-/// A small deterministic pseudo-random generator (SplitMix64).
-#[derive(Debug, Clone)]
-pub struct SplitMix64(u64);
-
-impl SplitMix64 {
-    /// Seeds the generator.
-    pub fn new(seed: u64) -> Self {
-        SplitMix64(seed)
-    }
-
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `[lo, hi)`.
-    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        let u = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-        lo + (hi - lo) * u
-    }
-
-    /// Uniform integer in `0..n` (n > 0).
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-}
 
 /// A meshed ±400 kV bipolar grid of `n_buses` buses (at least 3) on 500 MW / 800 kV bases: a ring
 /// with `n_buses / 2` random chords, bus `N0` the slack, every tenth bus a droop bus, the others P
@@ -85,7 +56,10 @@ pub fn meshed_grid(n_buses: usize, seed: u64) -> Result<Grid, ValidationError> {
 /// `<to>s<k>`, and the PFC ties the old `to` bus (input) to the new one (output).
 pub fn insert_pfcs(grid: &Grid, count: usize, seed: u64) -> Result<Grid, ValidationError> {
     let mut rng = SplitMix64::new(seed ^ 0x5bd1_e995);
-    let (name, bases, mut buses, mut lines, mut pfcs) = grid.clone().into_parts();
+    let mut parts = grid.parts().clone();
+    let lines = &mut parts.lines;
+    let buses = &mut parts.buses;
+    let pfcs = &mut parts.pfcs;
     let mut used = Vec::new();
     for k in 0..count.min(lines.len()) {
         let mut li = rng.below(lines.len());
@@ -120,7 +94,7 @@ pub fn insert_pfcs(grid: &Grid, count: usize, seed: u64) -> Result<Grid, Validat
             n_h_max: DEFAULT_N_H_MAX,
         });
     }
-    Grid::new(name, bases, buses, lines, pfcs)
+    Grid::from_parts(parts)
 }
 
 /// Why [`targets_from_blocked`] failed.
@@ -137,14 +111,10 @@ pub enum TargetsError {
 /// Puts every PFC that has a controlled line into power mode, with a target of `factor` times the
 /// power its line carries with all PFCs blocked (found by a blocked solve).
 pub fn targets_from_blocked(grid: &Grid, factor: f64) -> Result<Grid, TargetsError> {
-    let (name, bases, buses, lines, mut pfcs) = grid.clone().into_parts();
-    for p in &mut pfcs {
-        p.mode = PfcMode::Blocked;
-    }
-    let blocked = Grid::new(name, bases, buses, lines, pfcs)?;
+    let blocked = grid.edit(|g| g.pfcs.iter_mut().for_each(|p| p.mode = PfcMode::Blocked))?;
     let pf = solve(&blocked, &SolveOptions::default())?;
-    let (name, bases, buses, lines, mut pfcs) = blocked.into_parts();
-    for p in &mut pfcs {
+    let mut parts = blocked.into_parts();
+    for p in &mut parts.pfcs {
         if let Some(c) = &p.control {
             let line = pf
                 .line(&c.line)
@@ -159,5 +129,5 @@ pub fn targets_from_blocked(grid: &Grid, factor: f64) -> Result<Grid, TargetsErr
             };
         }
     }
-    Ok(Grid::new(name, bases, buses, lines, pfcs)?)
+    Ok(Grid::from_parts(parts)?)
 }

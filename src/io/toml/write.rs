@@ -11,7 +11,7 @@
 
 use std::fmt::Write;
 
-use crate::model::{BusKind, DcdcMode, Grid, LineKind, PfcMode, Resistance};
+use crate::model::{BusKind, DcdcMode, Grid, LineKind, PfcMode, Resistance, DEFAULT_V_LIMITS_PU};
 
 /// A TOML float with the shortest representation that parses back to the same `f64`:
 /// `500.0`, `0.0114`, `1e-7`, and `nan` / `inf` / `-inf` for the non-finite values.
@@ -50,8 +50,8 @@ pub fn toml_string(s: &str) -> String {
 /// Writes `grid` as a TOML case file that [`crate::parse_case`] reads back to an equal grid.
 ///
 /// ```
-/// use hvdcflow::{parse_case, write::to_toml};
-/// let grid = parse_case(include_str!("../data/cigre_dcs3.toml"), "cigre_dcs3.toml")?;
+/// use hvdcflow::{parse_case, to_toml};
+/// let grid = parse_case(include_str!("../../../data/cigre_dcs3.toml"), "cigre_dcs3.toml")?;
 /// let text = to_toml(&grid);
 /// assert!(text.contains("base_power_mw = 500.0"));
 /// assert_eq!(parse_case(&text, "written.toml")?, grid);
@@ -68,7 +68,7 @@ pub fn to_toml(grid: &Grid) -> String {
     let _ = writeln!(s, "base_power_mw = {}", toml_float(b.power_mw));
     let _ = writeln!(s, "base_voltage_kv = {}", toml_float(b.voltage_kv));
     let _ = writeln!(s, "configuration = {}", toml_string(b.configuration.keyword()));
-    if grid.voltage_limits() != crate::model::DEFAULT_V_LIMITS_PU {
+    if grid.voltage_limits() != DEFAULT_V_LIMITS_PU {
         let _ = writeln!(s, "v_min_pu = {}", toml_float(grid.voltage_limits().0));
         let _ = writeln!(s, "v_max_pu = {}", toml_float(grid.voltage_limits().1));
     }

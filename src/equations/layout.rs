@@ -1,12 +1,13 @@
-//! How SPDC-PFCs shape the unknowns and equations of the power flow (paper Section III-B).
+//! How converters shape the unknowns and equations of the power flow (paper Section III-B).
 //!
-//! An ideal SPDC-PFC between input bus `i` and output bus `k` imposes (eqs. 2, 17, 18)
+//! An ideal SPDC-PFC between input bus `i` and output bus `k` imposes (eqs. 2, 17, 18), and a
+//! DC/DC converter likewise in per unit on its buses' own bases
 //!
 //! ```text
 //! V_k = (1 + n_H) · V_i          P into the device at i = P out of the device at k
 //! ```
 //!
-//! Buses tied by PFCs form a *group* (a tree; loops are rejected by validation). One bus of each
+//! Buses tied by converters (PFCs and DC/DC converters, [`Converter`]) form a *group* (a tree; loops are rejected by validation). One bus of each
 //! group is its *root*: the slack bus if the group has one, otherwise its first bus. Every member's
 //! voltage follows from the root's voltage and the ratios on the path between them, and is computed
 //! from its parent's in breadth-first order (linear time, whatever the depth of the tree):
@@ -29,15 +30,17 @@
 //! For a grid without PFCs every group is a single bus and this is the plain DC power flow of
 //! eqs. 7–14.
 
-use crate::network::{BusIx, Network, PfcIx, PuBus, PuPfcControl};
+use crate::model::ids::{BusIx, Converter, DcdcIx, PfcIx};
+use crate::network::{Network, Tying};
 
 /// One unknown of the Newton iteration (a column of the Jacobian).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Unknown {
     /// The voltage of a group's root bus (a group without a slack bus).
     Voltage(BusIx),
-    /// The ratio `n_H` of a PFC in power mode.
-    Ratio(PfcIx),
+    /// The ratio of a converter whose ratio is an unknown (a PFC in power or current mode, a DC/DC
+    /// converter in power mode).
+    Ratio(Converter),
 }
 
 /// One equation of the Newton iteration (a row of the Jacobian).
@@ -45,12 +48,12 @@ pub enum Unknown {
 pub enum Equation {
     /// Power balance of the group with this index (see [`Layout::groups`]).
     Balance(usize),
-    /// Control equation of a PFC in power mode.
+    /// Control equation of a PFC in power or current mode.
     Control(PfcIx),
     /// Power set-point of a DC/DC converter in power mode: the power through it, input → output,
     /// is the power the buses beyond it (away from the group root) draw from it,
     /// `±Σ_{c ∈ beyond} (V_c·I_c − P_c^sched(V_c))`.
-    Throughput(PfcIx),
+    Throughput(DcdcIx),
 }
 
 /// A set of buses tied together by PFCs (a single bus when no PFC touches it).
@@ -68,13 +71,15 @@ pub struct Group {
     pub voltage_unknown: Option<usize>,
 }
 
-/// How a bus hangs on its parent in its group's tree: `V_bus = V_parent · (1 + n_pfc)^exponent`.
+/// How a bus hangs on its parent in its group's tree: `V_bus = V_parent · (1 + n)^exponent`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tie {
     /// The parent bus (nearer the root).
     pub parent: BusIx,
-    /// The PFC between them.
-    pub pfc: PfcIx,
+    /// The converter between them.
+    pub converter: Converter,
+    /// Its position in [`Network::converters`]' order (index of the solver's ratio vectors).
+    pub slot: usize,
     /// +1 when the bus is the PFC's output (the parent its input), −1 the other way.
     pub exponent: f64,
 }
@@ -82,8 +87,8 @@ pub struct Tie {
 /// A ratio unknown on the path from a group's root to a bus: `∂V_bus/∂n = exponent · V_bus / (1 + n)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RatioOnPath {
-    /// The PFC.
-    pub pfc: PfcIx,
+    /// The converter's position in [`Network::converters`]' order.
+    pub slot: usize,
     /// Its column in the unknown vector.
     pub column: usize,
     /// ±1 as in [`Tie::exponent`].
@@ -105,14 +110,17 @@ pub struct Layout {
     pub unknowns: Vec<Unknown>,
     /// Rows: the equations (as many as unknowns).
     pub equations: Vec<Equation>,
-    /// Column of each PFC's ratio, for PFCs in power mode.
+    /// Column of each converter's ratio (by position in [`Network::converters`]' order), for
+    /// converters whose ratio is an unknown.
     pub ratio_unknown: Vec<Option<usize>>,
     /// `ratios[ratio_ptr[b]..ratio_ptr[b + 1]]`: the ratio unknowns on the path root → `b`.
     ratio_ptr: Vec<usize>,
     ratios: Vec<RatioOnPath>,
-    /// For a DC/DC converter in power mode: the buses beyond it (see [`Equation::Throughput`]).
+    /// For a DC/DC converter in power mode (by [`DcdcIx`]): the buses beyond it (see
+    /// [`Equation::Throughput`]).
     pub beyond: Vec<Vec<BusIx>>,
-    /// For a DC/DC converter in power mode: +1 when the buses beyond it are on its output side.
+    /// For a DC/DC converter in power mode (by [`DcdcIx`]): +1 when the buses beyond it are on its
+    /// output side.
     pub throughput_sign: Vec<f64>,
 }
 
@@ -121,27 +129,28 @@ impl Layout {
     /// ratio unknowns on each bus's path).
     pub fn new(net: &Network) -> Layout {
         let n = net.n_bus();
-        // Adjacency through PFCs in compressed form: (neighbour, pfc, exponent stepping to it).
+        let ports: Vec<(Converter, BusIx, BusIx, Tying)> = net.converters().collect();
+        // Adjacency through converters in compressed form: (neighbour, slot, exponent stepping to it).
         let mut deg = vec![0usize; n + 1];
-        let tied = |p: &&crate::network::PuPfc| p.control != PuPfcControl::Out;
-        for p in net.pfcs.iter().filter(tied) {
-            deg[p.input.0] += 1;
-            deg[p.output.0] += 1;
+        let tied = |t: &Tying| *t != Tying::Out;
+        for (_, i, o, _) in ports.iter().filter(|p| tied(&p.3)) {
+            deg[i.0] += 1;
+            deg[o.0] += 1;
         }
         let mut ptr = vec![0usize; n + 1];
         for b in 0..n {
             ptr[b + 1] = ptr[b] + deg[b];
         }
         let mut fill = ptr.clone();
-        let mut adj = vec![(0usize, PfcIx(0), 0.0f64); ptr[n]];
-        for (e, p) in net.pfcs.iter().enumerate().filter(|(_, p)| tied(p)) {
-            adj[fill[p.input.0]] = (p.output.0, PfcIx(e), 1.0);
-            fill[p.input.0] += 1;
-            adj[fill[p.output.0]] = (p.input.0, PfcIx(e), -1.0);
-            fill[p.output.0] += 1;
+        let mut adj = vec![(0usize, 0usize, 0.0f64); ptr[n]];
+        for (e, (_, i, o, _)) in ports.iter().enumerate().filter(|(_, p)| tied(&p.3)) {
+            adj[fill[i.0]] = (o.0, e, 1.0);
+            fill[i.0] += 1;
+            adj[fill[o.0]] = (i.0, e, -1.0);
+            fill[o.0] += 1;
         }
         let neighbours = |b: usize| &adj[ptr[b]..ptr[b + 1]];
-        let mut ratio_unknown = vec![None; net.pfcs.len()];
+        let mut ratio_unknown = vec![None; ports.len()];
         let mut unknowns = Vec::new();
         let mut equations = Vec::new();
         let mut group_of = vec![usize::MAX; n];
@@ -172,7 +181,7 @@ impl Layout {
             let root = members
                 .iter()
                 .copied()
-                .find(|&b| slack_voltage(&net.buses[b]).is_some())
+                .find(|&b| net.buses[b].slack_voltage().is_some())
                 .unwrap_or(start);
             // Second pass: breadth-first from the root, recording each bus's tie to its parent.
             let begin = order.len();
@@ -184,7 +193,8 @@ impl Layout {
                     if w != root && parent[w].is_none() {
                         parent[w] = Some(Tie {
                             parent: BusIx(u),
-                            pfc: e,
+                            converter: ports[e].0,
+                            slot: e,
                             exponent: s,
                         });
                         order.push(BusIx(w));
@@ -192,7 +202,7 @@ impl Layout {
                 }
                 k += 1;
             }
-            let fixed_v_pu = slack_voltage(&net.buses[root]);
+            let fixed_v_pu = net.buses[root].slack_voltage();
             let voltage_unknown = if fixed_v_pu.is_none() {
                 unknowns.push(Unknown::Voltage(BusIx(root)));
                 equations.push(Equation::Balance(gi));
@@ -208,42 +218,44 @@ impl Layout {
                 voltage_unknown,
             });
         }
-        for (e, p) in net.pfcs.iter().enumerate() {
-            let equation = match p.control {
-                PuPfcControl::Power { .. } | PuPfcControl::Current { .. } => Equation::Control(PfcIx(e)),
-                PuPfcControl::Throughput { .. } => Equation::Throughput(PfcIx(e)),
-                _ => continue,
+        for (e, &(c, _, _, t)) in ports.iter().enumerate() {
+            if !matches!(t, Tying::Unknown { .. }) {
+                continue;
+            }
+            let equation = match c {
+                Converter::Pfc(p) => Equation::Control(p),
+                Converter::Dcdc(d) => Equation::Throughput(d),
             };
             ratio_unknown[e] = Some(unknowns.len());
-            unknowns.push(Unknown::Ratio(PfcIx(e)));
+            unknowns.push(Unknown::Ratio(c));
             equations.push(equation);
         }
         // The buses beyond each DC/DC converter in power mode, and the sign of its throughput.
-        let mut beyond = vec![Vec::new(); net.pfcs.len()];
-        let mut throughput_sign = vec![0.0; net.pfcs.len()];
+        let mut beyond = vec![Vec::new(); net.dcdcs.len()];
+        let mut throughput_sign = vec![0.0; net.dcdcs.len()];
         let mut mark = vec![false; n];
-        for (e, p) in net.pfcs.iter().enumerate() {
-            if !matches!(p.control, PuPfcControl::Throughput { .. }) {
+        for (e, &(c, input, output, t)) in ports.iter().enumerate() {
+            let (Converter::Dcdc(d), Tying::Unknown { .. }) = (c, t) else {
                 continue;
-            }
-            let far = match parent[p.output.0] {
-                Some(t) if t.pfc == PfcIx(e) => p.output,
-                _ => p.input,
             };
-            throughput_sign[e] = if far == p.output { 1.0 } else { -1.0 };
+            let far = match parent[output.0] {
+                Some(t) if t.slot == e => output,
+                _ => input,
+            };
+            throughput_sign[d.0] = if far == output { 1.0 } else { -1.0 };
             let g = &groups[group_of[far.0]];
             let mut sub = Vec::new();
-            for &c in &order[g.start..g.end] {
-                let inside = c == far || parent[c.0].is_some_and(|t| mark[t.parent.0]);
+            for &b in &order[g.start..g.end] {
+                let inside = b == far || parent[b.0].is_some_and(|t| mark[t.parent.0]);
                 if inside {
-                    mark[c.0] = true;
-                    sub.push(c);
+                    mark[b.0] = true;
+                    sub.push(b);
                 }
             }
-            for c in &sub {
-                mark[c.0] = false;
+            for b in &sub {
+                mark[b.0] = false;
             }
-            beyond[e] = sub;
+            beyond[d.0] = sub;
         }
         // Ratio unknowns on each bus's path: its parent's, plus its own tie if that is one. Buses
         // are visited parents first, and the lists are stored in that order.
@@ -255,9 +267,9 @@ impl Layout {
             if let Some(t) = parent[b.0] {
                 let (ps, pl) = (ratio_start[t.parent.0], ratio_len[t.parent.0]);
                 ratios.extend_from_within(ps..ps + pl);
-                if let Some(column) = ratio_unknown[t.pfc.0] {
+                if let Some(column) = ratio_unknown[t.slot] {
                     ratios.push(RatioOnPath {
-                        pfc: t.pfc,
+                        slot: t.slot,
                         column,
                         exponent: t.exponent,
                     });
@@ -306,20 +318,17 @@ impl Layout {
         &self.ratios[self.ratio_ptr[b.0]..self.ratio_ptr[b.0 + 1]]
     }
 
-    /// For PFC `e`, the bus on the side away from its group's root (the one whose tie is `e`).
-    pub fn far_terminal(&self, net: &Network, e: PfcIx) -> BusIx {
-        let p = &net.pfcs[e.0];
-        match self.parent[p.output.0] {
-            Some(t) if t.pfc == e => p.output,
-            _ => p.input,
+    /// For converter `c`, the bus on the side away from its group's root (the one whose tie is `c`).
+    pub fn far_terminal(&self, net: &Network, c: Converter) -> BusIx {
+        let (input, output) = net.converter_terminals(c);
+        match self.parent[output.0] {
+            Some(t) if t.converter == c => output,
+            _ => input,
         }
     }
-}
 
-/// The fixed voltage of a slack bus; `None` for other buses.
-fn slack_voltage(bus: &PuBus) -> Option<f64> {
-    match *bus {
-        PuBus::Slack { v_pu } => Some(v_pu),
-        _ => None,
+    /// The column of converter `c`'s ratio, when it is an unknown.
+    pub fn ratio_column(&self, net: &Network, c: Converter) -> Option<usize> {
+        self.ratio_unknown[net.converter_slot(c)]
     }
 }

@@ -1,28 +1,16 @@
-//! The TOML case file: serde records that mirror the file (syntax only, unknown keys rejected),
-//! and their conversion into a validated [`Grid`]. The format is specified in
-//! `docs/case-format.md` and in the README.
-
-use std::io::Read;
-use std::path::Path;
+//! The TOML case file's records: serde structs that mirror the file (syntax only, unknown keys
+//! rejected) and their conversion into [`GridParts`], validated into a [`Grid`]. The format is
+//! specified in `docs/case-format.md`.
 
 use serde::Deserialize;
 
-use crate::error::{CaseError, ElementKind, ValidationError};
+use crate::error::{ElementKind, ValidationError};
+use crate::model::validate::fields::check_bases;
 use crate::model::{
-    Bus, BusKind, ControlledLine, Dcdc, DcdcMode, Grid, Line, LineKind, Pfc, PfcMode, Resistance,
+    Bus, BusKind, ControlledLine, Dcdc, DcdcMode, Grid, GridParts, Line, LineKind, Pfc, PfcMode, Resistance,
     DEFAULT_N_H_MAX,
 };
 use crate::units::{Bases, Configuration, MAX_P_PU};
-
-/// The largest case file that is read: 256 MiB. A larger file (or an endless one such as
-/// `/dev/zero`) is rejected with [`CaseError::TooLarge`] before or while reading, never read whole.
-pub const MAX_CASE_BYTES: u64 = 256 * 1024 * 1024;
-
-/// The longest source line quoted in a syntax error, in characters; longer ones are cut with `…`.
-const MAX_QUOTED_CHARS: usize = 80;
-
-/// The longest parser reason in a syntax error (it may quote a value), in characters.
-const MAX_REASON_CHARS: usize = 240;
 
 /// The whole file, as written.
 #[derive(Debug, Deserialize)]
@@ -191,191 +179,6 @@ pub struct DcdcRecord {
     pub in_service: Option<bool>,
 }
 
-/// Parses and validates a case from TOML text; `file` names it in error messages.
-pub fn parse_case(text: &str, file: &str) -> Result<Grid, CaseError> {
-    let raw: CaseFile = toml::from_str(text).map_err(|e| {
-        let start = e.span().map(|s| floor_char_boundary(text, s.start));
-        let line = start.map(|s| text[..s].matches('\n').count() + 1);
-        let quoted = line
-            .and_then(|l| text.lines().nth(l - 1))
-            .map(|src| format!(" (in `{}`)", cut(src.trim())))
-            .unwrap_or_default();
-        let reason = e.message().trim();
-        let reason = if reason.is_empty() {
-            "invalid TOML".to_string()
-        } else {
-            cut_to(reason, MAX_REASON_CHARS)
-        };
-        CaseError::Syntax {
-            file: file.to_string(),
-            line,
-            element: start
-                .and_then(|s| element_at(text, s))
-                .or_else(|| locate_element(text)),
-            message: format!("{reason}{quoted}"),
-        }
-    })?;
-    raw.into_grid().map_err(|source| CaseError::Invalid {
-        file: file.to_string(),
-        source,
-    })
-}
-
-/// The largest char boundary of `text` at or below `i`.
-fn floor_char_boundary(text: &str, i: usize) -> usize {
-    let mut i = i.min(text.len());
-    while !text.is_char_boundary(i) {
-        i -= 1;
-    }
-    i
-}
-
-/// `src` cut to at most [`MAX_QUOTED_CHARS`] characters, with `…` where it was cut.
-fn cut(src: &str) -> String {
-    cut_to(src, MAX_QUOTED_CHARS)
-}
-
-/// `src` cut to at most `max` characters, with `…` where it was cut.
-fn cut_to(src: &str, max: usize) -> String {
-    match src.char_indices().nth(max) {
-        Some((i, _)) => format!("{}…", &src[..i]),
-        None => src.to_string(),
-    }
-}
-
-/// The table header a trimmed line opens, if any: `("grid", false)` for `[grid]`, `("bus", true)`
-/// for `[[bus]]`; spaces inside the brackets and a trailing comment are allowed.
-fn header(line: &str) -> Option<(String, bool)> {
-    let t = line.trim();
-    let (inner, array) = if let Some(rest) = t.strip_prefix("[[") {
-        (rest.split_once("]]")?.0, true)
-    } else if let Some(rest) = t.strip_prefix('[') {
-        (rest.split_once(']')?.0, false)
-    } else {
-        return None;
-    };
-    Some((inner.trim().to_string(), array))
-}
-
-/// The element whose table holds byte offset `pos` of `text`, found from the `[grid]`, `[[bus]]`,
-/// `[[line]]` or `[[pfc]]` header that precedes it: `bus "B"`, or `bus #3` when its id cannot be
-/// read. `None` before the first header or in another table.
-fn element_at(text: &str, pos: usize) -> Option<String> {
-    let mut current: Option<(String, usize, usize)> = None; // (kind, index, byte offset of the body)
-    let mut counts: std::collections::HashMap<String, usize> = Default::default();
-    let mut offset = 0;
-    for line in text.split_inclusive('\n') {
-        if offset > pos {
-            break;
-        }
-        if let Some((name, array)) = header(line) {
-            let body = offset + line.len();
-            current = if array {
-                let n = counts.entry(name.clone()).or_insert(0);
-                *n += 1;
-                Some((name, *n - 1, body))
-            } else {
-                Some((name, usize::MAX, body))
-            };
-        }
-        offset += line.len();
-    }
-    let (kind, index, body) = current?;
-    if index == usize::MAX {
-        return (kind == "grid").then(|| "[grid]".to_string());
-    }
-    if !matches!(kind.as_str(), "bus" | "line" | "pfc") {
-        return None;
-    }
-    // Its id: from the whole document if it parses (type errors), else from the element's lines.
-    let from_table = text.parse::<toml::Table>().ok().and_then(|t| {
-        t.get(&kind)?
-            .as_array()?
-            .get(index)?
-            .get("id")?
-            .as_str()
-            .map(str::to_string)
-    });
-    let id = from_table.or_else(|| {
-        text[body..]
-            .lines()
-            .take_while(|l| header(l).is_none())
-            .filter_map(|l| l.parse::<toml::Table>().ok())
-            .find_map(|t| t.get("id")?.as_str().map(str::to_string))
-    });
-    Some(match id {
-        Some(id) => format!("{kind} \"{id}\""),
-        None => format!("{kind} #{}", index + 1),
-    })
-}
-
-/// Finds the first element whose record does not deserialize (unknown key, wrong type), so that
-/// a syntax error can name it: `line "A1-C2"`, or `bus #3` when it has no id.
-fn locate_element(text: &str) -> Option<String> {
-    let table: toml::Table = text.parse().ok()?;
-    if let Some(g) = table.get("grid") {
-        if g.clone().try_into::<GridRecord>().is_err() {
-            return Some("[grid]".into());
-        }
-    }
-    for kind in ["bus", "line", "pfc", "dcdc"] {
-        let Some(items) = table.get(kind).and_then(|v| v.as_array()) else {
-            continue;
-        };
-        for (k, v) in items.iter().enumerate() {
-            let ok = match kind {
-                "bus" => v.clone().try_into::<BusRecord>().is_ok(),
-                "dcdc" => v.clone().try_into::<DcdcRecord>().is_ok(),
-                "line" => v.clone().try_into::<LineRecord>().is_ok(),
-                _ => v.clone().try_into::<PfcRecord>().is_ok(),
-            };
-            if !ok {
-                return Some(match v.get("id").and_then(|x| x.as_str()) {
-                    Some(id) => format!("{kind} \"{id}\""),
-                    None => format!("{kind} #{}", k + 1),
-                });
-            }
-        }
-    }
-    None
-}
-
-/// Reads, parses and validates a case file.
-pub fn load_case(path: impl AsRef<Path>) -> Result<Grid, CaseError> {
-    let path = path.as_ref();
-    let io = |source| CaseError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let too_large = || CaseError::TooLarge {
-        path: path.to_path_buf(),
-        limit: MAX_CASE_BYTES,
-    };
-    let file = std::fs::File::open(path).map_err(io)?;
-    if file.metadata().map_err(io)?.len() > MAX_CASE_BYTES {
-        return Err(too_large());
-    }
-    // The metadata length of a device or pipe says nothing: read at most one byte past the limit.
-    let mut bytes = Vec::new();
-    file.take(MAX_CASE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(io)?;
-    if bytes.len() as u64 > MAX_CASE_BYTES {
-        return Err(too_large());
-    }
-    let name = path.display().to_string();
-    let text = String::from_utf8(bytes).map_err(|e| {
-        let offset = e.utf8_error().valid_up_to();
-        let line = e.as_bytes()[..offset].iter().filter(|&&b| b == b'\n').count() + 1;
-        CaseError::Encoding {
-            file: name.clone(),
-            line,
-            offset,
-        }
-    })?;
-    parse_case(&text, &name)
-}
-
 /// Exactly one of a MW and a pu form of a power, finite; converts pu to MW with the grid's base.
 /// Returns the value in MW and the name of the field it was given in.
 fn one_power(
@@ -473,7 +276,7 @@ impl CaseFile {
             configuration,
         };
         // The grid's own fields first: a bad base must not be reported as a bus's bad pu power.
-        crate::model::check_bases(&bases)?;
+        check_bases(&bases)?;
         let buses = self
             .bus
             .iter()
@@ -502,21 +305,17 @@ impl CaseFile {
             .iter()
             .map(|d| d.to_dcdc(&bases, base_of(&d.output) / base_of(&d.input)))
             .collect::<Result<Vec<_>, _>>()?;
-        let grid = Grid::with_dcdcs(
-            g.name.clone().unwrap_or_default(),
+        let (d_lo, d_hi) = crate::model::DEFAULT_V_LIMITS_PU;
+        Grid::from_parts(GridParts {
+            name: g.name.clone().unwrap_or_default(),
             bases,
+            v_min_pu: g.v_min_pu.unwrap_or(d_lo),
+            v_max_pu: g.v_max_pu.unwrap_or(d_hi),
             buses,
             lines,
             pfcs,
             dcdcs,
-        )?;
-        match (g.v_min_pu, g.v_max_pu) {
-            (None, None) => Ok(grid),
-            (lo, hi) => {
-                let (d_lo, d_hi) = crate::model::DEFAULT_V_LIMITS_PU;
-                grid.with_voltage_limits(lo.unwrap_or(d_lo), hi.unwrap_or(d_hi))
-            }
-        }
+        })
     }
 }
 

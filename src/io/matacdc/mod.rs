@@ -17,12 +17,11 @@
 
 use std::collections::{HashMap, HashSet};
 use std::fmt;
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use crate::case::MAX_CASE_BYTES;
 use crate::error::{esc, num, ValidationError};
-use crate::model::{Bus, BusKind, DcdcMode, Grid, Line, PfcMode, Resistance};
+use crate::io::read::{display_name, read_bytes, utf8, ReadError, MAX_FILE_BYTES as MAX_CASE_BYTES};
+use crate::model::{Bus, BusIx, BusKind, DcdcMode, Grid, Line, PfcMode, Resistance};
 use crate::units::{Bases, Configuration};
 
 /// An error reading, mapping or writing a MATACDC case.
@@ -725,7 +724,7 @@ fn scalar(parsed: &Parsed, file: &str, name: &'static str) -> Result<(f64, usize
 /// Reads a MATACDC DC case from `text` (`file` names it in messages) and maps it onto a [`Grid`].
 ///
 /// ```
-/// use hvdcflow::matacdc::{import, ImportOptions};
+/// use hvdcflow::io::matacdc::{import, ImportOptions};
 /// let text = "function [baseMVAac, baseMVAdc, pol, busdc, convdc, branchdc] = link
 /// baseMVAac = 100; baseMVAdc = 100; pol = 2;
 /// busdc = [ 1 1 1 0 1.0 320 1.1 0.9 0;
@@ -737,7 +736,7 @@ fn scalar(parsed: &Parsed, file: &str, name: &'static str) -> Result<(f64, usize
 /// let grid = &imported.grid;
 /// assert_eq!(grid.buses()[1].id, "2");
 /// assert_eq!(grid.buses()[0].base_voltage_kv, Some(640.0));
-/// # Ok::<(), hvdcflow::matacdc::MatacdcError>(())
+/// # Ok::<(), hvdcflow::io::matacdc::MatacdcError>(())
 /// ```
 pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import, MatacdcError> {
     let parsed = parse(text, file)?;
@@ -1046,32 +1045,24 @@ pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import,
     Ok(Import { grid, warnings })
 }
 
-/// Reads the MATACDC case at `path` (at most [`MAX_CASE_BYTES`], UTF-8) and [`import`]s it.
+/// Reads the MATACDC case at `path` (`-`: standard input; at most [`MAX_CASE_BYTES`], UTF-8) and
+/// [`import`]s it.
 pub fn load_matacdc(path: impl AsRef<Path>, options: &ImportOptions) -> Result<Import, MatacdcError> {
     let path = path.as_ref();
-    let io = |source| MatacdcError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let mut bytes = Vec::new();
-    file.take(MAX_CASE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(io)?;
-    if bytes.len() as u64 > MAX_CASE_BYTES {
-        return Err(MatacdcError::TooLarge {
-            path: path.to_path_buf(),
-        });
-    }
-    let name = path.display().to_string();
-    let text = String::from_utf8(bytes).map_err(|e| {
-        let offset = e.utf8_error().valid_up_to();
-        let line = e.as_bytes()[..offset].iter().filter(|&&b| b == b'\n').count() + 1;
-        MatacdcError::Encoding {
-            file: name.clone(),
-            line,
-            offset,
-        }
+    let name = display_name(path);
+    let bytes = read_bytes(path).map_err(|e| match e {
+        ReadError::Io(source) => MatacdcError::Io {
+            path: std::path::PathBuf::from(&name),
+            source,
+        },
+        ReadError::TooLarge => MatacdcError::TooLarge {
+            path: std::path::PathBuf::from(&name),
+        },
+    })?;
+    let text = utf8(bytes).map_err(|e| MatacdcError::Encoding {
+        file: name.clone(),
+        line: e.line,
+        offset: e.offset,
     })?;
     import(&text, &name, options)
 }
@@ -1146,10 +1137,9 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
         }
         a
     }
-    let ix = |id: &str| grid.bus_index(id).unwrap_or(0);
     let mut merges: Vec<(usize, usize)> = Vec::new();
-    for p in grid.pfcs() {
-        if !grid.pfc_active(p) {
+    for (k, p) in grid.pfc_ixs().zip(grid.pfcs()) {
+        if !grid.pfc_active(k) {
             warnings.push(format!(
                 "pfc \"{}\" is out of the solve and is not written",
                 esc(&p.id)
@@ -1182,20 +1172,22 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
                         esc(&p.input)
                     ));
                 }
-                merges.push((ix(&p.input), ix(&p.output)));
+                let (i, o) = grid.pfc_terminals(k);
+                merges.push((i.0, o.0));
             }
         }
     }
-    for d in grid.dcdcs() {
-        if !grid.dcdc_active(d) {
+    for (k, d) in grid.dcdc_ixs().zip(grid.dcdcs()) {
+        if !grid.dcdc_active(k) {
             warnings.push(format!(
                 "dcdc \"{}\" is out of the solve and is not written",
                 esc(&d.id)
             ));
             continue;
         }
-        let (i, o) = (ix(&d.input), ix(&d.output));
+        let (i, o) = grid.dcdc_terminals(k);
         let unit = d.mode == DcdcMode::Fixed && d.ratio == 1.0 && grid.bus_base_kv(i) == grid.bus_base_kv(o);
+        let (i, o) = (i.0, o.0);
         if options.pfc == PfcExport::Refuse || !unit {
             return Err(MatacdcError::Export {
                 message: format!(
@@ -1322,7 +1314,7 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
     s.push_str("%% DC buses: busdc_i busac_i grid Pdc Vdc basekVdc Vdcmax Vdcmin Cdc\nbusdc = [\n");
     let mut conv = String::new();
     for &k in &written {
-        let base = grid.bus_base_kv(k) / pol;
+        let base = grid.bus_base_kv(BusIx(k)) / pol;
         let v = match buses[k].kind {
             BusKind::Slack { v_pu } => v_pu,
             BusKind::Droop { v_set_pu, .. } => v_set_pu,
@@ -1369,8 +1361,9 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
     s.push_str("%% branches: fbusdc tbusdc r l c rateA rateB rateC status\nbranchdc = [\n");
     let mut shunt = Vec::new();
     let mut self_loops = Vec::new();
-    for l in grid.lines() {
-        let (f, t) = (ix(&l.from), ix(&l.to));
+    for (lk, l) in grid.line_ixs().zip(grid.lines()) {
+        let (f, t) = grid.line_ends(lk);
+        let (f, t) = (f.0, t.0);
         if !buses[f].in_service || !buses[t].in_service {
             continue;
         }
@@ -1378,7 +1371,7 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
             self_loops.push(esc(&l.id));
             continue;
         }
-        let lb = grid.bus_bases(f);
+        let lb = grid.bus_bases(BusIx(f));
         let r_loop = match l.resistance {
             Resistance::PerUnit { r_pu } => r_pu,
             Resistance::Ohm { r_ohm } => lb.loop_r_pu(r_ohm, l.circuits),

@@ -28,8 +28,9 @@
 //! deterministic for a seed.
 
 use crate::error::ValidationError;
+use crate::generate::rng::SplitMix64;
+use crate::graph::{Adjacency, UnionFind};
 use crate::model::{Bus, BusKind, ControlledLine, Grid, Line, LineKind, Pfc, PfcMode, Resistance};
-use crate::synthetic::SplitMix64;
 use crate::units::{Bases, Configuration};
 
 /// Largest grid [`generate`] builds, to keep an absurd request from exhausting memory.
@@ -211,7 +212,8 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
     }
 
     // Linearized flow: check loading and voltages, scale the powers down if needed.
-    let adj = Adjacency::new(n, &edges);
+    let ends: Vec<Option<(usize, usize)>> = edges.iter().map(|&e| Some(e)).collect();
+    let adj = Adjacency::new(n, &ends);
     let mut dv = linear_deviations(&adj, &g_pu, &droop_k, slack, &p);
     let flow = |dv: &[f64], e: usize| g_pu[e] * (dv[edges[e].0] - dv[edges[e].1]);
     let max_loading = (0..edges.len())
@@ -252,12 +254,9 @@ pub fn generate(opts: &GenerateOptions) -> Result<Grid, GenerateError> {
         for k in (1..order.len()).rev() {
             order.swap(k, rng.below(k + 1));
         }
-        let mut tree = Dsu((0..n).collect());
-        order.retain(|&e| {
-            let (ra, rb) = (tree.find(edges[e].0), tree.find(edges[e].1));
-            tree.0[ra] = rb;
-            ra == rb // kept: not a tree edge
-        });
+        let mut tree = UnionFind::new(n);
+        // Kept: not a tree edge.
+        order.retain(|&e| !tree.union(edges[e].0, edges[e].1));
         let mut used = vec![false; n];
         let mut chosen = Vec::with_capacity(opts.pfcs.min(n));
         for e in order {
@@ -498,26 +497,12 @@ impl Buckets {
     }
 }
 
-/// A small union-find.
-struct Dsu(Vec<usize>);
-
-impl Dsu {
-    fn find(&mut self, mut a: usize) -> usize {
-        while self.0[a] != a {
-            self.0[a] = self.0[self.0[a]];
-            a = self.0[a];
-        }
-        a
-    }
-}
-
 /// Joins the components of the graph, Borůvka-style: each component but the largest is tied to
 /// the nearest bus outside it, until one is left. Keeps `edges` sorted and free of duplicates.
 fn connect_components(pts: &[(f64, f64)], index: &Buckets, n: usize, edges: &mut Vec<(usize, usize)>) {
-    let mut dsu = Dsu((0..n).collect());
+    let mut dsu = UnionFind::new(n);
     for &(a, b) in edges.iter() {
-        let (ra, rb) = (dsu.find(a), dsu.find(b));
-        dsu.0[ra] = rb;
+        dsu.union(a, b);
     }
     let mut near = Vec::new();
     loop {
@@ -548,47 +533,10 @@ fn connect_components(pts: &[(f64, f64)], index: &Buckets, n: usize, edges: &mut
         }
         for (_, i, j) in best.into_iter().flatten() {
             edges.push((i.min(j), i.max(j)));
-            let (ri, rj) = (dsu.find(i), dsu.find(j));
-            dsu.0[ri] = rj;
+            dsu.union(i, j);
         }
         edges.sort_unstable();
         edges.dedup();
-    }
-}
-
-/// Compressed adjacency: for each bus, its (neighbour, edge) pairs.
-struct Adjacency {
-    start: Vec<usize>,
-    items: Vec<(usize, usize)>,
-}
-
-impl Adjacency {
-    fn new(n: usize, edges: &[(usize, usize)]) -> Self {
-        let mut start = vec![0; n + 1];
-        for &(a, b) in edges {
-            start[a + 1] += 1;
-            start[b + 1] += 1;
-        }
-        for i in 0..n {
-            start[i + 1] += start[i];
-        }
-        let mut fill = start.clone();
-        let mut items = vec![(0, 0); 2 * edges.len()];
-        for (e, &(a, b)) in edges.iter().enumerate() {
-            items[fill[a]] = (b, e);
-            fill[a] += 1;
-            items[fill[b]] = (a, e);
-            fill[b] += 1;
-        }
-        Adjacency { start, items }
-    }
-
-    fn of(&self, i: usize) -> &[(usize, usize)] {
-        &self.items[self.start[i]..self.start[i + 1]]
-    }
-
-    fn len(&self) -> usize {
-        self.start.len() - 1
     }
 }
 
@@ -602,14 +550,14 @@ fn linear_deviations(adj: &Adjacency, g: &[f64], droop_k: &[f64], slack: usize, 
     let n = adj.len();
     // Off-diagonal entries without the slack's row and column, in CSR form.
     let mut start = Vec::with_capacity(n + 1);
-    let mut cols = Vec::with_capacity(adj.items.len());
-    let mut vals = Vec::with_capacity(adj.items.len());
+    let mut cols = Vec::with_capacity(2 * n);
+    let mut vals = Vec::with_capacity(2 * n);
     let mut inv_diag = vec![0.0; n];
     start.push(0);
     for i in 0..n {
         if i != slack {
             let mut d = if droop_k[i] > 0.0 { 1.0 / droop_k[i] } else { 0.0 };
-            for &(j, e) in adj.of(i) {
+            for &(j, e) in adj.neighbours(i) {
                 d += g[e];
                 if j != slack {
                     cols.push(j);
@@ -675,10 +623,9 @@ mod tests {
         for seed in 0..5 {
             let n = 600;
             let Layout { pts, edges, .. } = layout(n, &mut SplitMix64::new(seed));
-            let mut dsu = Dsu((0..n).collect());
+            let mut dsu = UnionFind::new(n);
             for &(a, b) in &edges {
-                let (ra, rb) = (dsu.find(a), dsu.find(b));
-                dsu.0[ra] = rb;
+                dsu.union(a, b);
             }
             let root = dsu.find(0);
             assert!((0..n).all(|i| dsu.find(i) == root));

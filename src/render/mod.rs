@@ -13,7 +13,7 @@ use std::fmt::Write;
 use serde::Serialize;
 
 use crate::error::SolveError;
-use crate::report::{PowerFlow, SolveFailure};
+use crate::solution::{PowerFlow, SolveFailure};
 use crate::units::Bases;
 
 /// Output format.
@@ -252,7 +252,7 @@ pub fn render_table(pf: &PowerFlow) -> String {
                 opt(p.i_line_ka.or(p.p_line_pu), 7),
                 match (p.in_service, p.at_limit) {
                     (false, _) => "out".to_string(),
-                    (true, Some(l)) => format!("{l} (target not met)"),
+                    (true, Some(l)) => format!("{} (target not met)", l.keyword()),
                     (true, None) => "-".to_string(),
                 },
             ]);
@@ -777,7 +777,7 @@ pub fn csv_table(pf: &PowerFlow, bases: &Bases, table: CsvTable) -> String {
                     opt_num(p.i_target_ka),
                     opt_num(p.i_line_ka),
                     p.target_met.map(|t| t.to_string()).unwrap_or_default(),
-                    p.at_limit.unwrap_or_default().to_string(),
+                    p.at_limit.map(|l| l.keyword()).unwrap_or_default().to_string(),
                     p.in_service.to_string(),
                 ]
             })
@@ -798,7 +798,7 @@ pub fn csv_table(pf: &PowerFlow, bases: &Bases, table: CsvTable) -> String {
                     opt_num(d.p_set_mw),
                     opt_num(d.loading_percent),
                     d.target_met.map(|t| t.to_string()).unwrap_or_default(),
-                    d.at_limit.unwrap_or_default().to_string(),
+                    d.at_limit.map(|l| l.keyword()).unwrap_or_default().to_string(),
                     d.in_service.to_string(),
                 ]
             })

@@ -6,23 +6,23 @@
 //! information lines and errors go to standard error, the former silenced by `--quiet`; with
 //! `--format json` exactly one JSON document is printed on every exit status.
 
-mod cli_help;
+mod help;
+use help as cli_help;
 
-use std::io::{Read, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use hvdcflow::case::MAX_CASE_BYTES;
 use hvdcflow::error::esc;
-use hvdcflow::format::{
+use hvdcflow::render::{
     csv_failure_table, csv_table, render_error_document, render_failure_document, render_json_document,
     render_table, CsvTable,
 };
 use hvdcflow::{
-    export_matacdc, generate, load_case, load_matacdc, parse_case, render, solve_diagnosed, to_toml,
-    CaseError, ExportOptions, Format, GenerateOptions, Grid, ImportOptions, PfcExport, PfcOverride,
-    SolveOptions, SolverKind,
+    export_matacdc, generate, load_case, load_matacdc, render, solve_diagnosed, to_toml, CaseError,
+    ExportOptions, Format, GenerateOptions, Grid, ImportOptions, PfcExport, PfcOverride, SolveOptions,
+    SolverKind,
 };
 
 /// Exit status: solved, valid, written.
@@ -448,38 +448,9 @@ fn print_stdout(text: &str, status: u8) -> ExitCode {
     }
 }
 
-/// Reads, parses and validates the case at `path`, or from standard input when `path` is `-`,
-/// with the same 256 MiB cap and UTF-8 check as [`load_case`].
+/// Reads, parses and validates the case at `path`, or from standard input when `path` is `-`.
 fn read_case(path: &Path) -> Result<Grid, CaseError> {
-    if path != Path::new("-") {
-        return load_case(path);
-    }
-    let name = PathBuf::from(STDIN_NAME);
-    let mut bytes = Vec::new();
-    std::io::stdin()
-        .lock()
-        .take(MAX_CASE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|source| CaseError::Io {
-            path: name.clone(),
-            source,
-        })?;
-    if bytes.len() as u64 > MAX_CASE_BYTES {
-        return Err(CaseError::TooLarge {
-            path: name,
-            limit: MAX_CASE_BYTES,
-        });
-    }
-    let text = String::from_utf8(bytes).map_err(|e| {
-        let offset = e.utf8_error().valid_up_to();
-        let line = e.as_bytes()[..offset].iter().filter(|&&b| b == b'\n').count() + 1;
-        CaseError::Encoding {
-            file: STDIN_NAME.to_string(),
-            line,
-            offset,
-        }
-    })?;
-    parse_case(&text, STDIN_NAME)
+    load_case(path)
 }
 
 /// Whether the raw arguments ask for `--format json`, read leniently so that a usage error
@@ -1102,7 +1073,10 @@ fn timeseries(
                 format!(
                     "{} (line {line}: {})",
                     esc(label),
-                    esc(r.error.as_deref().unwrap_or("failed"))
+                    esc(&r
+                        .error
+                        .as_ref()
+                        .map_or_else(|| "failed".to_string(), |e| e.to_string()))
                 )
             })
             .collect();

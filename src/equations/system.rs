@@ -1,0 +1,407 @@
+//! The power flow equations of one network as numerics: the state derived from an unknown vector,
+//! the residual with its round-off floor, and the analytic Jacobian on a fixed sparsity pattern.
+//!
+//! # Formulation
+//!
+//! Unknowns `x` and equations `F(x) = 0` are laid out by [`Layout`]: the root voltage of every
+//! bus group without a slack, and the ratio of every converter whose ratio is an unknown. From
+//! `x` the state holds the ratios `n_e`, all bus voltages `V_b = V_root · m_b(n)` and
+//!
+//! ```text
+//! I_b = Σ_j G_bj V_j = Σ_{j≠b} g_bj (V_b − V_j) + g_s,b V_b          (eq. 5, branch form)
+//! P_b = V_b · I_b                                                    (eq. 7)
+//! F_group = Σ_{b ∈ group} (P_b − P_b^sched(V_b))                     (eqs. 10, 17)
+//! F_pfc   = −[V_a·(V_a − V_o)·g + V_a²·g_sh/2] − P*                  (eqs. 16, 20, 23)
+//! F_dcdc  = ±Σ_{c ∈ beyond} (P_c − P_c^sched(V_c)) − P*               (throughput)
+//! ```
+//!
+//! with `a` the measuring end of the controlled line, `o` its other end, and
+//! `P_b^sched = P_set − (V_b − V_set)/k` for a droop bus (the laws are in [`super::laws`]). The
+//! Jacobian `J = ∂F/∂x` follows from the chain rule `J = (∂F/∂V) · (∂V/∂x)` with
+//!
+//! ```text
+//! ∂P_b/∂V_c      = δ_bc · I_b + V_b · G_bc                           (eq. 14, up to sign)
+//! ∂V_c/∂V_root   = m_c                   (c in the root's group, else 0)
+//! ∂V_c/∂n_e      = ±V_c / (1 + n_e)      (e on the path to c, +1 from input to output)   (eqs. 21–22)
+//! ∂F_pfc/∂V_a    = −(2·V_a·(g + g_sh/2) − V_o·g),   ∂F_pfc/∂V_o = V_a·g
+//! ```
+//!
+//! The paper's eq. 22 is the special case of one PFC whose input is the line end:
+//! `∂V_i/∂n_H = −V_k / (1 + n_H)²`. The paper writes `J = −∂P/∂V` (eq. 13) together with
+//! `ΔP = P* − P` (eq. 10), whose product steps the wrong way, and `ΔP_ij = P_ij − P*` (eq. 20); we
+//! use the consistent pair `F = P − P*`, `J = ∂F/∂x`, which gives the same iterates as a correct
+//! reading.
+//!
+//! # Sparsity
+//!
+//! Every entry of `J` is a sum of the terms above, enumerated in a fixed order by
+//! [`System::assemble`]: for a balance row, one term per stored entry `G_bc` of each member `b`
+//! (plus one per ratio unknown on `c`'s path), for a control row four. The sparsity pattern
+//! ([`CscPattern`]) and the position of every term in its value array are computed once per
+//! system; each refill is O(nnz). Nothing is stored n × n.
+
+use crate::equations::layout::{Equation, Layout, Unknown};
+use crate::linalg::CscPattern;
+use crate::model::ids::{BusIx, DcdcIx, LineIx, PfcIx};
+use crate::network::{Network, PuDcdcControl, PuPfcControl, Tying};
+
+/// Largest round-off floor (pu) below which a mismatch counts as converged although above the
+/// tolerance: a floor above this means the equation cannot be checked to engineering precision.
+pub const ROUNDOFF_FLOOR_MAX_PU: f64 = 1e-8;
+
+/// The state derived from an unknown vector: ratios, voltages, currents, residual.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct State {
+    /// `n_e` of every converter, by position in [`Network::converters`]' order.
+    pub(crate) n: Vec<f64>,
+    /// `1 + n_e`.
+    pub(crate) t: Vec<f64>,
+    /// `m_b`: `V_b / V_root`.
+    pub(crate) m: Vec<f64>,
+    /// `V_b`.
+    pub(crate) v: Vec<f64>,
+    /// `I_b = (G·V)_b`.
+    pub(crate) cur: Vec<f64>,
+    /// `Σ_j g_bj (|V_b| + |V_j|)`, for the round-off floor.
+    pub(crate) size: Vec<f64>,
+    /// `F_r`.
+    pub(crate) f: Vec<f64>,
+    /// Round-off floor of each row.
+    pub(crate) floor: Vec<f64>,
+}
+
+/// What a residual evaluation found.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Residual {
+    /// Largest `|F_r|` (NaN if any is NaN).
+    pub(crate) worst: f64,
+    /// Its row.
+    pub(crate) worst_row: Option<usize>,
+    /// `Σ F_r²`.
+    pub(crate) merit: f64,
+    /// Every row converged.
+    pub(crate) converged: bool,
+}
+
+/// FNV-1a over the pattern's dimensions and indices.
+fn fingerprint(p: &CscPattern) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for x in std::iter::once(p.n)
+        .chain(p.col_ptr.iter().copied())
+        .chain(p.row_idx.iter().copied())
+    {
+        h ^= x as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// The equations of one network: layout, Jacobian pattern and the position of every term in it.
+#[derive(Debug, Clone)]
+pub struct System {
+    layout: Layout,
+    pattern: CscPattern,
+    /// Position in the value array of every term of [`Self::assemble`], in its order.
+    slots: Vec<usize>,
+    /// A fingerprint of `pattern`, to tell whether a factorization was analyzed for it.
+    pattern_id: u64,
+    /// Lines at each bus: `line_at[line_ptr[b]..line_ptr[b + 1]]`.
+    line_ptr: Vec<usize>,
+    line_at: Vec<LineIx>,
+}
+
+impl System {
+    /// Lays out the unknowns and equations of `net` and the Jacobian's sparsity pattern.
+    /// O(N + lines + converter path lengths), plus a sort of the Jacobian's terms.
+    pub fn new(net: &Network) -> System {
+        let layout = Layout::new(net);
+        let n = net.n_bus();
+        let mut line_ptr = vec![0usize; n + 1];
+        for l in &net.lines {
+            line_ptr[l.from.0 + 1] += 1;
+            line_ptr[l.to.0 + 1] += 1;
+        }
+        for b in 0..n {
+            line_ptr[b + 1] += line_ptr[b];
+        }
+        let mut fill = line_ptr.clone();
+        let mut line_at = vec![LineIx(0); line_ptr[n]];
+        for (k, l) in net.lines.iter().enumerate() {
+            for b in [l.from.0, l.to.0] {
+                line_at[fill[b]] = LineIx(k);
+                fill[b] += 1;
+            }
+        }
+        let mut system = System {
+            layout,
+            pattern: CscPattern::default(),
+            slots: Vec::new(),
+            pattern_id: 0,
+            line_ptr,
+            line_at,
+        };
+        // The pattern: enumerate the terms once (their order and positions do not depend on the
+        // values, so any state will do).
+        let mut st = State::default();
+        system.alloc_state(net, &mut st);
+        let x0: Vec<f64> = system
+            .layout
+            .unknowns
+            .iter()
+            .map(|u| match u {
+                Unknown::Voltage(_) => 1.0,
+                Unknown::Ratio(_) => 0.0,
+            })
+            .collect();
+        system.state(net, &x0, &mut st);
+        let mut pairs = Vec::new();
+        system.assemble(net, &st, false, &mut |r, c, _| pairs.push((r, c)));
+        let (pattern, slots) = CscPattern::from_pairs(system.dim(), &pairs);
+        system.pattern_id = fingerprint(&pattern);
+        system.pattern = pattern;
+        system.slots = slots;
+        system
+    }
+
+    /// The layout (unknowns, equations, groups).
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// Number of unknowns.
+    pub fn dim(&self) -> usize {
+        self.layout.dim()
+    }
+
+    /// The Jacobian's sparsity pattern (compressed sparse columns).
+    pub fn pattern(&self) -> &CscPattern {
+        &self.pattern
+    }
+
+    /// The fingerprint of the pattern.
+    pub(crate) fn pattern_id(&self) -> u64 {
+        self.pattern_id
+    }
+
+    /// The lines at bus `b`.
+    pub fn lines_at(&self, b: BusIx) -> &[LineIx] {
+        &self.line_at[self.line_ptr[b.0]..self.line_ptr[b.0 + 1]]
+    }
+
+    /// The layout, mutable (a slack set-point moves a group root's fixed voltage).
+    pub(crate) fn layout_mut(&mut self) -> &mut Layout {
+        &mut self.layout
+    }
+
+    pub(crate) fn alloc_state(&self, net: &Network, st: &mut State) {
+        let (n, e, m) = (net.n_bus(), net.n_converters(), self.dim());
+        st.n = vec![0.0; e];
+        st.t = vec![1.0; e];
+        st.m = vec![1.0; n];
+        st.v = vec![1.0; n];
+        st.cur = vec![0.0; n];
+        st.size = vec![0.0; n];
+        st.f = vec![0.0; m];
+        st.floor = vec![0.0; m];
+    }
+
+    /// Ratios and voltages of all elements at `x`, then `I = G·V` in branch form.
+    pub(crate) fn state(&self, net: &Network, x: &[f64], st: &mut State) {
+        for (e, (_, _, _, tying)) in net.converters().enumerate() {
+            let n = match tying {
+                Tying::Out => 0.0,
+                Tying::Known(n) => n,
+                Tying::Unknown { .. } => self.layout.ratio_unknown[e].map_or(0.0, |j| x[j]),
+            };
+            st.n[e] = n;
+            st.t[e] = 1.0 + n;
+        }
+        for g in &self.layout.groups {
+            let v_root = g
+                .fixed_v_pu
+                .unwrap_or_else(|| g.voltage_unknown.map_or(1.0, |j| x[j]));
+            for &b in &self.layout.order[g.start..g.end] {
+                // Parents come first: V_b = V_parent · (1 + n)^(±1).
+                let m = match self.layout.parent[b.0] {
+                    None => 1.0,
+                    Some(t) => {
+                        let tp = st.t[t.slot];
+                        if t.exponent > 0.0 {
+                            st.m[t.parent.0] * tp
+                        } else {
+                            st.m[t.parent.0] / tp
+                        }
+                    }
+                };
+                st.m[b.0] = m;
+                st.v[b.0] = v_root * m;
+            }
+        }
+        net.g.current_into(&st.v, &mut st.cur, &mut st.size);
+    }
+
+    /// The power set-point of a DC/DC converter in power mode, pu.
+    fn throughput_target(net: &Network, d: DcdcIx) -> f64 {
+        match net.dcdcs[d.0].control {
+            PuDcdcControl::Power { target_pu, .. } => target_pu,
+            _ => 0.0,
+        }
+    }
+
+    /// The line, measuring end, other end, target and whether it is a current target, of the
+    /// control row of PFC `p`.
+    pub(crate) fn control(net: &Network, p: PfcIx) -> (LineIx, BusIx, BusIx, f64, bool) {
+        let (line, at, target_pu, current) = match net.pfcs[p.0].control {
+            PuPfcControl::Power {
+                line, at, target_pu, ..
+            } => (line, at, target_pu, false),
+            PuPfcControl::Current {
+                line, at, target_pu, ..
+            } => (line, at, target_pu, true),
+            // Control rows exist only for PFCs in power or current mode.
+            _ => (LineIx(0), BusIx(0), 0.0, false),
+        };
+        (line, at, net.other_end(line, at), target_pu, current)
+    }
+
+    /// Residual and round-off floor of every row into `st.f`, `st.floor`. Requires `state`.
+    ///
+    /// Row `r` is converged when `|F_r| ≤ tol`, or when `|F_r| ≤ floor_r ≤ 1e-8` pu, with
+    /// `floor_r = 2ε · Σ|terms|`: `Σ_b (|V_b|·Σ_j g_bj(|V_b| + |V_j|) + g_s,b·V_b² + |P_b^sched|)`
+    /// for a balance, `|V_a|·(|V_a| + |V_o|)·g + g_sh·V_a²/2 + |P*|` for a control row. The branch
+    /// form of the current makes that the real resolution: each voltage difference is exact to one
+    /// unit in the last place.
+    pub(crate) fn evaluate(&self, net: &Network, st: &mut State, tol: f64) -> Residual {
+        let eps2 = 2.0 * f64::EPSILON;
+        let mut res = Residual {
+            worst: 0.0,
+            worst_row: None,
+            merit: 0.0,
+            converged: true,
+        };
+        let mut nan = false;
+        for (r, eq) in self.layout.equations.iter().enumerate() {
+            // Σ (V_b·I_b − P_b^sched) over some buses, and the size of its terms.
+            let sum_over = |buses: &[BusIx]| {
+                let (mut f, mut scale) = (0.0, 0.0);
+                for &b in buses {
+                    let v = st.v[b.0];
+                    let sched = net.buses[b.0].scheduled(v).0;
+                    f += v * st.cur[b.0] - sched;
+                    scale += v.abs() * st.size[b.0] + net.g.shunt(b.0) * v * v + sched.abs();
+                }
+                (f, scale)
+            };
+            let (f, scale) = match *eq {
+                Equation::Balance(gi) => sum_over(self.layout.members(gi)),
+                Equation::Throughput(d) => {
+                    let (f, scale) = sum_over(&self.layout.beyond[d.0]);
+                    let target = Self::throughput_target(net, d);
+                    (
+                        self.layout.throughput_sign[d.0] * f - target,
+                        scale + target.abs(),
+                    )
+                }
+                Equation::Control(p) => {
+                    let (line, a, o, target, current) = Self::control(net, p);
+                    let l = &net.lines[line.0];
+                    let (va, vo) = (st.v[a.0], st.v[o.0]);
+                    (
+                        l.controlled(va, vo, current) - target,
+                        l.controlled_scale(va, vo, current) + target.abs(),
+                    )
+                }
+            };
+            let floor = eps2 * scale;
+            st.f[r] = f;
+            st.floor[r] = floor;
+            let af = f.abs();
+            if f.is_nan() {
+                nan = true;
+                res.worst_row = Some(r);
+            } else if !nan && (af > res.worst || res.worst_row.is_none()) {
+                res.worst = af;
+                res.worst_row = Some(r);
+            }
+            res.merit += f * f;
+            res.converged &= af <= tol || (af <= floor && floor <= ROUNDOFF_FLOOR_MAX_PU);
+        }
+        if nan {
+            res.worst = f64::NAN;
+            res.converged = false;
+        }
+        res
+    }
+
+    /// Enumerates every term of the Jacobian at the state `st` as `(row, column, value)`, in a
+    /// fixed order that does not depend on the values (see the module header).
+    ///
+    /// With `predict`, the current `I_b` in the diagonal term of a bus that is a group of its own
+    /// is replaced by `P_b^sched(V_b) / V_b`, its value at the solution: the Jacobian then
+    /// anticipates the operating point, which makes a factorization made at the flat start
+    /// (where every `I_b` is 0) good for the chord steps that follow.
+    pub(crate) fn assemble(
+        &self,
+        net: &Network,
+        st: &State,
+        predict: bool,
+        sink: &mut impl FnMut(usize, usize, f64),
+    ) {
+        // ∂F_r/∂V_c = a, spread over the unknowns V_c depends on.
+        let voltage = |sink: &mut dyn FnMut(usize, usize, f64), r: usize, c: usize, a: f64| {
+            if let Some(j) = self.layout.groups[self.layout.group_of[c]].voltage_unknown {
+                sink(r, j, a * st.m[c]);
+            }
+            for rp in self.layout.ratios_on_path(BusIx(c)) {
+                sink(r, rp.column, a * rp.exponent * st.v[c] / st.t[rp.slot]);
+            }
+        };
+        for (r, eq) in self.layout.equations.iter().enumerate() {
+            match *eq {
+                Equation::Balance(_) | Equation::Throughput(_) => {
+                    let (members, sign) = match *eq {
+                        Equation::Balance(gi) => (self.layout.members(gi), 1.0),
+                        Equation::Throughput(d) => (
+                            self.layout.beyond[d.0].as_slice(),
+                            self.layout.throughput_sign[d.0],
+                        ),
+                        Equation::Control(_) => (&[][..], 0.0),
+                    };
+                    let alone = predict && members.len() == 1 && matches!(eq, Equation::Balance(_));
+                    for &b in members {
+                        let vb = st.v[b.0];
+                        let (cols, vals) = net.g.row(b.0);
+                        let d = net.g.diag_position(b.0);
+                        let (sched, dsched) = net.buses[b.0].scheduled(vb);
+                        let cur = if alone { sched / vb } else { st.cur[b.0] };
+                        for (k, (&c, &gbc)) in cols.iter().zip(vals).enumerate() {
+                            let mut a = vb * gbc;
+                            if k == d {
+                                a += cur - dsched;
+                            }
+                            voltage(sink, r, c, sign * a);
+                        }
+                    }
+                }
+                Equation::Control(p) => {
+                    let (line, a, o, _, current) = Self::control(net, p);
+                    let l = &net.lines[line.0];
+                    let (da, dc) = l.controlled_gradient(st.v[a.0], st.v[o.0], current);
+                    voltage(sink, r, a.0, da);
+                    voltage(sink, r, o.0, dc);
+                }
+            }
+        }
+    }
+
+    /// Refills `values` (pattern order) with the Jacobian at `st`: O(terms).
+    pub(crate) fn jacobian_values(&self, net: &Network, st: &State, predict: bool, values: &mut [f64]) {
+        values.iter_mut().for_each(|v| *v = 0.0);
+        let mut k = 0;
+        let slots = &self.slots;
+        self.assemble(net, st, predict, &mut |_, _, a| {
+            values[slots[k]] += a;
+            k += 1;
+        });
+    }
+}

@@ -1,0 +1,9 @@
+//! TOML case files: the records that mirror the file ([`records`]), reading with located syntax
+//! errors ([`read`]), and writing a grid back ([`write`]) so that it reads back equal.
+
+pub mod read;
+pub mod records;
+pub mod write;
+
+pub use read::{load_case, parse_case};
+pub use write::{to_toml, toml_float, toml_string};

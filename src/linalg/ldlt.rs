@@ -1,0 +1,123 @@
+//! faer's sparse LDLᵀ for symmetric matrices.
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::ldlt::factor::{LdltError, LdltRegularization};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, LdltRef, SymbolicCholesky, SymmetricOrdering,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+use super::{CscPattern, LinearSolver, SingularPivot};
+
+/// faer's sparse LDLᵀ (AMD ordering, no pivoting) of a **symmetric** matrix: only the lower
+/// triangle of the values is read. About half the work and memory of [`SparseLu`]; the solver uses
+/// it for the row-scaled symmetric Jacobian of grids without ratio unknowns, and falls back to the
+/// LU when a pivot is zero (an indefinite or singular matrix).
+#[derive(Default)]
+pub struct SparseLdlt {
+    n: usize,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    /// Position in the full pattern's values of each lower-triangle entry.
+    take: Vec<usize>,
+    lower: Vec<f64>,
+    symbolic: Option<SymbolicCholesky<usize>>,
+    l_values: Vec<f64>,
+    mem: Option<MemBuffer>,
+    factored: bool,
+}
+
+impl std::fmt::Debug for SparseLdlt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SparseLdlt")
+            .field("n", &self.n)
+            .field("nnz_lower", &self.row_idx.len())
+            .field("nnz_factor", &self.l_values.len())
+            .field("factored", &self.factored)
+            .finish()
+    }
+}
+
+impl LinearSolver for SparseLdlt {
+    fn analyze(&mut self, pattern: &CscPattern) -> Result<(), SingularPivot> {
+        let n = pattern.n;
+        self.n = n;
+        self.factored = false;
+        self.col_ptr.clear();
+        self.row_idx.clear();
+        self.take.clear();
+        self.col_ptr.push(0);
+        for c in 0..n {
+            for k in pattern.col_ptr[c]..pattern.col_ptr[c + 1] {
+                if pattern.row_idx[k] >= c {
+                    self.row_idx.push(pattern.row_idx[k]);
+                    self.take.push(k);
+                }
+            }
+            self.col_ptr.push(self.row_idx.len());
+        }
+        self.lower = vec![0.0; self.take.len()];
+        let a = SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx);
+        let symbolic =
+            factorize_symbolic_cholesky(a, Side::Lower, SymmetricOrdering::Amd, Default::default())
+                .map_err(|_| SingularPivot { index: 0 })?;
+        self.l_values = vec![0.0; symbolic.len_val()];
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        self.mem = Some(MemBuffer::new(req));
+        self.symbolic = Some(symbolic);
+        Ok(())
+    }
+
+    fn factor(&mut self, _pattern: &CscPattern, values: &[f64]) -> Result<(), SingularPivot> {
+        self.factored = false;
+        let (Some(symbolic), Some(mem)) = (self.symbolic.as_ref(), self.mem.as_mut()) else {
+            return Err(SingularPivot { index: 0 });
+        };
+        for (x, &k) in self.lower.iter_mut().zip(&self.take) {
+            *x = values[k];
+        }
+        let n = self.n;
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx);
+        let a = SparseColMatRef::new(sym, &self.lower);
+        symbolic
+            .factorize_numeric_ldlt(
+                &mut self.l_values,
+                a,
+                Side::Lower,
+                LdltRegularization::default(),
+                Par::Seq,
+                MemStack::new(mem),
+                Default::default(),
+            )
+            .map_err(|e| match e {
+                LdltError::ZeroPivot { index } => SingularPivot { index },
+            })?;
+        self.factored = self.l_values.iter().all(|x| x.is_finite());
+        if self.factored {
+            Ok(())
+        } else {
+            Err(SingularPivot { index: 0 })
+        }
+    }
+
+    fn solve_in_place(&mut self, b: &mut [f64]) {
+        let (Some(symbolic), Some(mem), true) = (self.symbolic.as_ref(), self.mem.as_mut(), self.factored)
+        else {
+            b.iter_mut().for_each(|x| *x = f64::NAN);
+            return;
+        };
+        let ldlt = LdltRef::new(symbolic, &self.l_values);
+        let n = b.len();
+        let rhs = MatMut::from_column_major_slice_mut(b, n, 1);
+        ldlt.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(mem));
+    }
+
+    fn solve_transpose_in_place(&mut self, b: &mut [f64]) {
+        // The matrix is symmetric.
+        self.solve_in_place(b);
+    }
+}

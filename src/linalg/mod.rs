@@ -1,0 +1,153 @@
+//! The linear-solve seam of the Newton iteration: `J · Δx = b` on a fixed sparsity pattern.
+//!
+//! The solver assembles the Jacobian's values in the order of a [`CscPattern`] (compressed sparse
+//! columns), computed once per layout, and only sees [`LinearSolver`]:
+//!
+//! - [`LinearSolver::analyze`] does the symbolic work once per pattern (for the sparse LU: the
+//!   fill-reducing column ordering and the elimination structure);
+//! - [`LinearSolver::factor`] does the numeric factorization of new values on that pattern;
+//! - [`LinearSolver::solve_in_place`] solves with the last factorization, as often as wanted (a
+//!   chord step reuses it).
+//!
+//! - [`LinearSolver::solve_transpose_in_place`] solves with its transpose (adjoint sensitivities).
+//!
+//! Three factorizations sit behind it, one module each: [`DenseLu`] ([`dense`]), partial pivoting
+//! on a dense copy, fastest for small systems; [`SparseLu`] ([`lu`]), faer's sparse LU (COLAMD
+//! ordering, simplicial or supernodal by faer's own flop estimate, partial pivoting); and
+//! [`SparseLdlt`] ([`ldlt`]), faer's LDLᵀ for symmetric matrices. The sparse costs grow with the
+//! factor's nonzeros. The pattern is [`CscPattern`] ([`pattern`]).
+
+pub mod dense;
+pub mod ldlt;
+pub mod lu;
+pub mod pattern;
+
+pub use dense::DenseLu;
+pub use ldlt::SparseLdlt;
+pub use lu::SparseLu;
+pub use pattern::CscPattern;
+
+/// A column of the matrix had no usable pivot: the unknown at `index` is not determined.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SingularPivot {
+    /// Column (unknown) without a pivot.
+    pub index: usize,
+}
+
+/// Solves square linear systems on a fixed pattern: analyze once, factor and solve repeatedly.
+pub trait LinearSolver {
+    /// Symbolic analysis of `pattern`. Must be called before [`Self::factor`] and again whenever
+    /// the pattern changes.
+    fn analyze(&mut self, pattern: &CscPattern) -> Result<(), SingularPivot>;
+    /// Numeric factorization of `values`, given in the order of the analyzed pattern's entries.
+    fn factor(&mut self, pattern: &CscPattern, values: &[f64]) -> Result<(), SingularPivot>;
+    /// Overwrites `b` with the solution of `A · x = b` for the last factored `A`.
+    fn solve_in_place(&mut self, b: &mut [f64]);
+    /// Overwrites `b` with the solution of `Aᵀ · x = b` for the last factored `A` (adjoint solves).
+    fn solve_transpose_in_place(&mut self, b: &mut [f64]);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::generate::SplitMix64;
+    use nalgebra::DMatrix;
+
+    /// The full pattern of a dense matrix, with its values in pattern order.
+    fn dense_pattern(a: &DMatrix<f64>) -> (CscPattern, Vec<f64>) {
+        let n = a.nrows();
+        let pairs: Vec<(usize, usize)> = (0..n).flat_map(|c| (0..n).map(move |r| (r, c))).collect();
+        let (p, slot) = CscPattern::from_pairs(n, &pairs);
+        let mut v = vec![0.0; p.nnz()];
+        for (k, &(r, c)) in pairs.iter().enumerate() {
+            v[slot[k]] += a[(r, c)];
+        }
+        (p, v)
+    }
+
+    fn solve_with(s: &mut dyn LinearSolver, a: &DMatrix<f64>, b: &[f64]) -> Result<Vec<f64>, SingularPivot> {
+        let (p, v) = dense_pattern(a);
+        s.analyze(&p)?;
+        s.factor(&p, &v)?;
+        let mut x = b.to_vec();
+        s.solve_in_place(&mut x);
+        Ok(x)
+    }
+
+    #[test]
+    fn solves_a_pivoting_system() {
+        let a = DMatrix::from_row_slice(3, 3, &[0.0, 2.0, 1.0, 1.0, 1.0, 1.0, 2.0, 1.0, 3.0]);
+        let x = [1.0, -2.0, 0.5];
+        let b: Vec<f64> = (0..3).map(|r| (0..3).map(|c| a[(r, c)] * x[c]).sum()).collect();
+        for s in [
+            &mut DenseLu::default() as &mut dyn LinearSolver,
+            &mut SparseLu::default(),
+        ] {
+            let got = solve_with(s, &a, &b).unwrap();
+            for k in 0..3 {
+                approx::assert_abs_diff_eq!(got[k], x[k], epsilon = 1e-14);
+            }
+        }
+    }
+
+    #[test]
+    fn agrees_with_nalgebra_on_random_systems() {
+        let mut rng = SplitMix64::new(99);
+        for n in [1usize, 2, 5, 17, 40] {
+            let a = DMatrix::from_fn(n, n, |_, _| rng.uniform(-1.0, 1.0));
+            let b: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let expect = a
+                .clone()
+                .lu()
+                .solve(&nalgebra::DVector::from_column_slice(&b))
+                .unwrap();
+            for s in [
+                &mut DenseLu::default() as &mut dyn LinearSolver,
+                &mut SparseLu::default(),
+            ] {
+                let x = solve_with(s, &a, &b).unwrap();
+                let residual = (&a * nalgebra::DVector::from_column_slice(&x))
+                    - nalgebra::DVector::from_column_slice(&b);
+                assert!(residual.amax() < 1e-10, "n = {n}: residual {}", residual.amax());
+                for k in 0..n {
+                    approx::assert_relative_eq!(x[k], expect[k], max_relative = 1e-8, epsilon = 1e-10);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn ldlt_solves_a_symmetric_positive_definite_system() {
+        let mut rng = SplitMix64::new(7);
+        for n in [1usize, 3, 12, 30] {
+            let b0 = DMatrix::from_fn(n, n, |_, _| rng.uniform(-1.0, 1.0));
+            let a = &b0 * b0.transpose() + DMatrix::identity(n, n) * (n as f64);
+            let x: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let b: Vec<f64> = (0..n).map(|r| (0..n).map(|c| a[(r, c)] * x[c]).sum()).collect();
+            let got = solve_with(&mut SparseLdlt::default(), &a, &b).unwrap();
+            for k in 0..n {
+                approx::assert_abs_diff_eq!(got[k], x[k], epsilon = 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn reports_the_dependent_column() {
+        let a = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 1.0, 0.0, 1.0]);
+        let err = solve_with(&mut DenseLu::default(), &a, &[1.0, 2.0, 3.0]).unwrap_err();
+        assert_eq!(err, SingularPivot { index: 2 });
+    }
+
+    #[test]
+    fn structurally_singular_sparse_matrix_is_an_error() {
+        // Column 1 is empty.
+        let p = CscPattern {
+            n: 2,
+            col_ptr: vec![0, 2, 2],
+            row_idx: vec![0, 1],
+        };
+        let mut s = SparseLu::default();
+        let r = s.analyze(&p).and_then(|_| s.factor(&p, &[1.0, 2.0]));
+        assert!(r.is_err());
+    }
+}

@@ -1,0 +1,525 @@
+//! Newton–Raphson on a [`Problem`]: pure numerics, no ids, no files, no limits (the limit driver
+//! around it is [`crate::solve::limits`]).
+//!
+//! # Start, damping, termination
+//!
+//! - **Start**: every group root starts at the voltage set-point of its island (its slack's `v_pu`,
+//!   or the mean `v_set_pu` of its droop buses), every ratio at its initial value
+//!   ([`crate::solve::start`]). If the Jacobian is singular at the start and there are ratio
+//!   unknowns, the ratios are moved by a deterministic 0.01–0.04 and the iteration restarts once (a
+//!   symmetric start can be exactly singular).
+//! - **Steps**: each step solves `J · Δx = −F` (eq. 12) and sets `x ← x + α·Δx` (eq. 11). On the
+//!   sparse path the step is a chord step while the last factorization still contracts the
+//!   mismatch tenfold per step; it refactors otherwise.
+//! - **Damping**: a step that leaves the domain (`V ≤ 0`, `1 + n ≤ 0`, non-finite) or does not reduce
+//!   `‖F‖₂` is halved, up to 12 times (backtracking line search on the mismatch).
+//! - **Convergence**: every equation's `|F_r|` below [`SolveOptions::tolerance_pu`], or below its
+//!   round-off floor `2ε · Σ|terms|` where that floor is itself at most [`ROUNDOFF_FLOOR_MAX_PU`]
+//!   (1e-8 pu). A floor above that — a line so short that double precision cannot resolve its
+//!   current — ends in [`Termination::IllConditioned`], naming the line.
+//!
+//! The [`Outcome`] keeps the stop reason, the last state and the mismatch history, whatever the
+//! reason. The [`Workspace`] keeps the factorization: a solve with a workspace does not allocate,
+//! except to grow the mismatch history.
+
+use crate::equations::system::State;
+use crate::equations::{Equation, System, Unknown, ROUNDOFF_FLOOR_MAX_PU};
+use crate::linalg::{DenseLu, LinearSolver, SparseLdlt, SparseLu};
+use crate::solve::options::{SolveOptions, SolverKind, DENSE_MAX_UNKNOWNS};
+use crate::solve::outcome::{Divergence, Outcome, Termination};
+use crate::solve::problem::{DimensionMismatch, Problem};
+
+/// A chord step (reusing the last factorization) is taken only while the previous step cut the
+/// largest mismatch at least by this factor.
+const CHORD_CONTRACTION: f64 = 0.1;
+
+/// The cost of one numeric factorization, in chord steps (a solve plus a residual evaluation), as
+/// measured on generated grids of 1,000–100,000 buses (4–6).
+const CHORD_FACTOR_STEPS: f64 = 4.0;
+
+/// Which factorization a workspace holds (for the step policy).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FactorizationKind {
+    Dense,
+    Sparse,
+}
+
+/// Step halvings of the line search before it gives up.
+const MAX_HALVINGS: usize = 12;
+
+/// The factorization behind a [`Workspace`].
+#[derive(Debug)]
+enum Factorization {
+    Dense(DenseLu),
+    Sparse(Box<SparseLu>),
+    /// LDLᵀ of the row-scaled symmetric Jacobian `diag(1/V_root)·J` (no ratio unknowns).
+    Symmetric(Box<SparseLdlt>),
+}
+
+impl Factorization {
+    fn solver(&mut self) -> &mut dyn LinearSolver {
+        match self {
+            Factorization::Dense(d) => d,
+            Factorization::Sparse(s) => s.as_mut(),
+            Factorization::Symmetric(s) => s.as_mut(),
+        }
+    }
+}
+
+/// Scratch space and factorization of one [`Problem`], reused across iterations and across solves
+/// (the symbolic analysis of the sparse LU is done once, when the workspace is made). A solve with
+/// a workspace does not allocate, except to grow the mismatch history.
+#[derive(Debug)]
+pub struct Workspace {
+    state: State,
+    values: Vec<f64>,
+    dx: Vec<f64>,
+    x: Vec<f64>,
+    x_try: Vec<f64>,
+    /// `1/V_root` of each row at the last factorization (symmetric path).
+    row_scale: Vec<f64>,
+    factorization: Factorization,
+    /// Fingerprint of the pattern the factorization was analyzed for (None: not yet).
+    analyzed: Option<u64>,
+    outcome: Outcome,
+}
+
+impl Workspace {
+    /// The outcome of the last solve made with this workspace.
+    pub fn outcome(&self) -> &Outcome {
+        &self.outcome
+    }
+
+    /// True when a sparse factorization (LU or LDLᵀ) is in use.
+    pub fn is_sparse(&self) -> bool {
+        !matches!(self.factorization, Factorization::Dense(_))
+    }
+
+    /// True when the sparse LDLᵀ of the symmetric scaled Jacobian is in use.
+    pub fn is_symmetric(&self) -> bool {
+        matches!(self.factorization, Factorization::Symmetric(_))
+    }
+}
+
+impl Problem {
+    /// A workspace for this problem, with the factorization `kind` resolves to.
+    pub fn workspace(&self, kind: SolverKind) -> Workspace {
+        let sparse = match kind {
+            SolverKind::Auto => self.dim() > DENSE_MAX_UNKNOWNS,
+            SolverKind::Dense => false,
+            SolverKind::Sparse => true,
+        };
+        let mut state = State::default();
+        self.system.alloc_state(&self.net, &mut state);
+        let m = self.dim();
+        Workspace {
+            state,
+            values: vec![0.0; self.system.pattern().nnz()],
+            dx: vec![0.0; m],
+            x: vec![0.0; m],
+            x_try: vec![0.0; m],
+            factorization: if !sparse {
+                Factorization::Dense(DenseLu::default())
+            } else if self.system.layout().ratio_unknown.iter().all(Option::is_none) {
+                Factorization::Symmetric(Box::default())
+            } else {
+                Factorization::Sparse(Box::default())
+            },
+            row_scale: vec![1.0; m],
+            analyzed: None,
+            outcome: Outcome::empty(),
+        }
+    }
+
+    /// Runs Newton–Raphson from the start of [`Self::initial_guess`] (allocates a workspace).
+    pub fn solve(&self, options: &SolveOptions) -> Outcome {
+        let mut ws = self.workspace(options.solver);
+        self.solve_in(&mut ws, options);
+        ws.outcome
+    }
+
+    /// Runs Newton–Raphson from [`Self::initial_guess`] in a reused workspace (made by
+    /// [`Self::workspace`] for this problem or one of the same pattern); the outcome stays in it.
+    pub fn solve_in<'w>(&self, ws: &'w mut Workspace, options: &SolveOptions) -> &'w Outcome {
+        let mut x = std::mem::take(&mut ws.x);
+        self.fill_initial_guess(&mut x);
+        ws.x = x;
+        self.run(ws, options);
+        &ws.outcome
+    }
+
+    /// Runs Newton–Raphson from `x0` (a warm start, e.g. the previous solution of a time series)
+    /// in a reused workspace.
+    pub fn solve_from_in<'w>(
+        &self,
+        ws: &'w mut Workspace,
+        x0: &[f64],
+        options: &SolveOptions,
+    ) -> Result<&'w Outcome, DimensionMismatch> {
+        self.check_dim(x0)?;
+        ws.x.clear();
+        ws.x.extend_from_slice(x0);
+        self.run(ws, options);
+        Ok(&ws.outcome)
+    }
+
+    /// The Newton loop on `ws.x`, with one restart from moved ratios after a singular start.
+    fn run(&self, ws: &mut Workspace, options: &SolveOptions) {
+        if ws.state.v.len() != self.net.n_bus()
+            || ws.state.n.len() != self.net.n_converters()
+            || ws.values.len() != self.system.pattern().nnz()
+            || ws.dx.len() != self.dim()
+        {
+            // A workspace of another problem: a fresh one, keeping the start given.
+            let x = std::mem::take(&mut ws.x);
+            *ws = self.workspace(options.solver);
+            ws.x = x;
+        }
+        if ws.analyzed != Some(self.system.pattern_id()) {
+            let pattern = self.system.pattern();
+            if ws.factorization.solver().analyze(pattern).is_err() {
+                // A structurally singular pattern: let the factorization report the column.
+                ws.factorization = Factorization::Dense(DenseLu::default());
+                let _ = ws.factorization.solver().analyze(pattern);
+            }
+            ws.analyzed = Some(self.system.pattern_id());
+        }
+        self.newton(ws, options);
+        // Singular before the first step: `ws.x` is still the start (no step was taken).
+        let singular_start = matches!(ws.outcome.termination, Termination::SingularJacobian { .. })
+            && ws.outcome.iterations == 0;
+        if singular_start && self.system.layout().ratio_unknown.iter().any(Option::is_some) {
+            let first = ws.outcome.clone();
+            let ratios = self.system.layout().ratio_unknown.iter().flatten().copied();
+            for (k, j) in ratios.enumerate() {
+                let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+                ws.x[j] += sign * 0.01 * (1 + k % 4) as f64;
+            }
+            self.newton(ws, options);
+            if matches!(ws.outcome.termination, Termination::SingularJacobian { .. }) {
+                ws.outcome = first;
+            } else {
+                ws.outcome.restarts = 1;
+            }
+        }
+    }
+
+    /// Newton–Raphson with backtracking from `ws.x`; the result into `ws.outcome`.
+    fn newton(&self, ws: &mut Workspace, options: &SolveOptions) {
+        let m = self.dim();
+        let Workspace {
+            state: st,
+            values,
+            dx,
+            x,
+            x_try,
+            row_scale,
+            factorization,
+            outcome,
+            ..
+        } = ws;
+        let factorization_kind = match factorization {
+            Factorization::Dense(_) => FactorizationKind::Dense,
+            Factorization::Sparse(_) | Factorization::Symmetric(_) => FactorizationKind::Sparse,
+        };
+        outcome.mismatch_history.clear();
+        outcome.restarts = 0;
+        let chord = matches!(factorization_kind, FactorizationKind::Sparse);
+        let tol = options.tolerance_pu;
+        let mut iterations = 0;
+        let (mut factored, mut factorizations, mut last_ratio) = (false, 0usize, f64::INFINITY);
+        self.system.state(&self.net, x, st);
+        let mut res = self.system.evaluate(&self.net, st, tol);
+        let termination = loop {
+            outcome.mismatch_history.push(res.worst);
+            if !res.worst.is_finite() {
+                break Termination::Diverged {
+                    reason: Divergence::NonFiniteMismatch,
+                };
+            }
+            if res.converged {
+                break Termination::Converged;
+            }
+            if iterations == options.max_iterations {
+                break self
+                    .ill_conditioned(st, tol)
+                    .unwrap_or(Termination::MaxIterations);
+            }
+            // Chord step on the sparse path: keep the last factorization while the mismatch still
+            // falls at least tenfold per step; refactor otherwise, or when its step is rejected.
+            // Also refactor when, at the last step's rate, more chord steps would remain than a
+            // fresh factorization (worth about CHORD_FACTOR_STEPS steps) and two Newton steps cost.
+            let remaining = (tol / res.worst).ln() / last_ratio.ln();
+            let mut stale =
+                chord && factored && last_ratio <= CHORD_CONTRACTION && remaining <= 2.0 + CHORD_FACTOR_STEPS;
+            let mut accepted = None;
+            let mut first_reason = None;
+            let singular = loop {
+                if !stale {
+                    // The first factorization of a chord run anticipates the solution.
+                    let predict = chord && !factored;
+                    self.system.jacobian_values(&self.net, st, predict, values);
+                    if let Factorization::Symmetric(_) = factorization {
+                        // J = diag(V_root)·S with S symmetric: factor S.
+                        for (r, eq) in self.system.layout().equations.iter().enumerate() {
+                            if let Equation::Balance(g) = *eq {
+                                row_scale[r] = 1.0 / st.v[self.system.layout().groups[g].root.0];
+                            }
+                        }
+                        for (v, &r) in values.iter_mut().zip(&self.system.pattern().row_idx) {
+                            *v *= row_scale[r];
+                        }
+                        if factorization
+                            .solver()
+                            .factor(self.system.pattern(), values)
+                            .is_err()
+                        {
+                            // Not definite enough for LDLᵀ without pivoting: LU from here on.
+                            for (v, &r) in values.iter_mut().zip(&self.system.pattern().row_idx) {
+                                *v /= row_scale[r];
+                            }
+                            row_scale.iter_mut().for_each(|s| *s = 1.0);
+                            *factorization = Factorization::Sparse(Box::default());
+                            let _ = factorization.solver().analyze(self.system.pattern());
+                            if let Err(p) = factorization.solver().factor(self.system.pattern(), values) {
+                                break Some(p.index);
+                            }
+                        }
+                    } else if let Err(p) = factorization.solver().factor(self.system.pattern(), values) {
+                        break Some(p.index);
+                    }
+                    factored = true;
+                    factorizations += 1;
+                }
+                let scaled = matches!(factorization, Factorization::Symmetric(_));
+                for ((d, f), s) in dx.iter_mut().zip(&st.f).zip(row_scale.iter()) {
+                    *d = if scaled { -f * s } else { -f };
+                }
+                factorization.solver().solve_in_place(dx);
+                if let Some(column) = dx.iter().position(|d| !d.is_finite()) {
+                    if stale {
+                        stale = false;
+                        continue;
+                    }
+                    break Some(column);
+                }
+                // Backtracking on ‖F‖₂: full step first.
+                let mut alpha = 1.0;
+                for _ in 0..=MAX_HALVINGS {
+                    for k in 0..m {
+                        x_try[k] = x[k] + alpha * dx[k];
+                    }
+                    match self.out_of_domain(x_try) {
+                        Some(reason) => {
+                            first_reason.get_or_insert(reason);
+                        }
+                        None => {
+                            self.system.state(&self.net, x_try, st);
+                            let r = self.system.evaluate(&self.net, st, tol);
+                            if r.merit.is_finite() && (r.merit < res.merit || r.converged) {
+                                accepted = Some(r);
+                                break;
+                            }
+                            first_reason.get_or_insert(Divergence::NoDescent);
+                        }
+                    }
+                    if stale {
+                        // A stale direction is not worth damping: refactor at x instead.
+                        break;
+                    }
+                    alpha *= 0.5;
+                }
+                if accepted.is_none() && stale {
+                    stale = false;
+                    first_reason = None;
+                    self.system.state(&self.net, x, st);
+                    self.system.evaluate(&self.net, st, tol);
+                    continue;
+                }
+                break None;
+            };
+            if let Some(column) = singular {
+                break Termination::SingularJacobian { column };
+            }
+            if let Some(r) = &accepted {
+                last_ratio = r.worst / res.worst;
+            }
+            iterations += 1;
+            match accepted {
+                Some(r) => {
+                    std::mem::swap(x, x_try);
+                    res = r;
+                }
+                None => {
+                    // Restore the state of the last accepted iterate for the report.
+                    self.system.state(&self.net, x, st);
+                    self.system.evaluate(&self.net, st, tol);
+                    let reason = first_reason.unwrap_or(Divergence::NoDescent);
+                    break self
+                        .ill_conditioned(st, tol)
+                        .unwrap_or(Termination::Diverged { reason });
+                }
+            }
+        };
+        let termination = self.check_reach(termination, x);
+        outcome.termination = termination;
+        outcome.iterations = iterations;
+        outcome.factorizations = factorizations;
+        outcome.worst_row = res.worst_row;
+        outcome.x.clone_from(x);
+        outcome.v_pu.clone_from(&st.v);
+        let n_pfc = self.net.pfcs.len();
+        outcome.n_h.clear();
+        outcome.n_h.extend_from_slice(&st.n[..n_pfc]);
+        outcome.dcdc_n.clear();
+        outcome.dcdc_n.extend_from_slice(&st.n[n_pfc..]);
+    }
+
+    /// When the worst unconverged row's floor is above [`ROUNDOFF_FLOOR_MAX_PU`] (and the
+    /// tolerance), the failure is one of precision: name the row and its stiffest line.
+    fn ill_conditioned(&self, st: &State, tol: f64) -> Option<Termination> {
+        let (mut best, mut row) = (0.0, None);
+        for r in 0..self.dim() {
+            let (f, floor) = (st.f[r].abs(), st.floor[r]);
+            if f > tol && floor > ROUNDOFF_FLOOR_MAX_PU.max(tol) && floor > best {
+                best = floor;
+                row = Some(r);
+            }
+        }
+        let r = row?;
+        let line = match self.system.layout().equations[r] {
+            Equation::Balance(_) | Equation::Throughput(_) => match self.system.layout().equations[r] {
+                Equation::Balance(gi) => self.system.layout().members(gi),
+                Equation::Throughput(e) => self.system.layout().beyond[e.0].as_slice(),
+                Equation::Control(_) => &[],
+            }
+            .iter()
+            .flat_map(|&b| self.lines_at(b).iter().copied())
+            .max_by(|a, b| {
+                self.net.lines[a.0]
+                    .g_series_pu
+                    .total_cmp(&self.net.lines[b.0].g_series_pu)
+            }),
+            Equation::Control(p) => Some(System::control(&self.net, p).0),
+        };
+        Some(Termination::IllConditioned {
+            row: r,
+            line,
+            floor_pu: st.floor[r],
+            mismatch_pu: st.f[r].abs(),
+        })
+    }
+
+    fn out_of_domain(&self, x: &[f64]) -> Option<Divergence> {
+        for (u, &value) in self.system.layout().unknowns.iter().zip(x) {
+            match *u {
+                Unknown::Voltage(bus) if !(value.is_finite() && value > 0.0) => {
+                    return Some(Divergence::Voltage { bus, value });
+                }
+                Unknown::Ratio(converter) if !(value.is_finite() && value > -1.0) => {
+                    return Some(Divergence::Ratio { converter, value });
+                }
+                _ => {}
+            }
+        }
+        None
+    }
+
+    /// A converter whose ratio unknown ended beyond its limits turns the stop reason into
+    /// [`Termination::TargetOutOfReach`]: a converged state it cannot realise, or a failure caused by
+    /// driving the ratio away.
+    fn check_reach(&self, termination: Termination, x: &[f64]) -> Termination {
+        if matches!(
+            termination,
+            Termination::SingularJacobian { .. } | Termination::IllConditioned { .. }
+        ) {
+            return termination;
+        }
+        for (u, &n) in self.system.layout().unknowns.iter().zip(x) {
+            if let Unknown::Ratio(converter) = *u {
+                let (lo, hi) = self.net.converter_range(converter);
+                if n.is_finite() && (n > hi || n < lo) {
+                    return Termination::TargetOutOfReach { converter };
+                }
+            }
+        }
+        termination
+    }
+}
+
+impl Problem {
+    /// Factors the Jacobian at `x` (exactly there: no chord, no prediction) in `ws`, for tangent
+    /// and adjoint solves ([`Workspace::solve_tangent`], [`Workspace::solve_adjoint`]). The symbolic
+    /// analysis of the workspace is reused. Errors give the column without a pivot.
+    pub fn factor_at(&self, ws: &mut Workspace, x: &[f64]) -> Result<(), usize> {
+        self.check_dim(x).map_err(|_| 0usize)?;
+        if ws.state.v.len() != self.net.n_bus() || ws.values.len() != self.system.pattern().nnz() {
+            *ws = self.workspace(SolverKind::Auto);
+        }
+        if ws.analyzed != Some(self.system.pattern_id()) {
+            if ws.factorization.solver().analyze(self.system.pattern()).is_err() {
+                ws.factorization = Factorization::Dense(DenseLu::default());
+                let _ = ws.factorization.solver().analyze(self.system.pattern());
+            }
+            ws.analyzed = Some(self.system.pattern_id());
+        }
+        let Workspace {
+            state: st,
+            values,
+            row_scale,
+            factorization,
+            ..
+        } = ws;
+        self.system.state(&self.net, x, st);
+        self.system.jacobian_values(&self.net, st, false, values);
+        row_scale.iter_mut().for_each(|s| *s = 1.0);
+        if let Factorization::Symmetric(_) = factorization {
+            for (r, eq) in self.system.layout().equations.iter().enumerate() {
+                if let Equation::Balance(g) = *eq {
+                    row_scale[r] = 1.0 / st.v[self.system.layout().groups[g].root.0];
+                }
+            }
+            for (v, &r) in values.iter_mut().zip(&self.system.pattern().row_idx) {
+                *v *= row_scale[r];
+            }
+            if factorization
+                .solver()
+                .factor(self.system.pattern(), values)
+                .is_ok()
+            {
+                return Ok(());
+            }
+            for (v, &r) in values.iter_mut().zip(&self.system.pattern().row_idx) {
+                *v /= row_scale[r];
+            }
+            row_scale.iter_mut().for_each(|s| *s = 1.0);
+            *factorization = Factorization::Sparse(Box::default());
+            let _ = factorization.solver().analyze(self.system.pattern());
+        }
+        factorization
+            .solver()
+            .factor(self.system.pattern(), values)
+            .map_err(|p| p.index)
+    }
+}
+
+impl Workspace {
+    /// Overwrites `b` with `J⁻¹ b` (a tangent), `J` as last factored by [`Problem::factor_at`].
+    pub fn solve_tangent(&mut self, b: &mut [f64]) {
+        if matches!(self.factorization, Factorization::Symmetric(_)) {
+            // J = diag(1/s)·S: J⁻¹b = S⁻¹(s∘b).
+            b.iter_mut().zip(&self.row_scale).for_each(|(x, s)| *x *= s);
+        }
+        self.factorization.solver().solve_in_place(b);
+    }
+
+    /// Overwrites `b` with `J⁻ᵀ b` (an adjoint), `J` as last factored by [`Problem::factor_at`].
+    pub fn solve_adjoint(&mut self, b: &mut [f64]) {
+        let scaled = matches!(self.factorization, Factorization::Symmetric(_));
+        self.factorization.solver().solve_transpose_in_place(b);
+        if scaled {
+            // Jᵀ = S·diag(1/s) (S symmetric): J⁻ᵀb = s∘(S⁻¹b).
+            b.iter_mut().zip(&self.row_scale).for_each(|(x, s)| *x *= s);
+        }
+    }
+}
