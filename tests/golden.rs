@@ -19,24 +19,42 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// One golden run: a name (the expected file's stem), the arguments, and whether the output is CSV.
+/// The kind of output a golden run compares.
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    /// One JSON document: numbers to [`TOL`], the rest exactly.
+    Json,
+    /// CSV: cell by cell, numbers to [`TOL`].
+    Csv,
+    /// A text table: exactly (its numbers are rounded for reading).
+    Text,
+}
+
+/// One golden run: a name (the expected file's stem), the arguments, and the kind of output.
 struct Run {
     name: String,
     args: Vec<String>,
-    csv: bool,
+    kind: Kind,
 }
 
 fn run(name: &str, args: &[&str]) -> Run {
     Run {
         name: name.to_string(),
         args: args.iter().map(|s| s.to_string()).collect(),
-        csv: false,
+        kind: Kind::Json,
     }
 }
 
 fn csv(name: &str, args: &[&str]) -> Run {
     Run {
-        csv: true,
+        kind: Kind::Csv,
+        ..run(name, args)
+    }
+}
+
+fn text(name: &str, args: &[&str]) -> Run {
+    Run {
+        kind: Kind::Text,
         ..run(name, args)
     }
 }
@@ -234,6 +252,58 @@ fn manifest() -> Vec<Run> {
         ),
         run("validate_dcs3", &["validate", dcs3, "--format", "json"]),
         run("validate_b4", &["validate", b4, "--format", "json"]),
+        text("text_solve_dcs3", &["solve", dcs3]),
+        text(
+            "text_solve_dcs3_blocked",
+            &["solve", dcs3, "--pfc", "SPDC-1=blocked"],
+        ),
+        text("text_solve_b4", &["solve", b4]),
+        text("text_solve_rating", &["solve", &g("dcs3_rating")]),
+        text("text_solve_band", &["solve", &g("dcs3_band")]),
+        text(
+            "text_solve_droop_islands",
+            &["solve", "tests/cases/droop_islands.toml"],
+        ),
+        text(
+            "text_sweep_dcs3",
+            &[
+                "sweep", dcs3, "--pfc", "SPDC-1", "--from", "0.2", "--to", "0.8", "--steps", "7",
+            ],
+        ),
+        text("text_contingency_dcs3", &["contingency", dcs3, "--converters"]),
+        text("text_contingency_b4", &["contingency", b4]),
+        text("text_validate_dcs3", &["validate", dcs3]),
+        csv("csv_place_dcs3", &["place", dcs3, "--format", "csv"]),
+        csv(
+            "csv_sweep_dcs3_p_pu",
+            &[
+                "sweep", dcs3, "--pfc", "SPDC-1", "--from", "0.2", "--to", "0.8", "--steps", "7", "--format",
+                "csv",
+            ],
+        ),
+        csv("csv_b4_buses", &["solve", b4, "--format", "csv"]),
+        csv(
+            "csv_b4_pfcs",
+            &["solve", b4, "--format", "csv", "--table", "pfcs"],
+        ),
+        csv(
+            "csv_b4_violations",
+            &["solve", b4, "--format", "csv", "--table", "violations"],
+        ),
+        csv("csv_b4_all", &["solve", b4, "--format", "csv", "--table", "all"]),
+        csv("csv_validate_dcs3", &["validate", dcs3, "--format", "csv"]),
+        csv(
+            "csv_failure_summary",
+            &[
+                "solve",
+                &g("dcs3_nhmax"),
+                "--strict-limits",
+                "--format",
+                "csv",
+                "--table",
+                "summary",
+            ],
+        ),
     ]);
     runs
 }
@@ -325,17 +395,30 @@ fn compare(r: &Run, expected: &str, got: &str) -> Vec<String> {
     if eh != gh {
         out.push(format!("expected `{eh}`, got `{gh}`"));
     }
-    if r.csv {
-        diff_csv(eb, gb, &mut out);
-    } else {
-        match (
+    match r.kind {
+        Kind::Csv => diff_csv(eb, gb, &mut out),
+        Kind::Text => {
+            for (k, (x, y)) in eb.lines().zip(gb.lines()).enumerate() {
+                if x != y {
+                    out.push(format!("line {}: expected `{x}`, got `{y}`", k + 1));
+                }
+            }
+            if eb.lines().count() != gb.lines().count() {
+                out.push(format!(
+                    "expected {} lines, got {}",
+                    eb.lines().count(),
+                    gb.lines().count()
+                ));
+            }
+        }
+        Kind::Json => match (
             serde_json::from_str::<Value>(eb),
             serde_json::from_str::<Value>(gb),
         ) {
             (Ok(a), Ok(b)) => diff_json("$", &a, &b, &mut out),
             (Err(e), _) => out.push(format!("the expected file is not JSON: {e}")),
             (_, Err(e)) => out.push(format!("the output is not JSON: {e}")),
-        }
+        },
     }
     out
 }
@@ -347,9 +430,19 @@ fn outputs_match_the_golden_files() {
     let mut failures = Vec::new();
     let runs = manifest();
     for r in &runs {
-        let file = dir.join(format!("{}.{}", r.name, if r.csv { "csv" } else { "json" }));
+        let ext = match r.kind {
+            Kind::Json => "json",
+            Kind::Csv => "csv",
+            Kind::Text => "txt",
+        };
+        let file = dir.join(format!("{}.{ext}", r.name));
         let got = output(r);
-        if bless {
+        // HVDCFLOW_BLESS=1 writes every file; HVDCFLOW_BLESS=name,name writes those only.
+        let blessed = bless
+            && std::env::var("HVDCFLOW_BLESS")
+                .map(|v| v == "1" || v.split(',').any(|n| n == r.name))
+                .unwrap_or(false);
+        if blessed || (bless && !file.exists()) {
             std::fs::write(&file, &got).expect("write golden file");
             continue;
         }
