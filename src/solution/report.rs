@@ -21,12 +21,11 @@ pub use crate::solution::violations::Violation;
 use crate::solve::{Outcome, Problem};
 
 /// One bus's result.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct BusResult {
     /// Bus id.
     pub id: String,
     /// `slack` | `p` | `droop`.
-    #[serde(rename = "type")]
     pub kind: &'static str,
     /// Voltage, pu.
     pub v_pu: f64,
@@ -44,7 +43,7 @@ pub struct BusResult {
 }
 
 /// One DC island: buses joined by lines and PFCs (DC/DC converters join islands).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct IslandResult {
     /// Island number, from 1, in order of the first bus.
     pub island: usize,
@@ -61,7 +60,7 @@ pub struct IslandResult {
 }
 
 /// One DC/DC converter's result.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct DcdcResult {
     /// DC/DC converter id.
     pub id: String,
@@ -92,7 +91,7 @@ pub struct DcdcResult {
 }
 
 /// One line's result.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct LineResult {
     /// Line id.
     pub id: String,
@@ -121,7 +120,7 @@ pub struct LineResult {
 }
 
 /// One PFC's result.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PfcResult {
     /// PFC id.
     pub id: String,

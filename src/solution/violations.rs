@@ -43,7 +43,7 @@ impl Quantity {
 }
 
 /// A quantity beyond its limit.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Violation {
     /// `bus`, `line`, `pfc` or `dcdc`.
     pub element: ElementKind,

@@ -59,57 +59,15 @@ pub fn slack_mw(pf: &PowerFlow) -> f64 {
         .sum()
 }
 
-/// Quotes a CSV field when needed (RFC 4180).
-pub(crate) fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
+pub(crate) use crate::render::csv::field as csv_field;
+pub(crate) use crate::render::text::right_aligned as text_table;
 
 /// A number for CSV: full precision, empty when absent or not finite.
 pub(crate) fn csv_num(x: Option<f64>) -> String {
-    match x {
-        Some(v) if v.is_finite() => format!("{v}"),
-        _ => String::new(),
-    }
-}
-
-/// Aligned text table: a header row, a rule, the rows; every column as wide as its widest cell.
-pub(crate) fn text_table(header: &[String], rows: &[Vec<String>]) -> String {
-    let mut width: Vec<usize> = header.iter().map(|h| h.chars().count()).collect();
-    for r in rows {
-        for (k, c) in r.iter().enumerate() {
-            if k < width.len() {
-                width[k] = width[k].max(c.chars().count());
-            }
-        }
-    }
-    let line = |cells: &[String]| {
-        let parts: Vec<String> = cells
-            .iter()
-            .zip(&width)
-            .map(|(c, &w)| format!("{c:>w$}"))
-            .collect();
-        parts.join("  ").trim_end().to_string()
-    };
-    let mut out = line(header);
-    out.push('\n');
-    let rule: Vec<String> = width.iter().map(|&w| "-".repeat(w)).collect();
-    out.push_str(&rule.join("  "));
-    out.push('\n');
-    for r in rows {
-        out.push_str(&line(r));
-        out.push('\n');
-    }
-    out
+    crate::render::columns::Value::finite(x).csv()
 }
 
 /// A cell for a text table: `x` with `digits` decimals, `-` when absent or not finite.
 pub(crate) fn cell(x: Option<f64>, digits: usize) -> String {
-    match x {
-        Some(v) if v.is_finite() => format!("{v:.digits$}"),
-        _ => "-".to_string(),
-    }
+    crate::render::columns::Value::finite(x).text(digits)
 }

@@ -394,35 +394,47 @@ fn step_state(grid: &Grid, net: &crate::network::Network, f: &Flows) -> StepStat
     }
 }
 
-/// Quotes a CSV field when needed (RFC 4180).
-fn quote(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
+use crate::render::columns::Value;
+use crate::render::csv::field as quote;
 
-/// The output columns, in the contract's order.
+/// A per-element output column: `<element id>.<name>`, its value in a step's state.
+type ElementColumn = (&'static str, fn(&StepState, usize) -> Value<'static>);
+
+/// The columns of each bus, line and PFC, in the contract's order (described once: the header
+/// and the rows are both written from these lists).
+const BUS_COLUMNS: [ElementColumn; 2] = [
+    ("v_pu", |s, k| Value::Num(s.bus_v_pu[k])),
+    ("p_mw", |s, k| Value::Num(s.bus_p_mw[k])),
+];
+const LINE_COLUMNS: [ElementColumn; 3] = [
+    ("p_from_mw", |s, k| Value::Num(s.line_p_from_mw[k])),
+    ("p_to_mw", |s, k| Value::Num(s.line_p_to_mw[k])),
+    ("loading_percent", |s, k| Value::opt(s.line_loading_percent[k])),
+];
+const PFC_COLUMNS: [ElementColumn; 4] = [
+    ("n_h", |s, k| Value::Num(s.pfc_n_h[k])),
+    ("p_mw", |s, k| Value::Num(s.pfc_p_mw[k])),
+    ("converter_mw", |s, k| Value::Num(s.pfc_converter_mw[k])),
+    ("target_met", |s, k| {
+        s.pfc_target_met[k].map_or(Value::None, Value::Bool)
+    }),
+];
+
+/// The output columns, in the contract's order: `step`, `converged`, `iterations`,
+/// `max_mismatch_pu`, `losses_mw`, then per bus, line and PFC its columns, then `violations`.
 pub fn columns(grid: &Grid) -> Vec<String> {
     let mut h: Vec<String> = ["step", "converged", "iterations", "max_mismatch_pu", "losses_mw"]
         .iter()
         .map(|s| s.to_string())
         .collect();
-    for bus in grid.buses() {
-        h.push(format!("{}.v_pu", bus.id));
-        h.push(format!("{}.p_mw", bus.id));
-    }
-    for l in grid.lines() {
-        for f in ["p_from_mw", "p_to_mw", "loading_percent"] {
-            h.push(format!("{}.{f}", l.id));
+    let mut each = |ids: &mut dyn Iterator<Item = &str>, cols: &[ElementColumn]| {
+        for id in ids {
+            h.extend(cols.iter().map(|(f, _)| format!("{id}.{f}")));
         }
-    }
-    for p in grid.pfcs() {
-        for f in ["n_h", "p_mw", "converter_mw", "target_met"] {
-            h.push(format!("{}.{f}", p.id));
-        }
-    }
+    };
+    each(&mut grid.buses().iter().map(|b| b.id.as_str()), &BUS_COLUMNS);
+    each(&mut grid.lines().iter().map(|l| l.id.as_str()), &LINE_COLUMNS);
+    each(&mut grid.pfcs().iter().map(|p| p.id.as_str()), &PFC_COLUMNS);
     h.push("violations".into());
     h
 }
@@ -440,13 +452,18 @@ pub fn to_csv(grid: &Grid, profile: &Profile, results: &[StepResult], header: bo
     }
     // Every field after the mismatch: losses_mw and the state.
     let state_cells = cols.len() - 4;
+    let (nb, nl, np) = (grid.buses().len(), grid.lines().len(), grid.pfcs().len());
     for r in results {
         use std::fmt::Write;
         let label = profile.labels().get(r.row).map(String::as_str).unwrap_or("");
-        let _ = write!(out, "{},{},{},", quote(label), r.converged, r.iterations);
-        if r.max_mismatch_pu.is_finite() {
-            let _ = write!(out, "{}", r.max_mismatch_pu);
-        }
+        let _ = write!(
+            out,
+            "{},{},{},{}",
+            quote(label),
+            r.converged,
+            r.iterations,
+            Value::finite(Some(r.max_mismatch_pu)).csv()
+        );
         match &r.state {
             None => {
                 for _ in 0..state_cells {
@@ -455,23 +472,16 @@ pub fn to_csv(grid: &Grid, profile: &Profile, results: &[StepResult], header: bo
             }
             Some(s) => {
                 let _ = write!(out, ",{}", s.losses_mw);
-                for (v, p) in s.bus_v_pu.iter().zip(&s.bus_p_mw) {
-                    let _ = write!(out, ",{v},{p}");
-                }
-                for k in 0..s.line_p_from_mw.len() {
-                    let _ = write!(out, ",{},{},", s.line_p_from_mw[k], s.line_p_to_mw[k]);
-                    if let Some(x) = s.line_loading_percent[k] {
-                        let _ = write!(out, "{x}");
-                    }
-                }
-                for k in 0..s.pfc_n_h.len() {
-                    let _ = write!(
-                        out,
-                        ",{},{},{},",
-                        s.pfc_n_h[k], s.pfc_p_mw[k], s.pfc_converter_mw[k]
-                    );
-                    if let Some(m) = s.pfc_target_met[k] {
-                        let _ = write!(out, "{m}");
+                for (n, cols) in [
+                    (nb, &BUS_COLUMNS[..]),
+                    (nl, &LINE_COLUMNS[..]),
+                    (np, &PFC_COLUMNS[..]),
+                ] {
+                    for k in 0..n {
+                        for (_, value) in cols {
+                            out.push(',');
+                            out.push_str(&value(s, k).csv());
+                        }
                     }
                 }
                 let _ = write!(out, ",{}", s.violations);

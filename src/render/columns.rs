@@ -1,0 +1,197 @@
+//! Tables described once: a [`Column`] is a key (the CSV header and the JSON key), a title with
+//! its unit (the text table's header), an alignment and number of decimals, and the function that
+//! reads the value from a row. The text table ([`text_rows`]), the CSV ([`csv_rows`]) and the JSON
+//! ([`JsonRow`]) are rendered from the same list, so a header cannot drift from its rows.
+
+use serde::ser::SerializeMap;
+use serde::Serialize;
+
+use crate::render::csv::field;
+
+/// A cell's value.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value<'a> {
+    /// A number (CSV: full precision; text: the column's decimals; JSON: a number, or null when
+    /// not finite).
+    Num(f64),
+    /// A count.
+    Int(usize),
+    /// A flag.
+    Bool(bool),
+    /// Text, borrowed from the row.
+    Text(&'a str),
+    /// Text made for the cell.
+    Owned(String),
+    /// Absent (CSV: empty; text: `-`; JSON: null).
+    None,
+}
+
+impl<'a> Value<'a> {
+    /// `Num` for `Some`, `None` otherwise.
+    pub fn opt(x: Option<f64>) -> Value<'a> {
+        x.map_or(Value::None, Value::Num)
+    }
+
+    /// `Num` for a finite number, `None` otherwise (the studies' convention: a non-finite or absent
+    /// value is an empty cell).
+    pub fn finite(x: Option<f64>) -> Value<'a> {
+        match x {
+            Some(v) if v.is_finite() => Value::Num(v),
+            _ => Value::None,
+        }
+    }
+
+    /// `Text` for `Some`, `None` otherwise.
+    pub fn opt_text(s: Option<&'a str>) -> Value<'a> {
+        s.map_or(Value::None, Value::Text)
+    }
+
+    /// The cell as CSV (quoted when needed; an absent value is empty).
+    pub fn csv(&self) -> String {
+        match self {
+            Value::Num(x) => format!("{x}"),
+            Value::Int(k) => k.to_string(),
+            Value::Bool(b) => b.to_string(),
+            Value::Text(s) => field(s),
+            Value::Owned(s) => field(s),
+            Value::None => String::new(),
+        }
+    }
+
+    /// The cell as text with `decimals` digits (an absent value is `-`).
+    pub fn text(&self, decimals: usize) -> String {
+        match self {
+            Value::Num(x) => format!("{x:.decimals$}"),
+            Value::Int(k) => k.to_string(),
+            Value::Bool(b) => b.to_string(),
+            Value::Text(s) => s.to_string(),
+            Value::Owned(s) => s.clone(),
+            Value::None => "-".to_string(),
+        }
+    }
+}
+
+impl Serialize for Value<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Value::Num(x) => s.serialize_f64(*x),
+            Value::Int(k) => s.serialize_u64(*k as u64),
+            Value::Bool(b) => s.serialize_bool(*b),
+            Value::Text(t) => s.serialize_str(t),
+            Value::Owned(t) => s.serialize_str(t),
+            Value::None => s.serialize_none(),
+        }
+    }
+}
+
+/// Alignment of a text-table column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Align {
+    /// Ids and words.
+    Left,
+    /// Numbers.
+    Right,
+}
+
+/// One column of a table of rows `R`.
+pub struct Column<R> {
+    /// The CSV header and JSON key (`""`: a column of the text table only).
+    pub key: &'static str,
+    /// The text table's header, with its unit (`""`: not in the text table).
+    pub title: &'static str,
+    /// Alignment in the text table.
+    pub align: Align,
+    /// Decimals of a number in the text table.
+    pub decimals: usize,
+    /// The value of a row.
+    pub value: fn(&R) -> Value<'_>,
+}
+
+impl<R> Column<R> {
+    /// A column of words or ids, left-aligned.
+    pub const fn text(key: &'static str, title: &'static str, value: fn(&R) -> Value<'_>) -> Self {
+        Column {
+            key,
+            title,
+            align: Align::Left,
+            decimals: 0,
+            value,
+        }
+    }
+
+    /// A column of numbers, right-aligned with `decimals` digits in the text table.
+    pub const fn num(
+        key: &'static str,
+        title: &'static str,
+        decimals: usize,
+        value: fn(&R) -> Value<'_>,
+    ) -> Self {
+        Column {
+            key,
+            title,
+            align: Align::Right,
+            decimals,
+            value,
+        }
+    }
+}
+
+/// The CSV header of the columns that have a key, joined by commas.
+pub fn csv_header<R>(columns: &[Column<R>]) -> String {
+    columns
+        .iter()
+        .filter(|c| !c.key.is_empty())
+        .map(|c| c.key)
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// One CSV row of `row` (the columns that have a key).
+pub fn csv_row<R>(columns: &[Column<R>], row: &R) -> String {
+    columns
+        .iter()
+        .filter(|c| !c.key.is_empty())
+        .map(|c| (c.value)(row).csv())
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// The header row and one row per element, as CSV lines (`\n` after each).
+pub fn csv_rows<R>(columns: &[Column<R>], rows: &[R], out: &mut String) {
+    out.push_str(&csv_header(columns));
+    out.push('\n');
+    for r in rows {
+        out.push_str(&csv_row(columns, r));
+        out.push('\n');
+    }
+}
+
+/// The header titles and cells of the text table of `rows` (the columns that have a title).
+pub fn text_rows<R>(columns: &[Column<R>], rows: &[R]) -> (Vec<(&'static str, Align)>, Vec<Vec<String>>) {
+    let shown: Vec<&Column<R>> = columns.iter().filter(|c| !c.title.is_empty()).collect();
+    let headers = shown.iter().map(|c| (c.title, c.align)).collect();
+    let cells = rows
+        .iter()
+        .map(|r| shown.iter().map(|c| (c.value)(r).text(c.decimals)).collect())
+        .collect();
+    (headers, cells)
+}
+
+/// A row serialized as a JSON object of the columns that have a key, in column order.
+pub struct JsonRow<'a, R: 'static> {
+    /// The columns.
+    pub columns: &'a [Column<R>],
+    /// The row.
+    pub row: &'a R,
+}
+
+impl<R> Serialize for JsonRow<'_, R> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let keyed = self.columns.iter().filter(|c| !c.key.is_empty());
+        let mut map = s.serialize_map(Some(keyed.clone().count()))?;
+        for c in keyed {
+            map.serialize_entry(c.key, &(c.value)(self.row))?;
+        }
+        map.end()
+    }
+}

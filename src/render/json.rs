@@ -1,0 +1,228 @@
+//! JSON: the bare document of a result, and the command line's documents — one per exit status,
+//! each with an `"exit_status"` — and a study result with its exit status.
+
+use serde::Serialize;
+
+use crate::error::SolveError;
+use crate::solution::{PowerFlow, SolveFailure};
+use crate::units::Bases;
+
+/// Pretty-printed JSON of the whole result.
+pub fn render_json(pf: &PowerFlow) -> String {
+    pretty(pf)
+}
+
+#[derive(Serialize)]
+struct Failure<'a> {
+    case: &'a str,
+    converged: bool,
+    error: String,
+    iterations: Option<usize>,
+    max_mismatch_pu: Option<f64>,
+}
+
+/// The JSON document printed when a solve fails: `"converged": false` and an `"error"` string.
+pub fn render_failure_json(case: &str, err: &SolveError) -> String {
+    let (iterations, max_mismatch_pu) = match err {
+        SolveError::NotConverged {
+            iterations,
+            max_mismatch_pu,
+        } => (Some(*iterations), Some(*max_mismatch_pu)),
+        SolveError::Diverged {
+            iteration,
+            max_mismatch_pu,
+            ..
+        }
+        | SolveError::SingularJacobian {
+            iteration,
+            max_mismatch_pu,
+            ..
+        } => (Some(*iteration), Some(*max_mismatch_pu)),
+        SolveError::TargetOutOfReach { iterations, .. } | SolveError::DcdcOutOfReach { iterations, .. } => {
+            (Some(*iterations), None)
+        }
+        SolveError::IllConditioned {
+            iterations,
+            max_mismatch_pu,
+            ..
+        } => (Some(*iterations), Some(*max_mismatch_pu)),
+        SolveError::NonFiniteResult { .. } | SolveError::RatingExceeded { .. } => (None, None),
+    };
+    let doc = Failure {
+        case,
+        converged: false,
+        error: err.to_string(),
+        iterations,
+        max_mismatch_pu,
+    };
+    pretty(&doc)
+}
+
+/// What the unit suffixes of the JSON and CSV keys mean, as printed in the `"units"` object.
+pub const UNITS: [(&str, &str); 7] = [
+    (
+        "_pu",
+        "per unit on the bases (power on base_power_mw, voltage on base_voltage_kv)",
+    ),
+    ("_mw", "MW"),
+    (
+        "_kv",
+        "kV, across the current loop (pole to pole for bipolar and symmetric monopole)",
+    ),
+    ("_ka", "kA, per circuit"),
+    ("_percent", "% of rated_current_ka"),
+    ("n_h", "dimensionless: V_output = (1 + n_h) * V_input"),
+    (
+        "signs",
+        "bus p: + into the grid; line p_from/p_to: from that end into the line; pfc p: output -> input",
+    ),
+];
+
+/// The `"bases"` object of the command line's documents.
+#[derive(Serialize)]
+struct BasesDoc {
+    power_mw: f64,
+    voltage_kv: f64,
+    configuration: &'static str,
+}
+
+impl From<&Bases> for BasesDoc {
+    fn from(b: &Bases) -> Self {
+        BasesDoc {
+            power_mw: b.power_mw,
+            voltage_kv: b.voltage_kv,
+            configuration: b.configuration.keyword(),
+        }
+    }
+}
+
+/// The `"units"` object: [`UNITS`] in order.
+struct UnitsDoc;
+
+impl Serialize for UnitsDoc {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_map(UNITS.iter().copied())
+    }
+}
+
+#[derive(Serialize)]
+struct SuccessDoc<'a> {
+    #[serde(flatten)]
+    pf: &'a PowerFlow,
+    exit_status: u8,
+    bases: BasesDoc,
+    units: UnitsDoc,
+}
+
+#[derive(Serialize)]
+struct IterateBus<'a> {
+    id: &'a str,
+    v_pu: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct IteratePfc<'a> {
+    id: &'a str,
+    n_h: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct LastIterate<'a> {
+    buses: Vec<IterateBus<'a>>,
+    pfcs: Vec<IteratePfc<'a>>,
+}
+
+#[derive(Serialize)]
+struct FailureDoc<'a> {
+    case: &'a str,
+    converged: bool,
+    exit_status: u8,
+    error: &'a str,
+    iterations: usize,
+    max_mismatch_pu: Option<f64>,
+    mismatch_history_pu: Vec<Option<f64>>,
+    worst_equation: Option<&'a str>,
+    last_iterate: LastIterate<'a>,
+    bases: BasesDoc,
+    units: UnitsDoc,
+}
+
+#[derive(Serialize)]
+struct ErrorDoc<'a> {
+    error: &'a str,
+    exit_status: u8,
+}
+
+fn pretty<T: Serialize>(doc: &T) -> String {
+    // Plain structs of strings and numbers always serialize (a non-finite number becomes null).
+    serde_json::to_string_pretty(doc).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}
+
+/// The JSON document of a solved power flow (exit status 0): every field of [`PowerFlow`], plus
+/// `"exit_status": 0`, the `"bases"` (`power_mw`, `voltage_kv`, `configuration`) and a `"units"`
+/// object that explains the key suffixes.
+pub fn render_json_document(pf: &PowerFlow, bases: &Bases) -> String {
+    pretty(&SuccessDoc {
+        pf,
+        exit_status: 0,
+        bases: bases.into(),
+        units: UnitsDoc,
+    })
+}
+
+/// The JSON document of a failed solve (exit status 3): `"converged": false`, the `"error"`
+/// message, `"iterations"`, `"max_mismatch_pu"` (the last finite one, or null),
+/// `"mismatch_history_pu"` (non-finite entries as null), `"worst_equation"` and `"last_iterate"`
+/// (`buses`: id and `v_pu`; `pfcs`: id and `n_h`; non-finite values as null), and the bases.
+pub fn render_failure_document(case: &str, bases: &Bases, failure: &SolveFailure) -> String {
+    let finite = |x: f64| x.is_finite().then_some(x);
+    let history: Vec<Option<f64>> = failure.mismatch_history_pu.iter().map(|&m| finite(m)).collect();
+    pretty(&FailureDoc {
+        case,
+        converged: false,
+        exit_status: 3,
+        error: &failure.message,
+        iterations: failure.iterations,
+        max_mismatch_pu: history.iter().rev().find_map(|m| *m),
+        mismatch_history_pu: history,
+        worst_equation: failure.worst_equation.as_deref(),
+        last_iterate: LastIterate {
+            buses: failure
+                .last_iterate_buses
+                .iter()
+                .map(|b| IterateBus {
+                    id: &b.id,
+                    v_pu: finite(b.v_pu),
+                })
+                .collect(),
+            pfcs: failure
+                .last_iterate_pfcs
+                .iter()
+                .map(|p| IteratePfc {
+                    id: &p.id,
+                    n_h: finite(p.n_h),
+                })
+                .collect(),
+        },
+        bases: bases.into(),
+        units: UnitsDoc,
+    })
+}
+
+/// The JSON document of an error that is not a failed solve: `{"error": message, "exit_status":
+/// status}` (exit status 1: the case is unreadable or invalid; 2: bad usage).
+pub fn render_error_document(message: &str, exit_status: u8) -> String {
+    pretty(&ErrorDoc {
+        error: message,
+        exit_status,
+    })
+}
+
+/// A study result as one JSON document with an `"exit_status"` field.
+pub fn with_exit_status(result: &impl Serialize, status: u8) -> String {
+    let mut v = serde_json::to_value(result).unwrap_or_default();
+    if let Some(m) = v.as_object_mut() {
+        m.insert("exit_status".into(), status.into());
+    }
+    serde_json::to_string_pretty(&v).unwrap_or_default()
+}
