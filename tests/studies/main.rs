@@ -5,4 +5,5 @@
 mod common;
 
 mod studies;
+mod survival;
 mod timeseries;
