@@ -504,7 +504,7 @@ pub enum SolveError {
         ratio_max: Option<f64>,
     },
     /// A PFC's converter would exceed its rating (with strict limits).
-    #[error("pfc \"{}\": its converter would handle {} MW, above its rating_mw = {} (without --strict-limits it is held at its rating and the target is reported as not met)", esc(pfc), num(*converter_mw), num(*rating_mw))]
+    #[error("pfc \"{}\": its converter would handle {} MW, above its rating_mw = {} (without strict limits it is held at its rating and the target is reported as not met)", esc(pfc), num(*converter_mw), num(*rating_mw))]
     RatingExceeded {
         /// PFC id.
         pfc: String,

@@ -99,6 +99,7 @@ pub fn insert_pfcs(grid: &Grid, count: usize, seed: u64) -> Result<Grid, Validat
 
 /// Why [`targets_from_blocked`] failed.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum TargetsError {
     /// The blocked grid did not solve.
     #[error("blocked solve: {0}")]

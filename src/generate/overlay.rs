@@ -94,6 +94,7 @@ impl Default for GenerateOptions {
 
 /// Why [`generate`] could not build the grid.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum GenerateError {
     /// Fewer than two buses, or more than [`MAX_GENERATED_BUSES`].
     #[error("cannot generate a grid of {buses} buses: between 2 and {max} are supported")]

@@ -1,10 +1,11 @@
 //! The tables of a [`PowerFlow`], each described once: the CSV files (`buses.csv`, …), the text
 //! tables, the sectioned CSV and the JSON arrays are all rendered from these column lists.
 
+use serde::ser::SerializeStruct;
 use serde::Serialize;
 
 use crate::render::columns::{Column, JsonRow, Value};
-use crate::solution::{BusResult, DcdcResult, IslandResult, LineResult, PfcResult, Violation};
+use crate::solution::{BusResult, DcdcResult, IslandResult, LineResult, PfcResult, PowerFlow, Violation};
 
 /// `buses.csv` and the buses text table.
 pub static BUSES: [Column<BusResult>; 8] = [
@@ -142,3 +143,25 @@ serialize_by_columns!(
     IslandResult => ISLANDS,
     Violation => VIOLATIONS,
 );
+
+impl Serialize for PowerFlow {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut st = s.serialize_struct("PowerFlow", 15)?;
+        st.serialize_field("case", &self.case)?;
+        st.serialize_field("converged", &self.converged)?;
+        st.serialize_field("iterations", &self.iterations)?;
+        st.serialize_field("max_mismatch_pu", &self.max_mismatch_pu)?;
+        st.serialize_field("mismatch_history_pu", &self.mismatch_history_pu)?;
+        st.serialize_field("buses", &self.buses)?;
+        st.serialize_field("lines", &self.lines)?;
+        st.serialize_field("pfcs", &self.pfcs)?;
+        st.serialize_field("dcdcs", &self.dcdcs)?;
+        st.serialize_field("violations", &self.violations)?;
+        st.serialize_field("islands", &self.islands)?;
+        st.serialize_field("losses_pu", &self.losses_pu)?;
+        st.serialize_field("losses_mw", &self.losses_mw)?;
+        st.serialize_field("shunt_losses_pu", &self.shunt_losses_pu)?;
+        st.serialize_field("shunt_losses_mw", &self.shunt_losses_mw)?;
+        st.end()
+    }
+}

@@ -11,8 +11,6 @@
 //!   `converter_mw = |ΔV · I|` is the part its own converter handles (`ΔV = V_out − V_in`,
 //!   `I` the current through the series terminal).
 
-use serde::Serialize;
-
 use crate::model::ids::{DcdcIx, PfcIx};
 use crate::model::{DcdcMode, Grid, Limit, PfcMode};
 use crate::network::{PuDcdcControl, PuPfcControl};
@@ -160,8 +158,9 @@ pub struct PfcResult {
     pub in_service: bool,
 }
 
-/// A solved power flow in engineering units.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// A solved power flow in engineering units. Its JSON is rendered from the column lists of
+/// [`crate::render::report`].
+#[derive(Debug, Clone, PartialEq)]
 pub struct PowerFlow {
     /// Case name.
     pub case: String,

@@ -9,6 +9,7 @@ use super::sweep::{Sweep, SweepQuantity};
 
 /// Why a plot could not be made.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum PlotError {
     /// No point of the sweep converged: nothing to draw.
     #[error("no point of the sweep converged: nothing to plot")]

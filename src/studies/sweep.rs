@@ -111,6 +111,7 @@ impl SweepSpec {
 
 /// Why a sweep could not start (a point that fails is a [`SweepPoint`] with `converged = false`).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum SweepError {
     /// No PFC has this id.
     #[error("pfc \"{}\": no such PFC in the case", crate::error::esc(.0))]
