@@ -90,3 +90,80 @@ pub use studies::{
     SweepQuantity, SweepSpec,
 };
 pub use units::{Bases, Configuration};
+
+#[cfg(test)]
+mod architecture {
+    //! The pipeline's stages form no import circle: each top-level module of `src/` uses only
+    //! modules of a lower stage (test code, after `#[cfg(test)]`, is left out).
+
+    use std::collections::BTreeMap;
+    use std::path::Path;
+
+    /// The stage of each top-level module; a module may use only modules of a lower stage.
+    const STAGES: [(&str, usize); 13] = [
+        ("error", 0),
+        ("units", 0),
+        ("graph", 0),
+        ("model", 1),
+        ("network", 2),
+        ("linalg", 2),
+        ("equations", 3),
+        ("solve", 4),
+        ("io", 5),
+        ("solution", 5),
+        ("render", 6),
+        ("studies", 7),
+        ("generate", 7),
+    ];
+
+    fn files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+        for e in std::fs::read_dir(dir).expect("src is readable").flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                files(&p, out);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push(p);
+            }
+        }
+    }
+
+    #[test]
+    fn every_module_uses_only_lower_stages() {
+        let stage: BTreeMap<&str, usize> = STAGES.into_iter().collect();
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+        let mut paths = Vec::new();
+        files(&src, &mut paths);
+        let mut wrong = Vec::new();
+        let mut seen = 0;
+        for p in &paths {
+            let rel = p.strip_prefix(&src).unwrap();
+            let top = rel.components().next().unwrap().as_os_str().to_string_lossy();
+            let top = top.trim_end_matches(".rs").to_string();
+            let Some(&own) = stage.get(top.as_str()) else {
+                continue; // lib.rs, the binary
+            };
+            seen += 1;
+            let text = std::fs::read_to_string(p).unwrap();
+            let code = text.split("#[cfg(test)]").next().unwrap_or("");
+            for line in code.lines().map(str::trim).filter(|l| !l.starts_with("//")) {
+                for (k, _) in line.match_indices("crate::") {
+                    let name: String = line[k + 7..]
+                        .chars()
+                        .take_while(|c| c.is_alphanumeric() || *c == '_')
+                        .collect();
+                    if let Some(&used) = stage.get(name.as_str()) {
+                        if name != top && used >= own {
+                            wrong.push(format!("{}: uses crate::{name}", rel.display()));
+                        }
+                    }
+                }
+            }
+        }
+        assert!(seen > 40, "only {seen} module files found");
+        assert!(
+            wrong.is_empty(),
+            "imports against the pipeline's order:\n{}",
+            wrong.join("\n")
+        );
+    }
+}
