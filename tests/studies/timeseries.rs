@@ -615,3 +615,45 @@ fn strict_limits_and_fail_on_violation_on_the_command_line() {
     let out = ts(&[CASE, clean.to_str().unwrap(), "--quiet", "--fail-on-violation"]);
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
 }
+
+#[test]
+fn a_dcdc_power_set_point_column_follows_the_case() {
+    // Issue 11's set-point type covers DC/DC targets: `<dcdc>.p_mw` / `.p_pu` in a profile.
+    let grid = hvdcflow::load_case(crate::common::path("data/cigre_b4.toml")).unwrap();
+    let text = "step,Cd-E1.p_mw,Cd-B1.p_pu\n0,,\n1,250,1.0\n";
+    let profile = Profile::parse(text, "dcdc.csv", &grid).unwrap();
+    let r = run(&grid, &profile, &TimeSeriesOptions::default()).unwrap();
+    assert!(
+        r.iter().all(|s| s.converged),
+        "{:?}",
+        r.iter().map(|s| &s.error).collect::<Vec<_>>()
+    );
+    let s_base = grid.bases().power_mw;
+    let direct = grid
+        .edit(|g| {
+            for (id, mw) in [("Cd-E1", 250.0), ("Cd-B1", s_base)] {
+                let d = g.dcdcs.iter_mut().find(|d| d.id == id).unwrap();
+                d.mode = hvdcflow::DcdcMode::Power { p_mw: mw };
+            }
+        })
+        .unwrap()
+        .solve(&SolveOptions::default())
+        .unwrap();
+    let s = r[1].state.as_ref().unwrap();
+    for (k, b) in direct.buses.iter().enumerate() {
+        assert!((s.bus_v_pu[k] - b.v_pu).abs() < 1e-10, "bus {}", b.id);
+    }
+    // Step 0 keeps the case's set-points.
+    let base = grid.solve(&SolveOptions::default()).unwrap();
+    let s0 = r[0].state.as_ref().unwrap();
+    for (k, b) in base.buses.iter().enumerate() {
+        assert!((s0.bus_v_pu[k] - b.v_pu).abs() < 1e-10, "bus {}", b.id);
+    }
+    // A fixed DC/DC has no power set-point.
+    let fixed = grid
+        .edit(|g| g.dcdcs[0].mode = hvdcflow::DcdcMode::Fixed)
+        .unwrap();
+    let id = &fixed.dcdcs()[0].id;
+    let e = Profile::parse(&format!("step,{id}.p_mw\n0,1\n"), "x.csv", &fixed).unwrap_err();
+    assert!(e.to_string().contains("applies to a dcdc in power mode"), "{e}");
+}
