@@ -110,8 +110,8 @@ impl PowerFlow {
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 #[derive(Debug)]
-pub struct Prepared {
-    grid: Grid,
+pub struct Prepared<'g> {
+    grid: &'g Grid,
     problem: Problem,
     ws: Workspace,
     options: SolveOptions,
@@ -125,11 +125,11 @@ pub struct Prepared {
 
 /// A converged solve of a [`Prepared`] grid.
 #[derive(Debug)]
-pub struct Solution<'a> {
-    prepared: &'a Prepared,
+pub struct Solution<'a, 'g> {
+    prepared: &'a Prepared<'g>,
 }
 
-impl Solution<'_> {
+impl Solution<'_, '_> {
     /// The flows, in per unit.
     pub fn flows(&self) -> &Flows {
         &self.prepared.flows
@@ -152,18 +152,18 @@ impl Solution<'_> {
 
     /// The report in engineering units.
     pub fn report(&self) -> PowerFlow {
-        PowerFlow::from_flows(&self.prepared.grid, self.problem(), self.outcome(), self.flows())
+        PowerFlow::from_flows(self.prepared.grid, self.problem(), self.outcome(), self.flows())
     }
 }
 
-impl Prepared {
+impl<'g> Prepared<'g> {
     /// Converts `grid` to per unit and lays out its problem (the symbolic analysis is made on the
     /// first solve).
-    pub fn new(grid: &Grid, options: &SolveOptions) -> Prepared {
+    pub fn new(grid: &'g Grid, options: &SolveOptions) -> Prepared<'g> {
         let problem = Problem::from_network(Network::from_grid(grid));
         let ws = problem.workspace(options.solver);
         Prepared {
-            grid: grid.clone(),
+            grid,
             problem,
             ws,
             options: *options,
@@ -176,8 +176,8 @@ impl Prepared {
     }
 
     /// The grid (as given; set-points applied since live in the problem).
-    pub fn grid(&self) -> &Grid {
-        &self.grid
+    pub fn grid(&self) -> &'g Grid {
+        self.grid
     }
 
     /// The problem, with every set-point applied so far.
@@ -203,7 +203,7 @@ impl Prepared {
     /// Solves with the set-points applied so far, warm-started from the last solution that held
     /// no converter (when [`Prepared::warm_start`]), through the limit driver. A result that is not
     /// a finite number is a failure ([`SolveError::NonFiniteResult`]).
-    pub fn solve(&mut self) -> Result<Solution<'_>, Box<SolveFailure>> {
+    pub fn solve(&mut self) -> Result<Solution<'_, 'g>, Box<SolveFailure>> {
         let start = match (&self.warm, self.warm_start) {
             (Some(x), true) => Start::Warm(x),
             _ => Start::Flat,
@@ -213,12 +213,12 @@ impl Prepared {
                 self.held = limited.held;
                 self.outcome = limited.outcome;
                 let problem = self.held.as_ref().unwrap_or(&self.problem);
-                self.flows.compute(&self.grid, problem, &self.outcome);
+                self.flows.compute(self.grid, problem, &self.outcome);
                 if let Some((element, quantity)) = first_non_finite(&self.flows, &self.outcome) {
                     self.warm = None;
                     let error = SolveError::NonFiniteResult { element, quantity };
                     return Err(Box::new(SolveFailure::new(
-                        &self.grid,
+                        self.grid,
                         problem,
                         &self.outcome,
                         error,
@@ -236,7 +236,7 @@ impl Prepared {
                 self.warm = None;
                 self.held = None;
                 Err(Box::new(SolveFailure::of_stop(
-                    &self.grid,
+                    self.grid,
                     &self.problem,
                     &stopped,
                 )))

@@ -290,7 +290,7 @@ fn failed(row: usize, iterations: usize, max_mismatch_pu: f64, error: StepFailur
 }
 
 /// Solves row `r` in its chunk's slots.
-fn solve_step(plan: &Plan<'_>, slots: &mut [Option<Prepared>], r: usize) -> StepResult {
+fn solve_step<'p>(plan: &'p Plan<'_>, slots: &mut [Option<Prepared<'p>>], r: usize) -> StepResult {
     let k = plan.key_of_row[r];
     let grid = match &plan.built[k] {
         Ok(g) => g,
