@@ -310,7 +310,10 @@ fn manifest() -> Vec<Run> {
 
 /// Output and exit status of a run, as one text: `exit N` on the first line, the output after.
 fn output(r: &Run) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_hvdcflow"))
+    // HVDCFLOW_GOLDEN_BIN runs another build (an older one, to check what a change changed).
+    let bin =
+        std::env::var("HVDCFLOW_GOLDEN_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_hvdcflow").to_string());
+    let out = Command::new(bin)
         .args(&r.args)
         .current_dir(root())
         .output()
