@@ -904,3 +904,148 @@ fn export_of_an_out_of_service_bus_and_a_dcdc() {
     .unwrap_err();
     assert!(e.to_string().contains("DC1"), "{e}");
 }
+
+/// Two blocked PFCs in a chain (a -> b -> c, listed output-first) merge three buses into one whose
+/// representative is the droop bus `c`, not the first bus of the group; the line a-b joins two
+/// merged buses and is left out. The text is the one `export` wrote before it was split into
+/// stages (with its own union-find), byte for byte.
+#[test]
+fn export_merges_a_chain_of_two_blocked_pfcs_as_before() {
+    let grid = parse_case(
+        r#"[grid]
+name = "chain of two blocked PFCs"
+base_power_mw = 100.0
+base_voltage_kv = 640.0
+configuration = "bipolar"
+
+[[bus]]
+id = "s"
+type = "slack"
+v_pu = 1.01
+
+[[bus]]
+id = "x"
+type = "p"
+p_mw = -40.0
+
+[[bus]]
+id = "c"
+type = "droop"
+v_set_pu = 1.0
+p_set_mw = 20.0
+droop_pu = 0.05
+
+[[bus]]
+id = "b"
+type = "p"
+p_mw = -30.0
+
+[[bus]]
+id = "a"
+type = "p"
+p_mw = 15.0
+
+[[line]]
+id = "s-x"
+from = "s"
+to = "x"
+r_pu = 0.01
+
+[[line]]
+id = "x-a"
+from = "x"
+to = "a"
+r_pu = 0.02
+rated_current_ka = 1.5
+
+[[line]]
+id = "b-s"
+from = "b"
+to = "s"
+r_pu = 0.03
+
+[[line]]
+id = "c-x"
+from = "c"
+to = "x"
+r_pu = 0.04
+
+[[line]]
+id = "a-b"
+from = "a"
+to = "b"
+r_pu = 0.05
+
+[[pfc]]
+id = "P2"
+input = "b"
+output = "c"
+mode = "blocked"
+
+[[pfc]]
+id = "P1"
+input = "a"
+output = "b"
+mode = "blocked"
+"#,
+        "chain.toml",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let exported = export(
+        &grid,
+        &ExportOptions {
+            pfc: PfcExport::Blocked,
+        },
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let numbers: Vec<(&str, u64)> = exported
+        .bus_numbers
+        .iter()
+        .map(|(id, n)| (id.as_str(), *n))
+        .collect();
+    assert_eq!(numbers, [("s", 1), ("x", 2), ("c", 3), ("b", 3), ("a", 3)]);
+    let expected = "\
+function [baseMVAac, baseMVAdc, pol, busdc, convdc, branchdc] = chain_of_two_blocked_PFCs
+% Written by hvdcflow from the case \"chain of two blocked PFCs\": DC grid only. The AC-side columns of convdc
+% (BUSAC_I, P_g, Q_g, Vtar, impedances, basekVac, limits, losses) are placeholders.
+% bus number -> hvdcflow bus id
+%   1 -> s
+%   2 -> x
+%   3 -> c
+baseMVAac = 100.0;
+baseMVAdc = 100.0;
+pol = 2;
+
+%% DC buses: busdc_i busac_i grid Pdc Vdc basekVdc Vdcmax Vdcmin Cdc
+busdc = [
+    1 1 1 0.0 1.01 320.0 1.1 0.9 0;
+    2 2 1 40.0 1.0 320.0 1.1 0.9 0;
+    3 3 1 15.0 1.0 320.0 1.1 0.9 0;
+];
+
+%% converters: bus type_dc type_ac P_g Q_g Vtar rtf xtf bf rc xc basekVac Vmmax Vmmin Imax status LossA LossB LossCrec LossCinv droop Pdcset Vdcset dVdcset
+convdc = [
+    1 2 1 0 0 1 0 0.1 0 0 0.1 320.0 1.1 0.9 1.1 1 0 0 0 0 0 0 1.01 0;
+    3 3 1 0 0 1 0 0.1 0 0 0.1 320.0 1.1 0.9 1.1 1 0 0 0 0 0.0005 -20.0 1.0 0.0;
+];
+
+%% branches: fbusdc tbusdc r l c rateA rateB rateC status
+branchdc = [
+    1 2 0.02 0 0 0.0 0.0 0.0 1;  % s-x
+    2 3 0.04 0 0 960.0 960.0 960.0 1;  % x-a
+    3 1 0.06 0 0 0.0 0.0 0.0 1;  % b-s
+    3 2 0.08 0 0 0.0 0.0 0.0 1;  % c-x
+];
+";
+    assert_eq!(exported.text, expected, "\n{}", exported.text);
+    assert_eq!(
+        exported.warnings,
+        [
+            "pfc \"P2\" (blocked): buses \"c\" and \"b\" become one MATACDC bus",
+            "pfc \"P1\" (blocked): buses \"b\" and \"a\" become one MATACDC bus",
+            "bus ids are not all positive whole numbers: the buses are numbered 1..N in case order (the table at the top of the file maps numbers to ids)",
+            "lines between buses merged into one are not written (they carry no current with n_H = 0): a-b",
+            "MATACDC branches have no ids: each line id is written as a comment after its row",
+        ]
+    );
+}
