@@ -4,7 +4,7 @@
 //! state ([`injections`]).
 //!
 //! Nothing here iterates: the Newton–Raphson solve, its start and its globalisation are in
-//! [`crate::solve`].
+//! [`mod@crate::solve`].
 
 pub mod injections;
 pub mod laws;

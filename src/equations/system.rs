@@ -35,7 +35,7 @@
 //! # Sparsity
 //!
 //! Every entry of `J` is a sum of the terms above, enumerated in a fixed order by
-//! [`System::assemble`]: for a balance row, one term per stored entry `G_bc` of each member `b`
+//! `System::assemble`: for a balance row, one term per stored entry `G_bc` of each member `b`
 //! (plus one per ratio unknown on `c`'s path), for a control row four. The sparsity pattern
 //! ([`CscPattern`]) and the position of every term in its value array are computed once per
 //! system; each refill is O(nnz). Nothing is stored n × n.

@@ -11,7 +11,7 @@ use faer::{Conj, MatMut, Par, Side};
 use super::{CscPattern, LinearSolver, SingularPivot};
 
 /// faer's sparse LDLᵀ (AMD ordering, no pivoting) of a **symmetric** matrix: only the lower
-/// triangle of the values is read. About half the work and memory of [`SparseLu`]; the solver uses
+/// triangle of the values is read. About half the work and memory of [`super::SparseLu`]; the solver uses
 /// it for the row-scaled symmetric Jacobian of grids without ratio unknowns, and falls back to the
 /// LU when a pivot is zero (an indefinite or singular matrix).
 #[derive(Default)]

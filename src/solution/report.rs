@@ -164,7 +164,7 @@ pub struct PfcResult {
 pub struct PowerFlow {
     /// Case name.
     pub case: String,
-    /// Always true for a `PowerFlow` (failed solves are [`SolveError`]s); kept for the JSON contract.
+    /// Always true for a `PowerFlow` (failed solves are [`crate::SolveError`]s); kept for the JSON contract.
     pub converged: bool,
     /// Newton iterations.
     pub iterations: usize,

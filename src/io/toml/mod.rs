@@ -1,5 +1,5 @@
 //! TOML case files: the records that mirror the file ([`records`]), reading with located syntax
-//! errors ([`read`]), and writing a grid back ([`write`]) so that it reads back equal.
+//! errors ([`read`]), and writing a grid back ([`mod@write`]) so that it reads back equal.
 
 pub mod read;
 pub mod records;
