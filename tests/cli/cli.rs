@@ -882,6 +882,98 @@ fn help_examples_work() {
     }
 }
 
+/// The long option names of a `--help`'s options section, in the order listed.
+fn listed_options(help: &str) -> Vec<String> {
+    let options = help.split("Options:\n").nth(1).unwrap_or("");
+    let options = options.split("\n\n").next().unwrap_or("");
+    options
+        .lines()
+        .filter_map(|l| l.split_whitespace().find(|w| w.starts_with("--")))
+        .map(|w| w.trim_end_matches(',').to_string())
+        .collect()
+}
+
+#[test]
+fn solve_group_keeps_each_subcommands_order_and_wording() {
+    // One declaration, flattened into both: solve lists --solver last, timeseries before
+    // --strict-limits, each with its own wording.
+    let order = |sub: &str| {
+        let flags = [
+            "--tolerance",
+            "--max-iterations",
+            "--solver",
+            "--strict-limits",
+            "--fail-on-violation",
+        ];
+        let listed = listed_options(&assert_success(&run(&[sub, "--help"])));
+        listed
+            .into_iter()
+            .filter(|f| flags.contains(&f.as_str()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        order("solve"),
+        [
+            "--tolerance",
+            "--max-iterations",
+            "--strict-limits",
+            "--fail-on-violation",
+            "--solver"
+        ]
+    );
+    assert_eq!(
+        order("timeseries"),
+        [
+            "--tolerance",
+            "--max-iterations",
+            "--solver",
+            "--strict-limits",
+            "--fail-on-violation"
+        ]
+    );
+    let help = assert_success(&run(&["timeseries", "--help"]));
+    assert!(
+        help.contains("Newton iteration limit per step (1 to 1000)"),
+        "{help}"
+    );
+    assert!(
+        help.contains("Exit with status 4 when every step converged"),
+        "{help}"
+    );
+    let listed = listed_options(&help);
+    assert_eq!(listed.last().map(String::as_str), Some("--help"), "{help}");
+}
+
+#[test]
+fn sweep_quantity_is_checked_by_the_parser() {
+    let sweep = |quantity: &str| {
+        run(&[
+            "sweep",
+            &data("cigre_dcs3.toml"),
+            "--pfc",
+            "SPDC-1",
+            "--from",
+            "0",
+            "--to",
+            "0.5",
+            "--steps",
+            "2",
+            "--quantity",
+            quantity,
+        ])
+    };
+    assert_fails(
+        &sweep("p_kw"),
+        2,
+        &[
+            "invalid value 'p_kw' for '--quantity <QUANTITY>'",
+            "[possible values: p_pu, p_mw, i_ka, n_h]",
+        ],
+    );
+    assert_success(&sweep("p_pu"));
+    assert_success(&sweep("p_mw"));
+}
+
 // ---- messages name the field as written (p_pu, p_set_pu, p_target_mw) and the element id ----
 
 #[test]

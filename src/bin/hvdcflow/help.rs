@@ -1,9 +1,24 @@
 //! The long help texts of the command line: the case format, the sign conventions, the output
-//! conventions and the exit statuses. Kept apart from `main.rs` so that the argument parsing stays
-//! readable; `tests/cli_scripts.rs` checks that `--help` shows them.
+//! conventions and the exit statuses. Kept apart from `args.rs` so that the argument parsing stays
+//! readable; `tests/cli/cli_scripts.rs` checks that `--help` shows them.
 
-/// Examples of `solve`. Every line that starts with `hvdcflow ` is run by `tests/cli.rs`, from the
-/// crate root, so they must work there and must not write files.
+/// The long help of the top level: every example and convention.
+pub fn top() -> String {
+    format!("{SOLVE_EXAMPLES}\n{OTHER_EXAMPLES}\n\n{CASE_FORMAT}\n\n{SIGNS}\n\n{OUTPUT_AND_EXIT}")
+}
+
+/// The long help of `solve`.
+pub fn solve() -> String {
+    format!("{SOLVE_EXAMPLES}\n\n{CASE_FORMAT}\n\n{SIGNS}\n\n{OUTPUT_AND_EXIT}")
+}
+
+/// The long help of `validate`.
+pub fn validate() -> String {
+    format!("{CASE_FORMAT}\n\n{OUTPUT_AND_EXIT}")
+}
+
+/// Examples of `solve`. Every line that starts with `hvdcflow ` is run by `tests/cli/cli.rs`, from
+/// the crate root, so they must work there and must not write files.
 pub const SOLVE_EXAMPLES: &str = "\
 Examples:
   hvdcflow solve data/cigre_dcs3.toml                        # Table III: SPDC-1 holds 0.5 pu
@@ -72,3 +87,27 @@ pub const OTHER_EXAMPLES: &str = "\
   hvdcflow generate 300 --seed 1 --pfcs 3 -o big.toml          # a realistic 300-bus grid
   hvdcflow solve big.toml --solver sparse --output-dir results/
   cat data/cigre_dcs3.toml | hvdcflow solve - --format json";
+
+/// The long help of `timeseries`.
+pub const TIMESERIES: &str = "\
+Profile (CSV): the first column is `step` (a label, copied unchanged); every other column is
+`<element id>.<field>`, overriding that case-file field for the step: bus p_mw|p_pu (P buses),
+p_set_mw|p_set_pu and v_set_pu (droop buses), v_pu (slack buses); pfc p_target_mw|p_target_pu
+(power mode) and n_h (fixed mode); in_service (0|1) of any bus, line, pfc or dcdc. An empty cell
+keeps the case value.
+
+Output (CSV, one row per step): step, converged, iterations, max_mismatch_pu, losses_mw, then
+<bus>.v_pu, <bus>.p_mw; <line>.p_from_mw, <line>.p_to_mw, <line>.loading_percent;
+<pfc>.n_h, <pfc>.p_mw, <pfc>.converter_mw, <pfc>.target_met; violations. A failed step has
+converged = false and empty state cells; the run goes on.
+
+Parts: every part writes the header unless --no-header, so parts concatenate with
+  hvdcflow timeseries C P --steps 0..4380 -o a.csv; hvdcflow timeseries C P --steps 4380..8760 --no-header >> a.csv
+or with `tail -n +2` on every part but the first.
+
+Exit status: 0 every step converged; 1 the case or the profile is invalid (the message names the
+line, the column and the value; nothing is solved); 2 bad usage; 3 some step failed (standard
+error names them).
+
+Example:
+  hvdcflow timeseries data/cigre_dcs3.toml data/cigre_dcs3_year.csv --output-dir results/";

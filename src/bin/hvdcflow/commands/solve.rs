@@ -1,0 +1,89 @@
+//! `hvdcflow solve`: one power flow, printed as text tables, JSON or one CSV table, and with
+//! `--output-dir` every CSV table in a file.
+
+use hvdcflow::error::esc;
+use hvdcflow::render::csv::{csv_failure_table, csv_table, CsvTable};
+use hvdcflow::render::json::{render_failure_document, render_json_document};
+use hvdcflow::render::{render, render_table, Format};
+use hvdcflow::{load_case, solve_diagnosed};
+
+use crate::args::{OutputFormat, Solve, TableArg};
+use crate::exit::{Failure, Outcome};
+use crate::output::{case_name, report, shown, write_dir, Sink};
+
+pub fn run(a: &Solve, sink: &Sink) -> Result<Outcome, Failure> {
+    // With --output-dir alone the tables go to files and standard output stays empty.
+    let format = a.out.format(a.output_dir.is_some());
+    if a.table.is_some() && format != Some(OutputFormat::Csv) {
+        return Err(Failure::usage("--table needs --format csv"));
+    }
+    let mut grid = load_case(&a.case).map_err(Failure::invalid)?;
+    for ov in &a.pfc {
+        grid = grid
+            .with_override(ov)
+            .map_err(|e| Failure::usage(format!("--pfc {}: {e}", esc(&ov.to_string()))))?;
+    }
+    let bases = grid.bases();
+    match solve_diagnosed(&grid, &a.solve.options()) {
+        Ok(pf) => {
+            if let Some(dir) = &a.output_dir {
+                write_tables(dir, sink, |t| csv_table(&pf, &bases, t))?;
+            }
+            if let Some(format) = format {
+                sink.emit(&match format {
+                    OutputFormat::Table => render_table(&pf),
+                    OutputFormat::Json => render_json_document(&pf, &bases),
+                    OutputFormat::Csv => match a.table.unwrap_or(TableArg::Buses) {
+                        TableArg::All => render(&pf, Format::Csv),
+                        t => csv_table(&pf, &bases, csv_kind(t)),
+                    },
+                })?;
+            }
+            let violations = pf.violations.len();
+            if a.solve.fail_on_violation && violations > 0 {
+                report(&format!(
+                    "error: {}: {violations} violation(s) of limits (--fail-on-violation)",
+                    case_name(&a.case)
+                ));
+                return Ok(Outcome::Violation);
+            }
+            Ok(Outcome::Done)
+        }
+        Err(failure) => {
+            report(&format!("error: {}: {}", case_name(&a.case), failure.message));
+            if let Some(dir) = &a.output_dir {
+                write_tables(dir, sink, |t| csv_failure_table(grid.name(), &bases, &failure, t))?;
+            }
+            // Only the JSON document describes a failed solve on standard output.
+            if format == Some(OutputFormat::Json) {
+                sink.emit(&render_failure_document(grid.name(), &bases, &failure))?;
+            }
+            Ok(Outcome::SolveFailed)
+        }
+    }
+}
+
+fn csv_kind(t: TableArg) -> CsvTable {
+    match t {
+        TableArg::Buses | TableArg::All => CsvTable::Buses,
+        TableArg::Lines => CsvTable::Lines,
+        TableArg::Pfcs => CsvTable::Pfcs,
+        TableArg::Dcdcs => CsvTable::Dcdcs,
+        TableArg::Islands => CsvTable::Islands,
+        TableArg::Violations => CsvTable::Violations,
+        TableArg::Summary => CsvTable::Summary,
+    }
+}
+
+/// Writes every CSV table, rendered by `table`, to its file in `dir`.
+fn write_tables(
+    dir: &std::path::Path,
+    sink: &Sink,
+    table: impl Fn(CsvTable) -> String,
+) -> Result<(), Failure> {
+    let files: Vec<(&'static str, String)> =
+        CsvTable::ALL.iter().map(|&t| (t.file_name(), table(t))).collect();
+    write_dir(dir, &files).map_err(|e| e.failure(dir, Some(e.file.unwrap_or("the directory"))))?;
+    sink.info(&format!("wrote {} tables to {}", files.len(), shown(dir)));
+    Ok(())
+}
