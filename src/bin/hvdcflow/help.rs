@@ -93,8 +93,8 @@ pub const TIMESERIES: &str = "\
 Profile (CSV): the first column is `step` (a label, copied unchanged); every other column is
 `<element id>.<field>`, overriding that case-file field for the step: bus p_mw|p_pu (P buses),
 p_set_mw|p_set_pu and v_set_pu (droop buses), v_pu (slack buses); pfc p_target_mw|p_target_pu
-(power mode) and n_h (fixed mode); in_service (0|1) of any bus, line, pfc or dcdc. An empty cell
-keeps the case value.
+(power mode), i_target_ka (current mode) and n_h (fixed mode); dcdc p_mw|p_pu (power mode);
+in_service (0|1) of any bus, line, pfc or dcdc. An empty cell keeps the case value.
 
 Output (CSV, one row per step): step, converged, iterations, max_mismatch_pu, losses_mw, then
 <bus>.v_pu, <bus>.p_mw; <line>.p_from_mw, <line>.p_to_mw, <line>.loading_percent;
