@@ -442,8 +442,9 @@ pub enum SolveError {
         /// Largest mismatch at that iterate, per unit.
         max_mismatch_pu: f64,
     },
-    /// A PFC in power mode cannot reach its target within its ratio limit.
-    #[error("pfc \"{}\": target {} on line \"{}\" is out of reach: the iteration took n_h beyond its limits (n_h = {} after {iterations} iterations; n_h_max = {}){}", esc(pfc), target_text(*target_pu, *current), esc(line), num6(*n_h), num(*n_h_max), reachable.map_or(String::new(), |(n, p)| format!("; held at its limit n_h = {}, the line carries {}", num6(n), target_text(p, *current))))]
+    /// A PFC in power or current mode cannot reach its target within its limits (with strict
+    /// limits, or when holding it at them failed).
+    #[error("pfc \"{}\": target {} on line \"{}\" is out of reach: it needs n_h beyond its limits (n_h = {} after {iterations} iterations; the limit on the target's side is {} = {}){}", esc(pfc), target_text(*target_pu, *current), esc(line), num6(*n_h), limit, num(*bound), reachable.map_or(String::new(), |(n, p)| format!("; held at that limit n_h = {}, the line carries {}", num6(n), target_text(p, *current))))]
     TargetOutOfReach {
         /// Newton iterations performed.
         iterations: usize,
@@ -455,13 +456,24 @@ pub enum SolveError {
         target_pu: f64,
         /// The ratio at the last iterate.
         n_h: f64,
-        /// The PFC's ratio limit.
-        n_h_max: f64,
+        /// The limit on the side where the target lies: `n_h_min`, `n_h_max` or `rating_mw`.
+        limit: &'static str,
+        /// Its value (`n_H`, or MW for the rating).
+        bound: f64,
         /// A current target (pu of the line's current base) rather than a power target.
         current: bool,
-        /// What is reachable: the binding limit of `n_h` and what the line carries there, pu
+        /// What is reachable: the ratio at that limit and what the line carries there, pu
         /// (`None` when the solve at the limit failed too).
         reachable: Option<(f64, f64)>,
+    },
+    /// No state meets a converter's limits: neither end of its allowed range (its ratio limits,
+    /// or its rating where that binds first) solves.
+    #[error("{element}: no state meets its limits ({limits}): the case does not solve with it held at either end of its range")]
+    CannotHold {
+        /// The converter, as `pfc "ID"` or `dcdc "ID"`.
+        element: String,
+        /// Its limits, as written in the case.
+        limits: String,
     },
     /// The iteration cannot certify an equation because a line's resistance is too small for
     /// double precision next to the grid's other lines.

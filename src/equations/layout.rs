@@ -54,6 +54,10 @@ pub enum Equation {
     /// is the power the buses beyond it (away from the group root) draw from it,
     /// `±Σ_{c ∈ beyond} (V_c·I_c − P_c^sched(V_c))`.
     Throughput(DcdcIx),
+    /// A PFC held at its converter rating by the limit driver: `side · n/(1+n) · P_through −
+    /// rating = 0`, with `P_through` the power the buses beyond it draw, as for
+    /// [`Equation::Throughput`] (eq. 3: `|ΔV·I| = rating`).
+    Rating(PfcIx),
 }
 
 /// A set of buses tied together by PFCs (a single bus when no PFC touches it).
@@ -122,6 +126,11 @@ pub struct Layout {
     /// For a DC/DC converter in power mode (by [`DcdcIx`]): +1 when the buses beyond it are on its
     /// output side.
     pub throughput_sign: Vec<f64>,
+    /// For a PFC held at its rating (by [`PfcIx`]): the buses beyond it.
+    pub pfc_beyond: Vec<Vec<BusIx>>,
+    /// For a PFC held at its rating (by [`PfcIx`]): +1 when the buses beyond it are on its output
+    /// side.
+    pub pfc_beyond_sign: Vec<f64>,
 }
 
 impl Layout {
@@ -218,11 +227,13 @@ impl Layout {
                 voltage_unknown,
             });
         }
+        let rated = |p: PfcIx| matches!(net.pfcs[p.0].held, Some(crate::network::Hold::Rating { .. }));
         for (e, &(c, _, _, t)) in ports.iter().enumerate() {
             if !matches!(t, Tying::Unknown { .. }) {
                 continue;
             }
             let equation = match c {
+                Converter::Pfc(p) if rated(p) => Equation::Rating(p),
                 Converter::Pfc(p) => Equation::Control(p),
                 Converter::Dcdc(d) => Equation::Throughput(d),
             };
@@ -230,19 +241,26 @@ impl Layout {
             unknowns.push(Unknown::Ratio(c));
             equations.push(equation);
         }
-        // The buses beyond each DC/DC converter in power mode, and the sign of its throughput.
+        // The buses beyond each DC/DC converter in power mode and each PFC held at its rating, and
+        // the sign of the power through it.
         let mut beyond = vec![Vec::new(); net.dcdcs.len()];
         let mut throughput_sign = vec![0.0; net.dcdcs.len()];
+        let mut pfc_beyond = vec![Vec::new(); net.pfcs.len()];
+        let mut pfc_beyond_sign = vec![0.0; net.pfcs.len()];
         let mut mark = vec![false; n];
         for (e, &(c, input, output, t)) in ports.iter().enumerate() {
-            let (Converter::Dcdc(d), Tying::Unknown { .. }) = (c, t) else {
-                continue;
+            let needed = match c {
+                Converter::Dcdc(_) => matches!(t, Tying::Unknown { .. }),
+                Converter::Pfc(p) => rated(p) && matches!(t, Tying::Unknown { .. }),
             };
+            if !needed {
+                continue;
+            }
             let far = match parent[output.0] {
                 Some(t) if t.slot == e => output,
                 _ => input,
             };
-            throughput_sign[d.0] = if far == output { 1.0 } else { -1.0 };
+            let sign = if far == output { 1.0 } else { -1.0 };
             let g = &groups[group_of[far.0]];
             let mut sub = Vec::new();
             for &b in &order[g.start..g.end] {
@@ -255,7 +273,16 @@ impl Layout {
             for b in &sub {
                 mark[b.0] = false;
             }
-            beyond[d.0] = sub;
+            match c {
+                Converter::Dcdc(d) => {
+                    throughput_sign[d.0] = sign;
+                    beyond[d.0] = sub;
+                }
+                Converter::Pfc(p) => {
+                    pfc_beyond_sign[p.0] = sign;
+                    pfc_beyond[p.0] = sub;
+                }
+            }
         }
         // Ratio unknowns on each bus's path: its parent's, plus its own tie if that is one. Buses
         // are visited parents first, and the lists are stored in that order.
@@ -299,6 +326,8 @@ impl Layout {
             ratios: by_bus,
             beyond,
             throughput_sign,
+            pfc_beyond,
+            pfc_beyond_sign,
         }
     }
 

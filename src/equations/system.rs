@@ -43,7 +43,7 @@
 use crate::equations::layout::{Equation, Layout, Unknown};
 use crate::linalg::CscPattern;
 use crate::model::ids::{BusIx, DcdcIx, LineIx, PfcIx};
-use crate::network::{Network, PuDcdcControl, PuPfcControl, Tying};
+use crate::network::{Hold, Network, PuDcdcControl, PuPfcControl, Tying};
 
 /// Largest round-off floor (pu) below which a mismatch counts as converged although above the
 /// tolerance: a floor above this means the equation cannot be checked to engineering precision.
@@ -264,6 +264,15 @@ impl System {
         (line, at, net.other_end(line, at), target_pu, current)
     }
 
+    /// The side and the rating (pu) of a PFC held at its rating.
+    fn rating(net: &Network, p: PfcIx) -> (f64, f64) {
+        let side = match net.pfcs[p.0].held {
+            Some(Hold::Rating { side, .. }) => side,
+            _ => 1.0,
+        };
+        (side, net.pfcs[p.0].rating_pu.unwrap_or(0.0))
+    }
+
     /// Residual and round-off floor of every row into `st.f`, `st.floor`. Requires `state`.
     ///
     /// Row `r` is converged when `|F_r| ≤ tol`, or when `|F_r| ≤ floor_r ≤ 1e-8` pu, with
@@ -301,6 +310,15 @@ impl System {
                         self.layout.throughput_sign[d.0] * f - target,
                         scale + target.abs(),
                     )
+                }
+                Equation::Rating(p) => {
+                    // side · n/(1+n) · P_through − rating (eq. 3 at the rating).
+                    let (f, scale) = sum_over(&self.layout.pfc_beyond[p.0]);
+                    let (side, rating) = Self::rating(net, p);
+                    let n = st.n[p.0];
+                    let q = n / (1.0 + n);
+                    let p_io = self.layout.pfc_beyond_sign[p.0] * f;
+                    (side * q * p_io - rating, q.abs() * scale + rating)
                 }
                 Equation::Control(p) => {
                     let (line, a, o, target, current) = Self::control(net, p);
@@ -358,13 +376,20 @@ impl System {
         };
         for (r, eq) in self.layout.equations.iter().enumerate() {
             match *eq {
-                Equation::Balance(_) | Equation::Throughput(_) => {
+                Equation::Balance(_) | Equation::Throughput(_) | Equation::Rating(_) => {
                     let (members, sign) = match *eq {
                         Equation::Balance(gi) => (self.layout.members(gi), 1.0),
                         Equation::Throughput(d) => (
                             self.layout.beyond[d.0].as_slice(),
                             self.layout.throughput_sign[d.0],
                         ),
+                        Equation::Rating(p) => {
+                            let n = st.n[p.0];
+                            (
+                                self.layout.pfc_beyond[p.0].as_slice(),
+                                Self::rating(net, p).0 * n / (1.0 + n) * self.layout.pfc_beyond_sign[p.0],
+                            )
+                        }
                         Equation::Control(_) => (&[][..], 0.0),
                     };
                     let alone = predict && members.len() == 1 && matches!(eq, Equation::Balance(_));
@@ -380,6 +405,19 @@ impl System {
                                 a += cur - dsched;
                             }
                             voltage(sink, r, c, sign * a);
+                        }
+                    }
+                    if let Equation::Rating(p) = *eq {
+                        // ∂/∂n of n/(1+n) is 1/(1+n)²: side · P_through / (1+n)² at the ratio's column.
+                        let mut f = 0.0;
+                        for &b in members {
+                            let v = st.v[b.0];
+                            f += v * st.cur[b.0] - net.buses[b.0].scheduled(v).0;
+                        }
+                        let n = st.n[p.0];
+                        let p_io = self.layout.pfc_beyond_sign[p.0] * f;
+                        if let Some(col) = self.layout.ratio_unknown[p.0] {
+                            sink(r, col, Self::rating(net, p).0 * p_io / ((1.0 + n) * (1.0 + n)));
                         }
                     }
                 }

@@ -272,6 +272,17 @@ impl Limit {
     }
 }
 
+impl Limit {
+    /// The case-file field of the limit: `n_h_min`, `n_h_max`, `rating_mw`, `ratio_min`,
+    /// `ratio_max`.
+    pub fn keyword_field(self) -> &'static str {
+        match self {
+            Limit::Rating => "rating_mw",
+            other => other.keyword(),
+        }
+    }
+}
+
 impl std::fmt::Display for Limit {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.keyword())

@@ -153,10 +153,9 @@ pub struct PuPfc {
     pub n_h_min: f64,
     /// The converter's rating `|ΔV·I|`, pu (`None`: unrated).
     pub rating_pu: Option<f64>,
-    /// Held at a limit by the limit driver ([`crate::solve::limits`]): the limit and the ratio it
-    /// is held at. A held PFC ties its buses by that known ratio; its control stays as given, for
-    /// the report.
-    pub held: Option<(Limit, f64)>,
+    /// Held at a limit by the limit driver ([`crate::solve::limits`]). Its control stays as
+    /// given, for the report.
+    pub held: Option<Hold>,
 }
 
 /// What a DC/DC converter does, in per unit.
@@ -194,8 +193,41 @@ pub struct PuDcdc {
     pub n_max: f64,
     /// Smallest `n` reachable (from `ratio_min`; −1 without one).
     pub n_min: f64,
-    /// Held at a limit by the limit driver: the limit and the `n` it is held at.
-    pub held: Option<(Limit, f64)>,
+    /// Held at a ratio limit by the limit driver (a DC/DC converter has no rating hold).
+    pub held: Option<Hold>,
+}
+
+/// How the limit driver holds a converter whose target is out of reach: the limit's own equation
+/// replaces the target's, like a PV bus switched to PQ at its reactive limit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Hold {
+    /// At a ratio limit (`n_h_min`/`n_h_max`, `ratio_min`/`ratio_max`): `n = bound`, a known
+    /// ratio.
+    Ratio {
+        /// Which limit.
+        limit: Limit,
+        /// The bound, per-unit `n`.
+        n: f64,
+    },
+    /// A PFC at its converter rating: the ratio stays an unknown, and its row is
+    /// `side · n/(1+n) · P_through − rating = 0` (`|ΔV·I| = rating`, eq. 3, on the branch of sign
+    /// `side`).
+    Rating {
+        /// +1 or −1: the sign of `n/(1+n)·P_through` at the held state.
+        side: f64,
+        /// The ratio the iteration starts from.
+        initial: f64,
+    },
+}
+
+impl Hold {
+    /// The limit that holds the converter.
+    pub fn limit(&self) -> Limit {
+        match *self {
+            Hold::Ratio { limit, .. } => limit,
+            Hold::Rating { .. } => Limit::Rating,
+        }
+    }
 }
 
 impl PuPfc {
@@ -203,7 +235,8 @@ impl PuPfc {
     pub fn tying(&self) -> Tying {
         match (self.control, self.held) {
             (PuPfcControl::Out, _) => Tying::Out,
-            (_, Some((_, n))) => Tying::Known(n),
+            (_, Some(Hold::Ratio { n, .. })) => Tying::Known(n),
+            (_, Some(Hold::Rating { initial, .. })) => Tying::Unknown { initial },
             (control, None) => match control {
                 PuPfcControl::Out => Tying::Out,
                 PuPfcControl::Blocked => Tying::Known(0.0),
@@ -221,7 +254,11 @@ impl PuDcdc {
     pub fn tying(&self) -> Tying {
         match (self.control, self.held) {
             (PuDcdcControl::Out, _) => Tying::Out,
-            (_, Some((_, n))) => Tying::Known(n),
+            (_, Some(Hold::Ratio { n, .. })) => Tying::Known(n),
+            (PuDcdcControl::Fixed { n }, Some(Hold::Rating { .. })) => Tying::Known(n),
+            (PuDcdcControl::Power { n_initial, .. }, Some(Hold::Rating { .. })) => {
+                Tying::Unknown { initial: n_initial }
+            }
             (PuDcdcControl::Fixed { n }, None) => Tying::Known(n),
             (PuDcdcControl::Power { n_initial, .. }, None) => Tying::Unknown { initial: n_initial },
         }

@@ -46,7 +46,11 @@ pub fn render_failure_json(case: &str, err: &SolveError) -> String {
             max_mismatch_pu,
             ..
         } => (Some(*iterations), Some(*max_mismatch_pu)),
-        SolveError::NonFiniteResult { .. } | SolveError::RatingExceeded { .. } => (None, None),
+        SolveError::NonFiniteResult { .. }
+        | SolveError::RatingExceeded { .. }
+        | SolveError::CannotHold { .. } => (None, None),
+        #[allow(unreachable_patterns)]
+        _ => (None, None),
     };
     let doc = Failure {
         case,

@@ -6,7 +6,7 @@ use serde::Serialize;
 use crate::equations::{Equation, Unknown};
 use crate::error::SolveError;
 use crate::model::ids::Converter;
-use crate::model::{DcdcMode, Grid, PfcMode};
+use crate::model::{DcdcMode, Grid, Limit, PfcMode};
 use crate::network::PuPfcControl;
 use crate::solve::{Divergence, Outcome, Problem, StopReason, Stopped, Termination};
 
@@ -103,6 +103,7 @@ pub fn describe_equation(grid: &Grid, problem: &Problem, row: usize) -> Option<S
         }
         Equation::Control(p) => format!("power target of pfc \"{}\"", grid.pfc(*p).id),
         Equation::Throughput(d) => format!("power set-point of dcdc \"{}\"", grid.dcdc(*d).id),
+        Equation::Rating(p) => format!("converter rating of pfc \"{}\"", grid.pfc(*p).id),
     })
 }
 
@@ -125,15 +126,70 @@ pub fn stop_error(grid: &Grid, problem: &Problem, stopped: &Stopped) -> SolveErr
             converter_mw: problem.network().bases.p_to_mw(*converter_pu),
             rating_mw: grid.pfc(*pfc).rating_mw.unwrap_or(f64::NAN),
         },
-        StopReason::OutOfReach { reachable, .. } => {
-            let mut error = solve_error(grid, problem, out).unwrap_or(SolveError::NotConverged {
+        StopReason::OutOfReach {
+            converter,
+            limit,
+            reachable,
+        } => {
+            let mut error = match out.termination {
+                // A converged state whose converter breaks a limit: reported at that converter.
+                Termination::Converged => out_of_reach(grid, problem, out, *converter),
+                _ => solve_error(grid, problem, out),
+            }
+            .unwrap_or(SolveError::NotConverged {
                 iterations: out.iterations,
                 max_mismatch_pu: out.max_mismatch_pu(),
             });
-            if let SolveError::TargetOutOfReach { reachable: r, .. } = &mut error {
+            if let (
+                SolveError::TargetOutOfReach {
+                    reachable: r,
+                    limit: l,
+                    bound,
+                    ..
+                },
+                Converter::Pfc(p),
+            ) = (&mut error, converter)
+            {
                 *r = *reachable;
+                *l = limit.keyword_field();
+                let pfc = grid.pfc(*p);
+                *bound = match limit {
+                    Limit::NhMin => pfc.n_h_lower(),
+                    Limit::Rating => pfc.rating_mw.unwrap_or(f64::NAN),
+                    _ => pfc.n_h_max,
+                };
             }
             error
+        }
+        StopReason::CannotHold { converter } => {
+            let num = crate::error::num;
+            let (element, limits) = match *converter {
+                Converter::Pfc(p) => {
+                    let pfc = grid.pfc(p);
+                    let mut l = format!(
+                        "n_h_min = {}, n_h_max = {}",
+                        num(pfc.n_h_lower()),
+                        num(pfc.n_h_max)
+                    );
+                    if let Some(r) = pfc.rating_mw {
+                        l.push_str(&format!(", rating_mw = {}", num(r)));
+                    }
+                    (format!("pfc \"{}\"", crate::error::esc(&pfc.id)), l)
+                }
+                Converter::Dcdc(d) => {
+                    let dc = grid.dcdc(d);
+                    let opt = |x: Option<f64>| x.map_or("none".to_string(), num);
+                    (
+                        format!("dcdc \"{}\"", crate::error::esc(&dc.id)),
+                        format!(
+                            "ratio_min = {}, ratio_max = {}",
+                            opt(dc.ratio_min),
+                            opt(dc.ratio_max)
+                        ),
+                    )
+                }
+            };
+            SolveError::CannotHold { element, limits }
         }
         _ => solve_error(grid, problem, out).unwrap_or(SolveError::NotConverged {
             iterations: out.iterations,
@@ -215,9 +271,21 @@ pub fn solve_error(grid: &Grid, problem: &Problem, out: &Outcome) -> Option<Solv
                 max_mismatch_pu,
             }
         }
-        Termination::TargetOutOfReach {
-            converter: Converter::Dcdc(d),
-        } => {
+        Termination::TargetOutOfReach { converter } => return out_of_reach(grid, problem, out, *converter),
+        // Terminations added later name no element yet.
+        #[allow(unreachable_patterns)]
+        _ => SolveError::NotConverged {
+            iterations: out.iterations,
+            max_mismatch_pu,
+        },
+    })
+}
+
+/// The out-of-reach error of converter `c` at `out`, naming it by id.
+fn out_of_reach(grid: &Grid, problem: &Problem, out: &Outcome, c: Converter) -> Option<SolveError> {
+    let net = problem.network();
+    Some(match &c {
+        Converter::Dcdc(d) => {
             let dc = grid.dcdc(*d);
             let pd = &net.dcdcs[d.0];
             let k = net.v_base_kv[pd.output.0] / net.v_base_kv[pd.input.0];
@@ -234,10 +302,9 @@ pub fn solve_error(grid: &Grid, problem: &Problem, out: &Outcome) -> Option<Solv
                 ratio_max: dc.ratio_max,
             }
         }
-        Termination::TargetOutOfReach {
-            converter: Converter::Pfc(pk),
-        } => {
+        Converter::Pfc(pk) => {
             let p = grid.pfc(*pk);
+            let n = out.n_h[pk.0];
             SolveError::TargetOutOfReach {
                 iterations: out.iterations,
                 pfc: p.id.clone(),
@@ -248,17 +315,16 @@ pub fn solve_error(grid: &Grid, problem: &Problem, out: &Outcome) -> Option<Solv
                     (_, PuPfcControl::Current { target_pu, .. }) => *target_pu,
                     _ => f64::NAN,
                 },
-                n_h: out.n_h[pk.0],
-                n_h_max: p.n_h_max,
+                n_h: n,
+                limit: if n < p.n_h_lower() { "n_h_min" } else { "n_h_max" },
+                bound: if n < p.n_h_lower() {
+                    p.n_h_lower()
+                } else {
+                    p.n_h_max
+                },
                 current: matches!(p.mode, PfcMode::Current { .. }),
                 reachable: None,
             }
         }
-        // Terminations added later name no element yet.
-        #[allow(unreachable_patterns)]
-        _ => SolveError::NotConverged {
-            iterations: out.iterations,
-            max_mismatch_pu,
-        },
     })
 }

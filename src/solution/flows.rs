@@ -155,7 +155,7 @@ impl Flows {
             };
             self.pfc_line_p_pu.push(line_p);
             self.pfc_line_i_pu.push(line_i);
-            self.pfc_limit.push(p.held.map(|(l, _)| l));
+            self.pfc_limit.push(p.held.map(|h| h.limit()));
         }
         self.dcdc_n.clear();
         self.dcdc_p_pu.clear();
@@ -166,7 +166,7 @@ impl Flows {
                 self.injections
                     .converter_in_to_out(net, layout, Converter::Dcdc(DcdcIx(k))),
             );
-            self.dcdc_limit.push(d.held.map(|(l, _)| l));
+            self.dcdc_limit.push(d.held.map(|h| h.limit()));
         }
         self.islands_of(grid, net);
         self.violations = violations(grid, net, self);

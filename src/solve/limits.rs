@@ -2,22 +2,40 @@
 //! their binding limits, as MATPOWER's `runpf` holds generator limits around `newtonpf`. Every
 //! command solves through [`solve_limited`]: `solve`, the studies and the time series alike.
 //!
-//! - A converter whose ratio must leave its range (PFC `n_h_min`/`n_h_max`, DC/DC
-//!   `ratio_min`/`ratio_max`) ends the Newton run with [`Termination::TargetOutOfReach`]; the
-//!   driver holds it at the limit it left by (a known ratio, [`crate::network::PuPfc::held`]) and
-//!   solves again from the flat start.
-//! - A PFC whose converter handles more than its rating (`|ΔV·I|`, eq. 3) is held at the ratio
-//!   that gives its rating (converter power is about proportional to `n_H`), refined over a few
-//!   solves.
-//! - With [`SolveOptions::strict_limits`] either is a failure instead, that says what is reachable.
+//! # What a held converter is
 //!
-//! The held state is reported with `target_met = false` and the limit (`at_limit`).
+//! A converter whose target its limits do not allow is held at a limit by the limit's own
+//! equation in place of the target's, like a PV bus switched to PQ at its reactive limit
+//! ([`Hold`]):
+//!
+//! ```text
+//! ratio limit (PFC n_h_min/n_h_max, DC/DC ratio_min/ratio_max)   n − bound = 0        (a known ratio)
+//! PFC converter rating                                           side · n/(1+n) · P_through − rating = 0
+//! ```
+//!
+//! The second row is eq. 3 (`|ΔV·I| = rating`) on one branch; its derivative is assembled with the
+//! Jacobian ([`crate::equations::System`]), so a held rating is exact to the tolerance.
+//!
+//! # Which limit
+//!
+//! Of the states that meet every limit of the converter, the driver takes the one whose
+//! controlled quantity (a PFC's line power or current, a DC/DC converter's throughput) is nearest
+//! its target. With the controlled quantity monotonic in the ratio, those states are the two ends
+//! of the allowed range: on each side of `n = 0`, the ratio limit, or the rating where it binds
+//! first. The driver solves both ends from the flat start and keeps the nearer one — a choice that
+//! depends on where the target lies, not on where a Newton iterate happened to leave the range, so
+//! it is the same with every solver and every element order. An end that does not solve, or a
+//! rating hold whose ratio leaves the ratio limits, is not a candidate; when neither end is, the
+//! converter cannot be held ([`StopReason::CannotHold`]).
+//!
+//! With [`SolveOptions::strict_limits`] a binding limit is a failure instead, that names the limit
+//! on the target's side and what the controlled quantity is there.
 
 use crate::equations::laws::converter_power;
 use crate::equations::Injections;
 use crate::model::ids::{Converter, PfcIx};
 use crate::model::Limit;
-use crate::network::{Network, Tying};
+use crate::network::{Hold, Network, PuDcdcControl, PuPfcControl, Tying};
 use crate::solve::newton::Workspace;
 use crate::solve::options::SolveOptions;
 use crate::solve::outcome::{Outcome, Termination};
@@ -56,23 +74,27 @@ impl Limited {
 pub enum StopReason {
     /// The Newton run stopped: [`Outcome::termination`] says why.
     Newton,
-    /// A converter's target is beyond its ratio limits and the limits are strict (or holding it
-    /// did not settle): what the controlled line carries with the PFC held at the limit, when
-    /// that solves (`(n, pu)`).
+    /// With strict limits, a converter's target is beyond a limit: the limit on the target's side
+    /// and, when it solves, the ratio there and what the controlled quantity is there (pu).
     OutOfReach {
         /// The converter.
         converter: Converter,
-        /// The limit it leaves its range by.
+        /// The limit on the target's side.
         limit: Limit,
         /// The ratio at that limit and what the controlled line carries there, pu.
         reachable: Option<(f64, f64)>,
     },
-    /// A PFC's converter would handle more than its rating and the limits are strict.
+    /// With strict limits, a PFC's converter would handle more than its rating.
     RatingExceeded {
         /// The PFC.
         pfc: PfcIx,
         /// Its converter power, pu.
         converter_pu: f64,
+    },
+    /// No state meets the converter's limits: neither end of its allowed range solves.
+    CannotHold {
+        /// The converter.
+        converter: Converter,
     },
 }
 
@@ -94,32 +116,8 @@ impl Stopped {
     }
 }
 
-/// The limit a converter leaves its range by, with ratio `n`, and the ratio at that limit.
-fn leaving(net: &Network, c: Converter, n: f64) -> (Limit, f64) {
-    let (lo, hi) = net.converter_range(c);
-    match (c, n > hi) {
-        (Converter::Pfc(_), true) => (Limit::NhMax, hi),
-        (Converter::Pfc(_), false) => (Limit::NhMin, lo),
-        (Converter::Dcdc(_), true) => (Limit::RatioMax, hi),
-        (Converter::Dcdc(_), false) => (Limit::RatioMin, lo),
-    }
-}
-
-/// `base` with converter `c` held at `limit`, ratio `n`.
-fn hold(net: &mut Network, c: Converter, limit: Limit, n: f64) {
-    match c {
-        Converter::Pfc(p) => net.pfcs[p.0].held = Some((limit, n)),
-        Converter::Dcdc(d) => net.dcdcs[d.0].held = Some((limit, n)),
-    }
-}
-
-/// Whether converter `c` is held in `net`.
-fn is_held(net: &Network, c: Converter) -> bool {
-    match c {
-        Converter::Pfc(p) => net.pfcs[p.0].held.is_some(),
-        Converter::Dcdc(d) => net.dcdcs[d.0].held.is_some(),
-    }
-}
+/// Relative tolerance on a rating: a converter power above `rating · (1 + RATING_TOL)` exceeds it.
+const RATING_TOL: f64 = 1e-9;
 
 /// Solves `base` from `start` in `ws`, holding converters at binding limits (see the module
 /// documentation). `ws` is used for `base` only; the held problems, whose structure differs, get
@@ -138,14 +136,17 @@ pub fn solve_limited(
         base.solve_in(ws, options);
     }
     let first = ws.outcome();
-    match first.termination {
-        Termination::Converged if rating_exceeded(base, first).is_empty() => {
-            return Ok(Limited {
-                held: None,
-                outcome: first.clone(),
-            })
-        }
-        Termination::Converged | Termination::TargetOutOfReach { .. } => {}
+    let offender = match first.termination {
+        Termination::Converged => match over_rating(base, first) {
+            None => {
+                return Ok(Limited {
+                    held: None,
+                    outcome: first.clone(),
+                })
+            }
+            Some(pfc) => Converter::Pfc(pfc),
+        },
+        Termination::TargetOutOfReach { converter } => converter,
         _ => {
             return Err(Box::new(Stopped {
                 held: None,
@@ -153,132 +154,373 @@ pub fn solve_limited(
                 reason: StopReason::Newton,
             }))
         }
-    }
-    hold_limits(base, first.clone(), options)
+    };
+    hold_limits(base, first.clone(), offender, options)
 }
 
-/// The rated PFCs in power or current mode whose converter handles more than their rating at
-/// the converged state `out` of `problem`, or that are held at their rating but off it: `(pfc,
-/// its converter power in pu, its ratio)` each.
-fn rating_exceeded(problem: &Problem, out: &Outcome) -> Vec<(PfcIx, f64, f64)> {
+/// The first rated PFC, not held at its rating, whose converter handles more than its rating at
+/// the converged state `out` of `problem`.
+fn over_rating(problem: &Problem, out: &Outcome) -> Option<PfcIx> {
     let net = problem.network();
     if net.pfcs.iter().all(|p| p.rating_pu.is_none()) {
-        return Vec::new();
+        return None;
     }
-    let layout = problem.layout();
-    let inj = Injections::new(net, layout, &out.v_pu);
-    let mut over = Vec::new();
-    for (k, p) in net.pfcs.iter().enumerate() {
-        let (Some(rating), true, true) = (
-            p.rating_pu,
-            p.control.controlled_line().is_some(),
-            p.tying() != Tying::Out,
-        ) else {
-            continue;
-        };
-        let c = Converter::Pfc(PfcIx(k));
-        let n = out.n_h[k];
-        let conv = converter_power(n, inj.converter_in_to_out(net, layout, c));
-        let held_at_rating = matches!(p.held, Some((Limit::Rating, _)));
-        let off = (conv - rating).abs() > 1e-9 * rating;
-        if (conv > rating && p.held.is_none()) || (held_at_rating && off) {
-            over.push((PfcIx(k), conv, n));
-        }
-    }
-    over
+    let inj = Injections::new(net, problem.layout(), &out.v_pu);
+    net.pfcs.iter().enumerate().find_map(|(k, p)| {
+        let rating = p.rating_pu?;
+        let controlling = p.control.controlled_line().is_some() && p.tying() != Tying::Out;
+        let at_rating = matches!(p.held, Some(Hold::Rating { .. }));
+        let c = converter_pu(problem, &inj, out, PfcIx(k));
+        (controlling && !at_rating && c > rating * (1.0 + RATING_TOL)).then_some(PfcIx(k))
+    })
 }
 
-/// The hold loop, from the first outcome of `base` (converged above a rating, or out of reach).
-fn hold_limits(base: &Problem, first: Outcome, options: &SolveOptions) -> Result<Limited, Box<Stopped>> {
-    let base_net = base.network();
-    let max_rounds = 3 * base_net.n_converters() + 8;
-    let mut net = base_net.clone();
+/// `|ΔV·I|` of PFC `p` at `out`, pu.
+fn converter_pu(problem: &Problem, inj: &Injections, out: &Outcome, p: PfcIx) -> f64 {
+    let p_io = inj.converter_in_to_out(problem.network(), problem.layout(), Converter::Pfc(p));
+    converter_power(out.n_h[p.0], p_io)
+}
+
+/// A candidate held state of one converter: how, the problem and its converged outcome.
+struct End {
+    hold: Hold,
+    problem: Problem,
+    outcome: Outcome,
+    /// The controlled quantity there, pu.
+    achieved: f64,
+}
+
+/// Solves `net` from the flat start; another converter than `c` that its limits stop is held at
+/// the limit its iterate left by, and the solve repeated (at most once per converter), so that
+/// the ends of `c`'s range can be told while others bind too. The main loop re-decides those.
+fn solve_with(net: Network, c: Converter, options: &SolveOptions) -> (Problem, Outcome) {
+    let mut problem = Problem::from_network(net);
+    let mut outcome = problem.solve(options);
+    for _ in 0..problem.network().n_converters() {
+        let Termination::TargetOutOfReach { converter } = outcome.termination else {
+            break;
+        };
+        if converter == c {
+            break;
+        }
+        let n = outcome.ratio(converter);
+        let (lo, hi) = problem.network().converter_range(converter);
+        let (limit, bound) = match (converter, n > hi) {
+            (Converter::Pfc(_), true) => (Limit::NhMax, hi),
+            (Converter::Pfc(_), false) => (Limit::NhMin, lo),
+            (Converter::Dcdc(_), true) => (Limit::RatioMax, hi),
+            (Converter::Dcdc(_), false) => (Limit::RatioMin, lo),
+        };
+        let net = with_hold(problem.network(), converter, Hold::Ratio { limit, n: bound });
+        problem = Problem::from_network(net);
+        outcome = problem.solve(options);
+    }
+    (problem, outcome)
+}
+
+/// The target of a controlling converter (pu) and the quantity it controls at a state.
+fn target(net: &Network, c: Converter) -> Option<f64> {
+    match c {
+        Converter::Pfc(p) => match net.pfcs[p.0].control {
+            PuPfcControl::Power { target_pu, .. } | PuPfcControl::Current { target_pu, .. } => {
+                Some(target_pu)
+            }
+            _ => None,
+        },
+        Converter::Dcdc(d) => match net.dcdcs[d.0].control {
+            PuDcdcControl::Power { target_pu, .. } => Some(target_pu),
+            _ => None,
+        },
+    }
+}
+
+/// What converter `c` controls at the converged state `out` of `problem`, pu: a PFC's line power
+/// (or current) into its measuring end, a DC/DC converter's power input → output.
+fn achieved(problem: &Problem, out: &Outcome, c: Converter) -> f64 {
+    let net = problem.network();
+    match c {
+        Converter::Pfc(p) => {
+            let control = net.pfcs[p.0].control;
+            let Some((line, at)) = control.controlled_line() else {
+                return f64::NAN;
+            };
+            let current = matches!(control, PuPfcControl::Current { .. });
+            let o = net.other_end(line, at);
+            net.lines[line.0].controlled(out.v_pu[at.0], out.v_pu[o.0], current)
+        }
+        Converter::Dcdc(_) => {
+            Injections::new(net, problem.layout(), &out.v_pu).converter_in_to_out(net, problem.layout(), c)
+        }
+    }
+}
+
+/// `net` with converter `c` held by `hold`.
+fn with_hold(net: &Network, c: Converter, hold: Hold) -> Network {
+    let mut held = net.clone();
+    match c {
+        Converter::Pfc(p) => held.pfcs[p.0].held = Some(hold),
+        Converter::Dcdc(d) => held.dcdcs[d.0].held = Some(hold),
+    }
+    held
+}
+
+/// The power through converter `c` at a state (pu), and the state's ratio of `c`.
+fn through(problem: &Problem, out: &Outcome, c: Converter) -> f64 {
+    Injections::new(problem.network(), problem.layout(), &out.v_pu).converter_in_to_out(
+        problem.network(),
+        problem.layout(),
+        c,
+    )
+}
+
+/// The candidate held states of converter `c`, with the other converters as `net` holds them: the
+/// boundary points of the set of ratios that meet every limit of `c` — its ratio limits where its
+/// rating allows them, and the ratios where its converter power equals its rating (a PFC). Since
+/// the controlled quantity is monotonic in the ratio, the state nearest the target among those
+/// that meet the limits is one of them.
+///
+/// `|ΔV·I| = |n/(1+n)·P_through(n)|` need not be monotonic: the power through the device falls
+/// as `n` shifts flow away, and reverses. The rating's roots are located on a piecewise-linear
+/// model of `P_through(n)` through solved samples (`n = 0`, the ratio limits and, when known, the
+/// unconstrained `n*`), then each is solved exactly with the rating row, started at the predicted
+/// root. Every candidate is solved from the flat start; one that does not solve is left out.
+fn candidates(net: &Network, c: Converter, n_star: Option<(f64, f64)>, options: &SolveOptions) -> Vec<End> {
+    let (lo, hi) = net.converter_range(c);
+    let limits = match c {
+        Converter::Pfc(_) => [(Limit::NhMin, lo), (Limit::NhMax, hi)],
+        Converter::Dcdc(_) => [(Limit::RatioMin, lo), (Limit::RatioMax, hi)],
+    };
+    let rating = match c {
+        Converter::Pfc(p) => net.pfcs[p.0].rating_pu,
+        Converter::Dcdc(_) => None,
+    };
+    let mut out = Vec::new();
+    // Samples of (n, P_through) for the model of the rating's roots.
+    let mut samples: Vec<(f64, f64)> = n_star.into_iter().collect();
+    for (limit, bound) in limits {
+        // No limit on this side (a DC/DC converter without ratio_min or ratio_max).
+        if !bound.is_finite() || bound <= -1.0 {
+            continue;
+        }
+        let hold = Hold::Ratio { limit, n: bound };
+        let (problem, outcome) = solve_with(with_hold(net, c, hold), c, options);
+        if !outcome.converged() {
+            continue;
+        }
+        let p_io = through(&problem, &outcome, c);
+        samples.push((bound, p_io));
+        if rating.is_some_and(|r| converter_power(bound, p_io) > r * (1.0 + RATING_TOL)) {
+            continue; // the rating does not allow this limit
+        }
+        out.push(End {
+            achieved: achieved(&problem, &outcome, c),
+            hold,
+            problem,
+            outcome,
+        });
+    }
+    let (Converter::Pfc(p), Some(r)) = (c, rating) else {
+        return out;
+    };
+    if lo < 0.0 && hi > 0.0 {
+        let hold = Hold::Ratio {
+            limit: Limit::NhMax,
+            n: 0.0,
+        };
+        let (problem, outcome) = solve_with(with_hold(net, c, hold), c, options);
+        if outcome.converged() {
+            samples.push((0.0, through(&problem, &outcome, c)));
+        }
+    }
+    samples.sort_by(|a, b| a.0.total_cmp(&b.0));
+    samples.dedup_by(|a, b| a.0 == b.0);
+    for n_p in rating_roots(&samples, r, lo, hi) {
+        let p_model = model(&samples, n_p);
+        let side = (n_p / (1.0 + n_p) * p_model).signum();
+        let hold = Hold::Rating { side, initial: n_p };
+        let (problem, outcome) = solve_with(with_hold(net, c, hold), c, options);
+        let n = outcome.n_h[p.0];
+        if outcome.converged() && (lo..=hi).contains(&n) {
+            out.push(End {
+                achieved: achieved(&problem, &outcome, c),
+                hold,
+                problem,
+                outcome,
+            });
+        }
+    }
+    out
+}
+
+/// `P_through` at `n` on the piecewise-linear model through `samples` (sorted by `n`),
+/// extrapolated linearly beyond them.
+fn model(samples: &[(f64, f64)], n: f64) -> f64 {
+    match samples {
+        [] => 0.0,
+        [(_, p)] => *p,
+        _ => {
+            let k = samples
+                .windows(2)
+                .position(|w| n <= w[1].0)
+                .unwrap_or(samples.len() - 2);
+            let ((a, pa), (b, pb)) = (samples[k], samples[k + 1]);
+            pa + (pb - pa) * (n - a) / (b - a)
+        }
+    }
+}
+
+/// The ratios in `lo..=hi` where `|n/(1+n)·P(n)| = rating` on the model through `samples`, found
+/// by a fine scan and bisection of the model (no solves).
+fn rating_roots(samples: &[(f64, f64)], rating: f64, lo: f64, hi: f64) -> Vec<f64> {
+    if samples.len() < 2 {
+        return Vec::new();
+    }
+    let g = |n: f64| (n / (1.0 + n) * model(samples, n)).abs() - rating;
+    let (a, b) = (
+        lo.max(samples[0].0).max(-0.999),
+        hi.min(samples[samples.len() - 1].0),
+    );
+    let steps = 2048;
+    let mut roots = Vec::new();
+    let mut prev = (a, g(a));
+    for k in 1..=steps {
+        let n = a + (b - a) * k as f64 / steps as f64;
+        let cur = (n, g(n));
+        if prev.1.signum() != cur.1.signum() {
+            let (mut x0, mut x1) = (prev.0, cur.0);
+            for _ in 0..60 {
+                let m = 0.5 * (x0 + x1);
+                if g(m).signum() == g(x0).signum() {
+                    x0 = m;
+                } else {
+                    x1 = m;
+                }
+            }
+            roots.push(0.5 * (x0 + x1));
+        }
+        prev = cur;
+    }
+    roots
+}
+
+/// Of the candidate held states of `c`, the one whose controlled quantity is nearest its target.
+fn nearest(net: &Network, c: Converter, n_star: Option<(f64, f64)>, options: &SolveOptions) -> Option<End> {
+    let t = target(net, c)?;
+    candidates(net, c, n_star, options)
+        .into_iter()
+        .min_by(|a, b| (a.achieved - t).abs().total_cmp(&(b.achieved - t).abs()))
+}
+
+/// The unconstrained ratio of `c` and the power through it, when `out` is a solved state (also
+/// one whose ratio lies beyond its limits: `TargetOutOfReach` at a converged iterate).
+fn unconstrained(
+    problem: &Problem,
+    out: &Outcome,
+    c: Converter,
+    options: &SolveOptions,
+) -> Option<(f64, f64)> {
+    let solved = out.max_mismatch_pu() <= options.tolerance_pu;
+    (solved && out.ratio(c).is_finite()).then(|| (out.ratio(c), through(problem, out, c)))
+}
+
+/// The next converter that breaks a limit at the converged state `out` of `problem`: one over its
+/// rating (a ratio beyond its limits ends the Newton run with `TargetOutOfReach` instead).
+fn next_offender(problem: &Problem, out: &Outcome) -> Option<Converter> {
+    match out.termination {
+        Termination::TargetOutOfReach { converter } => Some(converter),
+        _ => over_rating(problem, out).map(Converter::Pfc),
+    }
+}
+
+/// The hold loop, from the first outcome of `base` (converged above a rating, or out of reach) and
+/// the converter that breaks a limit.
+fn hold_limits(
+    base: &Problem,
+    first: Outcome,
+    offender: Converter,
+    options: &SolveOptions,
+) -> Result<Limited, Box<Stopped>> {
+    let mut net = base.network().clone();
+    let max_rounds = 3 * net.n_converters() + 8;
     let mut held: Option<Problem> = None;
     let mut out = first;
-    let mut round = 1;
-    loop {
-        let problem = held.as_ref().unwrap_or(base);
-        // A target beyond a ratio limit: hold the converter at that limit and solve again.
-        if let Termination::TargetOutOfReach { converter } = out.termination {
-            let (limit, at) = leaving(base_net, converter, out.ratio(converter));
-            if options.strict_limits || is_held(&net, converter) || round > max_rounds {
-                let reachable = reachable_at(&net, converter, limit, at, options);
-                return Err(Box::new(Stopped {
-                    held,
-                    outcome: out,
-                    reason: StopReason::OutOfReach {
-                        converter,
-                        limit,
-                        reachable,
-                    },
-                }));
-            }
-            hold(&mut net, converter, limit, at);
-        } else if !out.converged() {
+    let mut c = offender;
+    for _ in 0..max_rounds {
+        let n_star = unconstrained(held.as_ref().unwrap_or(base), &out, c, options);
+        if options.strict_limits {
+            return Err(Box::new(strict(&net, held, out, c, n_star, options)));
+        }
+        let Some(end) = nearest(&net, c, n_star, options) else {
             return Err(Box::new(Stopped {
                 held,
                 outcome: out,
-                reason: StopReason::Newton,
+                reason: StopReason::CannotHold { converter: c },
             }));
-        } else {
-            // A PFC converter above its rating: hold it at the rating (its converter power is
-            // about proportional to n), refined by a few solves.
-            let mut again = false;
-            for (pfc, converter_pu, n) in rating_exceeded(problem, &out) {
-                if options.strict_limits {
-                    return Err(Box::new(Stopped {
-                        held,
-                        outcome: out,
-                        reason: StopReason::RatingExceeded { pfc, converter_pu },
-                    }));
-                }
-                if round <= max_rounds && converter_pu > 0.0 {
-                    let rating = base_net.pfcs[pfc.0].rating_pu.unwrap_or(f64::NAN);
-                    hold(
-                        &mut net,
-                        Converter::Pfc(pfc),
-                        Limit::Rating,
-                        n * rating / converter_pu,
-                    );
-                    again = true;
-                }
-            }
-            if !again {
-                return Ok(Limited { held, outcome: out });
-            }
+        };
+        // The end's network: `c` held, and any other converter its solve had to hold.
+        net = end.problem.network().clone();
+        out = end.outcome;
+        held = Some(end.problem);
+        let problem = held.as_ref().unwrap_or(base);
+        match next_offender(problem, &out) {
+            None => return Ok(Limited { held, outcome: out }),
+            Some(next) => c = next,
         }
-        round += 1;
-        let next = Problem::from_network(net.clone());
-        out = next.solve(options);
-        held = Some(next);
     }
+    Err(Box::new(Stopped {
+        held,
+        outcome: out,
+        reason: StopReason::CannotHold { converter: c },
+    }))
 }
 
-/// What a PFC in power or current mode reaches held at a ratio limit: `(n, what the line
-/// carries)` in pu, for the message of a target out of reach; `None` for a DC/DC converter or
-/// when the solve at the limit fails too.
-fn reachable_at(
+/// The failure of a binding limit under strict limits: the limit on the target's side, with what
+/// the controlled quantity is there.
+fn strict(
     net: &Network,
+    held: Option<Problem>,
+    out: Outcome,
     c: Converter,
-    limit: Limit,
-    n: f64,
+    n_star: Option<(f64, f64)>,
     options: &SolveOptions,
-) -> Option<(f64, f64)> {
-    let Converter::Pfc(p) = c else {
-        return None;
-    };
-    let control = net.pfcs[p.0].control;
-    let (line, at) = control.controlled_line()?;
-    let current = matches!(control, crate::network::PuPfcControl::Current { .. });
-    let mut held = net.clone();
-    hold(&mut held, c, limit, n);
-    let problem = Problem::from_network(held);
-    let out = problem.solve(options);
-    if !out.converged() {
-        return None;
+) -> Stopped {
+    if let (Converter::Pfc(p), Termination::Converged) = (c, &out.termination) {
+        let problem = held
+            .as_ref()
+            .map_or_else(|| Problem::from_network(net.clone()), Clone::clone);
+        let inj = Injections::new(problem.network(), problem.layout(), &out.v_pu);
+        let converter_pu = converter_pu(&problem, &inj, &out, p);
+        return Stopped {
+            held,
+            outcome: out,
+            reason: StopReason::RatingExceeded { pfc: p, converter_pu },
+        };
     }
-    let net = problem.network();
-    let o = net.other_end(line, at);
-    let l = &net.lines[line.0];
-    Some((n, l.controlled(out.v_pu[at.0], out.v_pu[o.0], current)))
+    let end = nearest(net, c, n_star, options);
+    let limit = end.as_ref().map_or_else(
+        || {
+            let (_, hi) = net.converter_range(c);
+            let n = out.ratio(c);
+            match (c, n > hi) {
+                (Converter::Pfc(_), true) => Limit::NhMax,
+                (Converter::Pfc(_), false) => Limit::NhMin,
+                (Converter::Dcdc(_), true) => Limit::RatioMax,
+                (Converter::Dcdc(_), false) => Limit::RatioMin,
+            }
+        },
+        |e| match e.hold {
+            Hold::Ratio { limit, .. } => limit,
+            Hold::Rating { .. } => Limit::Rating,
+        },
+    );
+    let reachable = end.map(|e| (e.outcome.ratio(c), e.achieved));
+    Stopped {
+        held,
+        outcome: out,
+        reason: StopReason::OutOfReach {
+            converter: c,
+            limit,
+            reachable,
+        },
+    }
 }

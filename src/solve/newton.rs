@@ -388,18 +388,21 @@ impl Problem {
         }
         let r = row?;
         let line = match self.system.layout().equations[r] {
-            Equation::Balance(_) | Equation::Throughput(_) => match self.system.layout().equations[r] {
-                Equation::Balance(gi) => self.system.layout().members(gi),
-                Equation::Throughput(e) => self.system.layout().beyond[e.0].as_slice(),
-                Equation::Control(_) => &[],
+            Equation::Balance(_) | Equation::Throughput(_) | Equation::Rating(_) => {
+                match self.system.layout().equations[r] {
+                    Equation::Balance(gi) => self.system.layout().members(gi),
+                    Equation::Throughput(e) => self.system.layout().beyond[e.0].as_slice(),
+                    Equation::Rating(p) => self.system.layout().pfc_beyond[p.0].as_slice(),
+                    Equation::Control(_) => &[],
+                }
+                .iter()
+                .flat_map(|&b| self.lines_at(b).iter().copied())
+                .max_by(|a, b| {
+                    self.net.lines[a.0]
+                        .g_series_pu
+                        .total_cmp(&self.net.lines[b.0].g_series_pu)
+                })
             }
-            .iter()
-            .flat_map(|&b| self.lines_at(b).iter().copied())
-            .max_by(|a, b| {
-                self.net.lines[a.0]
-                    .g_series_pu
-                    .total_cmp(&self.net.lines[b.0].g_series_pu)
-            }),
             Equation::Control(p) => Some(System::control(&self.net, p).0),
         };
         Some(Termination::IllConditioned {
