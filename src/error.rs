@@ -444,7 +444,7 @@ pub enum SolveError {
     },
     /// A PFC in power or current mode cannot reach its target within its limits (with strict
     /// limits, or when holding it at them failed).
-    #[error("pfc \"{}\": target {} on line \"{}\" is out of reach: it needs n_h beyond its limits (n_h = {} after {iterations} iterations; the limit on the target's side is {} = {}){}", esc(pfc), target_text(*target_pu, *current), esc(line), num6(*n_h), limit, num(*bound), reachable.map_or(String::new(), |(n, p)| format!("; held at that limit n_h = {}, the line carries {}", num6(n), target_text(p, *current))))]
+    #[error("pfc \"{}\": target {} on line \"{}\" is out of reach: it needs n_h beyond its limits (n_h = {} after {iterations} iterations; the limit on the target's side is {} = {}){}", esc(pfc), target_text(*target_pu, *current), esc(line), num6(*n_h), limit.keyword_field(), num(*bound), reachable.map_or(String::new(), |(n, p)| format!("; held at that limit n_h = {}, the line carries {}", num6(n), target_text(p, *current))))]
     TargetOutOfReach {
         /// Newton iterations performed.
         iterations: usize,
@@ -456,8 +456,8 @@ pub enum SolveError {
         target_pu: f64,
         /// The ratio at the last iterate.
         n_h: f64,
-        /// The limit on the side where the target lies: `n_h_min`, `n_h_max` or `rating_mw`.
-        limit: &'static str,
+        /// The limit on the side where the target lies: `n_h_min`, `n_h_max` or the rating.
+        limit: crate::model::Limit,
         /// Its value (`n_H`, or MW for the rating).
         bound: f64,
         /// A current target (pu of the line's current base) rather than a power target.

@@ -151,7 +151,7 @@ pub fn stop_error(grid: &Grid, problem: &Problem, stopped: &Stopped) -> SolveErr
             ) = (&mut error, converter)
             {
                 *r = *reachable;
-                *l = limit.keyword_field();
+                *l = *limit;
                 let pfc = grid.pfc(*p);
                 *bound = match limit {
                     Limit::NhMin => pfc.n_h_lower(),
@@ -316,7 +316,11 @@ fn out_of_reach(grid: &Grid, problem: &Problem, out: &Outcome, c: Converter) -> 
                     _ => f64::NAN,
                 },
                 n_h: n,
-                limit: if n < p.n_h_lower() { "n_h_min" } else { "n_h_max" },
+                limit: if n < p.n_h_lower() {
+                    Limit::NhMin
+                } else {
+                    Limit::NhMax
+                },
                 bound: if n < p.n_h_lower() {
                     p.n_h_lower()
                 } else {
