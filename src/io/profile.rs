@@ -374,7 +374,7 @@ impl Profile {
                     }
                     Target::PfcRatio(e) => {
                         let max = grid.pfc(e).n_h_max;
-                        if x <= -1.0 || x.abs() > max {
+                        if x <= -1.0 || x.abs() > max || x < grid.pfc(e).n_h_lower() {
                             return Err(err(
                                 Some(line),
                                 Some(h),

@@ -86,7 +86,7 @@ pub enum SetPoint {
 impl Problem {
     /// Applies one set-point: converts it to per unit on the network's bases and sets it,
     /// checking it against the case file's bounds (powers at most 1e6 pu, voltages within
-    /// 0.01..=10 pu, `|n_H| ≤ n_h_max` and `1 + n_H > 0`). A set-point of an element out of service
+    /// 0.01..=10 pu, `n_h_min ≤ n_H ≤ n_h_max` and `1 + n_H > 0`). A set-point of an element out of service
     /// is ignored. Errors when the element is not of the kind or mode the set-point needs.
     ///
     /// ```
@@ -210,7 +210,7 @@ impl Problem {
             },
             SetPoint::PfcRatio { pfc, n_h } => match self.net.pfcs.get(pfc.0) {
                 Some(p) if p.control == PuPfcControl::Out => Ok(()),
-                Some(p) if !(n_h.is_finite() && n_h > -1.0 && n_h.abs() <= p.n_h_max) => {
+                Some(p) if !(n_h.is_finite() && n_h > -1.0 && n_h >= p.n_h_min && n_h <= p.n_h_max) => {
                     Err(SetPointError::BadValue {
                         field: "n_h",
                         value: n_h,

@@ -804,3 +804,60 @@ p_target_mw = 0.0
     let pf = solve_ok(&grid);
     assert!(pf.pfc("P").unwrap().n_h.abs() < 1e-12);
 }
+
+/// DCS3 with SPDC-1's target and limits set (`rating_mw` when given).
+fn dcs3_limited(target_pu: f64, n_min: f64, n_max: f64, rating_mw: Option<f64>) -> Grid {
+    let grid = parse_case(&dcs3_text(), "dcs3.toml").expect("shipped case");
+    grid.edit(|g| {
+        let p = &mut g.pfcs[0];
+        p.mode = PfcMode::Power {
+            p_target_mw: target_pu * 500.0,
+        };
+        p.n_h_min = Some(n_min);
+        p.n_h_max = n_max;
+        p.rating_mw = rating_mw;
+    })
+    .expect("valid limits")
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, max_shrink_iters: 200, ..config() })]
+
+    /// Issue 12: holding at a limit gives the same state with the dense and the sparse solver and
+    /// in any element order, and the held state meets every limit of the converter.
+    #[test]
+    fn holding_at_a_limit_is_the_same_with_every_solver_and_order(
+        target_pu in -0.6f64..1.5,
+        n_min in -0.05f64..-0.0005,
+        n_max in 0.0005f64..0.05,
+        rating in proptest::option::of(0.05f64..5.0),
+        seed in any::<u64>(),
+    ) {
+        let grid = dcs3_limited(target_pu, n_min, n_max, rating);
+        let opts = |solver| SolveOptions { tolerance_pu: 1e-12, solver, ..SolveOptions::default() };
+        let dense = grid.solve(&opts(hvdcflow::SolverKind::Dense));
+        let sparse = grid.solve(&opts(hvdcflow::SolverKind::Sparse));
+        let mut parts = grid.clone().into_parts();
+        let mut rng = SplitMix64::new(seed);
+        shuffle(&mut parts.buses, &mut rng);
+        shuffle(&mut parts.lines, &mut rng);
+        let reordered = Grid::from_parts(parts).expect("reordered grid is valid").solve(&opts(hvdcflow::SolverKind::Auto));
+        prop_assert_eq!(dense.is_ok(), sparse.is_ok(), "dense {:?} sparse {:?}", dense.as_ref().err(), sparse.as_ref().err());
+        prop_assert_eq!(dense.is_ok(), reordered.is_ok());
+        if let (Ok(d), Ok(s), Ok(r)) = (dense, sparse, reordered) {
+            let (pd, ps, pr) = (&d.pfcs[0], &s.pfcs[0], r.pfc("SPDC-1").unwrap());
+            for (x, name) in [(ps, "sparse"), (pr, "reordered")] {
+                prop_assert!((pd.n_h - x.n_h).abs() < 1e-9, "{name}: n_h {} vs {}", pd.n_h, x.n_h);
+                prop_assert!((pd.p_line_pu.unwrap() - x.p_line_pu.unwrap()).abs() < 1e-8, "{name}");
+                prop_assert_eq!(pd.at_limit, x.at_limit, "{}", name);
+            }
+            prop_assert!(pd.n_h >= n_min - 1e-12 && pd.n_h <= n_max + 1e-12, "n_h {} outside {n_min}..{n_max}", pd.n_h);
+            if let Some(r) = rating {
+                prop_assert!(pd.converter_mw <= r * (1.0 + 1e-8), "converter {} above {r}", pd.converter_mw);
+            }
+            prop_assert_eq!(pd.target_met == Some(false), pd.at_limit.is_some());
+            prop_assert!(d.buses.iter().all(|b| b.v_pu > 0.5), "voltages {:?}", d.buses.iter().map(|b| b.v_pu).collect::<Vec<_>>());
+            check_invariants(&grid, &d);
+        }
+    }
+}

@@ -5,6 +5,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod held;
 mod invariants;
 mod jacobian;
 mod limits;

@@ -348,6 +348,17 @@ pub(super) fn pfc(p: &GridParts, pf: &Pfc) -> Result<(), ValidationError> {
     if let Some(r) = pf.rating_mw {
         check_positive(kind, &pf.id, "rating_mw", r)?;
     }
+    // The ratio as given — fixed, or the initial guess of a controlling PFC — is one the device
+    // can insert.
+    if pf.mode != PfcMode::Blocked && (pf.n_h < pf.n_h_lower() || pf.n_h > pf.n_h_max) {
+        return Err(bad(
+            kind,
+            &pf.id,
+            "n_h",
+            pf.n_h,
+            "must lie within n_h_min..=n_h_max (also as the initial guess of a controlling PFC)",
+        ));
+    }
     Ok(())
 }
 
