@@ -37,13 +37,6 @@ const CHORD_CONTRACTION: f64 = 0.1;
 /// measured on generated grids of 1,000–100,000 buses (4–6).
 const CHORD_FACTOR_STEPS: f64 = 4.0;
 
-/// Which factorization a workspace holds (for the step policy).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum FactorizationKind {
-    Dense,
-    Sparse,
-}
-
 /// Step halvings of the line search before it gives up.
 const MAX_HALVINGS: usize = 12;
 
@@ -218,13 +211,12 @@ impl Problem {
             outcome,
             ..
         } = ws;
-        let factorization_kind = match factorization {
-            Factorization::Dense(_) => FactorizationKind::Dense,
-            Factorization::Sparse(_) | Factorization::Symmetric(_) => FactorizationKind::Sparse,
-        };
         outcome.mismatch_history.clear();
         outcome.restarts = 0;
-        let chord = matches!(factorization_kind, FactorizationKind::Sparse);
+        // The step policy depends on the problem, not on the factorization: the dense and the
+        // sparse solver take the same steps (to round-off), so whether a case solves does not
+        // depend on `--solver`. Chord steps above the size where the sparse path pays.
+        let chord = m > DENSE_MAX_UNKNOWNS;
         let tol = options.tolerance_pu;
         let mut iterations = 0;
         let (mut factored, mut factorizations, mut last_ratio) = (false, 0usize, f64::INFINITY);

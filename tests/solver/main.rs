@@ -12,3 +12,4 @@ mod limits;
 mod robust_solver;
 mod solver;
 mod sparse;
+mod start;
