@@ -53,12 +53,23 @@ pub struct SolveFailure {
 impl SolveFailure {
     /// The failure of `out`, an outcome of `problem` (built from `grid`), with `error`.
     pub fn new(grid: &Grid, problem: &Problem, out: &Outcome, error: SolveError) -> SolveFailure {
+        let worst_equation = out.worst_row.and_then(|r| describe_equation(grid, problem, r));
+        // Where the iteration stalled, and what to try.
+        let hint = match (&error, &worst_equation) {
+            (SolveError::NotConverged { .. }, Some(w)) => {
+                format!("; it stalled at the {w}: raise max_iterations, or check the set-points there")
+            }
+            (SolveError::Diverged { .. }, Some(w)) => format!(
+                "; it stalled at the {w}: the case may have no solution near its set-points (check the set-points and limits there)"
+            ),
+            _ => String::new(),
+        };
         SolveFailure {
-            message: error.to_string(),
+            message: format!("{error}{hint}"),
             error,
             iterations: out.iterations,
             mismatch_history_pu: out.mismatch_history.clone(),
-            worst_equation: out.worst_row.and_then(|r| describe_equation(grid, problem, r)),
+            worst_equation,
             last_iterate_buses: grid
                 .buses()
                 .iter()

@@ -87,3 +87,12 @@ fn the_dense_and_the_sparse_solver_take_the_same_steps() {
         }
     }
 }
+
+#[test]
+fn a_failure_says_where_it_stalled_and_what_to_try() {
+    let out = run(&["solve", "data/cigre_dcs3.toml", "--max-iterations", "1"]);
+    assert_eq!(out.status.code(), Some(3));
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(err.contains("it stalled at the power balance at bus"), "{err}");
+    assert!(err.contains("raise max_iterations"), "{err}");
+}
