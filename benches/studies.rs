@@ -1,8 +1,11 @@
-//! Planning studies: a 1,000-point warm-started sweep on DCS3 and the N-1 screen (every line out,
-//! PFCs blocked and controlling) of the 200-bus generated grid.
+//! Planning studies: a 1,000-point warm-started sweep on DCS3, the N-1 screen (every line out,
+//! PFCs blocked and controlling) of the 200-bus generated grid, and `place` (every line end ranked
+//! on the base case's factorization) on generated grids of 2,000 and 10,000 buses with n/50 PFCs.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use hvdcflow::studies::{contingency, sweep, ContingencyOptions, SweepQuantity, SweepSpec};
+use hvdcflow::studies::{
+    contingency, place, sweep, ContingencyOptions, PlaceOptions, SweepQuantity, SweepSpec,
+};
 use hvdcflow::{generate, parse_case, GenerateOptions, SolveOptions};
 
 fn benches(c: &mut Criterion) {
@@ -26,6 +29,17 @@ fn benches(c: &mut Criterion) {
     c.bench_function("n_minus_1_generated_200", |b| {
         b.iter(|| contingency(&grid, &ContingencyOptions::default(), &options))
     });
+    // `hvdcflow generate N --seed 1 --pfcs N/50`; targets ≤ 0.5 s (2,000) and ≤ 5 s (10,000).
+    for n in [2000, 10_000] {
+        let grid = generate(&GenerateOptions::new(n, 1).with_pfcs(n / 50)).unwrap();
+        c.bench_function(&format!("place_generated_{n}"), |b| {
+            b.iter(|| {
+                let r = place(&grid, &PlaceOptions::default(), &options).unwrap();
+                assert!(r.candidates.iter().any(|c| c.n_h.is_some()));
+                r
+            })
+        });
+    }
 }
 
 criterion_group! {

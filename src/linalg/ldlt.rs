@@ -25,6 +25,8 @@ pub struct SparseLdlt {
     symbolic: Option<SymbolicCholesky<usize>>,
     l_values: Vec<f64>,
     mem: Option<MemBuffer>,
+    /// Scratch of multi-column solves, and the number of columns it was sized for.
+    mem_many: Option<(MemBuffer, usize)>,
     factored: bool,
 }
 
@@ -119,5 +121,31 @@ impl LinearSolver for SparseLdlt {
     fn solve_transpose_in_place(&mut self, b: &mut [f64]) {
         // The matrix is symmetric.
         self.solve_in_place(b);
+    }
+
+    fn solve_many_in_place(&mut self, b: &mut [f64], k: usize) {
+        if k == 0 {
+            return;
+        }
+        let (Some(symbolic), true) = (self.symbolic.as_ref(), self.factored) else {
+            b.iter_mut().for_each(|x| *x = f64::NAN);
+            return;
+        };
+        if self.mem_many.as_ref().is_none_or(|(_, cols)| *cols < k) {
+            let req = symbolic.solve_in_place_scratch::<f64>(k, Par::Seq);
+            self.mem_many = Some((MemBuffer::new(req), k));
+        }
+        let Some((mem, _)) = self.mem_many.as_mut() else {
+            return;
+        };
+        let ldlt = LdltRef::new(symbolic, &self.l_values);
+        let n = b.len() / k;
+        let rhs = MatMut::from_column_major_slice_mut(&mut b[..n * k], n, k);
+        ldlt.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(mem));
+    }
+
+    fn solve_transpose_many_in_place(&mut self, b: &mut [f64], k: usize) {
+        // The matrix is symmetric.
+        self.solve_many_in_place(b, k);
     }
 }

@@ -17,6 +17,8 @@ pub struct SparseLu {
     symbolic: Option<SymbolicLu<usize>>,
     numeric: NumericLu<usize, f64>,
     mem: Option<MemBuffer>,
+    /// Scratch of multi-column solves, and the number of columns it was sized for.
+    mem_many: Option<(MemBuffer, usize)>,
     factored: bool,
 }
 
@@ -95,5 +97,44 @@ impl LinearSolver for SparseLu {
         let n = b.len();
         let rhs = MatMut::from_column_major_slice_mut(b, n, 1);
         lu.solve_transpose_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(mem));
+    }
+
+    fn solve_many_in_place(&mut self, b: &mut [f64], k: usize) {
+        self.solve_many(b, k, false);
+    }
+
+    fn solve_transpose_many_in_place(&mut self, b: &mut [f64], k: usize) {
+        self.solve_many(b, k, true);
+    }
+}
+
+impl SparseLu {
+    /// `k` right-hand sides at once, with scratch grown (once) to `k` columns.
+    fn solve_many(&mut self, b: &mut [f64], k: usize, transpose: bool) {
+        if k == 0 {
+            return;
+        }
+        let (Some(symbolic), true) = (self.symbolic.as_ref(), self.factored) else {
+            b.iter_mut().for_each(|x| *x = f64::NAN);
+            return;
+        };
+        if self.mem_many.as_ref().is_none_or(|(_, cols)| *cols < k) {
+            let req = StackReq::any_of(&[
+                symbolic.solve_in_place_scratch::<f64>(k, Par::Seq),
+                symbolic.solve_transpose_in_place_scratch::<f64>(k, Par::Seq),
+            ]);
+            self.mem_many = Some((MemBuffer::new(req), k));
+        }
+        let Some((mem, _)) = self.mem_many.as_mut() else {
+            return;
+        };
+        let lu = faer::sparse::linalg::lu::LuRef::new_unchecked(symbolic, &self.numeric);
+        let n = b.len() / k;
+        let rhs = MatMut::from_column_major_slice_mut(&mut b[..n * k], n, k);
+        if transpose {
+            lu.solve_transpose_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(mem));
+        } else {
+            lu.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(mem));
+        }
     }
 }

@@ -9,7 +9,9 @@
 //! - [`LinearSolver::solve_in_place`] solves with the last factorization, as often as wanted (a
 //!   chord step reuses it).
 //!
-//! - [`LinearSolver::solve_transpose_in_place`] solves with its transpose (adjoint sensitivities).
+//! - [`LinearSolver::solve_transpose_in_place`] solves with its transpose (adjoint sensitivities);
+//!   [`LinearSolver::solve_many_in_place`] and [`LinearSolver::solve_transpose_many_in_place`]
+//!   solve several right-hand sides at once (the sparse factorizations in one blocked pass).
 //!
 //! Three factorizations sit behind it, one module each: [`DenseLu`] ([`dense`]), partial pivoting
 //! on a dense copy, fastest for small systems; [`SparseLu`] ([`lu`]), faer's sparse LU (COLAMD
@@ -45,6 +47,27 @@ pub trait LinearSolver {
     fn solve_in_place(&mut self, b: &mut [f64]);
     /// Overwrites `b` with the solution of `Aᵀ · x = b` for the last factored `A` (adjoint solves).
     fn solve_transpose_in_place(&mut self, b: &mut [f64]);
+    /// Overwrites the `k` right-hand sides in `b` (column-major, `b.len() = k · n`) with the
+    /// solutions of `A · X = B`; by default one column at a time.
+    fn solve_many_in_place(&mut self, b: &mut [f64], k: usize) {
+        if k == 0 {
+            return;
+        }
+        let n = b.len() / k;
+        for col in b.chunks_exact_mut(n) {
+            self.solve_in_place(col);
+        }
+    }
+    /// As [`Self::solve_many_in_place`] with `Aᵀ`.
+    fn solve_transpose_many_in_place(&mut self, b: &mut [f64], k: usize) {
+        if k == 0 {
+            return;
+        }
+        let n = b.len() / k;
+        for col in b.chunks_exact_mut(n) {
+            self.solve_transpose_in_place(col);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -127,6 +150,41 @@ mod tests {
             let got = solve_with(&mut SparseLdlt::default(), &a, &b).unwrap();
             for k in 0..n {
                 approx::assert_abs_diff_eq!(got[k], x[k], epsilon = 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn several_right_hand_sides_at_once_agree_with_one_at_a_time() {
+        let mut rng = SplitMix64::new(5);
+        let n = 23;
+        let b0 = DMatrix::from_fn(n, n, |_, _| rng.uniform(-1.0, 1.0));
+        // Symmetric positive definite, so that every factorization applies.
+        let a = &b0 * b0.transpose() + DMatrix::identity(n, n) * (n as f64);
+        let (p, v) = dense_pattern(&a);
+        let k = 5;
+        let rhs: Vec<f64> = (0..n * k).map(|_| rng.uniform(-1.0, 1.0)).collect();
+        for s in [
+            &mut DenseLu::default() as &mut dyn LinearSolver,
+            &mut SparseLu::default(),
+            &mut SparseLdlt::default(),
+        ] {
+            s.analyze(&p).unwrap();
+            s.factor(&p, &v).unwrap();
+            for transpose in [false, true] {
+                let mut many = rhs.clone();
+                let mut one = rhs.clone();
+                if transpose {
+                    s.solve_transpose_many_in_place(&mut many, k);
+                    one.chunks_exact_mut(n)
+                        .for_each(|c| s.solve_transpose_in_place(c));
+                } else {
+                    s.solve_many_in_place(&mut many, k);
+                    one.chunks_exact_mut(n).for_each(|c| s.solve_in_place(c));
+                }
+                for (x, y) in many.iter().zip(&one) {
+                    approx::assert_abs_diff_eq!(x, y, epsilon = 1e-13);
+                }
             }
         }
     }

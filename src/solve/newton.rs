@@ -522,4 +522,34 @@ impl Workspace {
             b.iter_mut().zip(&self.row_scale).for_each(|(x, s)| *x *= s);
         }
     }
+
+    /// As [`Self::solve_tangent`] for `k` right-hand sides at once, stored one after the other in
+    /// `b` (column-major, `b.len() = k · dim`): one blocked pass through the factors.
+    pub fn solve_tangent_many(&mut self, b: &mut [f64], k: usize) {
+        if k == 0 || b.is_empty() {
+            return;
+        }
+        let m = b.len() / k;
+        if matches!(self.factorization, Factorization::Symmetric(_)) {
+            for col in b.chunks_exact_mut(m) {
+                col.iter_mut().zip(&self.row_scale).for_each(|(x, s)| *x *= s);
+            }
+        }
+        self.factorization.solver().solve_many_in_place(b, k);
+    }
+
+    /// As [`Self::solve_adjoint`] for `k` right-hand sides at once (column-major in `b`).
+    pub fn solve_adjoint_many(&mut self, b: &mut [f64], k: usize) {
+        if k == 0 || b.is_empty() {
+            return;
+        }
+        let m = b.len() / k;
+        let scaled = matches!(self.factorization, Factorization::Symmetric(_));
+        self.factorization.solver().solve_transpose_many_in_place(b, k);
+        if scaled {
+            for col in b.chunks_exact_mut(m) {
+                col.iter_mut().zip(&self.row_scale).for_each(|(x, s)| *x *= s);
+            }
+        }
+    }
 }

@@ -76,6 +76,23 @@ impl<'p> Sensitivity<'p> {
         self.ws.solve_adjoint(b);
     }
 
+    /// Overwrites the `k` right-hand sides stored one after the other in `b` (column-major,
+    /// `b.len() = k · dim`) with `J⁻¹ b`, in one blocked pass through the factors (faster per
+    /// right-hand side than `k` calls of [`Self::tangent`] on the sparse path).
+    pub fn tangent_many(&mut self, b: &mut [f64], k: usize) {
+        self.ws.solve_tangent_many(b, k);
+    }
+
+    /// As [`Self::tangent_many`] with `J⁻ᵀ`.
+    pub fn adjoint_many(&mut self, b: &mut [f64], k: usize) {
+        self.ws.solve_adjoint_many(b, k);
+    }
+
+    /// The problem whose Jacobian is factored.
+    pub fn problem(&self) -> &'p Problem {
+        self.problem
+    }
+
     /// `∂F/∂u` as `(row, value)` pairs: the rows where the set-point enters the residual.
     pub fn residual_derivative(&self, u: Parameter) -> Vec<(usize, f64)> {
         let layout = self.problem.layout();

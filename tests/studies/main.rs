@@ -4,5 +4,6 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod place_sensitivity;
 mod studies;
 mod timeseries;
