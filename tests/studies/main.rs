@@ -4,6 +4,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod place_sensitivity;
 mod studies;
 mod survival;
 mod timeseries;
