@@ -103,7 +103,7 @@ pub fn insert_pfcs(grid: &Grid, count: usize, seed: u64) -> Result<Grid, Validat
 pub enum TargetsError {
     /// The blocked grid did not solve.
     #[error("blocked solve: {0}")]
-    Solve(#[from] SolveError),
+    Solve(Box<SolveError>),
     /// Power mode on every PFC makes the grid invalid (e.g. a floating section).
     #[error("{0}")]
     Invalid(#[from] ValidationError),
@@ -113,7 +113,7 @@ pub enum TargetsError {
 /// power its line carries with all PFCs blocked (found by a blocked solve).
 pub fn targets_from_blocked(grid: &Grid, factor: f64) -> Result<Grid, TargetsError> {
     let blocked = grid.edit(|g| g.pfcs.iter_mut().for_each(|p| p.mode = PfcMode::Blocked))?;
-    let pf = solve(&blocked, &SolveOptions::default())?;
+    let pf = solve(&blocked, &SolveOptions::default()).map_err(|e| TargetsError::Solve(Box::new(e)))?;
     let mut parts = blocked.into_parts();
     for p in &mut parts.pfcs {
         if let Some(c) = &p.control {

@@ -243,57 +243,7 @@ pub struct Dcdc {
     pub in_service: bool,
 }
 
-/// A converter limit: what holds a PFC or DC/DC converter when its target is out of reach.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[non_exhaustive]
-pub enum Limit {
-    /// A PFC's `n_h_min`.
-    NhMin,
-    /// A PFC's `n_h_max`.
-    NhMax,
-    /// A PFC converter's `rating_mw` (`|ΔV·I|`).
-    Rating,
-    /// A DC/DC converter's `ratio_min`.
-    RatioMin,
-    /// A DC/DC converter's `ratio_max`.
-    RatioMax,
-}
-
-impl Limit {
-    /// The word used in outputs (`at_limit`): the case-file field, or `rating`.
-    pub fn keyword(self) -> &'static str {
-        match self {
-            Limit::NhMin => "n_h_min",
-            Limit::NhMax => "n_h_max",
-            Limit::Rating => "rating",
-            Limit::RatioMin => "ratio_min",
-            Limit::RatioMax => "ratio_max",
-        }
-    }
-}
-
-impl Limit {
-    /// The case-file field of the limit: `n_h_min`, `n_h_max`, `rating_mw`, `ratio_min`,
-    /// `ratio_max`.
-    pub fn keyword_field(self) -> &'static str {
-        match self {
-            Limit::Rating => "rating_mw",
-            other => other.keyword(),
-        }
-    }
-}
-
-impl std::fmt::Display for Limit {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.keyword())
-    }
-}
-
-impl serde::Serialize for Limit {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(self.keyword())
-    }
-}
+pub use crate::error::Limit;
 
 /// Default voltage limits of a bus, pu: a violation is reported outside 0.9–1.1 pu.
 pub const DEFAULT_V_LIMITS_PU: (f64, f64) = (0.9, 1.1);

@@ -93,7 +93,7 @@ use crate::model::{
 use crate::network::Network;
 use crate::solution::failure::solve_error;
 use crate::solve::sensitivity::Sensitivity;
-use crate::solve::{Problem, SolveOptions};
+use crate::solve::{solve_limited, Problem, SolveOptions, Start};
 use crate::units::MAX_P_PU;
 use crate::SolveError;
 
@@ -173,7 +173,7 @@ pub struct PlaceReport {
 pub enum PlaceError {
     /// The base case does not solve.
     #[error("the base case does not solve: {0}")]
-    Base(SolveError),
+    Base(Box<SolveError>),
     /// The shift is not a finite number.
     #[error("--shift-mw must be a finite number, got {0}")]
     BadShift(f64),
@@ -311,7 +311,7 @@ pub fn place_with_progress(
             return Err(PlaceError::UnknownLine(bad.clone()));
         }
     }
-    let base = grid.solve(options).map_err(PlaceError::Base)?;
+    let base = grid.solve(options).map_err(|e| PlaceError::Base(Box::new(e)))?;
     let worst = worst_loading(&base);
     let worst_k = worst.as_ref().and_then(|w| grid.line_index(&w.0));
     let s_base = grid.bases().power_mw;
@@ -352,10 +352,17 @@ pub fn place_with_progress(
         done: 0,
     };
     let problem = Problem::from_network(Network::from_grid(grid));
-    let out = problem.solve(options);
-    let sensitivity = match solve_error(grid, &problem, &out) {
-        None => Sensitivity::new(&problem, &out.x).ok(),
-        Some(_) => None,
+    // The base state through the limit driver, as `grid.solve` has it: when it holds a converter
+    // at a limit, the base is not the plain problem's, and every candidate takes the exact path.
+    let mut ws = problem.workspace(options.solver);
+    let limited = solve_limited(&problem, &mut ws, Start::Flat, options);
+    let sensitivity = match &limited {
+        Ok(l) if l.held.is_none() => Sensitivity::in_workspace(&problem, ws, &l.outcome.x).ok(),
+        _ => None,
+    };
+    let out = match limited {
+        Ok(l) => l.outcome,
+        Err(s) => s.outcome,
     };
     match sensitivity {
         Some(sens) => {
@@ -663,7 +670,8 @@ impl<'p> Engine<'p> {
             match *eq {
                 Equation::Balance(g) => balance_row[g] = Some(r),
                 Equation::Throughput(d) => thr_row[d.0] = Some(r),
-                Equation::Control(_) => {}
+                // A problem with a converter held at its rating takes the exact path.
+                Equation::Control(_) | Equation::Rating(_) => {}
             }
         }
         let mut thr_ptr = vec![0usize; net.n_bus() + 1];
