@@ -76,27 +76,11 @@ impl LinearSolver for SparseLu {
     }
 
     fn solve_in_place(&mut self, b: &mut [f64]) {
-        let (Some(symbolic), Some(mem), true) = (self.symbolic.as_ref(), self.mem.as_mut(), self.factored)
-        else {
-            b.iter_mut().for_each(|x| *x = f64::NAN);
-            return;
-        };
-        let lu = faer::sparse::linalg::lu::LuRef::new_unchecked(symbolic, &self.numeric);
-        let n = b.len();
-        let rhs = MatMut::from_column_major_slice_mut(b, n, 1);
-        lu.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(mem));
+        self.solve_one(b, false);
     }
 
     fn solve_transpose_in_place(&mut self, b: &mut [f64]) {
-        let (Some(symbolic), Some(mem), true) = (self.symbolic.as_ref(), self.mem.as_mut(), self.factored)
-        else {
-            b.iter_mut().for_each(|x| *x = f64::NAN);
-            return;
-        };
-        let lu = faer::sparse::linalg::lu::LuRef::new_unchecked(symbolic, &self.numeric);
-        let n = b.len();
-        let rhs = MatMut::from_column_major_slice_mut(b, n, 1);
-        lu.solve_transpose_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(mem));
+        self.solve_one(b, true);
     }
 
     fn solve_many_in_place(&mut self, b: &mut [f64], k: usize) {
@@ -109,6 +93,23 @@ impl LinearSolver for SparseLu {
 }
 
 impl SparseLu {
+    /// One right-hand side with the scratch of the analysis (no allocation): `A⁻¹b`, or `A⁻ᵀb`.
+    fn solve_one(&mut self, b: &mut [f64], transpose: bool) {
+        let (Some(symbolic), Some(mem), true) = (self.symbolic.as_ref(), self.mem.as_mut(), self.factored)
+        else {
+            b.iter_mut().for_each(|x| *x = f64::NAN);
+            return;
+        };
+        let lu = faer::sparse::linalg::lu::LuRef::new_unchecked(symbolic, &self.numeric);
+        let n = b.len();
+        let rhs = MatMut::from_column_major_slice_mut(b, n, 1);
+        if transpose {
+            lu.solve_transpose_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(mem));
+        } else {
+            lu.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(mem));
+        }
+    }
+
     /// `k` right-hand sides at once, with scratch grown (once) to `k` columns.
     fn solve_many(&mut self, b: &mut [f64], k: usize, transpose: bool) {
         if k == 0 {

@@ -251,34 +251,8 @@ impl Problem {
                     // The first factorization of a chord run anticipates the solution.
                     let predict = chord && !factored;
                     self.system.jacobian_values(&self.net, st, predict, values);
-                    if let Factorization::Symmetric(_) = factorization {
-                        // J = diag(V_root)·S with S symmetric: factor S.
-                        for (r, eq) in self.system.layout().equations.iter().enumerate() {
-                            if let Equation::Balance(g) = *eq {
-                                row_scale[r] = 1.0 / st.v[self.system.layout().groups[g].root.0];
-                            }
-                        }
-                        for (v, &r) in values.iter_mut().zip(&self.system.pattern().row_idx) {
-                            *v *= row_scale[r];
-                        }
-                        if factorization
-                            .solver()
-                            .factor(self.system.pattern(), values)
-                            .is_err()
-                        {
-                            // Not definite enough for LDLᵀ without pivoting: LU from here on.
-                            for (v, &r) in values.iter_mut().zip(&self.system.pattern().row_idx) {
-                                *v /= row_scale[r];
-                            }
-                            row_scale.iter_mut().for_each(|s| *s = 1.0);
-                            *factorization = Factorization::Sparse(Box::default());
-                            let _ = factorization.solver().analyze(self.system.pattern());
-                            if let Err(p) = factorization.solver().factor(self.system.pattern(), values) {
-                                break Some(p.index);
-                            }
-                        }
-                    } else if let Err(p) = factorization.solver().factor(self.system.pattern(), values) {
-                        break Some(p.index);
+                    if let Err(column) = self.factor_values(st, values, row_scale, factorization) {
+                        break Some(column);
                     }
                     factored = true;
                     factorizations += 1;
@@ -467,33 +441,47 @@ impl Problem {
         } = ws;
         self.system.state(&self.net, x, st);
         self.system.jacobian_values(&self.net, st, false, values);
-        row_scale.iter_mut().for_each(|s| *s = 1.0);
+        self.factor_values(st, values, row_scale, factorization)
+    }
+
+    /// Factors the Jacobian whose values (filled at `st`) are in `values`. On the symmetric path
+    /// `J = diag(V_root)·S` with `S` symmetric: the rows are scaled by `1/V_root` into
+    /// `row_scale` and `S` is factored by LDLᵀ; when `S` is not definite enough for LDLᵀ without
+    /// pivoting, the values are unscaled and the workspace switches to the sparse LU for good.
+    /// Errors give the column without a pivot.
+    fn factor_values(
+        &self,
+        st: &State,
+        values: &mut [f64],
+        row_scale: &mut [f64],
+        factorization: &mut Factorization,
+    ) -> Result<(), usize> {
+        // `row_scale` is all ones except on the symmetric path (and back to ones when it ends).
+        let pattern = self.system.pattern();
         if let Factorization::Symmetric(_) = factorization {
-            for (r, eq) in self.system.layout().equations.iter().enumerate() {
-                if let Equation::Balance(g) = *eq {
-                    row_scale[r] = 1.0 / st.v[self.system.layout().groups[g].root.0];
-                }
+            let layout = self.system.layout();
+            for (r, eq) in layout.equations.iter().enumerate() {
+                row_scale[r] = match *eq {
+                    Equation::Balance(g) => 1.0 / st.v[layout.groups[g].root.0],
+                    _ => 1.0,
+                };
             }
-            for (v, &r) in values.iter_mut().zip(&self.system.pattern().row_idx) {
+            for (v, &r) in values.iter_mut().zip(&pattern.row_idx) {
                 *v *= row_scale[r];
             }
-            if factorization
-                .solver()
-                .factor(self.system.pattern(), values)
-                .is_ok()
-            {
+            if factorization.solver().factor(pattern, values).is_ok() {
                 return Ok(());
             }
-            for (v, &r) in values.iter_mut().zip(&self.system.pattern().row_idx) {
+            for (v, &r) in values.iter_mut().zip(&pattern.row_idx) {
                 *v /= row_scale[r];
             }
             row_scale.iter_mut().for_each(|s| *s = 1.0);
             *factorization = Factorization::Sparse(Box::default());
-            let _ = factorization.solver().analyze(self.system.pattern());
+            let _ = factorization.solver().analyze(pattern);
         }
         factorization
             .solver()
-            .factor(self.system.pattern(), values)
+            .factor(pattern, values)
             .map_err(|p| p.index)
     }
 }
