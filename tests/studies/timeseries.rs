@@ -610,6 +610,13 @@ fn strict_limits_and_fail_on_violation_on_the_command_line() {
     let violating = ts(&[case, profile, "--quiet", "--fail-on-violation"]);
     assert_eq!(violating.status.code(), Some(4), "{}", stderr(&violating));
     assert!(stderr(&violating).contains("violation"));
+    // ... and the subcommand's help documents that exit status.
+    let help = ts(&["--help"]);
+    assert!(
+        stdout(&help).contains("4 every step converged, but with --fail-on-violation"),
+        "{}",
+        stdout(&help)
+    );
     // The shipped year has none: the flag changes nothing there.
     let clean = Temp::with("clean.csv", year_slice(24));
     let out = ts(&[CASE, clean.to_str().unwrap(), "--quiet", "--fail-on-violation"]);

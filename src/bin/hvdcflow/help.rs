@@ -107,7 +107,8 @@ or with `tail -n +2` on every part but the first.
 
 Exit status: 0 every step converged; 1 the case or the profile is invalid (the message names the
 line, the column and the value; nothing is solved); 2 bad usage; 3 some step failed (standard
-error names them).
+error names them); 4 every step converged, but with --fail-on-violation some step violates a
+voltage, current or rating limit.
 
 Example:
   hvdcflow timeseries data/cigre_dcs3.toml data/cigre_dcs3_year.csv --output-dir results/";
