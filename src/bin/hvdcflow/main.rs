@@ -21,12 +21,14 @@
 //! - [`commands`]: one module per subcommand, each returning `Result<Outcome, Failure>`
 //! - [`output`]: the sink (standard output or `-o FILE`, `--output-dir`, standard error)
 //! - [`exit`]: the exit statuses, in one place
+//! - [`progress`]: bars and spinners on standard error (a terminal only, never with `--quiet`)
 
 mod args;
 mod commands;
 mod exit;
 mod help;
 mod output;
+mod progress;
 
 use std::process::ExitCode;
 

@@ -17,6 +17,7 @@ pub fn run(a: &Solve, sink: &Sink) -> Result<Outcome, Failure> {
     if a.table.is_some() && format != Some(OutputFormat::Csv) {
         return Err(Failure::usage("--table needs --format csv"));
     }
+    let phase = crate::progress::spinner(a.out.quiet, "reading and validating the case");
     let mut grid = load_case(&a.case).map_err(Failure::invalid)?;
     for ov in &a.pfc {
         grid = grid
@@ -24,20 +25,26 @@ pub fn run(a: &Solve, sink: &Sink) -> Result<Outcome, Failure> {
             .map_err(|e| Failure::usage(format!("--pfc {}: {e}", esc(&ov.to_string()))))?;
     }
     let bases = grid.bases();
-    match solve_diagnosed(&grid, &a.solve.options()) {
+    phase.set_message("solving");
+    let solved = solve_diagnosed(&grid, &a.solve.options());
+    phase.set_message("writing the results");
+    match solved {
         Ok(pf) => {
             if let Some(dir) = &a.output_dir {
-                write_tables(dir, sink, |t| csv_table(&pf, &bases, t))?;
+                phase.suspend(|| write_tables(dir, sink, |t| csv_table(&pf, &bases, t)))?;
             }
-            if let Some(format) = format {
-                sink.emit(&match format {
-                    OutputFormat::Table => render_table(&pf),
-                    OutputFormat::Json => render_json_document(&pf, &bases),
-                    OutputFormat::Csv => match a.table.unwrap_or(TableArg::Buses) {
-                        TableArg::All => render(&pf, Format::Csv),
-                        t => csv_table(&pf, &bases, csv_kind(t)),
-                    },
-                })?;
+            let text = format.map(|format| match format {
+                OutputFormat::Table => render_table(&pf),
+                OutputFormat::Json => render_json_document(&pf, &bases),
+                OutputFormat::Csv => match a.table.unwrap_or(TableArg::Buses) {
+                    TableArg::All => render(&pf, Format::Csv),
+                    t => csv_table(&pf, &bases, csv_kind(t)),
+                },
+            });
+            // Cleared before the output, so that the bar's line never mixes with it.
+            phase.finish_and_clear();
+            if let Some(text) = text {
+                sink.emit(&text)?;
             }
             let violations = pf.violations.len();
             if a.solve.fail_on_violation && violations > 0 {
@@ -50,6 +57,7 @@ pub fn run(a: &Solve, sink: &Sink) -> Result<Outcome, Failure> {
             Ok(Outcome::Done)
         }
         Err(failure) => {
+            phase.finish_and_clear();
             report(&format!("error: {}: {}", case_name(&a.case), failure.message));
             if let Some(dir) = &a.output_dir {
                 write_tables(dir, sink, |t| csv_failure_table(grid.name(), &bases, &failure, t))?;

@@ -29,12 +29,7 @@ pub fn run(a: &Timeseries, sink: &Sink) -> Result<Outcome, Failure> {
         ..TimeSeriesOptions::default()
     };
     let n = step_range(&profile, options.steps.clone()).len();
-    let bar = if a.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        // Drawn on standard error only when it is a terminal.
-        indicatif::ProgressBar::new(n as u64)
-    };
+    let bar = crate::progress::bar(n, a.quiet, "steps");
     let results =
         run_with_progress(&grid, &profile, &options, &|k| bar.inc(k as u64)).map_err(Failure::invalid)?;
     bar.finish_and_clear();

@@ -32,7 +32,9 @@ struct BasesDoc {
 }
 
 pub fn run(a: &Validate, sink: &Sink) -> Result<Outcome, Failure> {
+    let phase = crate::progress::spinner(a.out.quiet, "reading and validating the case");
     let grid = load_case(&a.case).map_err(Failure::invalid)?;
+    phase.finish_and_clear();
     let (nb, nl, np) = (grid.buses().len(), grid.lines().len(), grid.pfcs().len());
     let text = match a.out.format.unwrap_or(OutputFormat::Table) {
         OutputFormat::Table => format!("{nb} buses, {nl} lines, {np} PFCs: valid"),
