@@ -114,6 +114,8 @@ struct SuccessDoc<'a> {
     #[serde(flatten)]
     pf: &'a PowerFlow,
     exit_status: u8,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<&'a str>,
     bases: BasesDoc,
     units: UnitsDoc,
 }
@@ -166,9 +168,22 @@ fn pretty<T: Serialize>(doc: &T) -> String {
 /// `"exit_status": 0`, the `"bases"` (`power_mw`, `voltage_kv`, `configuration`) and a `"units"`
 /// object that explains the key suffixes.
 pub fn render_json_document(pf: &PowerFlow, bases: &Bases) -> String {
+    render_json_document_with(pf, bases, 0, None)
+}
+
+/// As [`render_json_document`], with the process's exit status and, when the run ends with an
+/// error although the power flow solved (exit 4: a violation with `--fail-on-violation`), the
+/// `"error"` message after `"exit_status"`.
+pub fn render_json_document_with(
+    pf: &PowerFlow,
+    bases: &Bases,
+    exit_status: u8,
+    error: Option<&str>,
+) -> String {
     pretty(&SuccessDoc {
         pf,
-        exit_status: 0,
+        exit_status,
+        error,
         bases: bases.into(),
         units: UnitsDoc,
     })
@@ -224,9 +239,18 @@ pub fn render_error_document(message: &str, exit_status: u8) -> String {
 
 /// A study result as one JSON document with an `"exit_status"` field.
 pub fn with_exit_status(result: &impl Serialize, status: u8) -> String {
+    with_exit_status_and_error(result, status, None)
+}
+
+/// As [`with_exit_status`], with an `"error"` message when the run ends with one (a failed base
+/// case, steps that failed, violations with `--fail-on-violation`).
+pub fn with_exit_status_and_error(result: &impl Serialize, status: u8, error: Option<&str>) -> String {
     let mut v = serde_json::to_value(result).unwrap_or_default();
     if let Some(m) = v.as_object_mut() {
         m.insert("exit_status".into(), status.into());
+        if let Some(error) = error {
+            m.insert("error".into(), error.into());
+        }
     }
     serde_json::to_string_pretty(&v).unwrap_or_default()
 }

@@ -210,6 +210,108 @@ fn json_on_exit_2_also_for_usage_errors_clap_rejects() {
 }
 
 #[test]
+fn json_on_exit_2_names_the_missing_argument() {
+    let out = run(&["solve", "--format", "json"]);
+    assert_eq!(status(&out), 2);
+    let doc = json(&out);
+    assert_eq!(
+        doc["error"], "the following required arguments were not provided: <CASE>",
+        "{doc}"
+    );
+}
+
+#[test]
+fn json_on_exit_4_carries_the_status_and_the_error() {
+    let case = Temp::with(
+        "band.toml",
+        dcs3_text().replacen("[grid]\n", "[grid]\nv_max_pu = 1.005\n", 1),
+    );
+    let out = run(&["solve", case.path(), "--fail-on-violation", "--format", "json"]);
+    assert_eq!(status(&out), 4, "{}", stderr(&out));
+    let doc = json(&out);
+    assert_eq!(doc["exit_status"], 4, "{doc}");
+    let error = doc["error"].as_str().expect("an error message");
+    assert!(
+        error.contains("violation(s) of limits (--fail-on-violation)"),
+        "{error}"
+    );
+    assert!(
+        stderr(&out).contains(error),
+        "the same message on stderr: {}",
+        stderr(&out)
+    );
+    // The result is all there: the violations the status is about.
+    assert!(!doc["violations"].as_array().unwrap().is_empty());
+    // Without the flag: exit 0, no error.
+    let out = run(&["solve", case.path(), "--format", "json"]);
+    assert_eq!(status(&out), 0);
+    let doc = json(&out);
+    assert_eq!(doc["exit_status"], 0);
+    assert!(doc.get("error").is_none(), "{doc}");
+}
+
+#[test]
+fn json_when_the_output_cannot_be_written_is_on_standard_output() {
+    let case = data("cigre_dcs3.toml");
+    let out = run(&[
+        "solve",
+        &case,
+        "--format",
+        "json",
+        "-o",
+        "/nonexistent-dir/x.json",
+    ]);
+    assert_eq!(status(&out), 2);
+    let doc = json(&out);
+    assert_eq!(doc["exit_status"], 2);
+    assert!(
+        doc["error"].as_str().unwrap().contains("/nonexistent-dir/x.json"),
+        "{doc}"
+    );
+    assert_eq!(stderr(&out).lines().count(), 1, "reported once: {}", stderr(&out));
+
+    let blocker = Temp::with("blocker.json", "a file, not a directory");
+    for extra in [&[][..], &["-o", "-"][..]] {
+        let mut args = vec!["solve", &case, "--format", "json", "--output-dir", blocker.path()];
+        args.extend_from_slice(extra);
+        let out = run(&args);
+        assert_eq!(status(&out), 2, "{args:?}");
+        let doc = json(&out);
+        assert_eq!(doc["exit_status"], 2, "{args:?}");
+        assert!(doc["error"].as_str().unwrap().contains("--output-dir"), "{doc}");
+    }
+    // A failed study output too.
+    let out = run(&[
+        "place",
+        &case,
+        "--format",
+        "json",
+        "-o",
+        "/nonexistent-dir/p.json",
+    ]);
+    assert_eq!(status(&out), 2);
+    assert_eq!(json(&out)["exit_status"], 2);
+}
+
+#[test]
+fn an_output_that_cannot_be_written_is_one_status() {
+    let case = data("cigre_dcs3.toml");
+    let full = run(&["solve", &case, "-o", "/dev/full"]);
+    assert_eq!(status(&full), 2, "{}", stderr(&full));
+    let to_full = bin()
+        .args(["solve", &case])
+        .stdout(std::fs::File::create("/dev/full").expect("/dev/full"))
+        .output()
+        .expect("run hvdcflow");
+    assert_eq!(status(&to_full), 2, "{}", stderr(&to_full));
+    assert!(
+        stderr(&to_full).contains("cannot write the output"),
+        "{}",
+        stderr(&to_full)
+    );
+}
+
+#[test]
 fn json_on_exit_3_has_the_diagnostics() {
     let out = run(&[
         "solve",

@@ -432,15 +432,26 @@ pub fn parse() -> Result<Option<Cli>, Kind> {
     }
     if wants_json(&raw) {
         let rendered = e.render().to_string();
-        let first = rendered
-            .lines()
-            .map(str::trim)
-            .find(|l| !l.is_empty())
-            .unwrap_or("bad usage");
-        let message = first.strip_prefix("error: ").unwrap_or(first);
-        return Err(output::usage_document(message));
+        let message = usage_message(&rendered);
+        return Err(output::usage_document(&message));
     }
     Err(Kind::Usage)
+}
+
+/// The one-line message of a clap error: its first line without `error: `, and when that line
+/// introduces a list (it ends with `:`, as "the following required arguments were not provided:"
+/// does) the list's items that follow, up to the first blank line: `... not provided: <CASE>`.
+fn usage_message(rendered: &str) -> String {
+    let mut lines = rendered.lines().map(str::trim).skip_while(|l| l.is_empty());
+    let first = lines.next().unwrap_or("bad usage");
+    let mut message = first.strip_prefix("error: ").unwrap_or(first).to_string();
+    if message.ends_with(':') {
+        let items: Vec<&str> = lines.take_while(|l| !l.is_empty()).collect();
+        if !items.is_empty() {
+            message = format!("{message} {}", items.join(", "));
+        }
+    }
+    message
 }
 
 /// Whether the raw arguments ask for `--format json`, read leniently so that a usage error
@@ -455,6 +466,20 @@ fn wants_json(args: &[String]) -> bool {
 #[cfg(test)]
 mod tests {
     use clap::CommandFactory;
+
+    #[test]
+    fn a_usage_message_keeps_the_list_its_first_line_introduces() {
+        let rendered = "error: the following required arguments were not provided:\n  <CASE>\n  <PROFILE>\n\nUsage: hvdcflow timeseries <CASE> <PROFILE>\n";
+        assert_eq!(
+            super::usage_message(rendered),
+            "the following required arguments were not provided: <CASE>, <PROFILE>"
+        );
+        assert_eq!(
+            super::usage_message("error: unexpected argument '--x' found\n\nUsage: x"),
+            "unexpected argument '--x' found"
+        );
+        assert_eq!(super::usage_message(""), "bad usage");
+    }
 
     #[test]
     fn the_command_line_is_consistent() {

@@ -51,9 +51,11 @@ pub enum Kind {
     Usage,
     /// The study's base case does not solve (`place`): 3.
     SolveFailed,
-    /// `-o FILE` or `--output-dir DIR` cannot be written (the argument names an unusable path): 2.
+    /// The output cannot be written: `-o FILE`, `--output-dir DIR`, `--plot FILE` or standard
+    /// output (other than a closed pipe): 2, one status for one failure.
     Unwritable,
-    /// Standard output cannot be written, other than a closed pipe: 1.
+    /// Standard output cannot be written, other than a closed pipe: 2, as [`Kind::Unwritable`]
+    /// (kept apart because no JSON document can be printed there).
     Stdout,
 }
 
@@ -61,17 +63,17 @@ impl Kind {
     /// The exit status (also the `"exit_status"` of the JSON error document).
     pub const fn status(self) -> u8 {
         match self {
-            Kind::Invalid | Kind::Stdout => INVALID,
-            Kind::Usage | Kind::Unwritable => USAGE,
+            Kind::Invalid => INVALID,
+            Kind::Usage | Kind::Unwritable | Kind::Stdout => USAGE,
             Kind::SolveFailed => SOLVE_FAILED,
         }
     }
 
-    /// Whether `--format json` answers the failure with the JSON error document. A failure to
-    /// write the output is not answered there (the output is what cannot be written; as before,
-    /// neither is an unwritable `--output-dir`).
+    /// Whether `--format json` answers the failure with the JSON error document: every kind but
+    /// an unwritable standard output (where the document would go). An unwritable `-o FILE`
+    /// answers on standard output instead ([`crate::output::Sink::fail`]).
     pub const fn documented(self) -> bool {
-        matches!(self, Kind::Invalid | Kind::Usage | Kind::SolveFailed)
+        !matches!(self, Kind::Stdout)
     }
 }
 

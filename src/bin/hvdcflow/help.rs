@@ -62,8 +62,10 @@ pub const OUTPUT_AND_EXIT: &str = "\
 Output (solve and validate):
   --format table  aligned text tables (default)
   --format json   exactly one JSON document on every exit status, with \"exit_status\";
-                  exit 1 and 2: {\"error\", \"exit_status\"}; exit 3 adds iterations,
-                  mismatch_history_pu, worst_equation and last_iterate
+                  exit 1 and 2: {\"error\", \"exit_status\"} (on standard output when -o
+                  or --output-dir is what cannot be written); exit 3 adds iterations,
+                  mismatch_history_pu, worst_equation and last_iterate; exit 4: the result
+                  with \"error\"
   --format csv    one plain CSV table (one header row): the buses, or the table chosen with
                   --table buses|lines|pfcs|dcdcs|islands|violations|summary; --table all gives the older
                   sectioned CSV (blank-line separated tables, not one table)
@@ -76,7 +78,8 @@ Output (solve and validate):
 Exit status:
   0  solved (validate: the case is valid; generate: the case was written)
   1  the case could not be read or is invalid (file, element, field and value are named)
-  2  bad command-line usage (also a bad --pfc, generate's bad sizes, an unwritable -o/--output-dir)
+  2  bad command-line usage (also a bad --pfc, generate's bad sizes), or an output that cannot be
+     written (-o FILE, --output-dir, --plot, standard output)
   3  the case is valid but the solve failed (no convergence, singular Jacobian, a line too short
      to resolve, a non-finite result; with --strict-limits a target beyond a converter's limits)
   4  solved, but with --fail-on-violation a voltage, current or rating is beyond its limit";

@@ -51,8 +51,7 @@ impl Sink {
     }
 
     /// Writes the main output (with a final newline). A failure to write `-o FILE` is
-    /// [`Kind::Unwritable`] (exit 2: the argument names an unusable path), one to write standard
-    /// output [`Kind::Stdout`] (exit 1, as before).
+    /// [`Kind::Unwritable`], one to write standard output [`Kind::Stdout`]: both exit 2.
     pub fn emit(&self, text: &str) -> Result<(), Failure> {
         let newline = if text.ends_with('\n') { "" } else { "\n" };
         match self.output.as_deref().filter(|p| *p != Path::new("-")) {
@@ -81,9 +80,16 @@ impl Sink {
         report(&format!("error: {}", failure.message));
         if self.json && failure.kind.documented() {
             let document = render_error_document(&failure.message, failure.kind.status());
-            if let Err(unwritten) = self.emit(&document) {
-                report(&format!("error: {}", unwritten.message));
-                return unwritten.kind;
+            // Into `-o FILE` when it can be written, else on standard output: one document on
+            // every exit, also when `-o FILE` is what failed.
+            if let Err(not_there) = self.emit(&document) {
+                if not_there.message != failure.message {
+                    report(&format!("error: {}", not_there.message));
+                }
+                if let Err(unwritten) = print_stdout(&format!("{document}\n")) {
+                    report(&format!("error: {}", unwritten.message));
+                    return unwritten.kind;
+                }
             }
         }
         failure.kind

@@ -3,7 +3,7 @@
 
 use hvdcflow::error::esc;
 use hvdcflow::render::csv::{csv_failure_table, csv_table, CsvTable};
-use hvdcflow::render::json::{render_failure_document, render_json_document};
+use hvdcflow::render::json::{render_failure_document, render_json_document_with};
 use hvdcflow::render::{render, render_table, Format};
 use hvdcflow::{load_case, solve_diagnosed};
 
@@ -33,9 +33,21 @@ pub fn run(a: &Solve, sink: &Sink) -> Result<Outcome, Failure> {
             if let Some(dir) = &a.output_dir {
                 phase.suspend(|| write_tables(dir, sink, |t| csv_table(&pf, &bases, t)))?;
             }
+            let violations = pf.violations.len();
+            let (outcome, error) = if a.solve.fail_on_violation && violations > 0 {
+                let message = format!(
+                    "{}: {violations} violation(s) of limits (--fail-on-violation)",
+                    case_name(&a.case)
+                );
+                (Outcome::Violation, Some(message))
+            } else {
+                (Outcome::Done, None)
+            };
             let text = format.map(|format| match format {
                 OutputFormat::Table => render_table(&pf),
-                OutputFormat::Json => render_json_document(&pf, &bases),
+                OutputFormat::Json => {
+                    render_json_document_with(&pf, &bases, outcome.status(), error.as_deref())
+                }
                 OutputFormat::Csv => match a.table.unwrap_or(TableArg::Buses) {
                     TableArg::All => render(&pf, Format::Csv),
                     t => csv_table(&pf, &bases, csv_kind(t)),
@@ -46,15 +58,10 @@ pub fn run(a: &Solve, sink: &Sink) -> Result<Outcome, Failure> {
             if let Some(text) = text {
                 sink.emit(&text)?;
             }
-            let violations = pf.violations.len();
-            if a.solve.fail_on_violation && violations > 0 {
-                report(&format!(
-                    "error: {}: {violations} violation(s) of limits (--fail-on-violation)",
-                    case_name(&a.case)
-                ));
-                return Ok(Outcome::Violation);
+            if let Some(message) = error {
+                report(&format!("error: {message}"));
             }
-            Ok(Outcome::Done)
+            Ok(outcome)
         }
         Err(failure) => {
             phase.finish_and_clear();
