@@ -145,6 +145,36 @@ pub fn num(x: f64) -> String {
     }
 }
 
+/// A computed value (not one the user typed) to six significant digits, trailing zeros dropped,
+/// in exponent form where plain form is not readable.
+///
+/// ```
+/// use hvdcflow::error::sig6;
+/// assert_eq!(sig6(0.5493773473791401), "0.549377");
+/// assert_eq!(sig6(1234.5678), "1234.57");
+/// assert_eq!(sig6(0.4), "0.4");
+/// assert_eq!(sig6(1.5e-7), "1.5e-7");
+/// assert_eq!(sig6(-2.0e12), "-2e12");
+/// ```
+pub fn sig6(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    if !(1e-4..1e9).contains(&x.abs()) {
+        let s = format!("{x:.5e}");
+        let (mantissa, exponent) = s.split_once('e').unwrap_or((&s, "0"));
+        let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
+        return format!("{mantissa}e{exponent}");
+    }
+    let decimals = (5 - x.abs().log10().floor() as i32).max(0) as usize;
+    let s = format!("{x:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
 /// `n_H` with six decimals where that is readable, in exponent form otherwise.
 fn num6(x: f64) -> String {
     if x == 0.0 || !x.is_finite() || (1e-4..1e9).contains(&x.abs()) {
@@ -552,7 +582,7 @@ pub enum SolveError {
         quantity: &'static str,
     },
     /// A DC/DC converter in power mode cannot hold its set-point within its ratio limits.
-    #[error("dcdc \"{}\": set-point {} MW is out of reach: the iteration took the ratio to {} (limits {} .. {}) after {iterations} iterations", esc(dcdc), num(*p_mw), num(*ratio), ratio_min.map_or("none".to_string(), num), ratio_max.map_or("none".to_string(), num))]
+    #[error("dcdc \"{}\": set-point {} MW is out of reach: the iteration took the ratio to {} (limits {} .. {}) after {iterations} iterations", esc(dcdc), num(*p_mw), sig6(*ratio), ratio_min.map_or("none".to_string(), num), ratio_max.map_or("none".to_string(), num))]
     DcdcOutOfReach {
         /// Newton iterations performed.
         iterations: usize,
@@ -568,7 +598,7 @@ pub enum SolveError {
         ratio_max: Option<f64>,
     },
     /// A PFC's converter would exceed its rating (with strict limits).
-    #[error("pfc \"{}\": its converter would handle {} MW, above its rating_mw = {} (without strict limits it is held at its rating and the target is reported as not met)", esc(pfc), num(*converter_mw), num(*rating_mw))]
+    #[error("pfc \"{}\": its converter would handle {} MW, above its rating_mw = {} (without strict limits it is held at its rating and the target is reported as not met)", esc(pfc), sig6(*converter_mw), num(*rating_mw))]
     RatingExceeded {
         /// PFC id.
         pfc: String,

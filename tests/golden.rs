@@ -440,11 +440,10 @@ fn outputs_match_the_golden_files() {
         };
         let file = dir.join(format!("{}.{ext}", r.name));
         let got = output(r);
-        // HVDCFLOW_BLESS=1 writes every file; HVDCFLOW_BLESS=name,name writes those only.
-        let blessed = bless
-            && std::env::var("HVDCFLOW_BLESS")
-                .map(|v| v == "1" || v.split(',').any(|n| n == r.name))
-                .unwrap_or(false);
+        // HVDCFLOW_BLESS=1 writes every file; HVDCFLOW_BLESS=name,name writes those only;
+        // HVDCFLOW_BLESS=changed writes those that no longer match (within the tolerance).
+        let how = std::env::var("HVDCFLOW_BLESS").unwrap_or_default();
+        let blessed = bless && (how == "1" || how.split(',').any(|n| n == r.name));
         if blessed || (bless && !file.exists()) {
             std::fs::write(&file, &got).expect("write golden file");
             continue;
@@ -452,6 +451,10 @@ fn outputs_match_the_golden_files() {
         let expected = std::fs::read_to_string(&file)
             .unwrap_or_else(|e| panic!("{}: {e} (HVDCFLOW_BLESS=1 writes it)", file.display()));
         let d = compare(r, &expected, &got);
+        if how == "changed" && !d.is_empty() {
+            std::fs::write(&file, &got).expect("write golden file");
+            continue;
+        }
         if !d.is_empty() {
             let shown: Vec<&String> = d.iter().take(8).collect();
             failures.push(format!(

@@ -16,17 +16,21 @@ pub enum PfcSetting {
     TargetPu(f64),
     /// `ID=p_mw:VALUE`.
     TargetMw(f64),
-    /// Current mode with a target per circuit, kA (library only; the command line's sweep uses it).
+    /// `ID=i_ka:VALUE`: current mode with a target per circuit, kA (the current through the
+    /// PFC's line into its `at` bus, as the case file's `i_target_ka`).
     CurrentKa(f64),
 }
 
-/// An override of one PFC's mode: `ID=blocked`, `ID=n_h:VALUE`, `ID=p_pu:VALUE` or `ID=p_mw:VALUE`.
+/// An override of one PFC's mode: `ID=blocked`, `ID=n_h:VALUE`, `ID=p_pu:VALUE`, `ID=p_mw:VALUE`
+/// or `ID=i_ka:VALUE`.
 ///
 /// ```
 /// use hvdcflow::{PfcOverride, PfcSetting};
 /// let ov: PfcOverride = "SPDC-1=p_pu:0.4".parse().unwrap();
 /// assert_eq!(ov.id, "SPDC-1");
 /// assert_eq!(ov.setting, PfcSetting::TargetPu(0.4));
+/// let current: PfcOverride = "SPDC-1=i_ka:0.3".parse().unwrap();
+/// assert_eq!(current.setting, PfcSetting::CurrentKa(0.3));
 /// assert!("SPDC-1=fast".parse::<PfcOverride>().is_err());
 /// ```
 #[derive(Debug, Clone, PartialEq)]
@@ -41,7 +45,8 @@ impl FromStr for PfcOverride {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        const FORMS: &str = "expected ID=blocked, ID=n_h:VALUE, ID=p_pu:VALUE or ID=p_mw:VALUE";
+        const FORMS: &str =
+            "expected ID=blocked, ID=n_h:VALUE, ID=p_pu:VALUE, ID=p_mw:VALUE or ID=i_ka:VALUE";
         // The argument is echoed escaped, so that the message stays one line.
         let shown = crate::error::esc(s);
         let (id, rest) = s.rsplit_once('=').ok_or_else(|| format!("`{shown}`: {FORMS}"))?;
@@ -62,6 +67,7 @@ impl FromStr for PfcOverride {
                 "n_h" => PfcSetting::FixedNh(x),
                 "p_pu" => PfcSetting::TargetPu(x),
                 "p_mw" => PfcSetting::TargetMw(x),
+                "i_ka" => PfcSetting::CurrentKa(x),
                 _ => {
                     return Err(format!(
                         "`{shown}`: unknown setting `{}`; {FORMS}",

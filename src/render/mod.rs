@@ -77,7 +77,7 @@ pub fn render_table(pf: &PowerFlow) -> String {
         columns_table(&DCDCS, &pf.dcdcs, &mut out);
     }
     if pf.islands.len() > 1 {
-        out.push_str("\nDC islands (joined by lines and PFCs; DC/DC converters join islands)\n");
+        out.push_str("\nDC islands (buses joined by lines and PFCs; a DC/DC converter links two islands)\n");
         columns_table(&ISLANDS, &pf.islands, &mut out);
     }
     if !pf.violations.is_empty() {

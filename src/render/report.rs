@@ -7,20 +7,37 @@ use serde::Serialize;
 use crate::render::columns::{Column, JsonRow, Value};
 use crate::solution::{BusResult, DcdcResult, IslandResult, LineResult, PfcResult, PowerFlow, Violation};
 
-/// `buses.csv` and the buses text table.
-pub static BUSES: [Column<BusResult>; 8] = [
+/// `buses.csv` and the buses text table (where a bus out of service shows `out` as its type and
+/// `-` for its voltage and power).
+pub static BUSES: [Column<BusResult>; 13] = [
     Column::text("id", "bus", |b| Value::Text(&b.id)),
-    Column::text("type", "type", |b| Value::Text(b.kind)),
-    Column::num("v_pu", "V (pu)", 7, |b| Value::Num(b.v_pu)),
-    Column::num("v_kv", "V (kV)", 3, |b| Value::Num(b.v_kv)),
-    Column::num("p_pu", "P (pu)", 7, |b| Value::Num(b.p_pu)),
-    Column::num("p_mw", "P (MW)", 3, |b| Value::Num(b.p_mw)),
+    Column::text("type", "", |b| Value::Text(b.kind)),
+    Column::text("", "type", |b| {
+        Value::Text(if b.in_service { b.kind } else { "out" })
+    }),
+    Column::num("v_pu", "", 7, |b| Value::Num(b.v_pu)),
+    Column::num("", "V (pu)", 7, |b| in_service(b.in_service, b.v_pu)),
+    Column::num("v_kv", "", 3, |b| Value::Num(b.v_kv)),
+    Column::num("", "V (kV)", 3, |b| in_service(b.in_service, b.v_kv)),
+    Column::num("p_pu", "", 7, |b| Value::Num(b.p_pu)),
+    Column::num("", "P (pu)", 7, |b| in_service(b.in_service, b.p_pu)),
+    Column::num("p_mw", "", 3, |b| Value::Num(b.p_mw)),
+    Column::num("", "P (MW)", 3, |b| in_service(b.in_service, b.p_mw)),
     Column::num("island", "", 0, |b| b.island.map_or(Value::None, Value::Int)),
     Column::text("in_service", "", |b| Value::Bool(b.in_service)),
 ];
 
-/// `lines.csv` and the lines text table.
-pub static LINES: [Column<LineResult>; 12] = [
+/// A text cell of an element that may be out of service: `-` when it is.
+fn in_service<'a>(in_service: bool, x: f64) -> Value<'a> {
+    if in_service {
+        Value::Num(x)
+    } else {
+        Value::None
+    }
+}
+
+/// `lines.csv` and the lines text table (where a line out of service shows `out` as its loading).
+pub static LINES: [Column<LineResult>; 13] = [
     Column::text("id", "line", |l| Value::Text(&l.id)),
     Column::text("from", "from", |l| Value::Text(&l.from)),
     Column::text("to", "to", |l| Value::Text(&l.to)),
@@ -31,8 +48,13 @@ pub static LINES: [Column<LineResult>; 12] = [
     Column::num("loss_pu", "", 0, |l| Value::Num(l.loss_pu)),
     Column::num("loss_mw", "loss (MW)", 4, |l| Value::Num(l.loss_mw)),
     Column::num("i_ka", "I (kA)", 4, |l| Value::Num(l.i_ka)),
-    Column::num("loading_percent", "loading (%)", 1, |l| {
-        Value::opt(l.loading_percent)
+    Column::num("loading_percent", "", 1, |l| Value::opt(l.loading_percent)),
+    Column::num("", "loading (%)", 1, |l| {
+        if l.in_service {
+            Value::opt(l.loading_percent)
+        } else {
+            Value::Text("out")
+        }
     }),
     Column::text("in_service", "", |l| Value::Bool(l.in_service)),
 ];
@@ -104,17 +126,37 @@ pub static DCDCS: [Column<DcdcResult>; 14] = [
     Column::text("in_service", "", |d| Value::Bool(d.in_service)),
 ];
 
-/// `islands.csv` and the islands text table.
-pub static ISLANDS: [Column<IslandResult>; 6] = [
+/// `islands.csv` and the islands text table: what sets each island's voltage, and the power of
+/// its slack and droop buses (absent when it has none).
+pub static ISLANDS: [Column<IslandResult>; 10] = [
     Column::num("island", "island", 0, |i| Value::Int(i.island)),
     Column::num("buses", "buses", 0, |i| Value::Int(i.buses)),
     Column::num("base_voltage_kv", "base (kV)", 1, |i| {
         Value::Num(i.base_voltage_kv)
     }),
+    Column::text("", "reference", |i| Value::Text(i.reference.keyword())),
     Column::num("losses_mw", "losses (MW)", 4, |i| Value::Num(i.losses_mw)),
-    Column::num("slack_p_mw", "slack P (MW)", 3, |i| Value::Num(i.slack_p_mw)),
+    Column::num("slack_p_mw", "slack P (MW)", 3, |i| {
+        if i.reference.has_slack() {
+            Value::Num(i.slack_p_mw)
+        } else {
+            Value::None
+        }
+    }),
+    Column::num("", "droop P (MW)", 3, droop_p),
     Column::num("dcdc_in_mw", "DC/DC in (MW)", 3, |i| Value::Num(i.dcdc_in_mw)),
+    Column::text("reference", "", |i| Value::Text(i.reference.keyword())),
+    Column::num("droop_p_mw", "", 3, droop_p),
 ];
+
+/// The power of an island's droop buses, absent when it has none.
+fn droop_p<'a>(i: &IslandResult) -> Value<'a> {
+    if i.reference.has_droop() {
+        Value::Num(i.droop_p_mw)
+    } else {
+        Value::None
+    }
+}
 
 /// `violations.csv` and the violations text table.
 pub static VIOLATIONS: [Column<Violation>; 5] = [

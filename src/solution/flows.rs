@@ -17,7 +17,7 @@ use crate::network::{Network, PuPfcControl, Tying};
 use crate::solution::violations::{violations, Violation};
 use crate::solve::{Outcome, Problem};
 
-/// One DC island in per unit: buses joined by lines and PFCs (DC/DC converters join islands).
+/// One DC island in per unit: buses joined by lines and PFCs (a DC/DC converter links two).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IslandFlows {
     /// Buses in service in it.
@@ -26,10 +26,16 @@ pub struct IslandFlows {
     pub first_bus: BusIx,
     /// Line losses in it, pu.
     pub losses_pu: f64,
-    /// Power its slack buses inject, pu.
+    /// Power its slack buses inject, pu (0 without one).
     pub slack_p_pu: f64,
     /// Power that DC/DC converters bring into it, pu.
     pub dcdc_in_pu: f64,
+    /// Slack buses in service in it.
+    pub slack_buses: usize,
+    /// Droop buses in service in it.
+    pub droop_buses: usize,
+    /// Power its droop buses inject, pu (0 without one).
+    pub droop_p_pu: f64,
 }
 
 /// The per-unit state of a solved problem: voltages, injections, line flows, power through each
@@ -198,6 +204,9 @@ impl Flows {
                 losses_pu: 0.0,
                 slack_p_pu: 0.0,
                 dcdc_in_pu: 0.0,
+                slack_buses: 0,
+                droop_buses: 0,
+                droop_p_pu: 0.0,
             },
         );
         for (b, island) in self.island_of.iter().enumerate() {
@@ -207,8 +216,16 @@ impl Flows {
                     isl.first_bus = BusIx(b);
                 }
                 isl.buses += 1;
-                if matches!(grid.buses()[b].kind, BusKind::Slack { .. }) {
-                    isl.slack_p_pu += self.p_pu[b];
+                match grid.buses()[b].kind {
+                    BusKind::Slack { .. } => {
+                        isl.slack_buses += 1;
+                        isl.slack_p_pu += self.p_pu[b];
+                    }
+                    BusKind::Droop { .. } => {
+                        isl.droop_buses += 1;
+                        isl.droop_p_pu += self.p_pu[b];
+                    }
+                    BusKind::P { .. } => {}
                 }
             }
         }

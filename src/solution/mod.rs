@@ -11,7 +11,7 @@ pub mod violations;
 
 pub use failure::{BusIterate, PfcIterate, SolveFailure};
 pub use flows::{Flows, IslandFlows};
-pub use report::{BusResult, DcdcResult, IslandResult, LineResult, PfcResult, PowerFlow};
+pub use report::{BusResult, DcdcResult, IslandReference, IslandResult, LineResult, PfcResult, PowerFlow};
 pub use violations::{Quantity, Violation};
 
 use crate::error::SolveError;

@@ -40,7 +40,7 @@ pub struct BusResult {
     pub in_service: bool,
 }
 
-/// One DC island: buses joined by lines and PFCs (DC/DC converters join islands).
+/// One DC island: buses joined by lines and PFCs (a DC/DC converter links two).
 #[derive(Debug, Clone, PartialEq)]
 pub struct IslandResult {
     /// Island number, from 1, in order of the first bus.
@@ -51,10 +51,50 @@ pub struct IslandResult {
     pub base_voltage_kv: f64,
     /// Line losses in it, MW.
     pub losses_mw: f64,
-    /// Power its slack buses inject, MW.
+    /// Power its slack buses inject, MW (0 without one; printed as absent then).
     pub slack_p_mw: f64,
     /// Power that DC/DC converters bring into it, MW.
     pub dcdc_in_mw: f64,
+    /// What sets its voltage: [`IslandReference`].
+    pub reference: IslandReference,
+    /// Power its droop buses inject, MW (0 without one; printed as absent then).
+    pub droop_p_mw: f64,
+}
+
+/// What sets an island's voltage (the validation ensures there is something).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum IslandReference {
+    /// One or more slack buses (their power balances the island).
+    Slack,
+    /// Droop buses only (they share the balance by their droop laws).
+    Droop,
+    /// Slack and droop buses.
+    SlackAndDroop,
+    /// Neither: a DC/DC converter in fixed-ratio mode sets its voltage from another island.
+    Dcdc,
+}
+
+impl IslandReference {
+    /// The keyword used in outputs: `slack`, `droop`, `slack+droop`, `dcdc`.
+    pub fn keyword(self) -> &'static str {
+        match self {
+            IslandReference::Slack => "slack",
+            IslandReference::Droop => "droop",
+            IslandReference::SlackAndDroop => "slack+droop",
+            IslandReference::Dcdc => "dcdc",
+        }
+    }
+
+    /// Whether slack buses hold it.
+    pub fn has_slack(self) -> bool {
+        matches!(self, IslandReference::Slack | IslandReference::SlackAndDroop)
+    }
+
+    /// Whether droop buses share its balance.
+    pub fn has_droop(self) -> bool {
+        matches!(self, IslandReference::Droop | IslandReference::SlackAndDroop)
+    }
 }
 
 /// One DC/DC converter's result.
@@ -290,6 +330,7 @@ impl PowerFlow {
                 ("losses_mw", i.losses_mw),
                 ("slack_p_mw", i.slack_p_mw),
                 ("dcdc_in_mw", i.dcdc_in_mw),
+                ("droop_p_mw", i.droop_p_mw),
             ];
             if let Some(r) = find(&|| format!("island {}", i.island), &q) {
                 return Some(r);
@@ -338,6 +379,13 @@ impl PowerFlow {
                 losses_mw: b.p_to_mw(i.losses_pu),
                 slack_p_mw: b.p_to_mw(i.slack_p_pu),
                 dcdc_in_mw: b.p_to_mw(i.dcdc_in_pu),
+                reference: match (i.slack_buses > 0, i.droop_buses > 0) {
+                    (true, false) => IslandReference::Slack,
+                    (false, true) => IslandReference::Droop,
+                    (true, true) => IslandReference::SlackAndDroop,
+                    (false, false) => IslandReference::Dcdc,
+                },
+                droop_p_mw: b.p_to_mw(i.droop_p_pu),
             })
             .collect();
         let lines: Vec<LineResult> = grid

@@ -363,7 +363,7 @@ fn output_dir_writes_seven_plain_tables() {
         ),
         (
             "islands.csv",
-            "island,buses,base_voltage_kv,losses_mw,slack_p_mw,dcdc_in_mw",
+            "island,buses,base_voltage_kv,losses_mw,slack_p_mw,dcdc_in_mw,reference,droop_p_mw",
             1,
         ),
         ("violations.csv", VIOLATIONS_HEADER, 0),
@@ -541,7 +541,10 @@ fn quiet_silences_information_but_not_errors() {
 fn validate_a_good_and_a_bad_case() {
     let out = run(&["validate", &data("cigre_dcs3.toml")]);
     assert_eq!(status(&out), 0, "{}", stderr(&out));
-    assert_eq!(stdout(&out), "8 buses, 8 lines, 1 PFCs: valid\n");
+    assert_eq!(
+        stdout(&out),
+        "8 buses, 8 lines, 1 PFC, 0 DC/DC converters: valid\n"
+    );
     let doc = json(&run(&["validate", &data("cigre_dcs3.toml"), "--format", "json"]));
     assert_eq!(doc["exit_status"], 0);
     assert_eq!(doc["valid"], true);
@@ -573,7 +576,10 @@ fn validate_a_good_and_a_bad_case() {
     assert_eq!(status(&run(&["solve", far.path(), "--strict-limits"])), 3);
     let out = run(&["validate", far.path(), "--quiet"]);
     assert_eq!(status(&out), 0, "{}", stderr(&out));
-    assert_eq!(stdout(&out), "8 buses, 8 lines, 1 PFCs: valid\n");
+    assert_eq!(
+        stdout(&out),
+        "8 buses, 8 lines, 1 PFC, 0 DC/DC converters: valid\n"
+    );
 }
 
 #[test]
@@ -584,7 +590,10 @@ fn case_on_standard_input() {
     let from_file = run(&["solve", &data("cigre_dcs3.toml"), "--format", "json"]);
     assert_eq!(json(&from_stdin), json(&from_file));
     let out = run_with_stdin(&["validate", "-"], &text);
-    assert_eq!(stdout(&out), "8 buses, 8 lines, 1 PFCs: valid\n");
+    assert_eq!(
+        stdout(&out),
+        "8 buses, 8 lines, 1 PFC, 0 DC/DC converters: valid\n"
+    );
 
     let out = run_with_stdin(&["solve", "-"], b"[grid]\nbase_power_mw = \"x\"\n");
     assert_eq!(status(&out), 1);

@@ -7,3 +7,4 @@ mod common;
 mod cli;
 mod cli_scripts;
 mod robustness;
+mod tripped;

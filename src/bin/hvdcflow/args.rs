@@ -30,7 +30,8 @@ pub enum Command {
     /// Solve a case file and print bus voltages, powers, line flows, losses and PFC states.
     #[command(after_help = help::solve())]
     Solve(Solve),
-    /// Check a case file without solving it: "N buses, M lines, K PFCs: valid", or the error.
+    /// Check a case file without solving it: "N buses, M lines, K PFCs, L DC/DC converters:
+    /// valid", or the error.
     #[command(after_help = help::validate())]
     Validate(Validate),
     /// Sweep one PFC's set-point (power target or fixed n_H) and report each point (CSV: one row per point).
@@ -142,10 +143,12 @@ pub struct Solve {
     /// With --format csv: the table printed (all: the older sectioned CSV) [default: buses].
     #[arg(long, value_enum, value_name = "TABLE")]
     pub table: Option<TableArg>,
-    /// Write buses.csv, lines.csv, pfcs.csv, violations.csv and summary.csv (plain CSV) to DIR.
+    /// Write buses.csv, lines.csv, pfcs.csv, dcdcs.csv, islands.csv, violations.csv and
+    /// summary.csv (plain CSV) to DIR.
     #[arg(long, value_name = "DIR")]
     pub output_dir: Option<PathBuf>,
-    /// Override a PFC for this run: ID=blocked, ID=n_h:VALUE, ID=p_pu:VALUE or ID=p_mw:VALUE.
+    /// Override a PFC for this run: ID=blocked, ID=n_h:VALUE, ID=p_pu:VALUE, ID=p_mw:VALUE or
+    /// ID=i_ka:VALUE (current mode, kA per circuit).
     #[arg(long = "pfc", value_name = "ID=SETTING")]
     pub pfc: Vec<PfcOverride>,
     #[command(flatten)]
@@ -405,14 +408,27 @@ fn step_range(s: &str) -> Result<Range<usize>, String> {
     let (a, b) = s
         .split_once("..")
         .ok_or_else(|| format!("`{shown}` is not a range A..B of data rows"))?;
-    let (a, b) = match (a.trim().parse::<usize>(), b.trim().parse::<usize>()) {
-        (Ok(a), Ok(b)) => (a, b),
-        _ => return Err(format!("`{shown}` is not a range A..B of non-negative integers")),
+    let (a, b) = match (row_number(a), row_number(b)) {
+        (Some(a), Some(b)) => (a, b),
+        _ => {
+            return Err(format!(
+                "`{shown}` is not a range A..B of non-negative integers (digits only, no spaces, \
+                 no leading zeros)"
+            ))
+        }
     };
     if a > b {
         return Err(format!("`{shown}`: the start is after the end"));
     }
     Ok(a..b)
+}
+
+/// A data row number of `--steps`: ASCII digits, no sign, no spaces, no leading zero (`0` itself
+/// is one), so that one range has one spelling.
+fn row_number(s: &str) -> Option<usize> {
+    let digits = !s.is_empty() && s.bytes().all(|c| c.is_ascii_digit());
+    let canonical = s == "0" || !s.starts_with('0');
+    (digits && canonical).then(|| s.parse().ok()).flatten()
 }
 
 /// Parses the command line. `Ok(None)`: clap printed `--help` or `--version` (exit 0). A usage
@@ -479,6 +495,17 @@ mod tests {
             "unexpected argument '--x' found"
         );
         assert_eq!(super::usage_message(""), "bad usage");
+    }
+
+    #[test]
+    fn a_step_range_has_one_spelling() {
+        assert_eq!(super::step_range("0..1"), Ok(0..1));
+        assert_eq!(super::step_range("10..10"), Ok(10..10));
+        for bad in [
+            " 0..1", "0 ..1", "00..01", "0..01", "+1..2", "-1..2", "1..", "..2", "a..b", "2..1",
+        ] {
+            assert!(super::step_range(bad).is_err(), "{bad:?}");
+        }
     }
 
     #[test]

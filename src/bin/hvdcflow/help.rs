@@ -86,7 +86,7 @@ Exit status:
 
 /// Examples of the other subcommands, shown by the top-level `--help` only.
 pub const OTHER_EXAMPLES: &str = "\
-  hvdcflow validate data/cigre_dcs3.toml                       # 8 buses, 8 lines, 1 PFCs: valid
+  hvdcflow validate data/cigre_dcs3.toml                       # 8 buses, 8 lines, 1 PFC, 0 DC/DC converters: valid
   hvdcflow generate 300 --seed 1 --pfcs 3 -o big.toml          # a realistic 300-bus grid
   hvdcflow solve big.toml --solver sparse --output-dir results/
   cat data/cigre_dcs3.toml | hvdcflow solve - --format json";

@@ -50,10 +50,16 @@ impl Sink {
         }
     }
 
-    /// Writes the main output (with a final newline). A failure to write `-o FILE` is
+    /// Writes the main output (with a final newline, none after an empty output). A failure to write `-o FILE` is
     /// [`Kind::Unwritable`], one to write standard output [`Kind::Stdout`]: both exit 2.
     pub fn emit(&self, text: &str) -> Result<(), Failure> {
-        let newline = if text.ends_with('\n') { "" } else { "\n" };
+        // An empty output (a `--steps` part without rows, with `--no-header`) stays empty, so
+        // that joined parts gain no blank row.
+        let newline = if text.is_empty() || text.ends_with('\n') {
+            ""
+        } else {
+            "\n"
+        };
         match self.output.as_deref().filter(|p| *p != Path::new("-")) {
             Some(path) => match std::fs::write(path, format!("{text}{newline}")) {
                 Ok(()) => {

@@ -240,13 +240,15 @@ pub(super) fn line(p: &GridParts, l: &Line, f: usize, t: usize) -> Result<(), Va
             reason: "r_pu is the loop resistance of the whole line; with several circuits give r_ohm or r_ohm_per_km per circuit instead",
         });
     }
-    if !(l.g_us_per_km.is_finite() && l.g_us_per_km >= 0.0) {
+    // A negative zero is refused with the negatives: its sign is a typing error, and accepting it
+    // would let a "negative" shunt pass without length_km.
+    if !(l.g_us_per_km.is_finite() && l.g_us_per_km >= 0.0 && !l.g_us_per_km.is_sign_negative()) {
         return Err(bad(
             kind,
             &l.id,
             "g_us_per_km",
             l.g_us_per_km,
-            "must be zero or positive",
+            "must be zero or positive (-0 counts as negative)",
         ));
     }
     if l.g_us_per_km > 0.0 && l.length_km.is_none() {

@@ -16,6 +16,7 @@ struct ValidDoc<'a> {
     bases: BasesDoc,
     buses: usize,
     case: &'a str,
+    dcdcs: usize,
     exit_status: u8,
     file: String,
     lines: usize,
@@ -35,9 +36,20 @@ pub fn run(a: &Validate, sink: &Sink) -> Result<Outcome, Failure> {
     let phase = crate::progress::spinner(a.out.quiet, "reading and validating the case");
     let grid = load_case(&a.case).map_err(Failure::invalid)?;
     phase.finish_and_clear();
-    let (nb, nl, np) = (grid.buses().len(), grid.lines().len(), grid.pfcs().len());
+    let (nb, nl, np, nd) = (
+        grid.buses().len(),
+        grid.lines().len(),
+        grid.pfcs().len(),
+        grid.dcdcs().len(),
+    );
     let text = match a.out.format.unwrap_or(OutputFormat::Table) {
-        OutputFormat::Table => format!("{nb} buses, {nl} lines, {np} PFCs: valid"),
+        OutputFormat::Table => format!(
+            "{}, {}, {}, {}: valid",
+            count(nb, "bus", "buses"),
+            count(nl, "line", "lines"),
+            count(np, "PFC", "PFCs"),
+            count(nd, "DC/DC converter", "DC/DC converters")
+        ),
         OutputFormat::Json => {
             let bases = grid.bases();
             serde_json::to_string_pretty(&ValidDoc {
@@ -48,6 +60,7 @@ pub fn run(a: &Validate, sink: &Sink) -> Result<Outcome, Failure> {
                 },
                 buses: nb,
                 case: grid.name(),
+                dcdcs: nd,
                 exit_status: Outcome::Done.status(),
                 file: case_name(&a.case),
                 lines: nl,
@@ -63,11 +76,17 @@ pub fn run(a: &Validate, sink: &Sink) -> Result<Outcome, Failure> {
                 nb.to_string(),
                 nl.to_string(),
                 np.to_string(),
+                nd.to_string(),
                 "true".to_string(),
             ];
-            format!("case,file,buses,lines,pfcs,valid\n{}\n", row.join(","))
+            format!("case,file,buses,lines,pfcs,dcdcs,valid\n{}\n", row.join(","))
         }
     };
     sink.emit(&text)?;
     Ok(Outcome::Done)
+}
+
+/// `1 bus`, `2 buses`.
+fn count(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
 }
