@@ -185,3 +185,30 @@ fn a_negative_zero_shunt_is_refused() {
     assert_eq!(status(&out), 1);
     assert!(stderr(&out).contains("g_us_per_km = -0"), "{}", stderr(&out));
 }
+
+#[test]
+fn help_and_readme_state_the_droop_law_and_what_an_island_is() {
+    let help = stdout(&run(&["solve", "--help"]));
+    assert!(help.contains("P = P_set - (V - V_ref)/k"), "{help}");
+    assert!(help.contains("|V - V_set| <= deadband_pu"), "{help}");
+    assert!(
+        help.contains("island       buses joined by lines and PFCs in service"),
+        "{help}"
+    );
+    let readme = std::fs::read_to_string(path("README.md")).unwrap();
+    let conventions =
+        &readme[readme.find("## Conventions").unwrap()..readme.find("## Architecture").unwrap()];
+    assert!(conventions.contains("**Droop buses.**") && conventions.contains("deadband_pu"));
+    assert!(conventions.contains("**Islands.**"));
+    // A target beyond the ratio limit is held (exit 0), an error only with --strict-limits.
+    let ratio = &conventions[conventions.find("**Ratio limit.**").unwrap()..];
+    assert!(
+        ratio.contains("held at the limit")
+            && ratio.contains("(exit 0)")
+            && ratio.contains("--strict-limits")
+    );
+    let format = std::fs::read_to_string(path("docs/case-format.md")).unwrap();
+    let opening = &format[..format.find("General rules").unwrap()];
+    assert!(opening.contains("`[[dcdc]]`"), "{opening}");
+    assert!(format.contains("**Grids of different configurations in one case.**"));
+}

@@ -34,8 +34,8 @@ docs/case-format.md has every key, unit and default):
             pole to pole for bipolar/symmetric monopole), configuration = bipolar |
             symmetric_monopole | asymmetric_monopole, v_min_pu (0.9), v_max_pu (1.1)
   [[bus]]   id, type = slack (v_pu) | p (p_mw or p_pu, default 0) |
-            droop (v_set_pu, p_set_mw or p_set_pu, droop_pu: P = P_set - (V - V_set)/k,
-            deadband_pu (0)), base_voltage_kv (the grid's), v_min_pu, v_max_pu, in_service
+            droop (v_set_pu, p_set_mw or p_set_pu, droop_pu = k, deadband_pu (0): the
+            droop law below), base_voltage_kv (the grid's), v_min_pu, v_max_pu, in_service
   [[line]]  id, from, to, one of r_ohm_per_km (Ohm/km per conductor and circuit, with length_km)
             | r_ohm (per conductor and circuit) | r_pu (loop, whole line, circuits = 1),
             circuits (1), rated_current_ka (per circuit), g_us_per_km (uS/km per conductor),
@@ -55,7 +55,10 @@ Sign conventions:
                loss = p_from + p_to, received at to = -p_to; i_ka per circuit, from -> to
   pfc          V_out = (1 + n_H) * V_in; p: power through the device, output -> input;
                converter_mw = |dV * I|; a power target is the power out of the line into `at`
-  dcdc         V_out = ratio * V_in in kV; p_mw: power through the device, input -> output";
+  dcdc         V_out = ratio * V_in in kV; p_mw: power through the device, input -> output
+  droop bus    P = P_set - (V - V_ref)/k, all in pu; V_ref = V (so P = P_set) while
+               |V - V_set| <= deadband_pu, else the nearer band edge V_set +- deadband_pu
+  island       buses joined by lines and PFCs in service; a DC/DC converter links two islands";
 
 /// Output conventions and exit statuses.
 pub const OUTPUT_AND_EXIT: &str = "\
