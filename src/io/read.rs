@@ -80,3 +80,44 @@ pub fn utf8(bytes: Vec<u8>) -> Result<String, NotUtf8> {
         NotUtf8 { line, offset }
     })
 }
+
+/// The characters of Windows-1252 bytes 0x80..=0x9F; the five bytes that Windows-1252 leaves
+/// undefined (0x81, 0x8D, 0x8F, 0x90, 0x9D) map to the C1 control of the same number, as the
+/// WHATWG encoding standard (what browsers do) has it.
+const CP1252_80_9F: [char; 32] = [
+    '\u{20AC}', '\u{0081}', '\u{201A}', '\u{0192}', '\u{201E}', '\u{2026}', '\u{2020}', '\u{2021}',
+    '\u{02C6}', '\u{2030}', '\u{0160}', '\u{2039}', '\u{0152}', '\u{008D}', '\u{017D}', '\u{008F}',
+    '\u{0090}', '\u{2018}', '\u{2019}', '\u{201C}', '\u{201D}', '\u{2022}', '\u{2013}', '\u{2014}',
+    '\u{02DC}', '\u{2122}', '\u{0161}', '\u{203A}', '\u{0153}', '\u{009D}', '\u{017E}', '\u{0178}',
+];
+
+/// The bytes read as Windows-1252 (every byte is a character: ASCII below 0x80, the table above
+/// for 0x80..=0x9F, Latin-1 from 0xA0). Never fails.
+pub fn windows_1252(bytes: &[u8]) -> String {
+    bytes
+        .iter()
+        .map(|&b| match b {
+            0x80..=0x9F => CP1252_80_9F[usize::from(b - 0x80)],
+            b => char::from(b),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn windows_1252_maps_every_byte() {
+        assert_eq!(windows_1252(b"a \x96 b"), "a \u{2013} b");
+        assert_eq!(
+            windows_1252(b"\x80\x9f\xa0\xe9\xff"),
+            "\u{20AC}\u{0178}\u{00A0}\u{00E9}\u{00FF}"
+        );
+        for b in [0x81u8, 0x8D, 0x8F, 0x90, 0x9D] {
+            assert_eq!(windows_1252(&[b]), char::from(b).to_string());
+        }
+        let all: Vec<u8> = (0..=255).collect();
+        assert_eq!(windows_1252(&all).chars().count(), 256);
+    }
+}

@@ -9,7 +9,7 @@
 //!   the shipped, test and generated cases.
 
 use crate::common;
-use crate::common::cli::run_lossy;
+use crate::common::cli::{assert_success, run_lossy, run_with_stdin, stderr};
 use crate::common::temp::Temp;
 
 use hvdcflow::io::matacdc::{
@@ -174,7 +174,9 @@ fn p2p_link_matches_the_closed_form() {
     assert!(imported
         .warnings
         .iter()
-        .any(|w| w.contains("dropped") && w.contains("VDCMAX")));
+        .any(|w| w.contains("dropped") && w.contains("CDC")));
+    // VDCMAX, VDCMIN: the voltage band (1.1, 0.9 on every bus: the default).
+    assert_eq!(imported.grid.voltage_limits(), (0.9, 1.1));
     // MATACDC: P2 = pol · V2 (V2 − V1) / r = −200 MW / 100 MVA
     // ⇒ V2² − V1 V2 + 2 r / pol = 0 ⇒ V2 = (V1 + sqrt(V1² − 4 · 2 r / pol)) / 2.
     let (v1, r, pol, p) = (1.0f64, 0.052, 2.0, 2.0);
@@ -621,8 +623,18 @@ fn round_trip(grid: &Grid, reference: &Grid) -> f64 {
     let a = solve(reference);
     let b = solve(&back.grid);
     let mut worst: f64 = 0.0;
+    // The imported bus of a MATACDC number: named by the number, or by the `number -> id` table
+    // (the buses numbered 1..N in order).
+    let renumbered = exported.text.contains("% bus number -> hvdcflow bus id");
+    let back_id = |n: u64| {
+        if renumbered {
+            back.grid.buses()[n as usize - 1].id.clone()
+        } else {
+            n.to_string()
+        }
+    };
     for (id, number) in &exported.bus_numbers {
-        let d = (v(&a, id) - v(&b, &number.to_string())).abs();
+        let d = (v(&a, id) - v(&b, &back_id(*number))).abs();
         worst = worst.max(d);
         assert!(d <= 1e-12, "{}: bus {id} ({number}): {d:e}", grid.name());
     }
@@ -799,10 +811,11 @@ fn cli_import_rejects_a_bad_file_with_exit_1() {
     assert_eq!(err.lines().count(), 1, "{err}");
     let (code, _, err) = run_lossy(&["import-matacdc", dir.join("missing.m").to_str().unwrap()]);
     assert_eq!(code, 1, "{err}");
+    // Not UTF-8: read as Windows-1252, where 0xff 0xfe are `ÿþ`, not an assignment.
     std::fs::write(&bad, [0xffu8, 0xfe, b'\n']).unwrap();
     let (code, _, err) = run_lossy(&["import-matacdc", bad.to_str().unwrap()]);
     assert_eq!(code, 1, "{err}");
-    assert!(err.contains("not UTF-8"), "{err}");
+    assert!(err.contains("bad.m:1: expected an assignment"), "{err}");
 }
 
 #[test]
@@ -819,9 +832,9 @@ fn cli_export_refuses_a_pfc_unless_blocked() {
     assert!(err.contains("written as blocked"), "{err}");
     let back = import(&text, "cli.m", &ImportOptions::default()).unwrap();
     let pf = solve(&back.grid);
-    // Table II (README): Bb-B1 is bus 2, Bb-D1 bus 6.
-    assert_close("Bb-B1", v(&pf, "2"), 1.0010572, 5e-8);
-    assert_close("Bb-D1", v(&pf, "6"), 1.0079869, 5e-8);
+    // Table II (README), at the original names (read back from the `number -> id` table).
+    assert_close("Bb-B1", v(&pf, "Bb-B1"), 1.0010572, 5e-8);
+    assert_close("Bb-D1", v(&pf, "Bb-D1"), 1.0079869, 5e-8);
     let (code, _, err) = run_lossy(&["export-matacdc", "data/cigre_dcs3.toml", "--pfc", "sometimes"]);
     assert_eq!(code, 2, "{err}");
 }
@@ -1048,4 +1061,346 @@ branchdc = [
             "MATACDC branches have no ids: each line id is written as a comment after its row",
         ]
     );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Issue 13: MatACDC's own files, and round trips that keep names.
+// ---------------------------------------------------------------------------------------------
+
+/// MatACDC's own DC cases are Windows-1252 (an en dash, byte 0x96, in a citation): such a file is
+/// read as Windows-1252 with one warning line on standard error.
+#[test]
+fn cli_import_reads_a_windows_1252_file() {
+    let path = "tests/cases/matacdc/mtdc_droop_cp1252.m";
+    let bytes = std::fs::read(common::path(path)).unwrap();
+    assert!(std::str::from_utf8(&bytes).is_err() && bytes.contains(&0x96));
+    let (code, toml, err) = run_lossy(&["import-matacdc", path]);
+    assert_eq!(code, 0, "{err}");
+    let warning = format!("warning: {path}: the file is not UTF-8 (first invalid byte at line 6, offset 356); read as Windows-1252");
+    assert_eq!(
+        err.lines().filter(|l| l.contains("Windows-1252")).count(),
+        1,
+        "{err}"
+    );
+    assert!(err.lines().any(|l| l == warning), "{err}");
+    let grid = parse_case(&toml, "imported.toml").unwrap();
+    assert_eq!(grid.buses().len(), 3);
+    solve(&grid);
+    let (code, _, err) = run_lossy(&["import-matacdc", path, "--quiet"]);
+    assert_eq!((code, err.as_str()), (0, ""));
+}
+
+/// `import-matacdc -` reads standard input, named `<stdin>` in messages.
+#[test]
+fn cli_import_reads_standard_input() {
+    let text = std::fs::read(common::path("tests/cases/matacdc/meshed3_droop.m")).unwrap();
+    let out = run_with_stdin(&["import-matacdc", "-"], &text);
+    let toml = assert_success(&out);
+    assert_eq!(
+        parse_case(&toml, "stdin.toml").unwrap(),
+        load("meshed3_droop.m").grid
+    );
+    assert!(stderr(&out).contains("warning: <stdin>: "), "{}", stderr(&out));
+    let out = run_with_stdin(&["import-matacdc", "-"], b"busdc = [1 2");
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).starts_with("error: <stdin>:1: "), "{}", stderr(&out));
+}
+
+/// Droop constants come out as typed (0.0070 · 100 is 0.7, not 0.7000000000000001), and a
+/// product of numbers with at most 15 digits in general.
+#[test]
+fn droop_values_come_out_as_typed() {
+    let (code, toml, err) = run_lossy(&["import-matacdc", "tests/cases/matacdc/mtdc_droop_cp1252.m", "-q"]);
+    assert_eq!(code, 0, "{err}");
+    for want in [
+        "droop_pu = 0.5\n",
+        "droop_pu = 0.7\n",
+        "p_set_mw = 58.6274\n",
+        "p_set_mw = -21.9013\n",
+    ] {
+        assert!(toml.contains(want), "{want}: {toml}");
+    }
+    assert!(!toml.contains("0000000"), "{toml}");
+    // Droop and PDC that add up with round-off, at another base.
+    for (droop, base, want) in [
+        (0.0070, 100.0, 0.7),
+        (0.0013, 30.0, 0.039),
+        (0.123456789012345, 10.0, 1.23456789012345),
+    ] {
+        let text = GOOD
+            .replace(
+                "baseMVAac = 100;\nbaseMVAdc = 100;",
+                &format!("baseMVAac = {base};\nbaseMVAdc = {base};"),
+            )
+            .replace(
+                "1 2 1 0 0 1 0 0.1 0 0 0.1 345 1.1 0.9 1.1 1 0 0 0 0;",
+                "1 2 1 0 0 1 0 0.1 0 0 0.1 345 1.1 0.9 1.1 1 0 0 0 0 0 0 1 0;",
+            )
+            .replace(
+                "2 1 1 50 0 1 0 0.1 0 0 0.1 345 1.1 0.9 1.1 1 0 0 0 0;",
+                &format!("2 3 1 0 0 1 0 0.1 0 0 0.1 345 1.1 0.9 1.1 1 0 0 0 0 {droop} 0.1 1.0 0;"),
+            )
+            .replace("2 2 1 0 1 320", "2 2 1 0.2 1 320");
+        let grid = import(&text, "droop.m", &ImportOptions::default()).unwrap().grid;
+        match grid.buses()[1].kind {
+            BusKind::Droop {
+                droop_pu, p_set_mw, ..
+            } => {
+                assert_eq!(droop_pu, want, "{droop} · {base}");
+                assert_eq!(p_set_mw, -0.3, "−0.1 − 0.2");
+            }
+            ref k => panic!("{k:?}"),
+        }
+        // And back: DROOP as typed.
+        let back = export(&grid, &ExportOptions::default()).unwrap().text;
+        assert!(back.contains(&format!(" {droop:?} ")), "{back}");
+    }
+}
+
+/// `VDCMAX` and `VDCMIN` are the bus voltage band: the grid's when every bus gives the same, each
+/// bus's own otherwise; export writes them back.
+#[test]
+fn voltage_band_imports_and_round_trips() {
+    let grid = load("mtdc_droop_cp1252.m").grid;
+    assert_eq!(grid.voltage_limits(), (0.9, 1.1));
+    let bands: Vec<_> = grid.bus_ixs().map(|b| grid.bus_voltage_limits(b)).collect();
+    assert_eq!(bands, [(0.9, 1.1), (0.9, 1.1), (0.95, 1.05)]);
+    let text = export(&grid, &ExportOptions::default()).unwrap().text;
+    assert!(text.contains("    3 3 1 0.0 0.9978 345.0 1.05 0.95 0;"), "{text}");
+    assert_eq!(
+        import(&text, "back.m", &ImportOptions::default())
+            .unwrap()
+            .grid
+            .bus_voltage_limits(hvdcflow::BusIx(2)),
+        (0.95, 1.05)
+    );
+    // One band for all: the grid's, written once in the TOML case.
+    let one = GOOD.replace("1.1 0.9 0;", "1.08 0.93 0;");
+    let grid = import(&one, "one.m", &ImportOptions::default()).unwrap().grid;
+    assert_eq!(grid.voltage_limits(), (0.93, 1.08));
+    assert!(grid
+        .buses()
+        .iter()
+        .all(|b| b.v_min_pu.is_none() && b.v_max_pu.is_none()));
+    let toml = hvdcflow::to_toml(&grid);
+    assert!(toml.contains("v_min_pu = 0.93\nv_max_pu = 1.08\n"), "{toml}");
+    let text = export(&grid, &ExportOptions::default()).unwrap().text;
+    assert_eq!(text.matches(" 1.08 0.93 0;").count(), 2, "{text}");
+    // 0 0: no band (the default); a bad band names the row and column.
+    let none = GOOD.replacen("1.1 0.9 0;", "0 0 0;", 1);
+    let imported = import(&none, "none.m", &ImportOptions::default()).unwrap();
+    assert_eq!(imported.grid.bus_voltage_limits(hvdcflow::BusIx(0)), (0.9, 1.1));
+    assert!(imported
+        .warnings
+        .iter()
+        .any(|w| w.contains("VDCMAX and VDCMIN 0")));
+    let e = err(&GOOD.replacen("1.1 0.9 0;", "0.9 1.1 0;", 1));
+    assert!(
+        e.contains("bad.m:6: busdc row 1, column 7 (VDCMAX) = 0.9: must be above VDCMIN"),
+        "{e}"
+    );
+    let e = err(&GOOD.replacen("1.1 0.9 0;", "1.1 -1 0;", 1));
+    assert!(
+        e.contains("busdc row 1, column 8 (VDCMIN) = -1: must be positive"),
+        "{e}"
+    );
+}
+
+/// An AC case (MATPOWER's bus, gen, branch; MatACDC's Cases/PowerflowAC) is refused with one
+/// clear message; a MATPOWER `mpc.version = '2'`, cell arrays and AC matrices next to the DC part
+/// are skipped, and the DC part imported.
+#[test]
+fn ac_cases_are_refused_and_ac_parts_skipped() {
+    let (code, out, stderr) = run_lossy(&["import-matacdc", "tests/cases/matacdc/ac_case.m"]);
+    assert_eq!(code, 1);
+    assert!(out.is_empty());
+    assert_eq!(
+        stderr.trim_end(),
+        "error: tests/cases/matacdc/ac_case.m: this is an AC case (it assigns `bus`, `gen`, `branch` and no busdc); only the DC part (busdc, convdc, branchdc) is read: give the DC case file (MatACDC's Cases/PowerflowAC/ holds the AC ones, Cases/PowerflowDC/ the DC ones)"
+    );
+    let mpc = "function mpc = case5\nmpc.version = '2';\nmpc.baseMVA = 100;\nmpc.bus = [\n 1 3 0 0 0 0 1 1.06 0 345 1 1.1 0.9;\n];\nmpc.bus_name = { 'Bus 1'; \"it's\" };\n";
+    let e = err(mpc);
+    assert!(
+        e.starts_with("bad.m: this is an AC case (it assigns `mpc.bus`"),
+        "{e}"
+    );
+    let e = err("function mpc = c\nmpc.version = '2';\nmpc.busdc = [1 1 1 0 1 345 1.1 0.9 0];\n");
+    assert!(e.contains("PowerModelsACDC"), "{e}");
+    // Both parts: the DC one is read.
+    let both = format!("{GOOD}\nmpc.version = '2';  % a comment with 'quotes'\nmpc.gen = [1 0 0 500 -500 1.06 100 1 250 10; 2 40 0 300 -300 1 100 1 300 10];\nmpc.bus_name = {{ 'a', 'b' }};\n");
+    let imported = import(&both, "both.m", &ImportOptions::default()).unwrap();
+    assert_eq!(
+        imported.grid,
+        import(GOOD, "t.m", &ImportOptions::default()).unwrap().grid
+    );
+    assert!(
+        imported
+            .warnings
+            .iter()
+            .any(|w| w.contains("mpc.version, mpc.gen, mpc.bus_name")),
+        "{:?}",
+        imported.warnings
+    );
+    // A string where a DC number belongs, and a string left open.
+    let e = err(&GOOD.replace("pol = 2;", "pol = '2';"));
+    assert!(
+        e.contains("bad.m:4: `pol =` must be followed by a number or a matrix `[...]`, found a string"),
+        "{e}"
+    );
+    let e = err(&format!("{GOOD}\nname = 'open\n"));
+    assert!(
+        e.contains("a string opened with ' is not closed on its line"),
+        "{e}"
+    );
+}
+
+/// Bus numbers above 2^53 are not exactly representable as doubles (MATLAB's numbers):
+/// 9007199254740993 and 9007199254740992 would merge, so they are refused as written.
+#[test]
+fn bus_numbers_above_2_pow_53_are_refused_as_written() {
+    let big = GOOD
+        .replace("  1 1 1 0 1 320", "  9007199254740993 1 1 0 1 320")
+        .replace("  2 2 1 0 1 320", "  9007199254740992 2 1 0 1 320");
+    let e = err(&big);
+    assert_eq!(
+        e,
+        "bad.m:6: busdc row 1, column 1 (BUSDC_I) = 9007199254740993: a bus number above 2^53 = 9007199254740992 is not exactly representable (MATLAB holds it as a double, 9.007199254740992e15, and would merge it with its neighbours); renumber the buses"
+    );
+    // 2^53 itself is exact.
+    let edge = GOOD
+        .replace("  1 1 1 0 1 320", "  9007199254740992 1 1 0 1 320")
+        .replace("1 2 1 0 0 1 0 0.1", "9007199254740992 2 1 0 0 1 0 0.1")
+        .replace("  1 2 0.05", "  9007199254740992 2 0.05");
+    let grid = import(&edge, "edge.m", &ImportOptions::default()).unwrap().grid;
+    assert_eq!(grid.buses()[0].id, "9007199254740992");
+    // A fraction that a double would round to a whole number.
+    let e = err(&GOOD.replace("  2 2 1 0 1 320", "  4503599627370494.8 2 1 0 1 320"));
+    assert!(
+        e.contains("(BUSDC_I) = 4503599627370494.8: must be a positive whole number"),
+        "{e}"
+    );
+    // Written as 2.0 or 2e0: the same bus.
+    let grid = import(
+        &GOOD
+            .replace("  2 1 1 50", "  2e0 1 1 50")
+            .replace("  1 2 0.05", "  1 2.0 0.05"),
+        "e.m",
+        &ImportOptions::default(),
+    )
+    .unwrap()
+    .grid;
+    assert_eq!(grid.lines()[0].to, "2");
+}
+
+/// `export-matacdc --pfc blocked` then `import-matacdc`: the bus ids (from the `% number -> id`
+/// table), the line ids (the comment after each branch row) and the case name come back.
+#[test]
+fn cli_round_trip_keeps_bus_and_line_ids() {
+    let (code, m, err) = run_lossy(&["export-matacdc", "data/cigre_dcs3.toml", "--pfc", "blocked"]);
+    assert_eq!(code, 0, "{err}");
+    let file = Temp::with("dcs3.m", &m);
+    let (code, toml, err) = run_lossy(&["import-matacdc", file.path()]);
+    assert_eq!(code, 0, "{err}");
+    let back = parse_case(&toml, "back.toml").unwrap();
+    let original = common::dcs3();
+    assert_eq!(back.name(), original.name());
+    // Every bus but Bb-B4s (merged into Bb-B4 by the blocked SPDC-1) keeps its id.
+    let ids: Vec<&str> = back.buses().iter().map(|b| b.id.as_str()).collect();
+    let want: Vec<&str> = original
+        .buses()
+        .iter()
+        .map(|b| b.id.as_str())
+        .filter(|id| *id != "Bb-B4s")
+        .collect();
+    assert_eq!(ids, want);
+    let lines: Vec<(&str, &str, &str)> = back
+        .lines()
+        .iter()
+        .map(|l| (l.id.as_str(), l.from.as_str(), l.to.as_str()))
+        .collect();
+    let want: Vec<(&str, &str, &str)> = original
+        .lines()
+        .iter()
+        .map(|l| {
+            (
+                l.id.as_str(),
+                l.from.as_str(),
+                if l.to == "Bb-B4s" { "Bb-B4" } else { l.to.as_str() },
+            )
+        })
+        .collect();
+    assert_eq!(lines, want);
+    assert!(!err.contains("ignored"), "{err}");
+    // Table II at the original names.
+    let pf = solve(&back);
+    assert_close("Bb-B1", v(&pf, "Bb-B1"), 1.0010572, 5e-8);
+    // A table or comments that do not match the file: ignored, no error.
+    let edited = m
+        .replace("%   7 -> Bb-E1", "%   9 -> Bb-E1")
+        .replace("  % A1-B1", "  % A1-C2");
+    let imported = import(&edited, "edited.m", &ImportOptions::default()).unwrap();
+    let ids: Vec<&str> = imported.grid.buses().iter().map(|b| b.id.as_str()).collect();
+    assert_eq!(ids, ["1", "2", "3", "4", "5", "6", "7"]);
+    assert_eq!(imported.grid.lines()[0].id, "1-5");
+    assert!(imported
+        .warnings
+        .iter()
+        .any(|w| w.contains("table does not match")));
+    assert!(imported
+        .warnings
+        .iter()
+        .any(|w| w.contains("line ids after the branchdc rows")));
+    // Without hvdcflow's first line, comments after rows are not ids.
+    let foreign = m.replacen("% Written by hvdcflow", "% Written by hand", 1);
+    let imported = import(&foreign, "foreign.m", &ImportOptions::default()).unwrap();
+    assert_eq!(imported.grid.lines()[0].id, "1-5");
+    assert_eq!(imported.grid.buses()[0].id, "1");
+}
+
+/// The refusals name the element, what MATACDC lacks and what to do: a PFC names `--pfc blocked`;
+/// CIGRE B4's power-mode DC/DC says that MATACDC has no DC/DC converter nor any element that
+/// sets a power between DC buses; a fixed ratio other than 1 says why it cannot be merged.
+#[test]
+fn cli_export_refusals_say_why() {
+    let (code, out, err) = run_lossy(&["export-matacdc", "data/cigre_dcs3.toml"]);
+    assert_eq!((code, out.as_str()), (1, ""));
+    assert_eq!(
+        err.trim_end(),
+        "error: data/cigre_dcs3.toml: pfc \"SPDC-1\": MATACDC has no power flow controller; export it as blocked (n_H = 0, its two buses merged into one: the option `--pfc blocked`, `PfcExport::Blocked` in the library), or take it out of service (in_service = false)"
+    );
+    for pfc in ["refuse", "blocked"] {
+        let (code, out, err) = run_lossy(&["export-matacdc", "data/cigre_b4.toml", "--pfc", pfc]);
+        assert_eq!((code, out.as_str()), (1, ""));
+        assert_eq!(
+            err.trim_end(),
+            "error: data/cigre_b4.toml: dcdc \"Cd-B1\" between \"Bb-B1s\" and \"Bb-B1\": MATACDC has no DC/DC converter, and no element that sets the power between two DC buses (this one carries 600 MW in power mode); take it out of service (in_service = false) to export the DC grids on its two sides without it (each then needs its own slack or droop bus), or write its power as two injections yourself (p_mw − 600 at \"Bb-B1s\", + 600 at \"Bb-B1\") where its ratio limits do not bind"
+        );
+    }
+    // Fixed ratio: 1 between buses of one base needs --pfc blocked; any other is refused.
+    let base = "[grid]\nbase_power_mw = 100\nbase_voltage_kv = 640\nconfiguration = \"bipolar\"\n\n[[bus]]\nid = \"a\"\ntype = \"slack\"\nv_pu = 1.0\n\n[[bus]]\nid = \"b\"\ntype = \"p\"\np_mw = -100\nBASE\n\n[[dcdc]]\nid = \"D\"\ninput = \"a\"\noutput = \"b\"\nmode = \"fixed\"\nRATIO\n";
+    let unit = Temp::with(
+        "unit.toml",
+        base.replace("BASE\n", "").replace("RATIO\n", "ratio = 1.0\n"),
+    );
+    let (code, _, err) = run_lossy(&["export-matacdc", unit.path()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("dcdc \"D\" between \"a\" and \"b\": MATACDC has no DC/DC converter; with fixed ratio 1 between buses of one base it is written exactly as one merged bus with the option `--pfc blocked`"), "{err}");
+    let (code, m, err) = run_lossy(&["export-matacdc", unit.path(), "--pfc", "blocked"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("dcdc \"D\" (fixed ratio 1): buses \"b\" and \"a\" become one MATACDC bus"),
+        "{err}"
+    );
+    assert!(
+        m.contains("busdc = [\n    1 1 1 100.0 1.0 320.0 1.1 0.9 0;\n];"),
+        "{m}"
+    );
+    let half = Temp::with(
+        "half.toml",
+        base.replace("BASE\n", "base_voltage_kv = 320\n")
+            .replace("RATIO\n", "ratio = 0.5\n"),
+    );
+    let (code, _, err) = run_lossy(&["export-matacdc", half.path(), "--pfc", "blocked"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("dcdc \"D\" between \"a\" and \"b\": MATACDC has no DC/DC converter; a fixed-ratio one is written exactly only as one merged bus, which needs ratio 1 between buses of one voltage base (this one: ratio 0.5 kV/kV, 640 kV to 320 kV, which would put one bus on two voltage bases); take it out of service"), "{err}");
 }

@@ -235,7 +235,8 @@ pub struct Generate {
 
 #[derive(Args)]
 pub struct ImportMatacdc {
-    /// The MATACDC case file (a MATLAB function file, .m).
+    /// The MATACDC case file (a MATLAB function file, .m; UTF-8, or else read as Windows-1252),
+    /// or - for standard input.
     pub case: PathBuf,
     /// Write the TOML case to FILE instead of standard output (- for standard output).
     #[arg(short = 'o', long = "output", value_name = "FILE")]
@@ -256,8 +257,9 @@ pub struct ExportMatacdc {
     /// Write the MATACDC case to FILE instead of standard output (- for standard output).
     #[arg(short = 'o', long = "output", value_name = "FILE")]
     pub output: Option<PathBuf>,
-    /// PFCs (and unit-ratio DC/DC converters): refuse the case, or write them blocked (n_H = 0),
-    /// their two buses merged into one.
+    /// PFCs (and fixed ratio-1 DC/DC converters between buses of one base): refuse the case, or
+    /// write them blocked (n_H = 0), their two buses merged into one. Other DC/DC converters are
+    /// refused (MATACDC has none).
     #[arg(long, value_enum, default_value_t = PfcExportArg::Refuse)]
     pub pfc: PfcExportArg,
     /// No warnings or information lines on standard error (errors are still printed).

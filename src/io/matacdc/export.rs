@@ -1,7 +1,8 @@
 //! Writing a [`Grid`] as a MATACDC DC case ([`export`]).
 
+use super::import::tidy;
 use super::MatacdcError;
-use crate::error::esc;
+use crate::error::{esc, num};
 use crate::graph::UnionFind;
 use crate::model::{BusIx, BusKind, DcdcMode, Grid, PfcMode, Resistance};
 use crate::units::Configuration;
@@ -78,7 +79,7 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
             PfcExport::Refuse => {
                 return Err(MatacdcError::Export {
                     message: format!(
-                        "pfc \"{}\": MATACDC has no power flow controller (export it as blocked, or take it out of service)",
+                        "pfc \"{}\": MATACDC has no power flow controller; export it as blocked (n_H = 0, its two buses merged into one: the option `--pfc blocked`, `PfcExport::Blocked` in the library), or take it out of service (in_service = false)",
                         esc(&p.id)
                     ),
                 })
@@ -114,14 +115,43 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
             continue;
         }
         let (i, o) = grid.dcdc_terminals(k);
-        let unit = d.mode == DcdcMode::Fixed && d.ratio == 1.0 && grid.bus_base_kv(i) == grid.bus_base_kv(o);
-        if options.pfc == PfcExport::Refuse || !unit {
-            return Err(MatacdcError::Export {
+        let (kv_in, kv_out) = (grid.bus_base_kv(i), grid.bus_base_kv(o));
+        let out_of_service = "take it out of service (in_service = false) to export the DC grids on its two sides without it (each then needs its own slack or droop bus)";
+        let refuse = |why: String| {
+            Err(MatacdcError::Export {
                 message: format!(
-                    "dcdc \"{}\": MATACDC has no DC/DC converter (only a fixed ratio of 1 between buses of one base can be merged, with the blocked option)",
-                    esc(&d.id)
+                    "dcdc \"{}\" between \"{}\" and \"{}\": {why}",
+                    esc(&d.id),
+                    esc(&d.input),
+                    esc(&d.output)
                 ),
-            });
+            })
+        };
+        match d.mode {
+            DcdcMode::Power { p_mw } => {
+                return refuse(format!(
+                    "MATACDC has no DC/DC converter, and no element that sets the power between two DC buses (this one carries {} MW in power mode); {out_of_service}, or write its power as two injections yourself (p_mw − {} at \"{}\", + {} at \"{}\") where its ratio limits do not bind",
+                    num(p_mw),
+                    num(p_mw),
+                    esc(&d.input),
+                    num(p_mw),
+                    esc(&d.output)
+                ))
+            }
+            DcdcMode::Fixed if d.ratio != 1.0 || kv_in != kv_out => {
+                return refuse(format!(
+                    "MATACDC has no DC/DC converter; a fixed-ratio one is written exactly only as one merged bus, which needs ratio 1 between buses of one voltage base (this one: ratio {} kV/kV, {} kV to {} kV, which would put one bus on two voltage bases); {out_of_service}",
+                    num(d.ratio),
+                    num(kv_in),
+                    num(kv_out)
+                ))
+            }
+            DcdcMode::Fixed if options.pfc == PfcExport::Refuse => {
+                return refuse(
+                    "MATACDC has no DC/DC converter; with fixed ratio 1 between buses of one base it is written exactly as one merged bus with the option `--pfc blocked` (`PfcExport::Blocked` in the library)".into(),
+                )
+            }
+            DcdcMode::Fixed => {}
         }
         warnings.push(format!(
             "dcdc \"{}\" (fixed ratio 1): buses \"{}\" and \"{}\" become one MATACDC bus",
@@ -243,13 +273,16 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
             BusKind::P { .. } => 1.0,
         };
         let pdc = 0.0 - p_sum[k];
+        let (v_min, v_max) = grid.bus_voltage_limits(BusIx(k));
         s.push_str(&format!(
-            "    {} {} 1 {} {} {} 1.1 0.9 0;\n",
+            "    {} {} 1 {} {} {} {} {} 0;\n",
             number[k],
             number[k],
             m_num(pdc),
             m_num(v),
-            m_num(base)
+            m_num(base),
+            m_num(v_max),
+            m_num(v_min)
         ));
         let placeholders = "0 0.1 0 0 0.1";
         match buses[k].kind {
@@ -268,7 +301,7 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
                 "    {} 3 1 0 0 1 {placeholders} {} 1.1 0.9 1.1 1 0 0 0 0 {} {} {} {};\n",
                 number[k],
                 m_num(base),
-                m_num(droop_pu / bases.power_mw),
+                m_num(tidy(droop_pu / bases.power_mw)),
                 m_num(-p_set_mw),
                 m_num(v_set_pu),
                 m_num(deadband_pu)
@@ -306,7 +339,7 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
         }
         let rate = l
             .rated_current_ka
-            .map_or(0.0, |i| i * f64::from(l.circuits) * lb.voltage_kv);
+            .map_or(0.0, |i| tidy(i * f64::from(l.circuits) * lb.voltage_kv));
         s.push_str(&format!(
             "    {} {} {} 0 0 {} {} {} {};  % {}\n",
             number[f],

@@ -3,10 +3,10 @@
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
-use super::parse::{parse, Parsed};
+use super::parse::{parse, Parsed, Val};
 use super::MatacdcError;
 use crate::error::{esc, num};
-use crate::io::read::{display_name, read_bytes, utf8, ReadError};
+use crate::io::read::{display_name, read_bytes, windows_1252, ReadError};
 use crate::model::{Bus, BusKind, Grid, Line, Resistance};
 use crate::units::{Bases, Configuration};
 
@@ -68,13 +68,61 @@ const BRANCHDC_NAMES: [&str; 9] = [
     "F_BUSDC", "T_BUSDC", "r", "l", "c", "rateA", "rateB", "rateC", "status",
 ];
 
+/// The largest bus number: 2^53, the largest whole number below which every whole number is a
+/// double.
+const MAX_BUS_NUMBER: u128 = 1 << 53;
+
+/// The value of a number written in decimal (`12`, `+12`, `12.000`, `1.2e1`, `-0`) when it is a
+/// whole number that is not negative, else `None` (a fraction, a negative number, not a decimal);
+/// `u128::MAX` for one too large for `u128`.
+fn whole_number(text: &str) -> Option<u128> {
+    let t = text.strip_prefix('+').unwrap_or(text);
+    let (negative, t) = match t.strip_prefix('-') {
+        Some(rest) => (true, rest),
+        None => (false, t),
+    };
+    let (mantissa, exp) = match t.find(['e', 'E']) {
+        Some(k) => (&t[..k], t[k + 1..].parse::<i64>().ok()?),
+        None => (t, 0),
+    };
+    let (int, frac) = mantissa.split_once('.').unwrap_or((mantissa, ""));
+    let mut digits = format!("{int}{frac}");
+    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    // value = digits · 10^e
+    let mut e = exp.checked_sub(i64::try_from(frac.len()).ok()?)?;
+    while e < 0 && digits.ends_with('0') {
+        digits.pop();
+        e += 1;
+    }
+    let digits = digits.trim_start_matches('0');
+    if digits.is_empty() {
+        return Some(0);
+    }
+    if e < 0 || negative {
+        return None;
+    }
+    if digits.len() as i64 + e > 39 {
+        return Some(u128::MAX);
+    }
+    let n: u128 = digits.parse().ok()?;
+    Some(
+        u32::try_from(e)
+            .ok()
+            .and_then(|e| 10u128.checked_pow(e))
+            .and_then(|p| n.checked_mul(p))
+            .unwrap_or(u128::MAX),
+    )
+}
+
 /// One cell of a matrix, with what is needed to report it.
 struct Cell<'a> {
     file: &'a str,
     matrix: &'static str,
     names: &'static [&'static str],
     row: usize,
-    cells: &'a [(f64, usize)],
+    cells: &'a [Val],
 }
 
 impl Cell<'_> {
@@ -93,13 +141,28 @@ impl Cell<'_> {
             requirement: requirement.into(),
         }
     }
-    /// A bus number: a positive whole number.
+    /// A bus number: a whole number from 1 to 2^53 as written (above 2^53 a double, which is
+    /// what MATLAB and MATACDC hold, cannot tell a number from its neighbours: 2^53 + 1 reads as
+    /// 2^53, so two such buses would merge).
     fn bus_number(&self, col: usize) -> Result<u64, MatacdcError> {
-        let x = self.get(col);
-        if (1.0..=9.007_199_254_740_992e15).contains(&x) && x.fract() == 0.0 {
-            Ok(x as u64)
-        } else {
-            Err(self.err(col, "must be a positive whole number (a bus number)"))
+        let (_, line, written) = &self.cells[col - 1];
+        let bad = |requirement: String| MatacdcError::BadNumber {
+            file: self.file.to_string(),
+            line: *line,
+            matrix: self.matrix,
+            row: self.row,
+            column: col,
+            name: self.names.get(col - 1).copied().unwrap_or("output"),
+            written: written.as_str().into(),
+            requirement: requirement.into(),
+        };
+        match whole_number(written) {
+            Some(n) if (1..=MAX_BUS_NUMBER).contains(&n) => Ok(n as u64),
+            Some(n) if n > MAX_BUS_NUMBER => Err(bad(format!(
+                "a bus number above 2^53 = {MAX_BUS_NUMBER} is not exactly representable (MATLAB holds it as a double, {}, and would merge it with its neighbours); renumber the buses",
+                num(self.get(col))
+            ))),
+            _ => Err(bad("must be a positive whole number (a bus number)".into())),
         }
     }
     fn positive(&self, col: usize) -> Result<f64, MatacdcError> {
@@ -163,6 +226,133 @@ fn scalar(parsed: &Parsed, file: &str, name: &'static str) -> Result<(f64, usize
     })
 }
 
+/// `x` snapped to the shortest decimal of at most 15 significant digits within 2 ulps of it: a
+/// product or difference of numbers written with at most 15 digits comes out as a person would
+/// write it (`0.007 · 100` is 0.7, not 0.7000000000000001); any other `x` is kept.
+pub(super) fn tidy(x: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let below = f64::from_bits(x.abs().to_bits() - 1);
+    let ulp = x.abs() - below;
+    for digits in 1..=15 {
+        let r: f64 = format!("{:.*e}", digits - 1, x).parse().unwrap_or(f64::NAN);
+        if r.is_finite() && (r - x).abs() <= 2.0 * ulp {
+            return r;
+        }
+    }
+    x
+}
+
+/// `a − b`, [`tidy`] when both are given (a bus's power less its busdc PDC).
+fn difference(a: f64, b: f64) -> f64 {
+    if a == 0.0 || b == 0.0 {
+        a - b
+    } else {
+        tidy(a - b)
+    }
+}
+
+/// What the comments of a case written by hvdcflow's export give back.
+#[derive(Default)]
+struct WrittenNames {
+    /// The bus ids in busdc order (the `% bus number -> hvdcflow bus id` table).
+    buses: Option<Vec<String>>,
+    /// The line ids in branchdc order (the comment after each row).
+    lines: Option<Vec<String>>,
+    /// The case name (the first comment line).
+    case: Option<String>,
+}
+
+/// An id read from a comment: non-empty, not blank, no control character.
+fn id_ok(id: &str) -> bool {
+    !id.trim().is_empty() && !id.chars().any(char::is_control)
+}
+
+/// True when every id is [`id_ok`] and no two are equal.
+fn ids_ok(ids: &[String]) -> bool {
+    let mut seen = HashSet::new();
+    ids.iter().all(|id| id_ok(id) && seen.insert(id.as_str()))
+}
+
+/// The names that hvdcflow's export writes as comments, read back from a file that starts with
+/// its `% Written by hvdcflow` line: the bus number → id table (used when it lists exactly the
+/// busdc numbers), the id after each branchdc row (used when every row has one, all distinct) and
+/// the case name. Anything that does not match is ignored, with a warning.
+fn written_names(
+    parsed: &Parsed,
+    busdc: &[Cell],
+    branchdc: &[Cell],
+    warnings: &mut Vec<String>,
+) -> WrittenNames {
+    let mut out = WrittenNames::default();
+    let Some((_, first)) = parsed
+        .comments
+        .iter()
+        .find(|(_, c)| c.starts_with(" Written by hvdcflow"))
+    else {
+        return out;
+    };
+    if let Some(rest) = first.strip_prefix(" Written by hvdcflow from the case \"") {
+        if let Some(k) = rest.rfind("\": DC grid only.") {
+            out.case = Some(rest[..k].to_string());
+        }
+    }
+    // The table: the comment lines right after its header.
+    if let Some(h) = parsed
+        .comments
+        .iter()
+        .position(|(_, c)| c == " bus number -> hvdcflow bus id")
+    {
+        let mut table: HashMap<u64, String> = HashMap::new();
+        let mut line = parsed.comments[h].0;
+        let mut consistent = true;
+        for (l, c) in &parsed.comments[h + 1..] {
+            let entry = c.strip_prefix("   ").and_then(|e| e.split_once(" -> "));
+            let Some((n, id)) = entry.filter(|_| *l == line + 1) else {
+                break;
+            };
+            line = *l;
+            match n.parse::<u64>() {
+                Ok(n) if table.insert(n, id.to_string()).is_none() => {}
+                _ => consistent = false,
+            }
+        }
+        let ids: Option<Vec<String>> = busdc
+            .iter()
+            // The numbers are checked whole numbers from 1 to 2^53.
+            .map(|r| table.get(&(r.get(1) as u64)).cloned())
+            .collect();
+        match ids {
+            Some(ids) if consistent && table.len() == busdc.len() && ids_ok(&ids) => out.buses = Some(ids),
+            _ => warnings.push(
+                "the `bus number -> hvdcflow bus id` table does not match the busdc bus numbers: ignored (the buses are named by their numbers)".into(),
+            ),
+        }
+    }
+    // Line ids: the comment on the line of each branchdc row's last value.
+    let by_line: HashMap<usize, &str> = parsed.comments.iter().map(|(l, c)| (*l, c.as_str())).collect();
+    let ids: Option<Vec<String>> = branchdc
+        .iter()
+        .map(|r| {
+            let last = r.cells.last().map(|c| c.1)?;
+            by_line
+                .get(&last)
+                .and_then(|c| c.strip_prefix(' '))
+                .map(str::to_string)
+        })
+        .collect();
+    match ids {
+        Some(ids) if ids_ok(&ids) => out.lines = Some(ids),
+        _ if branchdc.is_empty() => {}
+        _ => warnings.push(
+            "the line ids after the branchdc rows are missing or repeated: ignored (the lines are named F-T)"
+                .into(),
+        ),
+    }
+    out
+}
+
 /// Reads a MATACDC DC case from `text` (`file` names it in messages) and maps it onto a [`Grid`].
 ///
 /// ```
@@ -183,6 +373,34 @@ fn scalar(parsed: &Parsed, file: &str, name: &'static str) -> Result<(f64, usize
 pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import, MatacdcError> {
     let parsed = parse(text, file)?;
     let mut warnings = Vec::new();
+    if !parsed.matrices.contains_key("busdc") {
+        if parsed.ignored.iter().any(|n| n == "mpc.busdc") {
+            return Err(MatacdcError::NotDcCase {
+                file: file.to_string(),
+                message: "this is a PowerModelsACDC-style case (it assigns `mpc.busdc`, whose convdc columns differ from MATACDC's); only a MATACDC DC case, which assigns busdc, convdc and branchdc, is read".into(),
+            });
+        }
+        let ac: Vec<&str> = parsed
+            .ignored
+            .iter()
+            .map(String::as_str)
+            .filter(|n| {
+                matches!(
+                    *n,
+                    "bus" | "gen" | "branch" | "mpc.bus" | "mpc.gen" | "mpc.branch"
+                )
+            })
+            .collect();
+        if !ac.is_empty() {
+            return Err(MatacdcError::NotDcCase {
+                file: file.to_string(),
+                message: format!(
+                    "this is an AC case (it assigns {} and no busdc); only the DC part (busdc, convdc, branchdc) is read: give the DC case file (MatACDC's Cases/PowerflowAC/ holds the AC ones, Cases/PowerflowDC/ the DC ones)",
+                    ac.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+                ),
+            });
+        }
+    }
     let bad_scalar =
         |name: &'static str, (value, line): (f64, usize), requirement: &str| MatacdcError::BadValue {
             file: file.to_string(),
@@ -242,6 +460,7 @@ pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import,
     let mut pdc: Vec<f64> = Vec::with_capacity(busdc.len());
     let mut vdc: Vec<f64> = Vec::with_capacity(busdc.len());
     let mut base_kv: Vec<f64> = Vec::with_capacity(busdc.len());
+    let mut bands: Vec<Option<(f64, f64)>> = Vec::with_capacity(busdc.len());
     for row in &busdc {
         let n = row.bus_number(1)?;
         if number_ix.insert(n, buses.len()).is_some() {
@@ -249,6 +468,16 @@ pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import,
         }
         let base = row.positive(6)?;
         let v = row.positive(5)?;
+        let (v_max, v_min) = (row.get(7), row.get(8));
+        bands.push(if v_max == 0.0 && v_min == 0.0 {
+            None
+        } else if v_min <= 0.0 {
+            return Err(row.err(8, "must be positive (or VDCMAX and VDCMIN both 0: no band)"));
+        } else if v_max <= v_min {
+            return Err(row.err(7, "must be above VDCMIN"));
+        } else {
+            Some((v_min, v_max))
+        });
         buses.push(Bus {
             v_min_pu: None,
             v_max_pu: None,
@@ -260,6 +489,13 @@ pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import,
         pdc.push(row.get(4));
         vdc.push(v);
         base_kv.push(pol * base);
+    }
+    // A case written by hvdcflow: its bus ids, line ids and case name, from its comments.
+    let names = written_names(&parsed, &busdc, &branchdc, &mut warnings);
+    if let Some(ids) = names.buses {
+        for (bus, id) in buses.iter_mut().zip(ids) {
+            bus.id = id;
+        }
     }
     // Converters.
     let mut has_conv = vec![false; buses.len()];
@@ -328,7 +564,12 @@ pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import,
                 // PDCSET is power taken out of the DC grid; PDC adds at the same bus below.
                 p_set_mw: -row.get(22),
                 // MATACDC: P_MW = -PDCSET - (V - V_ref) / DROOP, DROOP in pu voltage per MW.
-                droop_pu: droop * mva_dc,
+                // The product's round-off is taken off (0.007 · 100 is 0.7000000000000001).
+                droop_pu: if mva_dc == 1.0 {
+                    droop
+                } else {
+                    tidy(droop * mva_dc)
+                },
                 deadband_pu: deadband,
             }
         };
@@ -338,7 +579,9 @@ pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import,
         let load = pdc[b];
         bus.kind = match kinds[b].take() {
             None => BusKind::P { p_mw: 0.0 - load },
-            Some(BusKind::P { p_mw }) => BusKind::P { p_mw: p_mw - load },
+            Some(BusKind::P { p_mw }) => BusKind::P {
+                p_mw: difference(p_mw, load),
+            },
             Some(BusKind::Droop {
                 v_set_pu,
                 p_set_mw,
@@ -346,7 +589,7 @@ pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import,
                 deadband_pu,
             }) => BusKind::Droop {
                 v_set_pu,
-                p_set_mw: p_set_mw - load,
+                p_set_mw: difference(p_set_mw, load),
                 droop_pu,
                 deadband_pu,
             },
@@ -407,8 +650,8 @@ pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import,
         lines.push(Line {
             rating_mw: None,
             id,
-            from: f.to_string(),
-            to: t.to_string(),
+            from: buses[fb].id.clone(),
+            to: buses[tb].id.clone(),
             kind: None,
             resistance: Resistance::PerUnit { r_pu: r / pol },
             length_km: None,
@@ -422,7 +665,7 @@ pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import,
     // Columns the model cannot use: one warning naming them.
     let present = |rows: &[Cell], col: usize| rows.iter().any(|r| r.cells.len() >= col);
     let mut dropped = vec![
-        "busdc BUSAC_I (2), GRIDDC (3: the DC grids follow from the branches), VDC (5) of buses that are not DC slacks (initial values), VDCMAX, VDCMIN, CDC (7–9)".to_string(),
+        "busdc BUSAC_I (2), GRIDDC (3: the DC grids follow from the branches), VDC (5) of buses that are not DC slacks (initial values), CDC (9)".to_string(),
     ];
     if busdc.iter().any(|r| r.cells.len() > 9) {
         dropped.push("busdc columns 10 and above".into());
@@ -477,18 +720,43 @@ pub fn import(text: &str, file: &str, options: &ImportOptions) -> Result<Import,
             num(mva_dc)
         ));
     }
-    let grid =
-        Grid::with_dcdcs(parsed.name, bases, buses, lines, Vec::new(), Vec::new()).map_err(|source| {
-            MatacdcError::Invalid {
-                file: file.to_string(),
-                source,
+    // The voltage band: the grid's when every bus gives the same, else each bus's own.
+    let common = bands.first().copied().flatten();
+    let grid_band = common.filter(|_| bands.iter().all(|b| *b == common));
+    if grid_band.is_none() {
+        for (bus, band) in buses.iter_mut().zip(&bands) {
+            if let Some((lo, hi)) = band {
+                bus.v_min_pu = Some(*lo);
+                bus.v_max_pu = Some(*hi);
             }
-        })?;
+        }
+    }
+    if bands.iter().any(Option::is_none) {
+        warnings.push(
+            "busdc VDCMAX and VDCMIN 0 (no band): those buses keep the default voltage band 0.9..1.1 pu"
+                .into(),
+        );
+    }
+    if let Some(ids) = names.lines {
+        for (line, id) in lines.iter_mut().zip(ids) {
+            line.id = id;
+        }
+    }
+    let name = names.case.unwrap_or(parsed.name);
+    let invalid = |source| MatacdcError::Invalid {
+        file: file.to_string(),
+        source,
+    };
+    let mut grid = Grid::with_dcdcs(name, bases, buses, lines, Vec::new(), Vec::new()).map_err(invalid)?;
+    if let Some((lo, hi)) = grid_band {
+        grid = grid.with_voltage_limits(lo, hi).map_err(invalid)?;
+    }
     Ok(Import { grid, warnings })
 }
 
 /// Reads the MATACDC case at `path` (`-`: standard input; at most
-/// [`MAX_CASE_BYTES`](crate::io::read::MAX_FILE_BYTES), UTF-8) and [`import`]s it.
+/// [`MAX_CASE_BYTES`](crate::io::read::MAX_FILE_BYTES)) and [`import`]s it. A file that is not
+/// UTF-8 is read as Windows-1252 (common for MATLAB files written on Windows), with a warning.
 pub fn load_matacdc(path: impl AsRef<Path>, options: &ImportOptions) -> Result<Import, MatacdcError> {
     let path = path.as_ref();
     let name = display_name(path);
@@ -501,10 +769,47 @@ pub fn load_matacdc(path: impl AsRef<Path>, options: &ImportOptions) -> Result<I
             path: PathBuf::from(&name),
         },
     })?;
-    let text = utf8(bytes).map_err(|e| MatacdcError::Encoding {
-        file: name.clone(),
-        line: e.line,
-        offset: e.offset,
-    })?;
-    import(&text, &name, options)
+    // MATLAB files written on Windows are commonly Windows-1252 (MatACDC's own cases have an en
+    // dash, byte 0x96, in a comment): a file that is not UTF-8 is read as Windows-1252.
+    let (text, fallback) = match String::from_utf8(bytes) {
+        Ok(text) => (text, None),
+        Err(e) => {
+            let offset = e.utf8_error().valid_up_to();
+            let bytes = e.into_bytes();
+            let line = bytes[..offset].iter().filter(|&&b| b == b'\n').count() + 1;
+            (windows_1252(&bytes), Some((line, offset)))
+        }
+    };
+    let mut imported = import(&text, &name, options)?;
+    if let Some((line, offset)) = fallback {
+        imported.warnings.insert(
+            0,
+            format!(
+                "the file is not UTF-8 (first invalid byte at line {line}, offset {offset}); read as Windows-1252"
+            ),
+        );
+    }
+    Ok(imported)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::whole_number;
+
+    #[test]
+    fn whole_numbers_as_written() {
+        assert_eq!(whole_number("12"), Some(12));
+        assert_eq!(whole_number("+12.000"), Some(12));
+        assert_eq!(whole_number("1.2e1"), Some(12));
+        assert_eq!(whole_number("1200e-2"), Some(12));
+        assert_eq!(whole_number("-0"), Some(0));
+        assert_eq!(whole_number(".0"), Some(0));
+        assert_eq!(whole_number("9007199254740993"), Some(9_007_199_254_740_993));
+        assert_eq!(whole_number("1e400"), Some(u128::MAX));
+        assert_eq!(whole_number("1.5"), None);
+        assert_eq!(whole_number("4503599627370494.8"), None);
+        assert_eq!(whole_number("-3"), None);
+        assert_eq!(whole_number("1e-400"), None);
+        assert_eq!(whole_number("e"), None);
+    }
 }

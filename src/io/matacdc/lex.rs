@@ -7,7 +7,10 @@ use crate::error::esc;
 #[derive(Debug, Clone, PartialEq)]
 pub(super) enum Tok {
     Ident(String),
-    Num(f64),
+    /// A number and its text as written.
+    Num(f64, String),
+    /// A quoted string (`'...'` or `"..."`), its quotes removed.
+    Str(String),
     Eq,
     LBracket,
     RBracket,
@@ -17,10 +20,22 @@ pub(super) enum Tok {
     Other(char),
 }
 
+/// The tokens of a file with their line numbers, and its `%` comments.
+#[derive(Debug, Default)]
+pub(super) struct Lexed {
+    /// The tokens, each with its line.
+    pub(super) toks: Vec<(Tok, usize)>,
+    /// Each `%` comment's line and its text after the `%` (to the line end, without a `\r`).
+    pub(super) comments: Vec<(usize, String)>,
+}
+
 /// Splits `text` into tokens with their line numbers. `%` starts a comment to the end of the
 /// line; `...` continues the line (the rest of the line is a comment, the line end is dropped).
-pub(super) fn lex(text: &str, file: &str) -> Result<Vec<(Tok, usize)>, MatacdcError> {
+/// A `'` starts a string unless it follows a name, a number, `]`, `)`, `}`, `.` or `'` without a
+/// blank (MATLAB's transpose, kept as [`Tok::Other`]).
+pub(super) fn lex(text: &str, file: &str) -> Result<Lexed, MatacdcError> {
     let mut toks = Vec::new();
+    let mut comments = Vec::new();
     let chars: Vec<char> = text.chars().collect();
     let mut i = 0;
     let mut line = 1;
@@ -43,7 +58,51 @@ pub(super) fn lex(text: &str, file: &str) -> Result<Vec<(Tok, usize)>, MatacdcEr
                 i += 1;
             }
             ' ' | '\t' | '\r' => i += 1,
-            '%' | '#' => skip_to_eol(&mut i),
+            '%' | '#' => {
+                let start = i + 1;
+                skip_to_eol(&mut i);
+                if c == '%' {
+                    let mut comment: String = chars[start.min(i)..i].iter().collect();
+                    if comment.ends_with('\r') {
+                        comment.pop();
+                    }
+                    comments.push((line, comment));
+                }
+            }
+            '"' | '\''
+                if c == '"'
+                    || i == 0
+                    || !(chars[i - 1].is_ascii_alphanumeric()
+                        || matches!(chars[i - 1], '_' | ']' | ')' | '}' | '.' | '\'')) =>
+            {
+                // A string to the closing quote on the same line; a doubled quote is one quote.
+                let mut value = String::new();
+                i += 1;
+                loop {
+                    match chars.get(i) {
+                        None | Some('\n') => {
+                            return Err(syntax(
+                                line,
+                                format!("a string opened with {c} is not closed on its line"),
+                            ))
+                        }
+                        Some(&q) if q == c => {
+                            if chars.get(i + 1) == Some(&c) {
+                                value.push(c);
+                                i += 2;
+                            } else {
+                                i += 1;
+                                break;
+                            }
+                        }
+                        Some(&other) => {
+                            value.push(other);
+                            i += 1;
+                        }
+                    }
+                }
+                toks.push((Tok::Str(value), line));
+            }
             '.' if chars.get(i + 1) == Some(&'.') && chars.get(i + 2) == Some(&'.') => {
                 skip_to_eol(&mut i);
                 // The line end is part of the continuation.
@@ -98,7 +157,7 @@ pub(super) fn lex(text: &str, file: &str) -> Result<Vec<(Tok, usize)>, MatacdcEr
                         ));
                     }
                     // `1-2` would be arithmetic in MATLAB: a sign must follow a separator.
-                    if matches!(toks.last(), Some((Tok::Num(_), _)) | Some((Tok::Ident(_), _)))
+                    if matches!(toks.last(), Some((Tok::Num(..), _)) | Some((Tok::Ident(_), _)))
                         && i > 0
                         && !matches!(chars[i - 1], ' ' | '\t' | ',' | '[' | ';')
                     {
@@ -155,7 +214,7 @@ pub(super) fn lex(text: &str, file: &str) -> Result<Vec<(Tok, usize)>, MatacdcEr
                         format!("`{}` overflows (numbers must be finite)", esc(&text)),
                     ));
                 }
-                toks.push((Tok::Num(value), line));
+                toks.push((Tok::Num(value, text), line));
             }
             c => {
                 toks.push((Tok::Other(c), line));
@@ -163,5 +222,5 @@ pub(super) fn lex(text: &str, file: &str) -> Result<Vec<(Tok, usize)>, MatacdcEr
             }
         }
     }
-    Ok(toks)
+    Ok(Lexed { toks, comments })
 }

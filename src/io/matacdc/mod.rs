@@ -50,7 +50,8 @@ pub enum MatacdcError {
         /// The file.
         path: PathBuf,
     },
-    /// The file is not UTF-8.
+    /// The file is not UTF-8. [`load_matacdc`] no longer gives it (such a file is read as
+    /// Windows-1252); kept for callers that match on it.
     Encoding {
         /// The file.
         file: String,
@@ -108,6 +109,34 @@ pub enum MatacdcError {
         value: f64,
         /// What it must be.
         requirement: String,
+    },
+    /// A bus number that is not a whole number from 1 to 2^53, shown as written (a double, as
+    /// MATLAB reads it, cannot tell apart the whole numbers above 2^53).
+    BadNumber {
+        /// The file.
+        file: String,
+        /// The line of the value.
+        line: usize,
+        /// The matrix.
+        matrix: &'static str,
+        /// The row, 1-based.
+        row: usize,
+        /// The column, 1-based.
+        column: usize,
+        /// The column's name.
+        name: &'static str,
+        /// The number as written in the file.
+        written: Box<str>,
+        /// What it must be.
+        requirement: Box<str>,
+    },
+    /// The file is not a MATACDC DC case (for example an AC case: MATPOWER's `bus`, `gen`,
+    /// `branch` without `busdc`).
+    NotDcCase {
+        /// The file.
+        file: String,
+        /// What the file is and what is read.
+        message: String,
     },
     /// The mapped grid is not valid (for example a DC island without a slack or droop bus).
     Invalid {
@@ -181,6 +210,22 @@ impl fmt::Display for MatacdcError {
                     )
                 }
             }
+            MatacdcError::BadNumber {
+                file,
+                line,
+                matrix,
+                row,
+                column,
+                name,
+                written,
+                requirement,
+            } => write!(
+                f,
+                "{}:{line}: {matrix} row {row}, column {column} ({name}) = {}: {requirement}",
+                esc(file),
+                esc(written)
+            ),
+            MatacdcError::NotDcCase { file, message } => write!(f, "{}: {message}", esc(file)),
             MatacdcError::Invalid { file, source } => write!(f, "{}: {source}", esc(file)),
             MatacdcError::Export { message } => write!(f, "{message}"),
         }

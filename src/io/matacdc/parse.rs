@@ -7,10 +7,17 @@ use super::lex::{lex, Tok};
 use super::MatacdcError;
 use crate::error::{esc, num};
 
-/// A parsed matrix: rows of (value, line) cells; the line of each row's first cell.
+/// One value of a matrix: the number, its line and its text as written (to check that a bus
+/// number is exactly the whole number written).
+pub(super) type Val = (f64, usize, String);
+
+/// The names of a MATACDC DC case.
+pub(super) const DC_NAMES: [&str; 6] = ["baseMVAac", "baseMVAdc", "pol", "busdc", "convdc", "branchdc"];
+
+/// A parsed matrix: rows of (value, line, text) cells.
 #[derive(Debug, Default)]
 pub(super) struct Matrix {
-    pub(super) rows: Vec<Vec<(f64, usize)>>,
+    pub(super) rows: Vec<Vec<Val>>,
     /// The line of the assignment, for a matrix without rows.
     pub(super) line: usize,
 }
@@ -24,13 +31,17 @@ pub(super) struct Parsed {
     pub(super) scalars: HashMap<String, (f64, usize)>,
     /// Matrix assignments.
     pub(super) matrices: HashMap<String, Matrix>,
-    /// Assigned names that are not part of a MATACDC DC case, in file order.
+    /// Assigned names that are not part of a MATACDC DC case, in file order (their values, which
+    /// may be strings, cell arrays `{...}` or matrices of anything, are skipped).
     pub(super) ignored: Vec<String>,
+    /// The `%` comments: line and text after the `%`.
+    pub(super) comments: Vec<(usize, String)>,
 }
 
 /// Parses `text` (`file` names it in messages) into what it assigns.
 pub(super) fn parse(text: &str, file: &str) -> Result<Parsed, MatacdcError> {
-    let toks = lex(text, file)?;
+    let lexed = lex(text, file)?;
+    let toks = lexed.toks;
     let syntax = |line: usize, message: String| MatacdcError::Syntax {
         file: file.to_string(),
         line,
@@ -38,7 +49,8 @@ pub(super) fn parse(text: &str, file: &str) -> Result<Parsed, MatacdcError> {
     };
     let shown = |t: &Tok| match t {
         Tok::Ident(s) => format!("`{}`", esc(s)),
-        Tok::Num(x) => format!("the number {}", num(*x)),
+        Tok::Num(x, _) => format!("the number {}", num(*x)),
+        Tok::Str(_) => "a string".into(),
         Tok::Eq => "`=`".into(),
         Tok::LBracket => "`[`".into(),
         Tok::RBracket => "`]`".into(),
@@ -47,7 +59,10 @@ pub(super) fn parse(text: &str, file: &str) -> Result<Parsed, MatacdcError> {
         Tok::Newline => "the end of the line".into(),
         Tok::Other(c) => format!("`{}`", esc(&c.to_string())),
     };
-    let mut out = Parsed::default();
+    let mut out = Parsed {
+        comments: lexed.comments,
+        ..Parsed::default()
+    };
     let mut i = 0;
     let last_line = toks.last().map_or(1, |t| t.1);
     while i < toks.len() {
@@ -81,8 +96,35 @@ pub(super) fn parse(text: &str, file: &str) -> Result<Parsed, MatacdcError> {
                     ));
                 }
                 i += 1;
+                let dc = DC_NAMES.contains(&name.as_str());
                 match toks.get(i) {
-                    Some((Tok::Num(x), l)) => {
+                    // Not part of the DC case (a MATPOWER `mpc.version = '2'`, `mpc.bus = [...]`,
+                    // `mpc.bus_name = {...}`): the value is skipped to its closing bracket.
+                    Some((Tok::Str(_), _)) if !dc => i += 1,
+                    Some((Tok::LBracket, _)) | Some((Tok::Other('{'), _)) if !dc => {
+                        let mut depth = 0usize;
+                        loop {
+                            match toks.get(i).map(|t| &t.0) {
+                                None => {
+                                    return Err(syntax(
+                                        last_line,
+                                        format!("the value of `{}` is not closed", esc(&name)),
+                                    ))
+                                }
+                                Some(Tok::LBracket) | Some(Tok::Other('{')) => depth += 1,
+                                Some(Tok::RBracket) | Some(Tok::Other('}')) => {
+                                    depth -= 1;
+                                    if depth == 0 {
+                                        i += 1;
+                                        break;
+                                    }
+                                }
+                                Some(_) => {}
+                            }
+                            i += 1;
+                        }
+                    }
+                    Some((Tok::Num(x, _), l)) => {
                         let (x, l) = (*x, *l);
                         i += 1;
                         match toks.get(i).map(|t| &t.0) {
@@ -111,7 +153,7 @@ pub(super) fn parse(text: &str, file: &str) -> Result<Parsed, MatacdcError> {
                             line: *l,
                         };
                         i += 1;
-                        let mut row: Vec<(f64, usize)> = Vec::new();
+                        let mut row: Vec<Val> = Vec::new();
                         loop {
                             let Some((t, l)) = toks.get(i) else {
                                 return Err(syntax(
@@ -120,7 +162,7 @@ pub(super) fn parse(text: &str, file: &str) -> Result<Parsed, MatacdcError> {
                                 ));
                             };
                             match t {
-                                Tok::Num(x) => row.push((*x, *l)),
+                                Tok::Num(x, text) => row.push((*x, *l, text.clone())),
                                 Tok::Comma => {}
                                 Tok::Semi | Tok::Newline => {
                                     if !row.is_empty() {
@@ -203,10 +245,7 @@ pub(super) fn parse(text: &str, file: &str) -> Result<Parsed, MatacdcError> {
                         ))
                     }
                 }
-                if !matches!(
-                    name.as_str(),
-                    "baseMVAac" | "baseMVAdc" | "pol" | "busdc" | "convdc" | "branchdc"
-                ) {
+                if !dc {
                     out.ignored.push(name);
                 }
             }
