@@ -1,0 +1,131 @@
+//! Instruction counts of the solves the README quotes, measured with valgrind's callgrind, so that
+//! a regression shows as a count and not as a median inside the shared machine's noise.
+//!
+//! `cargo bench --bench instructions [FILTER]` runs every workload (or those whose name contains
+//! FILTER) as a child process of this same binary under `valgrind --tool=callgrind`, twice: with
+//! 0 and with N repetitions after one warm-up repetition. It prints `(count(N) − count(0)) / N`,
+//! the instructions of one repetition with the setup (parsing, generation, preparation, the
+//! warm-up) taken out. Counts are exact and repeat to within a few instructions; they change only
+//! with the code, the compiler or the dependencies. Without valgrind the bench says so and
+//! exits 0 (`apt install valgrind` provides it).
+//!
+//! The workloads:
+//! - `dcs3_prepared`: CIGRE DCS3 (8 buses, SPDC-1 in power mode) re-solved in a prepared problem
+//!   and workspace, what a time series or secondary controller repeats;
+//! - `dcs3_one_shot`: the same case from the validated grid to the report in engineering units
+//!   (network, pattern, symbolic analysis, Newton, post-processing);
+//! - `meshed_200_prepared`, `meshed_200_4_pfcs_prepared`, `meshed_200_4_pfcs_one_shot`: a
+//!   generated 200-bus grid (`generate 200 --seed 1`), without and with 4 PFCs;
+//! - `meshed_10000_prepared`, `meshed_10000_200_pfcs_prepared`: 10,000 buses, without and with
+//!   200 PFCs (sparse path).
+
+use std::hint::black_box;
+use std::path::Path;
+use std::process::Command;
+
+use hvdcflow::{generate, parse_case, GenerateOptions, Grid, Network, Problem, SolveOptions, SolverKind};
+
+/// The variable that makes this binary run one workload (`NAME:REPETITIONS`) instead of the
+/// driver.
+const WORKLOAD: &str = "HVDCFLOW_INSTRUCTIONS_WORKLOAD";
+
+/// The workloads and their repetitions (enough for the count per repetition to be exact to well
+/// under 0.1 %).
+const WORKLOADS: [(&str, usize); 7] = [
+    ("dcs3_prepared", 200),
+    ("dcs3_one_shot", 100),
+    ("meshed_200_prepared", 50),
+    ("meshed_200_4_pfcs_prepared", 50),
+    ("meshed_200_4_pfcs_one_shot", 20),
+    ("meshed_10000_prepared", 4),
+    ("meshed_10000_200_pfcs_prepared", 4),
+];
+
+fn main() {
+    if let Ok(spec) = std::env::var(WORKLOAD) {
+        let (name, reps) = spec.split_once(':').expect("NAME:REPETITIONS");
+        run(name, reps.parse().expect("a number of repetitions"));
+        return;
+    }
+    // `cargo bench` passes `--bench`; any other argument filters the workloads.
+    let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with('-'));
+    if Command::new("valgrind").arg("--version").output().is_err() {
+        println!("instructions: valgrind is not installed; no instruction counts (apt install valgrind)");
+        return;
+    }
+    let exe = std::env::current_exe().expect("the bench binary's path");
+    let dir = std::env::temp_dir().join(format!("hvdcflow-callgrind-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("a scratch directory");
+    println!("{:<34} {:>16}  {:>5}", "workload", "instructions", "reps");
+    for (name, reps) in WORKLOADS {
+        if filter.as_deref().is_some_and(|f| !name.contains(f)) {
+            continue;
+        }
+        let base = count(&exe, &dir, name, 0);
+        let full = count(&exe, &dir, name, reps);
+        let per = full.saturating_sub(base) as f64 / reps as f64;
+        println!("{name:<34} {per:>16.0}  {reps:>5}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The instructions callgrind counts for `name` with `reps` repetitions (after the warm-up).
+fn count(exe: &Path, dir: &Path, name: &str, reps: usize) -> u64 {
+    let out = dir.join(format!("{name}.{reps}.out"));
+    let status = Command::new("valgrind")
+        .arg("--tool=callgrind")
+        .arg(format!("--callgrind-out-file={}", out.display()))
+        .arg(exe)
+        .env(WORKLOAD, format!("{name}:{reps}"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .expect("run valgrind");
+    assert!(status.success(), "{name}: valgrind or the workload failed");
+    let text = std::fs::read_to_string(&out).expect("callgrind's output file");
+    text.lines()
+        .find_map(|l| l.strip_prefix("summary:").or_else(|| l.strip_prefix("totals:")))
+        .and_then(|n| n.split_whitespace().next()?.parse().ok())
+        .expect("a summary line in callgrind's output")
+}
+
+const DCS3: &str = include_str!("../data/cigre_dcs3.toml");
+
+fn dcs3() -> Grid {
+    parse_case(DCS3, "cigre_dcs3.toml").expect("shipped case")
+}
+
+fn meshed(buses: usize, pfcs: usize) -> Grid {
+    generate(&GenerateOptions::new(buses, 1).with_pfcs(pfcs)).expect("generated grid")
+}
+
+/// Runs `name` once for warm-up and then `reps` times.
+fn run(name: &str, reps: usize) {
+    let opts = SolveOptions::default();
+    match name {
+        "dcs3_one_shot" => one_shot(&dcs3(), &opts, reps),
+        "meshed_200_4_pfcs_one_shot" => one_shot(&meshed(200, 4), &opts, reps),
+        "dcs3_prepared" => prepared(&dcs3(), &opts, reps),
+        "meshed_200_prepared" => prepared(&meshed(200, 0), &opts, reps),
+        "meshed_200_4_pfcs_prepared" => prepared(&meshed(200, 4), &opts, reps),
+        "meshed_10000_prepared" => prepared(&meshed(10_000, 0), &opts, reps),
+        "meshed_10000_200_pfcs_prepared" => prepared(&meshed(10_000, 200), &opts, reps),
+        other => panic!("unknown workload {other}"),
+    }
+}
+
+/// The validated grid to the report: `Grid::solve`.
+fn one_shot(grid: &Grid, opts: &SolveOptions, reps: usize) {
+    for _ in 0..=reps {
+        black_box(black_box(grid).solve(opts).is_ok());
+    }
+}
+
+/// A solve in a prepared problem and workspace.
+fn prepared(grid: &Grid, opts: &SolveOptions, reps: usize) {
+    let problem = Problem::from_network(Network::from_grid(grid));
+    let mut ws = problem.workspace(SolverKind::Auto);
+    for _ in 0..=reps {
+        black_box(problem.solve_in(&mut ws, opts).iterations);
+    }
+}
