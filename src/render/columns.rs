@@ -58,6 +58,23 @@ impl<'a> Value<'a> {
         }
     }
 
+    /// Appends [`Value::csv`] to `out`, without a string per cell.
+    pub fn write_csv(&self, out: &mut String) {
+        use std::fmt::Write;
+        match self {
+            Value::Num(x) => {
+                let _ = write!(out, "{x}");
+            }
+            Value::Int(k) => {
+                let _ = write!(out, "{k}");
+            }
+            Value::Bool(b) => out.push_str(if *b { "true" } else { "false" }),
+            Value::Text(s) => out.push_str(&field(s)),
+            Value::Owned(s) => out.push_str(&field(s)),
+            Value::None => {}
+        }
+    }
+
     /// The cell as text with `decimals` digits (an absent value is `-`).
     pub fn text(&self, decimals: usize) -> String {
         match self {

@@ -25,7 +25,10 @@ pub use contingency::{
 };
 pub use place::{candidate_grid, place, Candidate, PlaceError, PlaceOptions, PlaceReport};
 pub use plot::{plot_sweep_svg, sweep_svg, PlotError};
-pub use sweep::{sweep, Sweep, SweepError, SweepPoint, SweepQuantity, SweepSpec, MAX_SWEEP_POINTS};
+pub use sweep::{
+    sweep, sweep_with_progress, Sweep, SweepError, SweepPoint, SweepQuantity, SweepSpec, MAX_SWEEP_POINTS,
+    SWEEP_CHUNK_LEN,
+};
 
 use crate::solution::PowerFlow;
 

@@ -1,5 +1,9 @@
 //! An SVG plot of a [`Sweep`] (plotters, SVG backend only): `n_H`, the converter rating and the
-//! loading of the three most loaded lines against the swept value, one panel each.
+//! loading of the three most loaded lines against the swept value, one panel each. Points at
+//! which the PFC is held at a limit (target not met) are marked with a black cross, legend
+//! entry [`HELD_LABEL`]. The lines of the loading panel are the 3 of highest peak loading over
+//! the sweep, with the line most loaded at the first point in the third place when it is not
+//! among them (the caption [`LOADING_CAPTION`] says so).
 
 use std::path::Path;
 
@@ -49,6 +53,69 @@ fn runs(sweep: &Sweep, y: impl Fn(usize) -> Option<f64>) -> Runs {
     out
 }
 
+/// The caption of the loading panel, which says how its lines are chosen.
+pub const LOADING_CAPTION: &str = "loading of the 3 lines with the highest peak over the sweep";
+
+/// The legend entry of the points held at a limit.
+pub const HELD_LABEL: &str = "held at a limit";
+
+/// The lines of the loading panel, as (line index, chosen as the most loaded at the start): the 3
+/// of highest peak loading over the converged points; when the line most loaded at the first
+/// converged point is not among them, it takes the third place, so that a line whose loading
+/// only falls during the sweep is never left out.
+fn most_loaded(sweep: &Sweep) -> Vec<(usize, bool)> {
+    let loading = |l: usize, p: &super::SweepPoint| {
+        p.loading_percent
+            .get(l)
+            .copied()
+            .flatten()
+            .filter(|x| x.is_finite())
+    };
+    let converged = || sweep.points.iter().filter(|p| p.converged);
+    let mut peak: Vec<(usize, f64)> = (0..sweep.lines.len())
+        .filter_map(|l| {
+            converged()
+                .filter_map(|p| loading(l, p))
+                .max_by(f64::total_cmp)
+                .map(|m| (l, m))
+        })
+        .collect();
+    // Stable: equal peaks keep the case's line order.
+    peak.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let mut chosen: Vec<(usize, bool)> = peak.iter().take(3).map(|&(l, _)| (l, false)).collect();
+    let start = converged().next().and_then(|p| {
+        (0..sweep.lines.len())
+            .filter_map(|l| loading(l, p).map(|x| (l, x)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(l, _)| l)
+    });
+    if let Some(s) = start {
+        if !chosen.iter().any(|&(l, _)| l == s) {
+            chosen.truncate(2);
+            chosen.push((s, true));
+        }
+    }
+    chosen
+}
+
+/// Draws the points `marks` held at a limit as black crosses, with the legend entry
+/// [`HELD_LABEL`].
+fn draw_held<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    marks: Vec<(f64, f64)>,
+) -> Result<(), PlotError> {
+    chart
+        .draw_series(marks.into_iter().map(|p| Cross::new(p, 5, BLACK.stroke_width(2))))
+        .map_err(draw_err)?
+        .label(HELD_LABEL)
+        .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK.stroke_width(2)));
+    Ok(())
+}
+
 /// `(lo, hi)` of the values, widened when flat; `headroom` extra fraction on top.
 fn range(values: impl Iterator<Item = f64>, headroom: f64) -> (f64, f64) {
     let (mut lo, mut hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
@@ -91,21 +158,11 @@ pub fn sweep_svg(sweep: &Sweep) -> Result<String, PlotError> {
         SweepQuantity::NH => format!("fixed n_H of {} (pu)", sweep.pfc),
         SweepQuantity::IKa => format!("current target of {} (kA per circuit)", sweep.pfc),
     };
-    // The three most loaded lines over the sweep.
-    let mut peak: Vec<(usize, f64)> = (0..sweep.lines.len())
-        .filter_map(|l| {
-            sweep
-                .points
-                .iter()
-                .filter(|p| p.converged)
-                .filter_map(|p| p.loading_percent.get(l).copied().flatten())
-                .filter(|x| x.is_finite())
-                .max_by(f64::total_cmp)
-                .map(|m| (l, m))
-        })
+    let chosen = most_loaded(sweep);
+    // The converged points held at a limit (target not met), marked on every panel.
+    let held: Vec<usize> = (0..sweep.points.len())
+        .filter(|&k| sweep.points[k].converged && sweep.points[k].at_limit.is_some())
         .collect();
-    peak.sort_by(|a, b| b.1.total_cmp(&a.1));
-    peak.truncate(3);
 
     let mut svg = String::new();
     {
@@ -150,14 +207,36 @@ pub fn sweep_svg(sweep: &Sweep) -> Result<String, PlotError> {
                     .draw_series(LineSeries::new(r, color.stroke_width(2)))
                     .map_err(draw_err)?;
             }
+            let marks: Vec<(f64, f64)> = held
+                .iter()
+                .filter_map(|&k| {
+                    get(k)
+                        .filter(|y| y.is_finite())
+                        .map(|y| (sweep.points[k].value, y))
+                })
+                .collect();
+            if !marks.is_empty() {
+                draw_held(&mut chart, marks)?;
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::UpperLeft)
+                    .background_style(WHITE.mix(0.9))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(draw_err)?;
+            }
         }
         // Loading of the most loaded lines, with a legend box in headroom above the data.
         let palette = [RGBColor(0, 114, 178), RGBColor(213, 94, 0), RGBColor(0, 158, 115)];
-        let series: Vec<(String, Runs)> = peak
+        let series: Vec<(String, Runs)> = chosen
             .iter()
-            .map(|&(l, _)| {
+            .map(|&(l, at_start)| {
                 (
-                    sweep.lines[l].clone(),
+                    if at_start {
+                        format!("{} (most loaded at the start)", sweep.lines[l])
+                    } else {
+                        sweep.lines[l].clone()
+                    },
                     runs(sweep, |k| {
                         sweep.points[k].loading_percent.get(l).copied().flatten()
                     }),
@@ -169,7 +248,7 @@ pub fn sweep_svg(sweep: &Sweep) -> Result<String, PlotError> {
             0.45,
         );
         let mut chart = ChartBuilder::on(&panels[2])
-            .caption("loading of the 3 most loaded lines", ("sans-serif", 18))
+            .caption(LOADING_CAPTION, ("sans-serif", 18))
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(80)
@@ -198,6 +277,18 @@ pub fn sweep_svg(sweep: &Sweep) -> Result<String, PlotError> {
                     first = false;
                 }
             }
+        }
+        let marks: Vec<(f64, f64)> = held
+            .iter()
+            .flat_map(|&k| {
+                chosen.iter().filter_map(move |&(l, _)| {
+                    let y = sweep.points[k].loading_percent.get(l).copied().flatten()?;
+                    y.is_finite().then_some((sweep.points[k].value, y))
+                })
+            })
+            .collect();
+        if !marks.is_empty() {
+            draw_held(&mut chart, marks)?;
         }
         chart
             .configure_series_labels()

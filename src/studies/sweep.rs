@@ -2,15 +2,18 @@
 //! `n_H`, over a range, every point solved through one [`Prepared`] grid (set-points applied in
 //! place, warm-started from the last point, limits held by the solve layer).
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::ElementKind;
+use crate::model::ids::PfcIx;
 use crate::model::{Grid, Limit, PfcOverride, PfcSetting};
 use crate::solution::{PowerFlow, Prepared};
 use crate::solve::{Power, SetPoint, SolveOptions};
 use crate::ValidationError;
 
-use super::{cell, csv_field, csv_num, slack_mw, text_table, violation_count, worst_loading};
+use super::{cell, csv_field, slack_mw, text_table, violation_count, worst_loading};
+use crate::render::columns::Value;
 
 /// Largest number of points of one sweep.
 pub const MAX_SWEEP_POINTS: usize = 1_000_000;
@@ -135,7 +138,8 @@ pub struct SweepPoint {
     pub value: f64,
     /// True when the solve converged.
     pub converged: bool,
-    /// Newton iterations of this point.
+    /// Newton iterations of this point (0 when the set-point could not be applied: nothing was
+    /// solved).
     pub iterations: usize,
     /// The error of a failed point.
     pub error: Option<String>,
@@ -180,7 +184,15 @@ pub struct Sweep {
     pub points: Vec<SweepPoint>,
 }
 
-/// Sweeps one PFC's set-point: every point is solved through one [`Prepared`] grid (the PFC in
+/// Points of a sweep solved in sequence by one [`Prepared`] grid, counted from the first point:
+/// within a chunk every point is warm-started from the last one that converged and held nothing;
+/// the first point of a chunk starts flat. The chunks are solved in parallel (rayon); their
+/// boundaries do not depend on the number of threads, so the result is bitwise that of a run on
+/// one thread.
+pub const SWEEP_CHUNK_LEN: usize = 256;
+
+/// Sweeps one PFC's set-point: the points are cut into chunks of [`SWEEP_CHUNK_LEN`], solved in
+/// parallel; within a chunk every point is solved through one [`Prepared`] grid (the PFC in
 /// power mode for a power sweep, current mode for a current sweep, fixed mode for an `n_H` sweep)
 /// by a [`SetPoint`] applied in place, warm-started from the last point that converged and held
 /// nothing, with the limits held by the solve layer. A point that fails is kept with
@@ -198,6 +210,30 @@ pub struct Sweep {
 /// println!("{}", s.to_csv());
 /// ```
 pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sweep, SweepError> {
+    sweep_with_progress(grid, spec, options, &|_| {})
+}
+
+/// As [`sweep`], calling `progress(n)` as every `n` further points are done (from several
+/// threads).
+///
+/// ```
+/// use std::sync::atomic::{AtomicUsize, Ordering};
+/// use hvdcflow::studies::{sweep_with_progress, SweepQuantity, SweepSpec};
+/// let grid = hvdcflow::parse_case(include_str!("../../data/cigre_dcs3.toml"), "dcs3").unwrap();
+/// let spec = SweepSpec { pfc: "SPDC-1".into(), quantity: SweepQuantity::PPu, from: 0.3, to: 0.6, steps: 300 };
+/// let done = AtomicUsize::new(0);
+/// let s = sweep_with_progress(&grid, &spec, &hvdcflow::SolveOptions::default(), &|n| {
+///     done.fetch_add(n, Ordering::Relaxed);
+/// })
+/// .unwrap();
+/// assert_eq!(done.load(Ordering::Relaxed), s.points.len());
+/// ```
+pub fn sweep_with_progress(
+    grid: &Grid,
+    spec: &SweepSpec,
+    options: &SolveOptions,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Sweep, SweepError> {
     let k = grid
         .pfc_index(&spec.pfc)
         .ok_or_else(|| SweepError::UnknownPfc(spec.pfc.clone()))?;
@@ -230,90 +266,108 @@ pub fn sweep(grid: &Grid, spec: &SweepSpec, options: &SolveOptions) -> Result<Sw
         _ => values[0],
     };
     let base = spec.grid_at(grid, first)?;
-    let mut prepared = Prepared::new(&base, options);
-    let mut points = Vec::with_capacity(values.len());
-    for &value in &values {
-        let failed = |error: String| SweepPoint {
-            value,
-            converged: false,
-            iterations: 0,
-            error: Some(error),
-            n_h: None,
-            dv_kv: None,
-            converter_mw: None,
-            target_met: None,
-            at_limit: None,
-            p_line_mw: None,
-            losses_mw: None,
-            slack_mw: None,
-            violations: None,
-            worst_line: None,
-            worst_loading_percent: None,
-            loading_percent: vec![None; grid.lines().len()],
-        };
-        let set = match spec.quantity {
-            SweepQuantity::PPu => SetPoint::PfcTarget {
-                pfc: k,
-                p: Power::Pu(value),
-            },
-            SweepQuantity::PMw => SetPoint::PfcTarget {
-                pfc: k,
-                p: Power::Mw(value),
-            },
-            SweepQuantity::NH if 1.0 + value <= 0.0 => {
-                points.push(failed(format!(
-                    "pfc \"{}\": n_h = {value} gives 1 + n_h <= 0",
-                    crate::error::esc(&spec.pfc)
-                )));
-                continue;
-            }
-            SweepQuantity::NH if value.abs() > n_h_max => {
-                let e = ValidationError::BadValue {
-                    kind: ElementKind::Pfc,
-                    id: spec.pfc.clone(),
-                    field: "n_h",
-                    value,
-                    requirement: "must not exceed n_h_max in magnitude",
-                };
-                points.push(failed(e.to_string()));
-                continue;
-            }
-            SweepQuantity::NH => SetPoint::PfcRatio { pfc: k, n_h: value },
-            SweepQuantity::IKa => SetPoint::PfcCurrent { pfc: k, i_ka: value },
-        };
-        if let Err(e) = prepared.apply(&set) {
-            points.push(failed(e.to_string()));
-            continue;
-        }
-        match prepared.solve() {
-            Ok(solution) => {
-                let iterations = solution.outcome().iterations;
-                let pf = solution.report();
-                match pf.first_non_finite() {
-                    Some((element, quantity)) => {
-                        let e = crate::SolveError::NonFiniteResult { element, quantity };
-                        let mut p = failed(e.to_string());
-                        p.iterations = iterations;
-                        points.push(p);
-                        prepared.reset_start();
-                    }
-                    None => points.push(point(&pf, grid.pfc(k), value, iterations)),
-                }
-            }
-            Err(f) => {
-                let mut p = failed(f.message.clone());
-                p.iterations = f.iterations;
-                points.push(p);
+    let solve_chunk = |chunk: &[f64]| -> Vec<SweepPoint> {
+        let mut prepared = Prepared::new(&base, options);
+        let mut out = Vec::with_capacity(chunk.len());
+        let mut pending = 0;
+        for &value in chunk {
+            out.push(solve_point(&mut prepared, grid, spec, k, value));
+            pending += 1;
+            if pending == 64 {
+                progress(pending);
+                pending = 0;
             }
         }
-    }
+        if pending > 0 {
+            progress(pending);
+        }
+        out
+    };
+    let chunks: Vec<&[f64]> = values.chunks(SWEEP_CHUNK_LEN).collect();
+    let solved: Vec<Vec<SweepPoint>> = chunks.par_iter().map(|c| solve_chunk(c)).collect();
     Ok(Sweep {
         case: grid.name().to_string(),
         pfc: spec.pfc.clone(),
         quantity: spec.quantity,
         lines: grid.lines().iter().map(|l| l.id.clone()).collect(),
-        points,
+        points: solved.into_iter().flatten().collect(),
     })
+}
+
+/// The point at `value` of PFC `k`, solved by `prepared` (warm-started from its last solution).
+fn solve_point(
+    prepared: &mut Prepared<'_>,
+    grid: &Grid,
+    spec: &SweepSpec,
+    k: PfcIx,
+    value: f64,
+) -> SweepPoint {
+    let failed = |error: String, iterations: usize| SweepPoint {
+        value,
+        converged: false,
+        iterations,
+        error: Some(error),
+        n_h: None,
+        dv_kv: None,
+        converter_mw: None,
+        target_met: None,
+        at_limit: None,
+        p_line_mw: None,
+        losses_mw: None,
+        slack_mw: None,
+        violations: None,
+        worst_line: None,
+        worst_loading_percent: None,
+        loading_percent: vec![None; grid.lines().len()],
+    };
+    let n_h_max = grid.pfc(k).n_h_max;
+    let set = match spec.quantity {
+        SweepQuantity::PPu => SetPoint::PfcTarget {
+            pfc: k,
+            p: Power::Pu(value),
+        },
+        SweepQuantity::PMw => SetPoint::PfcTarget {
+            pfc: k,
+            p: Power::Mw(value),
+        },
+        SweepQuantity::NH if 1.0 + value <= 0.0 => {
+            let e = format!(
+                "pfc \"{}\": n_h = {value} gives 1 + n_h <= 0",
+                crate::error::esc(&spec.pfc)
+            );
+            return failed(e, 0);
+        }
+        SweepQuantity::NH if value.abs() > n_h_max => {
+            let e = ValidationError::BadValue {
+                kind: ElementKind::Pfc,
+                id: spec.pfc.clone(),
+                field: "n_h",
+                value,
+                requirement: "must not exceed n_h_max in magnitude",
+            };
+            return failed(e.to_string(), 0);
+        }
+        SweepQuantity::NH => SetPoint::PfcRatio { pfc: k, n_h: value },
+        SweepQuantity::IKa => SetPoint::PfcCurrent { pfc: k, i_ka: value },
+    };
+    if let Err(e) = prepared.apply(&set) {
+        return failed(e.to_string(), 0);
+    }
+    match prepared.solve() {
+        Ok(solution) => {
+            let iterations = solution.outcome().iterations;
+            let pf = solution.report();
+            match pf.first_non_finite() {
+                Some((element, quantity)) => {
+                    let e = crate::SolveError::NonFiniteResult { element, quantity };
+                    prepared.reset_start();
+                    failed(e.to_string(), iterations)
+                }
+                None => point(&pf, grid.pfc(k), value, iterations),
+            }
+        }
+        Err(f) => failed(f.message.clone(), f.iterations),
+    }
 }
 
 fn point(pf: &PowerFlow, pfc: &crate::Pfc, value: f64, iterations: usize) -> SweepPoint {
@@ -357,8 +411,9 @@ impl Sweep {
 
     /// One plain CSV table, one row per point: the swept value, `converged`, `iterations`, `n_h`,
     /// `dv_kv`, `converter_mw`, `target_met`, `at_limit`, `p_line_mw`, `losses_mw`, `slack_mw`, `violations`, `worst_line`,
-    /// `worst_loading_percent`, one `loading_percent:LINE` column per line, and `error` (empty
-    /// fields for absent values).
+    /// `worst_loading_percent`, one `<line id>.loading_percent` column per line (the time series'
+    /// `<element id>.<quantity>`), and `error` (empty fields for absent values; the error of a
+    /// failed point, CSV-quoted).
     pub fn to_csv(&self) -> String {
         let mut header = vec![
             self.value_column().to_string(),
@@ -376,30 +431,44 @@ impl Sweep {
             "worst_line".into(),
             "worst_loading_percent".into(),
         ];
-        header.extend(self.lines.iter().map(|l| format!("loading_percent:{l}")));
+        header.extend(self.lines.iter().map(|l| format!("{l}.loading_percent")));
         header.push("error".into());
         let mut out: String = header.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(",");
         out.push('\n');
+        // Every cell straight into the buffer (no string per cell).
+        out.reserve(self.points.len() * header.len() * 12);
+        let num = |out: &mut String, x: Option<f64>| {
+            out.push(',');
+            Value::finite(x).write_csv(out);
+        };
         for p in &self.points {
-            let mut row = vec![
-                csv_num(Some(p.value)),
-                p.converged.to_string(),
-                p.iterations.to_string(),
-                csv_num(p.n_h),
-                csv_num(p.dv_kv),
-                csv_num(p.converter_mw),
-                p.target_met.map(|t| t.to_string()).unwrap_or_default(),
-                p.at_limit.map(|l| l.keyword()).unwrap_or("").to_string(),
-                csv_num(p.p_line_mw),
-                csv_num(p.losses_mw),
-                csv_num(p.slack_mw),
-                p.violations.map(|v| v.to_string()).unwrap_or_default(),
-                csv_field(p.worst_line.as_deref().unwrap_or("")),
-                csv_num(p.worst_loading_percent),
-            ];
-            row.extend(p.loading_percent.iter().map(|&x| csv_num(x)));
-            row.push(csv_field(p.error.as_deref().unwrap_or("")));
-            out.push_str(&row.join(","));
+            use std::fmt::Write;
+            Value::finite(Some(p.value)).write_csv(&mut out);
+            let _ = write!(out, ",{},{}", p.converged, p.iterations);
+            num(&mut out, p.n_h);
+            num(&mut out, p.dv_kv);
+            num(&mut out, p.converter_mw);
+            out.push(',');
+            if let Some(t) = p.target_met {
+                let _ = write!(out, "{t}");
+            }
+            out.push(',');
+            out.push_str(p.at_limit.map(|l| l.keyword()).unwrap_or(""));
+            num(&mut out, p.p_line_mw);
+            num(&mut out, p.losses_mw);
+            num(&mut out, p.slack_mw);
+            out.push(',');
+            if let Some(v) = p.violations {
+                let _ = write!(out, "{v}");
+            }
+            out.push(',');
+            out.push_str(&csv_field(p.worst_line.as_deref().unwrap_or("")));
+            num(&mut out, p.worst_loading_percent);
+            for &x in &p.loading_percent {
+                num(&mut out, x);
+            }
+            out.push(',');
+            out.push_str(&csv_field(p.error.as_deref().unwrap_or("")));
             out.push('\n');
         }
         out

@@ -41,11 +41,11 @@ use std::ops::Range;
 
 use rayon::prelude::*;
 
-use crate::error::{SolveError, ValidationError};
+use crate::error::ValidationError;
 pub use crate::io::profile::{Profile, ProfileError, Target, MAX_PROFILE_BYTES};
 use crate::model::ids::ElementIx;
 use crate::model::Grid;
-use crate::solution::{Flows, Prepared};
+use crate::solution::{Flows, Prepared, SolveFailure};
 use crate::solve::{SetPointError, SolveOptions};
 
 /// Default [`TimeSeriesOptions::chunk_len`].
@@ -130,9 +130,10 @@ pub enum StepFailure {
         /// Why.
         error: SetPointError,
     },
-    /// The power flow of the step failed.
-    #[error("{0}")]
-    Solve(SolveError),
+    /// The power flow of the step failed: the failure as `solve` reports it (the same message,
+    /// the typed error in [`SolveFailure::error`]).
+    #[error("{}", .0.message)]
+    Solve(Box<SolveFailure>),
     /// A result of the step is not a finite number.
     #[error("a result is not finite ({0})")]
     NonFinite(&'static str),
@@ -145,9 +146,11 @@ pub struct StepResult {
     pub row: usize,
     /// True when the step's power flow converged.
     pub converged: bool,
-    /// Newton iterations of the step (of the retry, if the warm start failed).
+    /// Newton iterations of the step (of the retry, if the warm start failed); 0 when the step
+    /// failed before any iteration (an invalid set of outages, a set-point that cannot be applied).
     pub iterations: usize,
-    /// Largest mismatch at the last iterate, pu (NaN when nothing was solved).
+    /// Largest mismatch at the last iterate, pu (NaN when nothing was solved: a step that failed
+    /// before any iteration has no state whose mismatch could be evaluated).
     pub max_mismatch_pu: f64,
     /// The state, for a converged step.
     pub state: Option<StepState>,
@@ -341,7 +344,7 @@ fn solve_step<'p>(plan: &'p Plan<'_>, slots: &mut [Option<Prepared<'p>>], r: usi
         }
         Err(f) => {
             let mm = f.mismatch_history_pu.last().copied().unwrap_or(f64::NAN);
-            failed(r, f.iterations, mm, StepFailure::Solve(f.error))
+            failed(r, f.iterations, mm, StepFailure::Solve(f))
         }
     }
 }
@@ -421,7 +424,8 @@ const PFC_COLUMNS: [ElementColumn; 4] = [
 ];
 
 /// The output columns, in the contract's order: `step`, `converged`, `iterations`,
-/// `max_mismatch_pu`, `losses_mw`, then per bus, line and PFC its columns, then `violations`.
+/// `max_mismatch_pu`, `losses_mw`, then per bus, line and PFC its columns, then `violations` and
+/// `error` (the reason of a failed step, empty on success).
 pub fn columns(grid: &Grid) -> Vec<String> {
     let mut h: Vec<String> = ["step", "converged", "iterations", "max_mismatch_pu", "losses_mw"]
         .iter()
@@ -436,60 +440,76 @@ pub fn columns(grid: &Grid) -> Vec<String> {
     each(&mut grid.lines().iter().map(|l| l.id.as_str()), &LINE_COLUMNS);
     each(&mut grid.pfcs().iter().map(|p| p.id.as_str()), &PFC_COLUMNS);
     h.push("violations".into());
+    h.push("error".into());
     h
 }
 
 /// The output CSV: the header row (when `header`) and one row per result, every row with the
-/// same number of fields. A failed step has `converged = false`, its iterations and mismatch, and
-/// empty state cells.
+/// same number of fields. A failed step has `converged = false`, its iterations and mismatch,
+/// empty state cells and its reason in `error` (CSV-quoted); `error` is empty on success.
+///
+/// Every cell is written straight into one buffer (no string per cell), rows of the results in
+/// parallel (rayon) in blocks joined in order, so the text is the same on any number of threads.
 pub fn to_csv(grid: &Grid, profile: &Profile, results: &[StepResult], header: bool) -> String {
     let cols = columns(grid);
-    let mut out = String::with_capacity(results.len() * cols.len() * 12 + 256);
+    let mut out = String::new();
     if header {
         let h: Vec<String> = cols.iter().map(|c| quote(c)).collect();
         out.push_str(&h.join(","));
         out.push('\n');
     }
-    // Every field after the mismatch: losses_mw and the state.
-    let state_cells = cols.len() - 4;
-    let (nb, nl, np) = (grid.buses().len(), grid.lines().len(), grid.pfcs().len());
-    for r in results {
-        use std::fmt::Write;
-        let label = profile.labels().get(r.row).map(String::as_str).unwrap_or("");
-        let _ = write!(
-            out,
-            "{},{},{},{}",
-            quote(label),
-            r.converged,
-            r.iterations,
-            Value::finite(Some(r.max_mismatch_pu)).csv()
-        );
-        match &r.state {
-            None => {
-                for _ in 0..state_cells {
-                    out.push(',');
-                }
-            }
-            Some(s) => {
-                let _ = write!(out, ",{}", s.losses_mw);
-                for (n, cols) in [
-                    (nb, &BUS_COLUMNS[..]),
-                    (nl, &LINE_COLUMNS[..]),
-                    (np, &PFC_COLUMNS[..]),
-                ] {
-                    for k in 0..n {
-                        for (_, value) in cols {
-                            out.push(',');
-                            out.push_str(&value(s, k).csv());
-                        }
-                    }
-                }
-                let _ = write!(out, ",{}", s.violations);
-            }
+    // Every field after the mismatch and before the error: losses_mw and the state.
+    let state_cells = cols.len() - 5;
+    let block = |rows: &[StepResult]| -> String {
+        let mut text = String::with_capacity(rows.len() * cols.len() * 12);
+        for r in rows {
+            write_row(&mut text, grid, profile, r, state_cells);
         }
-        out.push('\n');
+        text
+    };
+    let blocks: Vec<String> = results.par_chunks(64).map(block).collect();
+    out.reserve(blocks.iter().map(String::len).sum());
+    for b in &blocks {
+        out.push_str(b);
     }
     out
+}
+
+/// One row of [`to_csv`] appended to `out`.
+fn write_row(out: &mut String, grid: &Grid, profile: &Profile, r: &StepResult, state_cells: usize) {
+    use std::fmt::Write;
+    let (nb, nl, np) = (grid.buses().len(), grid.lines().len(), grid.pfcs().len());
+    let label = profile.labels().get(r.row).map(String::as_str).unwrap_or("");
+    let _ = write!(out, "{},{},{},", quote(label), r.converged, r.iterations);
+    Value::finite(Some(r.max_mismatch_pu)).write_csv(out);
+    match &r.state {
+        None => {
+            for _ in 0..state_cells {
+                out.push(',');
+            }
+        }
+        Some(s) => {
+            let _ = write!(out, ",{}", s.losses_mw);
+            for (n, cols) in [
+                (nb, &BUS_COLUMNS[..]),
+                (nl, &LINE_COLUMNS[..]),
+                (np, &PFC_COLUMNS[..]),
+            ] {
+                for k in 0..n {
+                    for (_, value) in cols {
+                        out.push(',');
+                        value(s, k).write_csv(out);
+                    }
+                }
+            }
+            let _ = write!(out, ",{}", s.violations);
+        }
+    }
+    out.push(',');
+    if let Some(e) = &r.error {
+        out.push_str(&quote(&e.to_string()));
+    }
+    out.push('\n');
 }
 
 /// Columns of [`summary_csv`].

@@ -119,3 +119,27 @@ pub fn edited(base: &str, edits: &[(&str, &str)]) -> String {
     }
     text
 }
+
+/// Parses CSV output into rows of cells (RFC 4180 quotes, as the `error` column has; no field
+/// holds a line end).
+pub fn csv_cells(text: &str) -> Vec<Vec<String>> {
+    text.lines()
+        .map(|l| {
+            let mut row = vec![String::new()];
+            let mut quoted = false;
+            let mut chars = l.chars().peekable();
+            while let Some(c) = chars.next() {
+                match (c, quoted) {
+                    ('"', true) if chars.peek() == Some(&'"') => {
+                        chars.next();
+                        row.last_mut().unwrap().push('"');
+                    }
+                    ('"', _) => quoted = !quoted,
+                    (',', false) => row.push(String::new()),
+                    (c, _) => row.last_mut().unwrap().push(c),
+                }
+            }
+            row
+        })
+        .collect()
+}

@@ -1,9 +1,10 @@
 //! Planning studies: sweep, place, contingency (library and CLI), on the paper's DCS3 case and on
 //! a generated 200-bus grid.
 
+use hvdcflow::studies::plot::{HELD_LABEL, LOADING_CAPTION};
 use hvdcflow::studies::{
-    candidate_grid, contingency, place, sweep, sweep_svg, ContingencyOptions, PlaceError, PlaceOptions,
-    PlotError, SweepError, SweepQuantity, SweepSpec,
+    candidate_grid, contingency, place, sweep, sweep_svg, sweep_with_progress, ContingencyOptions,
+    PlaceError, PlaceOptions, PlotError, SweepError, SweepQuantity, SweepSpec, SWEEP_CHUNK_LEN,
 };
 use hvdcflow::{generate, parse_case, GenerateOptions, Grid, PfcOverride, PfcSetting, SolveOptions};
 
@@ -616,4 +617,287 @@ fn current_sweep_holds_the_line_current() {
         assert!((pf.line("B1-B4s").unwrap().i_ka - p.value).abs() < 1e-9);
         assert!(close(p.n_h, Some(pf.pfc("SPDC-1").unwrap().n_h), 1e-9));
     }
+}
+
+// ---------------------------------------------------------------- sweep: issue 13 (items 5–7)
+
+/// Runs `sweep` through the binary.
+fn sweep_cli(args: &[&str]) -> (i32, String, String) {
+    let mut all = vec!["sweep"];
+    all.extend_from_slice(args);
+    run_lossy(&all)
+}
+
+const DCS3_SWEEP: [&str; 9] = [
+    "data/cigre_dcs3.toml",
+    "--pfc",
+    "SPDC-1",
+    "--from",
+    "0.3",
+    "--to",
+    "0.7",
+    "--steps",
+    "5",
+];
+
+#[test]
+fn sweep_in_parallel_is_the_one_thread_run_and_reports_progress() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let grid = dcs3();
+    // Four chunks, the last one partial.
+    let s = spec("SPDC-1", SweepQuantity::PPu, 0.0, 1.0, 3 * SWEEP_CHUNK_LEN + 17);
+    let done = AtomicUsize::new(0);
+    let calls = AtomicUsize::new(0);
+    let par = sweep_with_progress(&grid, &s, &opts(), &|n| {
+        done.fetch_add(n, Ordering::Relaxed);
+        calls.fetch_add(1, Ordering::Relaxed);
+    })
+    .unwrap();
+    assert_eq!(done.load(Ordering::Relaxed), s.steps);
+    assert!(calls.load(Ordering::Relaxed) > 4, "progress in batches, not once");
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let one = pool.install(|| sweep(&grid, &s, &opts()).unwrap());
+    assert!(par.points.iter().all(|p| p.converged));
+    assert_eq!(par, one, "bitwise the same points");
+    assert_eq!(par.to_csv(), one.to_csv());
+    // Every point is the point of a plain warm-started run to the solver tolerance.
+    let short = sweep(&grid, &spec("SPDC-1", SweepQuantity::PPu, 0.0, 1.0, 5), &opts()).unwrap();
+    for (k, p) in short.points.iter().enumerate() {
+        let q = &par.points[k * (s.steps - 1) / 4];
+        assert_eq!(p.value, q.value);
+        assert!(close(p.n_h, q.n_h, 1e-9) && close(p.losses_mw, q.losses_mw, 1e-9));
+    }
+    // Through the binary: one thread and two print the same CSV byte for byte.
+    let steps = (2 * SWEEP_CHUNK_LEN + 5).to_string();
+    let csv_with = |threads: &str| {
+        let out = crate::common::cli::bin()
+            .env("RAYON_NUM_THREADS", threads)
+            .args([
+                "sweep",
+                "data/cigre_dcs3.toml",
+                "--pfc",
+                "SPDC-1",
+                "--from",
+                "0.2",
+            ])
+            .args(["--to", "0.8", "--steps", steps.as_str(), "--format", "csv"])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(0));
+        out.stdout
+    };
+    assert_eq!(csv_with("1"), csv_with("2"));
+}
+
+#[test]
+fn sweep_with_plot_still_prints_the_table() {
+    let (code, table, _) = sweep_cli(&DCS3_SWEEP);
+    assert_eq!(code, 0);
+    assert!(table.contains("sweep of pfc SPDC-1"), "{table}");
+    let svg = Temp::new("table.svg");
+    let mut args = DCS3_SWEEP.to_vec();
+    args.extend(["--plot", svg.path()]);
+    let (code, out, err) = sweep_cli(&args);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(out, table, "--plot adds a file, the table is still printed");
+    assert!(err.contains("wrote"), "{err}");
+    assert!(std::fs::read_to_string(&svg.0).unwrap().starts_with("<svg"));
+    // --quiet silences the information line, not the output.
+    args.push("--quiet");
+    let (code, out, err) = sweep_cli(&args);
+    assert_eq!((code, out.as_str(), err.as_str()), (0, table.as_str(), ""));
+    // What --format says, with the plot.
+    let (code, out, _) = sweep_cli(&[&args[..], &["--format", "csv"][..]].concat());
+    assert_eq!(code, 0);
+    assert!(out.starts_with("p_target_pu,converged,"), "{out}");
+    // -o FILE takes the table; --output-dir alone still writes files only.
+    let o = Temp::new("table.txt");
+    let (code, out, _) = sweep_cli(&[&args[..], &["-o", o.path()][..]].concat());
+    assert_eq!((code, out.as_str()), (0, ""));
+    assert_eq!(std::fs::read_to_string(&o.0).unwrap(), table);
+    let dir = Temp::new("plotdir");
+    let (code, out, _) = sweep_cli(&[&args[..], &["--output-dir", dir.path()][..]].concat());
+    assert_eq!((code, out.as_str()), (0, ""));
+    assert!(dir.join("sweep.csv").exists());
+}
+
+#[test]
+fn sweep_plot_marks_the_points_held_at_a_limit() {
+    // dcs3_limits.toml rates SPDC-1's converter at 0.4 MW: the rating binds from about 0.4 pu.
+    let case = "tests/golden/cases/dcs3_limits.toml";
+    let grid = hvdcflow::load_case(case).unwrap();
+    let s = sweep(&grid, &spec("SPDC-1", SweepQuantity::PPu, 0.3, 0.7, 9), &opts()).unwrap();
+    assert!(s.points.iter().all(|p| p.converged));
+    let held = s.points.iter().filter(|p| p.at_limit.is_some()).count();
+    assert!(
+        held > 0 && held < s.points.len(),
+        "some points held, some not: {held}"
+    );
+    let svg = sweep_svg(&s).unwrap();
+    assert!(svg.contains(HELD_LABEL), "legend entry of the held points");
+    // Without a binding limit there is no such entry.
+    let free = sweep(&dcs3(), &spec("SPDC-1", SweepQuantity::PPu, 0.3, 0.7, 9), &opts()).unwrap();
+    assert!(free.points.iter().all(|p| p.at_limit.is_none()));
+    assert!(!sweep_svg(&free).unwrap().contains(HELD_LABEL));
+    // Through the binary.
+    let file = Temp::new("held.svg");
+    let (code, _, err) = sweep_cli(&[
+        case,
+        "--pfc",
+        "SPDC-1",
+        "--from",
+        "0.3",
+        "--to",
+        "0.7",
+        "--steps",
+        "9",
+        "--plot",
+        file.path(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let svg = std::fs::read_to_string(&file.0).unwrap();
+    assert!(svg.contains(HELD_LABEL) && svg.contains(LOADING_CAPTION));
+}
+
+#[test]
+fn sweep_plot_keeps_the_line_most_loaded_at_the_start() {
+    // A hand-made sweep: line "falls" is the most loaded at the start, then falls below three
+    // lines that rise higher than it ever was.
+    let lines: Vec<String> = ["falls", "r1", "r2", "r3", "flat"].map(String::from).to_vec();
+    let mut base = sweep(&dcs3(), &spec("SPDC-1", SweepQuantity::PPu, 0.4, 0.6, 3), &opts()).unwrap();
+    base.lines = lines;
+    for (k, p) in base.points.iter_mut().enumerate() {
+        let x = k as f64;
+        p.loading_percent = vec![
+            Some(90.0 - 40.0 * x),
+            Some(50.0 + 25.0 * x),
+            Some(49.0 + 25.0 * x),
+            Some(48.0 + 25.0 * x),
+            Some(10.0),
+        ];
+    }
+    let svg = sweep_svg(&base).unwrap();
+    assert!(
+        svg.contains("falls (most loaded at the start)"),
+        "kept, and said why"
+    );
+    assert!(svg.contains("r1") && svg.contains("r2"));
+    assert!(
+        !svg.contains("r3"),
+        "the third place goes to the line of the start"
+    );
+    assert!(
+        svg.contains(LOADING_CAPTION),
+        "the caption says how the lines are chosen"
+    );
+    // When it is among the three of highest peak, nothing is added.
+    for p in &mut base.points {
+        p.loading_percent[0] = Some(200.0);
+    }
+    let svg = sweep_svg(&base).unwrap();
+    assert!(!svg.contains("most loaded at the start") && svg.contains("r2"));
+}
+
+#[test]
+fn sweep_csv_columns_are_element_dot_quantity() {
+    let (code, out, _) = sweep_cli(&[&DCS3_SWEEP[..], &["--format", "csv"][..]].concat());
+    assert_eq!(code, 0);
+    let header = out.lines().next().unwrap();
+    let grid = dcs3();
+    for l in grid.lines() {
+        assert!(
+            header.contains(&format!(",{}.loading_percent,", l.id)),
+            "{header}"
+        );
+    }
+    assert!(!header.contains("loading_percent:"), "{header}");
+    assert!(header.ends_with(",error"), "{header}");
+    // The time series names the same quantity the same way.
+    let ts = hvdcflow::timeseries::columns(&grid);
+    assert!(ts.contains(&format!("{}.loading_percent", grid.lines()[0].id)));
+}
+
+/// The message of a failed `solve` (after `error: CASE: `).
+fn solve_reason(case: &str, extra: &[&str]) -> String {
+    let (code, _, err) = run_lossy(&[&["solve", case][..], extra].concat());
+    assert_eq!(code, 3, "{err}");
+    let line = err.lines().find(|l| l.starts_with("error: ")).unwrap();
+    line.split_once(": ")
+        .unwrap()
+        .1
+        .split_once(": ")
+        .unwrap()
+        .1
+        .to_string()
+}
+
+#[test]
+fn one_case_state_gives_one_reason_in_solve_sweep_and_timeseries() {
+    use crate::common::cli::csv_cells;
+    // Bb-B1 draws 300 GW: no state meets SPDC-1's limits.
+    let text = dcs3_text().replacen("p_mw = -250.0", "p_mw = -300000", 1);
+    let case = Temp::with("absurd.toml", &text);
+    let reason = solve_reason(case.path(), &[]);
+    assert!(reason.contains("SPDC-1"), "{reason}");
+    // The sweep at the case's own target.
+    let (code, out, _) = sweep_cli(&[
+        case.path(),
+        "--pfc",
+        "SPDC-1",
+        "--from",
+        "0.5",
+        "--to",
+        "0.5",
+        "--steps",
+        "1",
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(code, 3);
+    assert_eq!(csv_cells(&out)[1].last().unwrap(), &reason, "sweep");
+    // The time series of the shipped case with that load in the profile.
+    let profile = Temp::with("absurd.csv", "step,Bb-B1.p_mw\n0,-300000\n");
+    let (code, out, err) = run_lossy(&["timeseries", "data/cigre_dcs3.toml", profile.path()]);
+    assert_eq!(code, 3);
+    assert_eq!(csv_cells(&out)[1].last().unwrap(), &reason, "timeseries");
+    assert!(err.contains(&reason), "{err}");
+    // A state where Newton itself diverges (SPDC-1 fixed at n_H = 0): the message `solve` gives,
+    // with where it stalled, also in the sweep.
+    let reason = solve_reason(case.path(), &["--pfc", "SPDC-1=n_h:0"]);
+    assert!(
+        reason.contains("stalled at the power balance at bus \"Bb-B1\""),
+        "{reason}"
+    );
+    let (code, out, _) = sweep_cli(&[
+        case.path(),
+        "--pfc",
+        "SPDC-1",
+        "--quantity",
+        "n_h",
+        "--from",
+        "0",
+        "--to",
+        "0",
+        "--steps",
+        "1",
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(code, 3);
+    assert_eq!(csv_cells(&out)[1].last().unwrap(), &reason, "sweep");
+    // ... and in the time series (SPDC-1 out of service in both).
+    let off = Temp::with(
+        "absurd-off.toml",
+        text.replacen("mode = \"power\"", "in_service = false\nmode = \"power\"", 1),
+    );
+    let reason = solve_reason(off.path(), &[]);
+    assert!(reason.contains("stalled at"), "{reason}");
+    let profile = Temp::with(
+        "absurd-off.csv",
+        "step,Bb-B1.p_mw,SPDC-1.in_service\n0,-300000,0\n",
+    );
+    let (code, out, _) = run_lossy(&["timeseries", "data/cigre_dcs3.toml", profile.path()]);
+    assert_eq!(code, 3);
+    assert_eq!(csv_cells(&out)[1].last().unwrap(), &reason, "timeseries");
 }

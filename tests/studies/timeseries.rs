@@ -24,11 +24,9 @@ fn year_slice(n: usize) -> String {
     YEAR.lines().take(n + 1).map(|l| format!("{l}\n")).collect()
 }
 
-/// Parses CSV output without quotes (ids of DCS3 need none) into rows of cells.
+/// Parses CSV output into rows of cells (quoted fields, as the `error` column has).
 fn cells(text: &str) -> Vec<Vec<String>> {
-    text.lines()
-        .map(|l| l.split(',').map(str::to_string).collect())
-        .collect()
+    crate::common::cli::csv_cells(text)
 }
 
 fn expected_columns(grid: &Grid) -> Vec<String> {
@@ -50,6 +48,7 @@ fn expected_columns(grid: &Grid) -> Vec<String> {
         }
     }
     h.push("violations".into());
+    h.push("error".into());
     h
 }
 
@@ -69,7 +68,9 @@ fn columns_are_the_contracts_in_order() {
         // The label is copied unchanged.
         assert_eq!(r[0], YEAR.lines().nth(k + 1).unwrap().split(',').next().unwrap());
         assert_eq!(r[1], "true");
-        assert_eq!(r.last().unwrap(), "0");
+        // violations, then an empty error.
+        assert_eq!(r[r.len() - 2], "0");
+        assert_eq!(r.last().unwrap(), "");
     }
     // --quiet: nothing on standard error.
     assert!(o.stderr.is_empty(), "{}", stderr(&o));
@@ -90,11 +91,26 @@ fn a_failed_step_has_empty_cells_and_the_run_goes_on() {
     let bad = &rows[2];
     assert_eq!(bad[0], "absurd");
     assert_eq!(bad[1], "false");
-    assert!(bad[5..].iter().all(String::is_empty), "{bad:?}");
-    assert!(bad[4].is_empty());
+    // Newton ran: iterations and the mismatch of its last iterate are filled in.
+    assert!(bad[2].parse::<usize>().unwrap() > 0, "{bad:?}");
+    assert!(
+        bad[3].is_empty() || bad[3].parse::<f64>().unwrap() > 0.0,
+        "{bad:?}"
+    );
+    assert!(bad[4..n - 1].iter().all(String::is_empty), "{bad:?}");
+    // The reason is the last column, the one on standard error, and empty on success.
+    let reason = &bad[n - 1];
+    assert!(!reason.is_empty());
+    assert!(rows[1][n - 1].is_empty() && rows[3][n - 1].is_empty());
     let err = stderr(&o);
     assert!(err.contains("1 of 3 steps failed"), "{err}");
-    assert!(err.contains("absurd (line 3"), "{err}");
+    assert!(err.contains(&format!("absurd (line 3: {reason})")), "{err}");
+    // The raw line quotes the reason (it holds commas and quotes).
+    let raw = stdout(&o).lines().nth(2).unwrap().to_string();
+    assert!(
+        raw.ends_with(&format!("\"{}\"", reason.replace('"', "\"\""))),
+        "{raw}"
+    );
     // The step after the failure is the cold solve of its own set-points.
     let grid = dcs3();
     let pf = with_bus_p(&grid, "Bb-B1", -300.0)
@@ -377,6 +393,18 @@ fn outages_rebuild_the_problem_and_an_invalid_one_fails_its_step() {
         "{:?}",
         r[3].error
     );
+    // Nothing was iterated: 0 iterations, no mismatch (the README says so).
+    assert_eq!(r[3].iterations, 0);
+    assert!(r[3].max_mismatch_pu.is_nan());
+    // Through the binary: the same row, its reason in `error`.
+    let p = Temp::with("outage.csv", text);
+    let o = ts(&[CASE, p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let rows = cells(&stdout(&o));
+    let bad = &rows[4];
+    assert_eq!(&bad[..4], ["3", "false", "0", ""], "{bad:?}");
+    assert!(bad.last().unwrap().contains("invalid"), "{bad:?}");
+    assert!(rows.iter().all(|r| r.len() == rows[0].len()));
 }
 
 #[test]
@@ -422,7 +450,7 @@ fn the_shipped_year_runs_through_the_binary() {
     let mut max_loading = 0.0f64;
     for r in &rows[1..] {
         assert_eq!(r[1], "true");
-        assert_eq!(r[h.len() - 2], "true", "SPDC-1 meets its target");
+        assert_eq!(r[h.len() - 3], "true", "SPDC-1 meets its target");
         for &k in &loading {
             max_loading = max_loading.max(r[k].parse().unwrap());
         }
@@ -537,8 +565,8 @@ fn a_target_beyond_the_limit_is_held_and_reported_not_met() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let rows = cells(&stdout(&o));
     let n = rows[0].len();
-    assert_eq!(rows[2][n - 2], "false");
-    assert_eq!(rows[1][n - 2], "true");
+    assert_eq!(rows[2][n - 3], "false");
+    assert_eq!(rows[1][n - 3], "true");
 }
 
 #[test]

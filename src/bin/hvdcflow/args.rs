@@ -185,7 +185,8 @@ pub struct Sweep {
     /// Write sweep.csv (plain CSV) to DIR.
     #[arg(long, value_name = "DIR")]
     pub output_dir: Option<PathBuf>,
-    /// Write an SVG plot of n_H, the converter rating and the 3 most loaded lines to FILE.
+    /// Also write an SVG plot of n_H, the converter rating and the 3 most loaded lines to FILE
+    /// (points held at a limit marked); the table, or what --format says, is still printed.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
 }

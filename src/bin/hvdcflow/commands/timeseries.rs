@@ -33,13 +33,18 @@ pub fn run(a: &Timeseries, sink: &Sink) -> Result<Outcome, Failure> {
     let results =
         run_with_progress(&grid, &profile, &options, &|k| bar.inc(k as u64)).map_err(Failure::invalid)?;
     bar.finish_and_clear();
+    // Making and writing the CSV (long for a large run) under a spinner, cleared before any line
+    // is printed.
+    let writing = crate::progress::spinner(a.quiet, "writing the CSV");
     let csv = to_csv(&grid, &profile, &results, !a.no_header);
     if let Some(dir) = &a.output_dir {
         let summary = summary_csv(&grid, &profile, &results);
-        write_dir(dir, &[("timeseries.csv", &csv), ("summary.csv", &summary)])
-            .map_err(|e| e.failure(dir, None))?;
+        let written = write_dir(dir, &[("timeseries.csv", &csv), ("summary.csv", &summary)]);
+        writing.finish_and_clear();
+        written.map_err(|e| e.failure(dir, None))?;
         sink.info(&format!("wrote timeseries.csv and summary.csv to {}", shown(dir)));
     }
+    writing.finish_and_clear();
     let failed: Vec<&StepResult> = results.iter().filter(|r| !r.converged).collect();
     let violating = results
         .iter()
