@@ -126,6 +126,35 @@ fn ids(list: &[String]) -> String {
     list.iter().map(|s| esc(s)).collect::<Vec<_>>().join(", ")
 }
 
+/// The message of [`ValidationError::FloatingSection`]: PFCs called PFCs, DC/DC converters
+/// DC/DC converters, each with its id, and the remedy that fits each kind.
+fn floating_text(buses: &[String], pfcs: &[String], dcdcs: &[String]) -> String {
+    let mut through = Vec::new();
+    let mut remedy = Vec::new();
+    if !pfcs.is_empty() {
+        through.push(format!("PFCs in power mode ({})", ids(pfcs)));
+        remedy.push(if pfcs.len() == 1 {
+            "give the PFC mode \"fixed\" or \"blocked\""
+        } else {
+            "give one of these PFCs mode \"fixed\" or \"blocked\""
+        });
+    }
+    if !dcdcs.is_empty() {
+        through.push(format!("DC/DC converters in power mode ({})", ids(dcdcs)));
+        remedy.push(if dcdcs.len() == 1 {
+            "give the DC/DC converter mode \"fixed\""
+        } else {
+            "give one of these DC/DC converters mode \"fixed\""
+        });
+    }
+    format!(
+        "buses [{}] are joined to the rest of the grid only through {} and have no slack or droop bus, so their voltage level is undetermined: {}, or add a slack or droop bus",
+        ids(buses),
+        through.join(" and "),
+        remedy.join(" or ")
+    )
+}
+
 /// A target in pu, naming it a power or a current.
 fn target_text(x: f64, current: bool) -> String {
     if current {
@@ -341,14 +370,16 @@ pub enum ValidationError {
         /// Second slack bus.
         b: String,
     },
-    /// Buses joined to the rest of the grid only through PFCs in power mode, without a slack or
-    /// droop bus: their voltage level is undetermined.
-    #[error("buses [{}] are joined to the rest of the grid only through PFCs in power mode ({}) and have no slack or droop bus, so their voltage level is undetermined: give one of these PFCs mode \"fixed\" or \"blocked\" (a DC/DC converter among them: mode \"fixed\"), or add a slack or droop bus", ids(buses), ids(pfcs))]
+    /// Buses joined to the rest of the grid only through converters (PFCs, DC/DC converters) in
+    /// power mode, without a slack or droop bus: their voltage level is undetermined.
+    #[error("{}", floating_text(buses, pfcs, dcdcs))]
     FloatingSection {
         /// Bus ids of the section.
         buses: Vec<String>,
-        /// The PFCs around it.
+        /// The power-mode PFCs around it (case order).
         pfcs: Vec<String>,
+        /// The power-mode DC/DC converters around it (case order).
+        dcdcs: Vec<String>,
     },
     /// Two PFCs in power mode control the same line.
     #[error(

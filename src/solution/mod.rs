@@ -38,20 +38,7 @@ pub fn solve(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow, SolveErro
 pub fn solve_diagnosed(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow, Box<SolveFailure>> {
     let mut prepared = Prepared::new(grid, options);
     prepared.warm_start = false;
-    let solution = prepared.solve()?;
-    let pf = solution.report();
-    match pf.first_non_finite() {
-        Some((element, quantity)) => {
-            let error = SolveError::NonFiniteResult { element, quantity };
-            Err(Box::new(SolveFailure::new(
-                grid,
-                solution.problem(),
-                solution.outcome(),
-                error,
-            )))
-        }
-        None => Ok(pf),
-    }
+    prepared.solve_diagnosed()
 }
 
 impl Grid {
@@ -198,6 +185,47 @@ impl<'g> Prepared<'g> {
     /// Forgets the warm start: the next solve starts flat.
     pub fn reset_start(&mut self) {
         self.warm = None;
+    }
+
+    /// Sets the next solve's warm start to the state `base` (the flows of a solve of another
+    /// grid on the same buses and converters, e.g. the base case of a line outage; see
+    /// [`Problem::start_at`]) and turns [`Prepared::warm_start`] on. A warm start that fails is
+    /// retried from the flat start ([`crate::solve::limits`]), so the result does not depend on
+    /// it. Returns false, and changes nothing, when `base` does not fit this grid.
+    pub fn start_from(&mut self, base: &Flows) -> bool {
+        match self.problem.start_at(&base.v_pu, &base.pfc_n_h, &base.dcdc_n) {
+            Some(x) => {
+                self.warm = Some(x);
+                self.warm_start = true;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The flows of the last solve that converged (empty before the first).
+    pub fn flows(&self) -> &Flows {
+        &self.flows
+    }
+
+    /// As [`Prepared::solve`], returning the report in engineering units, or the failure with the
+    /// last iterate and the worst equation ([`solve_diagnosed`] is this on a new [`Prepared`]).
+    pub fn solve_diagnosed(&mut self) -> Result<PowerFlow, Box<SolveFailure>> {
+        let grid = self.grid;
+        let solution = self.solve()?;
+        let pf = solution.report();
+        match pf.first_non_finite() {
+            Some((element, quantity)) => {
+                let error = SolveError::NonFiniteResult { element, quantity };
+                Err(Box::new(SolveFailure::new(
+                    grid,
+                    solution.problem(),
+                    solution.outcome(),
+                    error,
+                )))
+            }
+            None => Ok(pf),
+        }
     }
 
     /// Solves with the set-points applied so far, warm-started from the last solution that held

@@ -226,6 +226,34 @@ impl Problem {
         x
     }
 
+    /// A start at a known state, for a warm start from a solution of another problem on the same
+    /// buses and converters (e.g. the base case of an outage): each root voltage at `v_pu[root]`,
+    /// each ratio unknown at the converter's `n` (`pfc_n_h`, `dcdc_n`: per unit, as in
+    /// [`crate::solution::Flows`]); an entry that is not a positive finite voltage or a finite
+    /// ratio keeps [`Self::initial_guess`]'s value. `None` when the lengths do not fit this
+    /// problem's buses and converters.
+    pub fn start_at(&self, v_pu: &[f64], pfc_n_h: &[f64], dcdc_n: &[f64]) -> Option<Vec<f64>> {
+        if v_pu.len() != self.net.n_bus()
+            || pfc_n_h.len() != self.net.pfcs.len()
+            || dcdc_n.len() != self.net.dcdcs.len()
+        {
+            return None;
+        }
+        let layout = self.layout();
+        let mut x = self.initial_guess();
+        for (xi, u) in x.iter_mut().zip(&layout.unknowns) {
+            let known = match *u {
+                Unknown::Voltage(b) => Some(v_pu[b.0]).filter(|v| v.is_finite() && *v > 0.0),
+                Unknown::Ratio(Converter::Pfc(p)) => Some(pfc_n_h[p.0]).filter(|n| n.is_finite()),
+                Unknown::Ratio(Converter::Dcdc(d)) => Some(dcdc_n[d.0]).filter(|n| n.is_finite()),
+            };
+            if let Some(value) = known {
+                *xi = value;
+            }
+        }
+        Some(x)
+    }
+
     /// Writes [`Self::initial_guess`] into `x` (cleared first).
     pub(crate) fn fill_initial_guess(&self, x: &mut Vec<f64>) {
         let layout = self.layout();

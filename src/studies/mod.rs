@@ -20,8 +20,8 @@ pub mod sweep;
 pub mod timeseries;
 
 pub use contingency::{
-    contingency, outages, ContingencyCase, ContingencyOptions, ContingencyReport, ContingencyRun, Outage,
-    RunOutcome,
+    contingency, contingency_run, contingency_with_progress, outages, ContingencyCase, ContingencyOptions,
+    ContingencyReport, ContingencyRun, DcdcFallback, Outage, RunOutcome,
 };
 pub use place::{candidate_grid, place, Candidate, PlaceError, PlaceOptions, PlaceReport};
 pub use plot::{plot_sweep_svg, sweep_svg, PlotError};

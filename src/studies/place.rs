@@ -585,12 +585,12 @@ impl Screen {
                     .collect();
                 // The candidate's own PFC ties X to X-s: always across.
                 pfcs.push(pfc_id);
-                pfcs.extend(
-                    self.dcdc_ties
-                        .iter()
-                        .filter(|t| crosses(&self.mark, t))
-                        .map(|t| grid.dcdcs()[t.0].id.clone()),
-                );
+                let dcdcs: Vec<String> = self
+                    .dcdc_ties
+                    .iter()
+                    .filter(|t| crosses(&self.mark, t))
+                    .map(|t| grid.dcdcs()[t.0].id.clone())
+                    .collect();
                 let mut buses: Vec<String> = members.iter().map(|&b| grid.buses()[b].id.clone()).collect();
                 if !x_part {
                     buses.push(new_bus);
@@ -598,7 +598,7 @@ impl Screen {
                 for &b in &members {
                     self.mark[b] = false;
                 }
-                return Verdict::Invalid(ValidationError::FloatingSection { buses, pfcs }.to_string());
+                return Verdict::Invalid(ValidationError::FloatingSection { buses, pfcs, dcdcs }.to_string());
             }
         }
         if let Some(p) = self.controller[job.line.0] {

@@ -90,9 +90,10 @@ fn floating_section_between_power_mode_pfcs_is_rejected() {
     use hvdcflow::ValidationError;
     let g = insert_pfcs(&meshed_grid(40, 3).unwrap(), 3, 3).unwrap();
     match targets_from_blocked(&g, 0.9) {
-        Err(TargetsError::Invalid(ValidationError::FloatingSection { buses, pfcs })) => {
+        Err(TargetsError::Invalid(ValidationError::FloatingSection { buses, pfcs, dcdcs })) => {
             assert_eq!(buses, ["N6", "N7", "N8s0"]);
             assert_eq!(pfcs, ["PFC-0", "PFC-1"]);
+            assert!(dcdcs.is_empty());
         }
         other => panic!("expected a floating section, got {other:?}"),
     }

@@ -4,6 +4,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod contingency;
 mod place_sensitivity;
 mod studies;
 mod survival;

@@ -382,7 +382,14 @@ fn place_on_generated_grid() {
 #[test]
 fn contingency_on_dcs3() {
     let grid = dcs3();
-    let r = contingency(&grid, &ContingencyOptions { converters: true }, &opts());
+    let r = contingency(
+        &grid,
+        &ContingencyOptions {
+            converters: true,
+            ..Default::default()
+        },
+        &opts(),
+    );
     assert!(r.base.converged);
     let lines = grid.lines().len();
     assert_eq!(r.cases.len(), lines + 5); // A1 (slack), B1, B2, C2, D1 (converters)

@@ -38,6 +38,7 @@ pub enum Command {
     /// Rank every line end as a PFC location by the n_H needed to shift that line's flow.
     Place(Place),
     /// N-1 screen: each line (and with --converters each converter bus) out in turn, PFCs blocked vs controlling.
+    #[command(after_help = help::CONTINGENCY)]
     Contingency(Contingency),
     /// Generate a realistic meshed test grid and write it as a TOML case (to standard output or -o).
     Generate(Generate),
@@ -210,6 +211,20 @@ pub struct Contingency {
     /// Also take out each converter bus (slack, droop, P buses with a non-zero injection).
     #[arg(long)]
     pub converters: bool,
+    /// What a power-mode DC/DC converter does when an outage leaves it the only tie of a section
+    /// without a slack or droop bus: keep its base-case ratio (mode fixed at it), or nothing (the
+    /// outage is "no voltage reference").
+    #[arg(long, value_enum, default_value_t = DcdcFallbackArg::KeepRatio)]
+    pub dcdc_fallback: DcdcFallbackArg,
+}
+
+/// `contingency --dcdc-fallback`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DcdcFallbackArg {
+    /// Fixed at its base-case solved ratio in the outage's runs.
+    KeepRatio,
+    /// No fallback.
+    None,
 }
 
 // `generate`, `import-matacdc`, `export-matacdc` and `timeseries` have no output group: they

@@ -88,6 +88,34 @@ pub const OTHER_EXAMPLES: &str = "\
   hvdcflow solve big.toml --solver sparse --output-dir results/
   cat data/cigre_dcs3.toml | hvdcflow solve - --format json";
 
+/// The long help of `contingency`.
+pub const CONTINGENCY: &str = "\
+Each outage is solved twice: every PFC blocked, and the PFCs in their modes. Outcomes: converged,
+islanded without slack (an island with no slack or droop bus: the message names its buses),
+no voltage reference (a section joined to the rest only through power-mode converters, without a
+slack or droop bus, and no fallback applies), invalid (another validation error), failed (the
+solve failed; the message says why).
+
+Fallbacks (reported per run, in the fallbacks column/field):
+  PFC      a power- or current-mode PFC whose controlled line is out, or whose control the outage
+           makes impossible, is blocked (n_H = 0)
+  DC/DC    --dcdc-fallback keep-ratio (default): a power-mode DC/DC converter that is the only
+           tie of a section without a slack or droop bus keeps its base-case ratio: in that run it
+           is in mode fixed at the ratio the base case solved, sets the section's voltage and
+           carries the power the section needs instead of its set-point (of several around one
+           section, the first in case order); --dcdc-fallback none: the outage is \"no voltage
+           reference\"
+
+Outages run in parallel; line outages start from the base case's solution (a failed warm start
+is retried from the flat start), so the output is that of a sequential, flat-start run. A bar on
+standard error shows the progress (a terminal only, never with --quiet).
+
+Exit status: 0 the screen ran (whatever the outages' outcomes); 1 the case is invalid; 2 bad
+usage; 3 the base case does not solve.
+
+Example:
+  hvdcflow contingency data/cigre_b4.toml --format csv";
+
 /// The long help of `timeseries`.
 pub const TIMESERIES: &str = "\
 Profile (CSV): the first column is `step` (a label, copied unchanged); every other column is

@@ -180,12 +180,12 @@ fn floating_sections(v: &View<'_>, ties: &[Tie<'_>]) -> Result<(), ValidationErr
         members[r].push(b);
     }
     // Converters with exactly one terminal in a set are its only ties to the rest.
-    let mut around: Vec<Vec<&str>> = vec![Vec::new(); n];
+    let mut around: Vec<Vec<&Tie<'_>>> = vec![Vec::new(); n];
     for t in ties {
         let (si, so) = (set[t.input], set[t.output]);
         if si != so {
-            around[si].push(t.id);
-            around[so].push(t.id);
+            around[si].push(t);
+            around[so].push(t);
         }
     }
     for root in 0..n {
@@ -194,9 +194,17 @@ fn floating_sections(v: &View<'_>, ties: &[Tie<'_>]) -> Result<(), ValidationErr
         {
             continue;
         }
+        let of = |kind: ElementKind| -> Vec<String> {
+            around[root]
+                .iter()
+                .filter(|t| t.kind == kind)
+                .map(|t| t.id.to_string())
+                .collect()
+        };
         return Err(ValidationError::FloatingSection {
             buses: m.iter().map(|&b| v.p.buses[b].id.clone()).collect(),
-            pfcs: around[root].iter().map(|id| id.to_string()).collect(),
+            pfcs: of(ElementKind::Pfc),
+            dcdcs: of(ElementKind::Dcdc),
         });
     }
     Ok(())

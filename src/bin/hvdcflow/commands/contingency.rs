@@ -2,22 +2,27 @@
 
 use hvdcflow::error::esc;
 use hvdcflow::render::json::with_exit_status;
+use hvdcflow::studies::{contingency_with_progress, outages, DcdcFallback};
 use hvdcflow::{load_case, ContingencyOptions, SolveOptions};
 
-use crate::args::{Contingency, OutputFormat};
+use crate::args::{Contingency, DcdcFallbackArg, OutputFormat};
 use crate::exit::{Failure, Outcome};
 use crate::output::{case_name, report, Sink};
 
 pub fn run(a: &Contingency, sink: &Sink) -> Result<Outcome, Failure> {
     let format = a.out.format(false);
     let grid = load_case(&a.case).map_err(Failure::invalid)?;
-    let r = hvdcflow::contingency(
-        &grid,
-        &ContingencyOptions {
-            converters: a.converters,
+    let options = ContingencyOptions {
+        converters: a.converters,
+        dcdc_fallback: match a.dcdc_fallback {
+            DcdcFallbackArg::KeepRatio => DcdcFallback::KeepRatio,
+            DcdcFallbackArg::None => DcdcFallback::None,
         },
-        &SolveOptions::default(),
-    );
+        ..ContingencyOptions::default()
+    };
+    let bar = crate::progress::bar(outages(&grid, &options).len(), a.out.quiet, "outages");
+    let r = contingency_with_progress(&grid, &options, &SolveOptions::default(), &|k| bar.inc(k as u64));
+    bar.finish_and_clear();
     // The outcomes of the outages are the result; only a base case that does not solve fails.
     let outcome = if r.base.converged {
         Outcome::Done
