@@ -44,14 +44,26 @@ pub fn violation_count(pf: &PowerFlow) -> usize {
 }
 
 /// The most loaded in-service line: (id, loading %), None when no line has a rating.
+///
+/// Loadings within [`TIE`] (relative) of the largest count as equal, and the first such line in
+/// case order is named: two lines in series carry the same current, and which of them round-off
+/// puts on top must not change the answer between runs, solvers or starts.
 pub fn worst_loading(pf: &PowerFlow) -> Option<(String, f64)> {
-    pf.lines
-        .iter()
-        .filter(|l| l.in_service)
-        .filter_map(|l| l.loading_percent.map(|x| (l.id.clone(), x)))
-        .filter(|(_, x)| x.is_finite())
-        .max_by(|a, b| a.1.total_cmp(&b.1))
+    let loadings = || {
+        pf.lines
+            .iter()
+            .filter(|l| l.in_service)
+            .filter_map(|l| l.loading_percent.map(|x| (l, x)))
+            .filter(|(_, x)| x.is_finite())
+    };
+    let max = loadings().map(|(_, x)| x).max_by(f64::total_cmp)?;
+    loadings()
+        .find(|&(_, x)| x >= max - TIE * max.abs())
+        .map(|(l, x)| (l.id.clone(), x))
 }
+
+/// Relative difference below which two loadings tie in [`worst_loading`].
+pub const TIE: f64 = 1e-9;
 
 /// Power of the slack buses, MW (+ = into the grid).
 pub fn slack_mw(pf: &PowerFlow) -> f64 {

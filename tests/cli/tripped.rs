@@ -212,3 +212,57 @@ fn help_and_readme_state_the_droop_law_and_what_an_island_is() {
     assert!(opening.contains("`[[dcdc]]`"), "{opening}");
     assert!(format.contains("**Grids of different configurations in one case.**"));
 }
+
+#[test]
+fn study_json_on_exit_3_carries_the_error() {
+    let case = data("cigre_dcs3.toml");
+    let out = run(&[
+        "sweep",
+        &case,
+        "--pfc",
+        "SPDC-1",
+        "--quantity",
+        "n_h",
+        "--from",
+        "-1.5",
+        "--to",
+        "0",
+        "--steps",
+        "4",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(status(&out), 3, "{}", stderr(&out));
+    let doc = json(&out);
+    assert_eq!(doc["exit_status"], 3);
+    assert!(
+        doc["error"]
+            .as_str()
+            .unwrap()
+            .contains("3 of 4 sweep points did not solve"),
+        "{doc}"
+    );
+    let diverging = Temp::with(
+        "diverging.toml",
+        dcs3_text().replacen(
+            "p_mw = -250.0                    # -0.5 pu",
+            "p_mw = -300000.0",
+            1,
+        ),
+    );
+    let out = run(&["contingency", diverging.path(), "--format", "json"]);
+    assert_eq!(status(&out), 3, "{}", stderr(&out));
+    let doc = json(&out);
+    assert_eq!(doc["exit_status"], 3);
+    assert!(
+        doc["error"]
+            .as_str()
+            .unwrap()
+            .contains("the base case does not solve"),
+        "{doc}"
+    );
+    // A screen whose base solves has no error.
+    let doc = json(&run(&["contingency", &case, "--format", "json"]));
+    assert_eq!(doc["exit_status"], 0);
+    assert!(doc.get("error").is_none());
+}

@@ -1,7 +1,7 @@
 //! `hvdcflow contingency`: the N-1 screen.
 
 use hvdcflow::error::esc;
-use hvdcflow::render::json::with_exit_status;
+use hvdcflow::render::json::with_exit_status_and_error;
 use hvdcflow::studies::{contingency_with_progress, outages, DcdcFallback};
 use hvdcflow::{load_case, ContingencyOptions, SolveOptions};
 
@@ -24,18 +24,19 @@ pub fn run(a: &Contingency, sink: &Sink) -> Result<Outcome, Failure> {
     let r = contingency_with_progress(&grid, &options, &SolveOptions::default(), &|k| bar.inc(k as u64));
     bar.finish_and_clear();
     // The outcomes of the outages are the result; only a base case that does not solve fails.
-    let outcome = if r.base.converged {
-        Outcome::Done
+    let (outcome, error) = if r.base.converged {
+        (Outcome::Done, None)
     } else {
-        report(&format!(
-            "error: {}: the base case does not solve: {}",
+        let message = format!(
+            "{}: the base case does not solve: {}",
             case_name(&a.case),
             esc(r.base.error.as_deref().unwrap_or("failed"))
-        ));
-        Outcome::SolveFailed
+        );
+        report(&format!("error: {message}"));
+        (Outcome::SolveFailed, Some(message))
     };
     sink.emit(&match format {
-        Some(OutputFormat::Json) => with_exit_status(&r, outcome.status()),
+        Some(OutputFormat::Json) => with_exit_status_and_error(&r, outcome.status(), error.as_deref()),
         Some(OutputFormat::Csv) => r.to_csv(),
         _ => r.to_table(),
     })?;

@@ -1,7 +1,7 @@
 //! `hvdcflow sweep`: one PFC's set-point swept over a range, one solve per point (in parallel,
 //! with a progress bar on standard error).
 
-use hvdcflow::render::json::with_exit_status;
+use hvdcflow::render::json::with_exit_status_and_error;
 use hvdcflow::studies::{sweep_svg, sweep_with_progress};
 use hvdcflow::{load_case, SolveOptions, SweepSpec};
 
@@ -25,10 +25,15 @@ pub fn run(a: &Sweep, sink: &Sink) -> Result<Outcome, Failure> {
         .map_err(|e| Failure::usage(format!("sweep: {e}")))?;
     bar.finish_and_clear();
     let failed = result.points.iter().filter(|p| !p.converged).count();
-    let outcome = if failed > 0 {
-        Outcome::SolveFailed
+    let (outcome, error) = if failed > 0 {
+        let message = format!(
+            "{}: {failed} of {} sweep points did not solve",
+            case_name(&a.case),
+            result.points.len()
+        );
+        (Outcome::SolveFailed, Some(message))
     } else {
-        Outcome::Done
+        (Outcome::Done, None)
     };
     // Every text is made under one spinner, which is cleared before anything is printed.
     let writing = crate::progress::spinner(a.out.quiet, "writing the output");
@@ -37,7 +42,11 @@ pub fn run(a: &Sweep, sink: &Sink) -> Result<Outcome, Failure> {
     let main = match format {
         None => None,
         Some(OutputFormat::Table) => Some(result.to_table()),
-        Some(OutputFormat::Json) => Some(with_exit_status(&result, outcome.status())),
+        Some(OutputFormat::Json) => Some(with_exit_status_and_error(
+            &result,
+            outcome.status(),
+            error.as_deref(),
+        )),
         Some(OutputFormat::Csv) => csv.clone(),
     };
     writing.finish_and_clear();
@@ -56,12 +65,8 @@ pub fn run(a: &Sweep, sink: &Sink) -> Result<Outcome, Failure> {
         })?;
         sink.info(&format!("wrote {}", shown(path)));
     }
-    if failed > 0 {
-        report(&format!(
-            "error: {}: {failed} of {} sweep points did not solve",
-            case_name(&a.case),
-            result.points.len()
-        ));
+    if let Some(message) = &error {
+        report(&format!("error: {message}"));
     }
     if let Some(text) = main {
         sink.emit(&text)?;
