@@ -116,6 +116,23 @@ fn draw_held<DB: DrawingBackend>(
     Ok(())
 }
 
+/// The legend box of a panel: upper left, on a near-white background.
+fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+) -> Result<(), PlotError> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()
+        .map_err(draw_err)
+}
+
 /// `(lo, hi)` of the values, widened when flat; `headroom` extra fraction on top.
 fn range(values: impl Iterator<Item = f64>, headroom: f64) -> (f64, f64) {
     let (mut lo, mut hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
@@ -217,13 +234,7 @@ pub fn sweep_svg(sweep: &Sweep) -> Result<String, PlotError> {
                 .collect();
             if !marks.is_empty() {
                 draw_held(&mut chart, marks)?;
-                chart
-                    .configure_series_labels()
-                    .position(SeriesLabelPosition::UpperLeft)
-                    .background_style(WHITE.mix(0.9))
-                    .border_style(BLACK)
-                    .draw()
-                    .map_err(draw_err)?;
+                legend(&mut chart)?;
             }
         }
         // Loading of the most loaded lines, with a legend box in headroom above the data.
@@ -290,13 +301,7 @@ pub fn sweep_svg(sweep: &Sweep) -> Result<String, PlotError> {
         if !marks.is_empty() {
             draw_held(&mut chart, marks)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .draw()
-            .map_err(draw_err)?;
+        legend(&mut chart)?;
         root.present().map_err(draw_err)?;
     }
     Ok(svg)
