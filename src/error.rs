@@ -156,11 +156,12 @@ fn floating_text(buses: &[String], pfcs: &[String], dcdcs: &[String]) -> String 
 }
 
 /// A target in pu, naming it a power or a current.
-fn target_text(x: f64, current: bool) -> String {
-    if current {
-        format!("{} pu current", num(x))
-    } else {
-        format!("{} pu", num(x))
+/// A target or a carried flow in a message, to six significant digits: `0.5 pu` (power), or in kA
+/// per circuit (current, with the factor from pu of the line's current base to kA per circuit).
+fn target_text(x: f64, ka_per_pu: Option<f64>) -> String {
+    match ka_per_pu {
+        Some(k) => format!("{} kA", sig6(x * k)),
+        None => format!("{} pu", sig6(x)),
     }
 }
 
@@ -466,6 +467,12 @@ pub enum ValidationError {
         /// The id given.
         id: String,
     },
+    /// A PFC override or a swept PFC names a DC/DC converter.
+    #[error("\"{}\" is a DC/DC converter, not a PFC: --pfc takes the id of a [[pfc]]; a DC/DC's mode and set-point are set in its [[dcdc]] table (or per step by a time-series profile's {}.p_mw column)", esc(id), esc(id))]
+    NotAPfc {
+        /// The DC/DC converter's id.
+        id: String,
+    },
 }
 
 /// Errors from reading and validating a case file.
@@ -557,14 +564,14 @@ pub enum SolveError {
     },
     /// A PFC in power or current mode cannot reach its target within its limits (with strict
     /// limits, or when holding it at them failed).
-    #[error("pfc \"{}\": target {} on line \"{}\" is out of reach: it needs n_h beyond its limits (n_h = {} after {iterations} iterations; the limit on the target's side is {} = {}){}", esc(pfc), target_text(*target_pu, *current), esc(line), num6(*n_h), limit.keyword_field(), num(*bound), reachable.map_or(String::new(), |(n, p)| format!("; held at that limit n_h = {}, the line carries {}", num6(n), target_text(p, *current))))]
+    #[error("pfc \"{}\": target {} on line \"{}\" is out of reach: it needs n_h beyond its limits (n_h = {} after {iterations} iterations; the limit on the target's side is {} = {}){}", esc(pfc), target_text(*target_pu, *current_ka_per_pu), esc(line), num6(*n_h), limit.keyword_field(), num(*bound), reachable.map_or(String::new(), |(n, p)| format!("; held at that limit n_h = {}, the line carries {}", num6(n), target_text(p, *current_ka_per_pu))))]
     TargetOutOfReach {
         /// Newton iterations performed.
         iterations: usize,
-        /// PFC id.
-        pfc: String,
+        /// PFC id (boxed, so that the error stays small).
+        pfc: Box<str>,
         /// Controlled line id.
-        line: String,
+        line: Box<str>,
         /// The target, per unit.
         target_pu: f64,
         /// The ratio at the last iterate.
@@ -573,8 +580,9 @@ pub enum SolveError {
         limit: Limit,
         /// Its value (`n_H`, or MW for the rating).
         bound: f64,
-        /// A current target (pu of the line's current base) rather than a power target.
-        current: bool,
+        /// For a current target (rather than a power target): the factor from pu of the line's
+        /// current base to kA per circuit, so that the message gives the target as it was set.
+        current_ka_per_pu: Option<f64>,
         /// What is reachable: the ratio at that limit and what the line carries there, pu
         /// (`None` when the solve at the limit failed too).
         reachable: Option<(f64, f64)>,

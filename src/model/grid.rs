@@ -152,9 +152,13 @@ impl Grid {
 
     /// Returns a copy of the grid with one PFC's mode replaced (the CLI's `--pfc`), validated again.
     pub fn with_override(&self, ov: &PfcOverride) -> Result<Grid, ValidationError> {
-        let k = self
-            .pfc_index(&ov.id)
-            .ok_or_else(|| ValidationError::UnknownPfc { id: ov.id.clone() })?;
+        let k = self.pfc_index(&ov.id).ok_or_else(|| {
+            if self.dcdc_index(&ov.id).is_some() {
+                ValidationError::NotAPfc { id: ov.id.clone() }
+            } else {
+                ValidationError::UnknownPfc { id: ov.id.clone() }
+            }
+        })?;
         let bases = self.parts.bases;
         self.edit(|g| {
             let pfc = &mut g.pfcs[k.0];

@@ -318,8 +318,13 @@ fn out_of_reach(grid: &Grid, problem: &Problem, out: &Outcome, c: Converter) -> 
             let n = out.n_h[pk.0];
             SolveError::TargetOutOfReach {
                 iterations: out.iterations,
-                pfc: p.id.clone(),
-                line: p.control.as_ref().map(|c| c.line.clone()).unwrap_or_default(),
+                pfc: p.id.as_str().into(),
+                line: p
+                    .control
+                    .as_ref()
+                    .map(|c| c.line.as_str())
+                    .unwrap_or_default()
+                    .into(),
                 target_pu: match (p.mode, &net.pfcs[pk.0].control) {
                     (_, PuPfcControl::Power { target_pu, .. }) => *target_pu,
                     (PfcMode::Power { p_target_mw }, _) => grid.bases().p_to_pu(p_target_mw),
@@ -337,7 +342,10 @@ fn out_of_reach(grid: &Grid, problem: &Problem, out: &Outcome, c: Converter) -> 
                 } else {
                     p.n_h_max
                 },
-                current: matches!(p.mode, PfcMode::Current { .. }),
+                current_ka_per_pu: match net.pfcs[pk.0].control {
+                    PuPfcControl::Current { line, .. } => Some(net.current_pu_to_ka(line, 1.0)),
+                    _ => None,
+                },
                 reachable: None,
             }
         }

@@ -113,13 +113,15 @@ impl Flows {
         let (mut losses, mut shunt) = (0.0, 0.0);
         for (k, l) in net.lines.iter().enumerate() {
             let (vf, vt) = (v[l.from.0], v[l.to.0]);
-            let (pf, pt) = (l.p_into(vf, vt), l.p_into(vt, vf));
+            // `+ 0.0` turns the −0.0 of a line out of service (zero conductance times a negative
+            // voltage difference) into 0.0 and changes no other number.
+            let (pf, pt) = (l.p_into(vf, vt) + 0.0, l.p_into(vt, vf) + 0.0);
             let sh = 0.5 * l.g_shunt_pu * (vf * vf + vt * vt);
             losses += pf + pt;
             shunt += sh;
             self.line_p_from_pu.push(pf);
             self.line_p_to_pu.push(pt);
-            self.line_i_pu.push(l.series_current(vf, vt));
+            self.line_i_pu.push(l.series_current(vf, vt) + 0.0);
             self.line_shunt_loss_pu.push(sh);
             self.line_active.push(grid.line_active(LineIx(k)));
         }

@@ -54,7 +54,8 @@ fn runs(sweep: &Sweep, y: impl Fn(usize) -> Option<f64>) -> Runs {
 }
 
 /// The caption of the loading panel, which says how its lines are chosen.
-pub const LOADING_CAPTION: &str = "loading of the 3 lines with the highest peak over the sweep";
+pub const LOADING_CAPTION: &str =
+    "loading of the 3 lines of highest peak over the sweep (or 2 and the one most loaded at its start)";
 
 /// The legend entry of the points held at a limit.
 pub const HELD_LABEL: &str = "held at a limit";

@@ -119,6 +119,9 @@ pub enum SweepError {
     /// No PFC has this id.
     #[error("pfc \"{}\": no such PFC in the case", crate::error::esc(.0))]
     UnknownPfc(String),
+    /// The id is a DC/DC converter's (a sweep varies a PFC's set-point).
+    #[error("\"{}\" is a DC/DC converter, not a PFC: a sweep varies a PFC's target, current or ratio", crate::error::esc(.0))]
+    NotAPfc(String),
     /// The PFC is out of service (or at a bus out of service).
     #[error("pfc \"{}\": out of service, nothing to sweep", crate::error::esc(.0))]
     OutOfService(String),
@@ -234,9 +237,13 @@ pub fn sweep_with_progress(
     options: &SolveOptions,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Sweep, SweepError> {
-    let k = grid
-        .pfc_index(&spec.pfc)
-        .ok_or_else(|| SweepError::UnknownPfc(spec.pfc.clone()))?;
+    let k = grid.pfc_index(&spec.pfc).ok_or_else(|| {
+        if grid.dcdc_index(&spec.pfc).is_some() {
+            SweepError::NotAPfc(spec.pfc.clone())
+        } else {
+            SweepError::UnknownPfc(spec.pfc.clone())
+        }
+    })?;
     if !grid.pfc_active(k) {
         return Err(SweepError::OutOfService(spec.pfc.clone()));
     }

@@ -41,11 +41,26 @@ fn elements_out_of_service_are_marked_in_the_text_table() {
         row(&text, "B2-B4")
     );
     assert!(!row(&text, "A1-B4").contains("out"));
+    assert!(
+        !row(&text, "B2-B4").contains("-0.0"),
+        "no negative zero: {}",
+        row(&text, "B2-B4")
+    );
     // The CSV keeps the numbers and says in_service = false.
     let out = run(&["solve", case.path(), "--format", "csv"]);
     let csv = stdout(&out);
     let line = csv.lines().find(|l| l.starts_with("Bb-B2,")).unwrap();
     assert!(line.ends_with(",false"), "{line}");
+    let lines = stdout(&run(&[
+        "solve",
+        case.path(),
+        "--format",
+        "csv",
+        "--table",
+        "lines",
+    ]));
+    let b2_b4 = lines.lines().find(|l| l.starts_with("B2-B4,")).unwrap();
+    assert!(!b2_b4.contains("-0"), "{b2_b4}");
 }
 
 #[test]
@@ -265,4 +280,74 @@ fn study_json_on_exit_3_carries_the_error() {
     let doc = json(&run(&["contingency", &case, "--format", "json"]));
     assert_eq!(doc["exit_status"], 0);
     assert!(doc.get("error").is_none());
+}
+
+#[test]
+fn a_dcdc_is_not_taken_for_a_pfc() {
+    let b4 = data("cigre_b4.toml");
+    let out = run(&["solve", &b4, "--pfc", "Cd-B1=p_mw:500"]);
+    assert_eq!(status(&out), 2);
+    assert!(
+        stderr(&out).contains("\"Cd-B1\" is a DC/DC converter, not a PFC"),
+        "{}",
+        stderr(&out)
+    );
+    let out = run(&[
+        "sweep", &b4, "--pfc", "Cd-B1", "--from", "0", "--to", "1", "--steps", "3",
+    ]);
+    assert_eq!(status(&out), 2);
+    assert!(
+        stderr(&out).contains("\"Cd-B1\" is a DC/DC converter, not a PFC"),
+        "{}",
+        stderr(&out)
+    );
+    let out = run(&["solve", &b4, "--pfc", "NOPE=blocked"]);
+    assert!(stderr(&out).contains("unknown PFC"), "{}", stderr(&out));
+}
+
+#[test]
+fn a_held_current_target_is_reported_in_ka() {
+    let case = path("tests/golden/cases/dcs3_nhmax_small.toml");
+    let case = case.to_str().unwrap();
+    let out = run(&["solve", case, "--strict-limits", "--pfc", "SPDC-1=i_ka:0.4"]);
+    assert_eq!(status(&out), 3);
+    let err = stderr(&out);
+    assert!(err.contains("target 0.4 kA on line"), "{err}");
+    assert!(err.contains("the line carries 0.27279 kA"), "six digits: {err}");
+    let out = run(&["solve", case, "--strict-limits"]);
+    assert!(
+        stderr(&out).contains("the line carries 0.436167 pu"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn a_negative_zero_deadband_is_refused() {
+    let case = std::fs::read_to_string(path("tests/cases/droop_islands.toml")).unwrap();
+    // After the first droop bus's droop_pu line.
+    let at = case.find("droop_pu").expect("the case has a droop bus");
+    let end = at + case[at..].find('\n').unwrap();
+    let edited = format!("{}\ndeadband_pu = -0.0{}", &case[..end], &case[end..]);
+    let file = Temp::with("negative-zero-deadband.toml", edited);
+    let out = run(&["validate", file.path()]);
+    assert_eq!(status(&out), 1);
+    assert!(stderr(&out).contains("deadband_pu = -0"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("(-0 counts as negative)"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn export_says_that_circuits_are_combined() {
+    let out = run(&["export-matacdc", &data("cigre_dcs3.toml"), "--pfc", "blocked"]);
+    assert_eq!(status(&out), 0, "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("MATACDC has no circuits column"),
+        "{}",
+        stderr(&out)
+    );
+    assert!(stderr(&out).contains("A1-B1 (2)"), "{}", stderr(&out));
 }

@@ -62,7 +62,7 @@ Sign conventions:
 
 /// Output conventions and exit statuses.
 pub const OUTPUT_AND_EXIT: &str = "\
-Output (solve and validate):
+Output (solve; validate takes --format, -o and --quiet only):
   --format table  aligned text tables (default)
   --format json   exactly one JSON document on every exit status, with \"exit_status\";
                   exit 1 and 2: {\"error\", \"exit_status\"} (on standard output when -o
@@ -88,8 +88,9 @@ Exit status:
   4  solved, but with --fail-on-violation a voltage, current or rating is beyond its limit";
 
 /// Examples of the other subcommands, shown by the top-level `--help` only.
+// (`\x20`: a line continuation drops the next line's leading blanks, and this first line needs two.)
 pub const OTHER_EXAMPLES: &str = "\
-  hvdcflow validate data/cigre_dcs3.toml                       # 8 buses, 8 lines, 1 PFC, 0 DC/DC converters: valid
+\x20 hvdcflow validate data/cigre_dcs3.toml                       # 8 buses, 8 lines, 1 PFC, 0 DC/DC converters: valid
   hvdcflow generate 300 --seed 1 --pfcs 3 -o big.toml          # a realistic 300-bus grid
   hvdcflow solve big.toml --solver sparse --output-dir results/
   cat data/cigre_dcs3.toml | hvdcflow solve - --format json";
@@ -132,8 +133,9 @@ in_service (0|1) of any bus, line, pfc or dcdc. An empty cell keeps the case val
 
 Output (CSV, one row per step): step, converged, iterations, max_mismatch_pu, losses_mw, then
 <bus>.v_pu, <bus>.p_mw; <line>.p_from_mw, <line>.p_to_mw, <line>.loading_percent;
-<pfc>.n_h, <pfc>.p_mw, <pfc>.converter_mw, <pfc>.target_met; violations. A failed step has
-converged = false and empty state cells; the run goes on.
+<pfc>.n_h, <pfc>.p_mw, <pfc>.converter_mw, <pfc>.target_met; violations; error (empty on
+success). A failed step has converged = false, empty state cells and its reason in error; the
+run goes on.
 
 Parts: every part writes the header unless --no-header, so parts concatenate with
   hvdcflow timeseries C P --steps 0..4380 -o a.csv; hvdcflow timeseries C P --steps 4380..8760 --no-header >> a.csv

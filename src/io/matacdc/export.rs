@@ -316,6 +316,7 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
     s.push_str("%% branches: fbusdc tbusdc r l c rateA rateB rateC status\nbranchdc = [\n");
     let mut shunt = Vec::new();
     let mut self_loops = Vec::new();
+    let mut parallel = Vec::new();
     for (lk, l) in grid.line_ixs().zip(grid.lines()) {
         let (f, t) = grid.line_ends(lk);
         let (f, t) = (f.0, t.0);
@@ -337,6 +338,9 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
         if l.g_us_per_km != 0.0 {
             shunt.push(esc(&l.id));
         }
+        if l.circuits > 1 {
+            parallel.push(format!("{} ({})", esc(&l.id), l.circuits));
+        }
         let rate = l
             .rated_current_ka
             .map_or(0.0, |i| tidy(i * f64::from(l.circuits) * lb.voltage_kv));
@@ -353,6 +357,12 @@ pub fn export(grid: &Grid, options: &ExportOptions) -> Result<Export, MatacdcErr
         ));
     }
     s.push_str("];\n");
+    if !parallel.is_empty() {
+        warnings.push(format!(
+            "MATACDC has no circuits column: lines of several circuits are written as one branch of their combined resistance and rating, so their currents come back as the total of the circuits (loading unchanged): {}",
+            parallel.join(", ")
+        ));
+    }
     if !shunt.is_empty() {
         warnings.push(format!(
             "MATACDC has no shunt conductance: dropped on lines {}",

@@ -166,13 +166,20 @@ pub(super) fn bus(p: &GridParts, k: usize) -> Result<(), ValidationError> {
             droop_pu,
             deadband_pu,
         } => {
-            if !(deadband_pu.is_finite() && (0.0..=1.0).contains(&deadband_pu)) {
+            if !(deadband_pu.is_finite()
+                && (0.0..=1.0).contains(&deadband_pu)
+                && !deadband_pu.is_sign_negative())
+            {
                 return Err(bad(
                     kind,
                     &b.id,
                     "deadband_pu",
                     deadband_pu,
-                    "must lie within 0..=1 pu",
+                    negative_zero(
+                        deadband_pu,
+                        "must lie within 0..=1 pu",
+                        "must lie within 0..=1 pu (-0 counts as negative)",
+                    ),
                 ));
             }
             check_voltage(kind, &b.id, "v_set_pu", v_set_pu)?;
@@ -248,7 +255,11 @@ pub(super) fn line(p: &GridParts, l: &Line, f: usize, t: usize) -> Result<(), Va
             &l.id,
             "g_us_per_km",
             l.g_us_per_km,
-            "must be zero or positive (-0 counts as negative)",
+            negative_zero(
+                l.g_us_per_km,
+                "must be zero or positive",
+                "must be zero or positive (-0 counts as negative)",
+            ),
         ));
     }
     if l.g_us_per_km > 0.0 && l.length_km.is_none() {
@@ -409,4 +420,14 @@ pub(super) fn dcdc(p: &GridParts, d: &Dcdc) -> Result<(), ValidationError> {
         ));
     }
     Ok(())
+}
+
+/// `requirement`, or `for_negative_zero` when `x` is `-0.0` (its sign is a typing error, and
+/// accepting it would let a negative-looking value pass): the message then says why.
+fn negative_zero(x: f64, requirement: &'static str, for_negative_zero: &'static str) -> &'static str {
+    if x == 0.0 && x.is_sign_negative() {
+        for_negative_zero
+    } else {
+        requirement
+    }
 }
