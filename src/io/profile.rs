@@ -26,6 +26,7 @@ use std::io::Read;
 use std::path::Path;
 
 use crate::error::esc;
+use crate::io::csv::records;
 use crate::io::read::{display_name, read_bytes, read_capped, utf8, ReadError, MAX_FILE_BYTES};
 use crate::model::ids::{BusIx, DcdcIx, ElementIx, PfcIx};
 use crate::model::{BusKind, DcdcMode, Grid, PfcMode};
@@ -78,74 +79,6 @@ fn shorten(s: &str) -> String {
     } else {
         e
     }
-}
-
-/// A CSV record: the line it starts on and its fields.
-type Record = (usize, Vec<String>);
-
-/// Splits CSV text into records (RFC 4180: quoted fields, doubled quotes, CRLF), each with the
-/// line it starts on. Blank lines are skipped.
-fn records(text: &str) -> Result<Vec<Record>, (usize, String)> {
-    let mut out = Vec::new();
-    let mut chars = text.chars().peekable();
-    let mut line = 1usize;
-    let text_start = text.strip_prefix('\u{feff}').is_some();
-    if text_start {
-        chars.next();
-    }
-    while chars.peek().is_some() {
-        let start = line;
-        let mut fields = Vec::new();
-        let mut field = String::new();
-        let mut quoted_field = false;
-        loop {
-            match chars.next() {
-                None => {
-                    fields.push(std::mem::take(&mut field));
-                    break;
-                }
-                Some('"') if field.is_empty() && !quoted_field => {
-                    quoted_field = true;
-                    loop {
-                        match chars.next() {
-                            None => return Err((start, "a quoted field is not closed".into())),
-                            Some('"') if chars.peek() == Some(&'"') => {
-                                chars.next();
-                                field.push('"');
-                            }
-                            Some('"') => break,
-                            Some(c) => {
-                                if c == '\n' {
-                                    line += 1;
-                                }
-                                field.push(c);
-                            }
-                        }
-                    }
-                    match chars.peek() {
-                        None | Some(',') | Some('\n') | Some('\r') => {}
-                        Some(_) => return Err((line, "text after a closing quote".into())),
-                    }
-                }
-                Some(',') => {
-                    fields.push(std::mem::take(&mut field));
-                    quoted_field = false;
-                }
-                Some('\r') if chars.peek() == Some(&'\n') => {}
-                Some('\n') => {
-                    fields.push(std::mem::take(&mut field));
-                    line += 1;
-                    break;
-                }
-                Some(c) => field.push(c),
-            }
-        }
-        let blank = fields.len() == 1 && fields[0].trim().is_empty() && !quoted_field;
-        if !blank {
-            out.push((start, fields));
-        }
-    }
-    Ok(out)
 }
 
 /// The unit a power column is written in.

@@ -1,4 +1,4 @@
-//! CSV: the one quoting function ([`field`], RFC 4180), the plain per-table CSV files of a result
+//! CSV: the plain per-table CSV files of a result
 //! ([`CsvTable`], [`csv_table`]; one header row, the same fields in every row) and the older
 //! sectioned CSV ([`render_csv`]), all from the column lists of [`crate::render::report`].
 
@@ -7,15 +7,8 @@ use crate::render::report::{BUSES, DCDCS, ISLANDS, LINES, PFCS, VIOLATIONS};
 use crate::solution::{PowerFlow, SolveFailure};
 use crate::units::Bases;
 
-/// Quotes a CSV field when needed (RFC 4180): a field with a comma, a quote or a line end is
-/// written in quotes, its quotes doubled.
-pub fn field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
+/// The one CSV quoting function, owned by [`crate::io::csv`] (a case folder writes CSV too).
+pub use crate::io::csv::field;
 
 /// The summary row of a result: the case, its convergence and losses, the bases, and the error of
 /// a failed solve.

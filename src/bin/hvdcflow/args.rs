@@ -247,6 +247,11 @@ pub struct Generate {
     /// Write the case to FILE instead of standard output (- for standard output).
     #[arg(short = 'o', long = "output", value_name = "FILE")]
     pub output: Option<PathBuf>,
+    /// Also write the case as a folder of CSV tables (grid.csv, buses.csv, lines.csv, pfcs.csv)
+    /// to DIR, which every subcommand reads as CASE; standard output then stays empty unless -o
+    /// is given too.
+    #[arg(long, value_name = "DIR")]
+    pub output_dir: Option<PathBuf>,
     /// No information lines on standard error (errors are still printed).
     #[arg(short, long)]
     pub quiet: bool,

@@ -164,9 +164,19 @@ fn locate_element(text: &str) -> Option<String> {
 }
 
 /// Reads, parses and validates a case file (`-`: standard input, named `<stdin>` in messages),
-/// at most [`MAX_FILE_BYTES`], UTF-8.
+/// at most [`MAX_FILE_BYTES`], UTF-8; a directory is read as a folder of CSV tables
+/// ([`crate::io::folder`]).
 pub fn load_case(path: impl AsRef<Path>) -> Result<Grid, CaseError> {
     let path = path.as_ref();
+    if path.is_dir() {
+        return crate::io::folder::load_case_folder(path);
+    }
+    let (name, text) = read_text(path)?;
+    parse_case(&text, &name)
+}
+
+/// The text of a case file and its name in messages: capped at [`MAX_FILE_BYTES`], UTF-8.
+pub(crate) fn read_text(path: &Path) -> Result<(String, String), CaseError> {
     let name = display_name(path);
     let shown = std::path::PathBuf::from(&name);
     let bytes = read_bytes(path).map_err(|e| match e {
@@ -184,5 +194,5 @@ pub fn load_case(path: impl AsRef<Path>) -> Result<Grid, CaseError> {
         line: e.line,
         offset: e.offset,
     })?;
-    parse_case(&text, &name)
+    Ok((name, text))
 }
