@@ -138,11 +138,14 @@ fn rows<R: DeserializeOwned>(path: &Path, kind: &str) -> Result<Vec<R>, CaseErro
                 .get("id")
                 .and_then(Value::as_str)
                 .map(|id| format!("{kind} \"{}\"", esc(id)));
-            let not_a_number = keys.iter().zip(cells).find(|(key, cell)| {
-                !cell.is_empty() && !TEXT_KEYS.contains(key) && matches!(typed(key, cell), Value::String(_))
-            });
             R::deserialize(Value::Table(table)).map_err(|e| {
-                // The record's own message does not name the key of a bad value; the cell does.
+                // The record's own message does not name the key of a bad value; the cell does
+                // (looked for only once a row has failed).
+                let not_a_number = keys.iter().zip(cells).find(|(key, cell)| {
+                    !cell.is_empty()
+                        && !TEXT_KEYS.contains(key)
+                        && matches!(typed(key, cell), Value::String(_))
+                });
                 let message = match not_a_number {
                     Some((key, cell)) if !e.message().contains("unknown field") => format!(
                         "column `{}`: `{}` is not {}",
