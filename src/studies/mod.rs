@@ -30,7 +30,52 @@ pub use sweep::{
     SWEEP_CHUNK_LEN,
 };
 
+use std::ops::Range;
+
+use rayon::prelude::*;
+
 use crate::solution::PowerFlow;
+
+/// How many items a chunk solves between two progress calls.
+const PROGRESS_BATCH: usize = 64;
+
+/// The items of `chunks` (ranges of item numbers) solved in order: each chunk gets its own state
+/// from `start` (so that a chunk warm-starts item to item, and its result does not depend on the
+/// other chunks), every item `i` is `solve(&mut state, i)`, and the chunks run in parallel
+/// (rayon) when `parallel`. The results come back in the items' order; `progress(n)` is called
+/// as every `n` further items are done (in batches of [`PROGRESS_BATCH`], from several threads).
+/// The time series and the sweep run through it.
+pub(crate) fn solve_in_chunks<S, R: Send>(
+    chunks: &[Range<usize>],
+    parallel: bool,
+    progress: &(dyn Fn(usize) + Sync),
+    start: impl Fn() -> S + Sync,
+    solve: impl Fn(&mut S, usize) -> R + Sync,
+) -> Vec<R> {
+    let one = |chunk: &Range<usize>| -> Vec<R> {
+        let mut state = start();
+        let mut out = Vec::with_capacity(chunk.len());
+        let mut pending = 0;
+        for i in chunk.clone() {
+            out.push(solve(&mut state, i));
+            pending += 1;
+            if pending == PROGRESS_BATCH {
+                progress(pending);
+                pending = 0;
+            }
+        }
+        if pending > 0 {
+            progress(pending);
+        }
+        out
+    };
+    let parts: Vec<Vec<R>> = if parallel {
+        chunks.par_iter().map(one).collect()
+    } else {
+        chunks.iter().map(one).collect()
+    };
+    parts.into_iter().flatten().collect()
+}
 
 /// Number of limit violations in a solved power flow ([`PowerFlow::violations`]).
 ///

@@ -2,7 +2,8 @@
 //! `n_H`, over a range, every point solved through one [`Prepared`] grid (set-points applied in
 //! place, warm-started from the last point, limits held by the solve layer).
 
-use rayon::prelude::*;
+use std::ops::Range;
+
 use serde::Serialize;
 
 use crate::error::ElementKind;
@@ -12,7 +13,7 @@ use crate::solution::{PowerFlow, Prepared};
 use crate::solve::{Power, SetPoint, SolveOptions};
 use crate::ValidationError;
 
-use super::{cell, csv_field, slack_mw, text_table, violation_count, worst_loading};
+use super::{cell, csv_field, slack_mw, solve_in_chunks, text_table, violation_count, worst_loading};
 use crate::render::columns::Value;
 
 /// Largest number of points of one sweep.
@@ -273,31 +274,23 @@ pub fn sweep_with_progress(
         _ => values[0],
     };
     let base = spec.grid_at(grid, first)?;
-    let solve_chunk = |chunk: &[f64]| -> Vec<SweepPoint> {
-        let mut prepared = Prepared::new(&base, options);
-        let mut out = Vec::with_capacity(chunk.len());
-        let mut pending = 0;
-        for &value in chunk {
-            out.push(solve_point(&mut prepared, grid, spec, k, value));
-            pending += 1;
-            if pending == 64 {
-                progress(pending);
-                pending = 0;
-            }
-        }
-        if pending > 0 {
-            progress(pending);
-        }
-        out
-    };
-    let chunks: Vec<&[f64]> = values.chunks(SWEEP_CHUNK_LEN).collect();
-    let solved: Vec<Vec<SweepPoint>> = chunks.par_iter().map(|c| solve_chunk(c)).collect();
+    let chunks: Vec<Range<usize>> = (0..values.len())
+        .step_by(SWEEP_CHUNK_LEN)
+        .map(|s| s..(s + SWEEP_CHUNK_LEN).min(values.len()))
+        .collect();
+    let points = solve_in_chunks(
+        &chunks,
+        true,
+        progress,
+        || Prepared::new(&base, options),
+        |prepared, i| solve_point(prepared, grid, spec, k, values[i]),
+    );
     Ok(Sweep {
         case: grid.name().to_string(),
         pfc: spec.pfc.clone(),
         quantity: spec.quantity,
         lines: grid.lines().iter().map(|l| l.id.clone()).collect(),
-        points: solved.into_iter().flatten().collect(),
+        points,
     })
 }
 

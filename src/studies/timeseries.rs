@@ -47,6 +47,7 @@ use crate::model::ids::ElementIx;
 use crate::model::Grid;
 use crate::solution::{Flows, Prepared, SolveFailure};
 use crate::solve::{SetPointError, SolveOptions};
+use crate::studies::solve_in_chunks;
 
 /// Default [`TimeSeriesOptions::chunk_len`].
 pub const DEFAULT_CHUNK_LEN: usize = 256;
@@ -247,29 +248,13 @@ pub fn run_with_progress(
         chunks.push(s..e);
         s = e;
     }
-    let solve_chunk = |rows: &Range<usize>| -> Vec<StepResult> {
-        let mut slots: Vec<Option<Prepared>> = (0..plan.built.len()).map(|_| None).collect();
-        let mut out = Vec::with_capacity(rows.len());
-        let mut pending = 0;
-        for r in rows.clone() {
-            out.push(solve_step(&plan, &mut slots, r));
-            pending += 1;
-            if pending == 64 {
-                progress(pending);
-                pending = 0;
-            }
-        }
-        if pending > 0 {
-            progress(pending);
-        }
-        out
-    };
-    let results: Vec<Vec<StepResult>> = if options.parallel {
-        chunks.par_iter().map(solve_chunk).collect()
-    } else {
-        chunks.iter().map(solve_chunk).collect()
-    };
-    Ok(results.into_iter().flatten().collect())
+    Ok(solve_in_chunks(
+        &chunks,
+        options.parallel,
+        progress,
+        || -> Vec<Option<Prepared>> { (0..plan.built.len()).map(|_| None).collect() },
+        |slots, r| solve_step(&plan, slots, r),
+    ))
 }
 
 /// The rows `steps` selects, clamped to the profile.
