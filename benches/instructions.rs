@@ -17,7 +17,10 @@
 //! - `meshed_200_prepared`, `meshed_200_4_pfcs_prepared`, `meshed_200_4_pfcs_one_shot`: a
 //!   generated 200-bus grid (`generate 200 --seed 1`), without and with 4 PFCs;
 //! - `meshed_10000_prepared`, `meshed_10000_200_pfcs_prepared`: 10,000 buses, without and with
-//!   200 PFCs (sparse path).
+//!   200 PFCs (sparse path);
+//! - `*_one_shot_solve`: the validated grid to the solved state without the report (network,
+//!   problem with its pattern, workspace with its symbolic analysis, Newton), to set against the
+//!   prepared solve of the same grid.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -31,14 +34,18 @@ const WORKLOAD: &str = "HVDCFLOW_INSTRUCTIONS_WORKLOAD";
 
 /// The workloads and their repetitions (enough for the count per repetition to be exact to well
 /// under 0.1 %).
-const WORKLOADS: [(&str, usize); 7] = [
+const WORKLOADS: [(&str, usize); 11] = [
     ("dcs3_prepared", 200),
     ("dcs3_one_shot", 100),
     ("meshed_200_prepared", 50),
+    ("meshed_200_one_shot_solve", 20),
+    ("meshed_200_4_pfcs_one_shot_solve", 20),
     ("meshed_200_4_pfcs_prepared", 50),
     ("meshed_200_4_pfcs_one_shot", 20),
     ("meshed_10000_prepared", 4),
     ("meshed_10000_200_pfcs_prepared", 4),
+    ("meshed_10000_one_shot_solve", 2),
+    ("meshed_10000_200_pfcs_one_shot_solve", 2),
 ];
 
 fn main() {
@@ -57,7 +64,14 @@ fn main() {
     let dir = std::env::temp_dir().join(format!("hvdcflow-callgrind-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("a scratch directory");
     println!("{:<34} {:>16}  {:>5}", "workload", "instructions", "reps");
-    for (name, reps) in WORKLOADS {
+    // A filter that names a workload outside the list runs it (a few repetitions).
+    let extra = filter
+        .as_deref()
+        .filter(|f| parse_meshed(f).is_some() && !WORKLOADS.iter().any(|(n, _)| n == f))
+        .map(|f| (f.to_string(), 2usize));
+    let listed = WORKLOADS.iter().map(|&(n, r)| (n.to_string(), r));
+    for (name, reps) in listed.chain(extra) {
+        let name = name.as_str();
         if filter.as_deref().is_some_and(|f| !name.contains(f)) {
             continue;
         }
@@ -105,19 +119,53 @@ fn run(name: &str, reps: usize) {
     match name {
         "dcs3_one_shot" => one_shot(&dcs3(), &opts, reps),
         "meshed_200_4_pfcs_one_shot" => one_shot(&meshed(200, 4), &opts, reps),
+        "meshed_200_one_shot_solve" => one_shot_solve(&meshed(200, 0), &opts, reps),
+        "meshed_200_4_pfcs_one_shot_solve" => one_shot_solve(&meshed(200, 4), &opts, reps),
+        "meshed_10000_one_shot_solve" => one_shot_solve(&meshed(10_000, 0), &opts, reps),
+        "meshed_10000_200_pfcs_one_shot_solve" => one_shot_solve(&meshed(10_000, 200), &opts, reps),
         "dcs3_prepared" => prepared(&dcs3(), &opts, reps),
         "meshed_200_prepared" => prepared(&meshed(200, 0), &opts, reps),
         "meshed_200_4_pfcs_prepared" => prepared(&meshed(200, 4), &opts, reps),
         "meshed_10000_prepared" => prepared(&meshed(10_000, 0), &opts, reps),
         "meshed_10000_200_pfcs_prepared" => prepared(&meshed(10_000, 200), &opts, reps),
-        other => panic!("unknown workload {other}"),
+        other => match parse_meshed(other) {
+            Some((buses, pfcs, kind)) => match kind {
+                "prepared" => prepared(&meshed(buses, pfcs), &opts, reps),
+                "one_shot_solve" => one_shot_solve(&meshed(buses, pfcs), &opts, reps),
+                _ => one_shot(&meshed(buses, pfcs), &opts, reps),
+            },
+            None => panic!("unknown workload {other}"),
+        },
     }
+}
+
+/// A workload named `meshed_<buses>[_<pfcs>_pfcs]_<prepared|one_shot_solve|one_shot>`, for one
+/// not in the list: `cargo bench --bench instructions meshed_1000_8_pfcs_prepared`.
+fn parse_meshed(name: &str) -> Option<(usize, usize, &str)> {
+    let rest = name.strip_prefix("meshed_")?;
+    let (buses, rest) = rest.split_once('_')?;
+    let (pfcs, kind) = match rest.split_once("_pfcs_") {
+        Some((p, kind)) => (p.parse().ok()?, kind),
+        None => (0, rest),
+    };
+    matches!(kind, "prepared" | "one_shot_solve" | "one_shot").then_some((buses.parse().ok()?, pfcs, kind))
 }
 
 /// The validated grid to the report: `Grid::solve`.
 fn one_shot(grid: &Grid, opts: &SolveOptions, reps: usize) {
     for _ in 0..=reps {
         black_box(black_box(grid).solve(opts).is_ok());
+    }
+}
+
+/// The validated grid to the solved per-unit state, without the report: the network, the
+/// problem (layout, Jacobian pattern), the workspace (symbolic analysis) and Newton, what the
+/// issue's "one-shot" column measures against the prepared solve.
+fn one_shot_solve(grid: &Grid, opts: &SolveOptions, reps: usize) {
+    for _ in 0..=reps {
+        let problem = Problem::from_network(Network::from_grid(black_box(grid)));
+        let mut ws = problem.workspace(SolverKind::Auto);
+        black_box(problem.solve_in(&mut ws, opts).iterations);
     }
 }
 

@@ -13,17 +13,21 @@
 //!   [`LinearSolver::solve_many_in_place`] and [`LinearSolver::solve_transpose_many_in_place`]
 //!   solve several right-hand sides at once (the sparse factorizations in one blocked pass).
 //!
-//! Three factorizations sit behind it, one module each: [`DenseLu`] ([`dense`]), partial pivoting
+//! Four factorizations sit behind it, one module each: [`DenseLu`] ([`dense`]), partial pivoting
 //! on a dense copy, fastest for small systems; [`SparseLu`] ([`lu`]), faer's sparse LU (COLAMD
-//! ordering, simplicial or supernodal by faer's own flop estimate, partial pivoting); and
-//! [`SparseLdlt`] ([`ldlt`]), faer's LDLᵀ for symmetric matrices. The sparse costs grow with the
-//! factor's nonzeros. The pattern is [`CscPattern`] ([`pattern`]).
+//! ordering, simplicial or supernodal by faer's own flop estimate, partial pivoting);
+//! [`SparseLdlt`] ([`ldlt`]), faer's LDLᵀ for symmetric matrices; and [`BorderedLdlt`]
+//! ([`bordered`]), the LDLᵀ of a symmetric block with a small unsymmetric border as a dense Schur
+//! complement. The sparse costs grow with the factor's nonzeros. The pattern is [`CscPattern`]
+//! ([`pattern`]).
 
+pub mod bordered;
 pub mod dense;
 pub mod ldlt;
 pub mod lu;
 pub mod pattern;
 
+pub use bordered::BorderedLdlt;
 pub use dense::DenseLu;
 pub use ldlt::SparseLdlt;
 pub use lu::SparseLu;
@@ -187,6 +191,73 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A random matrix whose leading `n − r` block is symmetric positive definite and whose
+    /// border is not symmetric.
+    fn bordered_matrix(rng: &mut SplitMix64, n: usize, r: usize) -> DMatrix<f64> {
+        let s = n - r;
+        let b0 = DMatrix::from_fn(s, s, |_, _| rng.uniform(-1.0, 1.0));
+        let a = &b0 * b0.transpose() + DMatrix::identity(s, s) * (s as f64);
+        DMatrix::from_fn(n, n, |i, j| {
+            if i < s && j < s {
+                a[(i, j)]
+            } else {
+                rng.uniform(-1.0, 1.0) + if i == j { 2.0 } else { 0.0 }
+            }
+        })
+    }
+
+    #[test]
+    fn bordered_ldlt_agrees_with_the_dense_lu_both_ways() {
+        let mut rng = SplitMix64::new(11);
+        for (n, r) in [(2usize, 1usize), (5, 2), (17, 3), (40, 8)] {
+            let a = bordered_matrix(&mut rng, n, r);
+            let (p, v) = dense_pattern(&a);
+            let b: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let mut dense = DenseLu::default();
+            dense.analyze(&p).unwrap();
+            dense.factor(&p, &v).unwrap();
+            let mut bordered = BorderedLdlt::new(r);
+            bordered.analyze(&p).unwrap();
+            bordered.factor(&p, &v).unwrap();
+            for transpose in [false, true] {
+                let (mut x, mut y) = (b.clone(), b.clone());
+                if transpose {
+                    dense.solve_transpose_in_place(&mut x);
+                    bordered.solve_transpose_in_place(&mut y);
+                } else {
+                    dense.solve_in_place(&mut x);
+                    bordered.solve_in_place(&mut y);
+                }
+                let m = if transpose { a.transpose() } else { a.clone() };
+                let residual =
+                    &m * nalgebra::DVector::from_column_slice(&y) - nalgebra::DVector::from_column_slice(&b);
+                assert!(
+                    residual.amax() < 1e-12,
+                    "n = {n}, r = {r}: residual {}",
+                    residual.amax()
+                );
+                for k in 0..n {
+                    approx::assert_relative_eq!(x[k], y[k], max_relative = 1e-10, epsilon = 1e-12);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_singular_schur_complement_names_its_border_column() {
+        // A = I (2 × 2), border of 1 whose row is the sum of the first two rows: singular.
+        let a = DMatrix::from_row_slice(3, 3, &[1.0, 0.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0, 2.0]);
+        let (p, v) = dense_pattern(&a);
+        let mut bordered = BorderedLdlt::new(1);
+        bordered.analyze(&p).unwrap();
+        assert_eq!(bordered.factor(&p, &v), Err(SingularPivot { index: 2 }));
+        let mut x = vec![1.0; 3];
+        bordered.solve_in_place(&mut x);
+        assert!(x.iter().all(|v| v.is_nan()), "no solve without a factorization");
+        // A border as large as the matrix is refused.
+        assert!(BorderedLdlt::new(3).analyze(&p).is_err());
     }
 
     #[test]

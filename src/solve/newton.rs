@@ -24,7 +24,7 @@
 
 use crate::equations::system::State;
 use crate::equations::{Equation, System, Unknown, ROUNDOFF_FLOOR_MAX_PU};
-use crate::linalg::{DenseLu, LinearSolver, SparseLdlt, SparseLu};
+use crate::linalg::{BorderedLdlt, DenseLu, LinearSolver, SparseLdlt, SparseLu};
 use crate::solve::options::{SolveOptions, SolverKind, DENSE_MAX_UNKNOWNS};
 use crate::solve::outcome::{Divergence, Outcome, Termination};
 use crate::solve::problem::{DimensionMismatch, Problem};
@@ -47,6 +47,9 @@ enum Factorization {
     Sparse(Box<SparseLu>),
     /// LDLᵀ of the row-scaled symmetric Jacobian `diag(1/V_root)·J` (no ratio unknowns).
     Symmetric(Box<SparseLdlt>),
+    /// The row-scaled Jacobian with a few ratio unknowns: LDLᵀ of its symmetric balance block and
+    /// a dense LU of the Schur complement of the control rows and ratio columns.
+    Bordered(Box<BorderedLdlt>),
 }
 
 impl Factorization {
@@ -55,7 +58,14 @@ impl Factorization {
             Factorization::Dense(d) => d,
             Factorization::Sparse(s) => s.as_mut(),
             Factorization::Symmetric(s) => s.as_mut(),
+            Factorization::Bordered(s) => s.as_mut(),
         }
+    }
+
+    /// True when the factored matrix is the row-scaled Jacobian `diag(1/V_root)·J` (the balance
+    /// rows scaled, so that their voltage block is symmetric).
+    fn scaled(&self) -> bool {
+        matches!(self, Factorization::Symmetric(_) | Factorization::Bordered(_))
     }
 }
 
@@ -92,6 +102,12 @@ impl Workspace {
     pub fn is_symmetric(&self) -> bool {
         matches!(self.factorization, Factorization::Symmetric(_))
     }
+
+    /// True when the bordered factorization is in use: LDLᵀ of the scaled Jacobian's symmetric
+    /// balance block, with the few ratio unknowns as a dense Schur complement.
+    pub fn is_bordered(&self) -> bool {
+        matches!(self.factorization, Factorization::Bordered(_))
+    }
 }
 
 impl Problem {
@@ -105,6 +121,13 @@ impl Problem {
         let mut state = State::default();
         self.system.alloc_state(&self.net, &mut state);
         let m = self.dim();
+        let layout = self.system.layout();
+        let border = layout.ratio_unknown.iter().flatten().count();
+        // The ratio unknowns are laid out after the voltages, each with its control row at the
+        // same index: the last `border` rows and columns are the border.
+        let last_are_ratios = layout.unknowns[m - border..]
+            .iter()
+            .all(|u| matches!(u, Unknown::Ratio(_)));
         Workspace {
             state,
             values: vec![0.0; self.system.pattern().nnz()],
@@ -113,8 +136,10 @@ impl Problem {
             x_try: vec![0.0; m],
             factorization: if !sparse {
                 Factorization::Dense(DenseLu::default())
-            } else if self.system.layout().ratio_unknown.iter().all(Option::is_none) {
+            } else if border == 0 {
                 Factorization::Symmetric(Box::default())
+            } else if last_are_ratios && BorderedLdlt::worthwhile(m, border) {
+                Factorization::Bordered(Box::new(BorderedLdlt::new(border)))
             } else {
                 Factorization::Sparse(Box::default())
             },
@@ -257,7 +282,7 @@ impl Problem {
                     factored = true;
                     factorizations += 1;
                 }
-                let scaled = matches!(factorization, Factorization::Symmetric(_));
+                let scaled = factorization.scaled();
                 for ((d, f), s) in dx.iter_mut().zip(&st.f).zip(row_scale.iter()) {
                     *d = if scaled { -f * s } else { -f };
                 }
@@ -448,6 +473,9 @@ impl Problem {
     /// `J = diag(V_root)·S` with `S` symmetric: the rows are scaled by `1/V_root` into
     /// `row_scale` and `S` is factored by LDLᵀ; when `S` is not definite enough for LDLᵀ without
     /// pivoting, the values are unscaled and the workspace switches to the sparse LU for good.
+    /// The bordered path scales the same rows (its border, the control rows, keeps scale 1) and
+    /// falls back the same way when the balance block or the Schur complement has no usable
+    /// pivot, so that a singular Jacobian is reported by the LU as on the general path.
     /// Errors give the column without a pivot.
     fn factor_values(
         &self,
@@ -458,7 +486,7 @@ impl Problem {
     ) -> Result<(), usize> {
         // `row_scale` is all ones except on the symmetric path (and back to ones when it ends).
         let pattern = self.system.pattern();
-        if let Factorization::Symmetric(_) = factorization {
+        if factorization.scaled() {
             let layout = self.system.layout();
             for (r, eq) in layout.equations.iter().enumerate() {
                 row_scale[r] = match *eq {
@@ -489,7 +517,7 @@ impl Problem {
 impl Workspace {
     /// Overwrites `b` with `J⁻¹ b` (a tangent), `J` as last factored by [`Problem::factor_at`].
     pub fn solve_tangent(&mut self, b: &mut [f64]) {
-        if matches!(self.factorization, Factorization::Symmetric(_)) {
+        if self.factorization.scaled() {
             // J = diag(1/s)·S: J⁻¹b = S⁻¹(s∘b).
             b.iter_mut().zip(&self.row_scale).for_each(|(x, s)| *x *= s);
         }
@@ -498,7 +526,7 @@ impl Workspace {
 
     /// Overwrites `b` with `J⁻ᵀ b` (an adjoint), `J` as last factored by [`Problem::factor_at`].
     pub fn solve_adjoint(&mut self, b: &mut [f64]) {
-        let scaled = matches!(self.factorization, Factorization::Symmetric(_));
+        let scaled = self.factorization.scaled();
         self.factorization.solver().solve_transpose_in_place(b);
         if scaled {
             // Jᵀ = S·diag(1/s) (S symmetric): J⁻ᵀb = s∘(S⁻¹b).
@@ -513,7 +541,7 @@ impl Workspace {
             return;
         }
         let m = b.len() / k;
-        if matches!(self.factorization, Factorization::Symmetric(_)) {
+        if self.factorization.scaled() {
             for col in b.chunks_exact_mut(m) {
                 col.iter_mut().zip(&self.row_scale).for_each(|(x, s)| *x *= s);
             }
@@ -527,7 +555,7 @@ impl Workspace {
             return;
         }
         let m = b.len() / k;
-        let scaled = matches!(self.factorization, Factorization::Symmetric(_));
+        let scaled = self.factorization.scaled();
         self.factorization.solver().solve_transpose_many_in_place(b, k);
         if scaled {
             for col in b.chunks_exact_mut(m) {

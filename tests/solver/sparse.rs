@@ -56,7 +56,7 @@ proptest! {
 }
 
 #[test]
-fn the_symmetric_path_is_used_without_ratio_unknowns() {
+fn the_symmetric_path_is_used_without_ratio_unknowns_and_the_bordered_one_with_few() {
     let g = generate(&GenerateOptions::new(300, 3)).unwrap();
     let problem = Problem::from_network(Network::from_grid(&g));
     let ws = problem.workspace(SolverKind::Sparse);
@@ -64,7 +64,13 @@ fn the_symmetric_path_is_used_without_ratio_unknowns() {
     let with_pfcs = generate(&GenerateOptions::new(300, 3).with_pfcs(4)).unwrap();
     let problem = Problem::from_network(Network::from_grid(&with_pfcs));
     let ws = problem.workspace(SolverKind::Sparse);
-    assert!(ws.is_sparse() && !ws.is_symmetric());
+    // A few ratio unknowns: the LDLᵀ of the balance block with a dense Schur border.
+    assert!(ws.is_sparse() && !ws.is_symmetric() && ws.is_bordered());
+    // Many: the general sparse LU.
+    let many = generate(&GenerateOptions::new(300, 3).with_pfcs(12)).unwrap();
+    let many_problem = Problem::from_network(Network::from_grid(&many));
+    let ws = many_problem.workspace(SolverKind::Sparse);
+    assert!(ws.is_sparse() && !ws.is_symmetric() && !ws.is_bordered());
     // Auto picks the dense LU for DCS3's 7 unknowns and a sparse one above the threshold.
     let dcs3_problem = Problem::from_network(Network::from_grid(&dcs3()));
     assert!(!dcs3_problem.workspace(SolverKind::Auto).is_sparse());
