@@ -7,11 +7,9 @@
 //! a grid, edit a copy of all its parts ([`Grid::edit`], [`Grid::into_parts`]): nothing can be
 //! dropped on the way, because the parts are the whole grid.
 
-use std::collections::HashMap;
-
 use crate::error::ValidationError;
 use crate::model::elements::{Bus, Dcdc, Line, Pfc, PfcMode, DEFAULT_V_LIMITS_PU};
-use crate::model::ids::{BusIx, DcdcIx, LineIx, PfcIx};
+use crate::model::ids::{BusIx, DcdcIx, IdMap, LineIx, PfcIx};
 use crate::model::overrides::{PfcOverride, PfcSetting};
 use crate::model::validate;
 use crate::units::Bases;
@@ -57,10 +55,10 @@ impl GridParts {
 /// What validation resolved: id look-ups and every reference as a typed index.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub(crate) struct Resolved {
-    pub(crate) bus_lookup: HashMap<String, BusIx>,
-    pub(crate) line_lookup: HashMap<String, LineIx>,
-    pub(crate) pfc_lookup: HashMap<String, PfcIx>,
-    pub(crate) dcdc_lookup: HashMap<String, DcdcIx>,
+    pub(crate) bus_lookup: IdMap<BusIx>,
+    pub(crate) line_lookup: IdMap<LineIx>,
+    pub(crate) pfc_lookup: IdMap<PfcIx>,
+    pub(crate) dcdc_lookup: IdMap<DcdcIx>,
     /// (from, to) of each line.
     pub(crate) line_ends: Vec<(BusIx, BusIx)>,
     /// (input, output) of each PFC.

@@ -189,6 +189,30 @@ pub fn render_json_document_with(
     })
 }
 
+/// As [`render_json_document_with`], written into `out` as it is rendered, byte for byte the same
+/// document (no final newline), without holding it whole in memory: the command line streams a
+/// large grid's results this way.
+pub fn write_json_document_with(
+    out: impl std::io::Write,
+    pf: &PowerFlow,
+    bases: &Bases,
+    exit_status: u8,
+    error: Option<&str>,
+) -> std::io::Result<()> {
+    let doc = SuccessDoc {
+        pf,
+        exit_status,
+        error,
+        bases: bases.into(),
+        units: UnitsDoc,
+    };
+    // The serializer makes many small writes: into a buffer of its own, so that each is a copy,
+    // not a call through `out` (which may be a `dyn Write`).
+    let mut out = std::io::BufWriter::with_capacity(1 << 16, out);
+    serde_json::to_writer_pretty(&mut out, &doc).map_err(std::io::Error::from)?;
+    std::io::Write::flush(&mut out)
+}
+
 /// The JSON document of a failed solve (exit status 3): `"converged": false`, the `"error"`
 /// message, `"iterations"`, `"max_mismatch_pu"` (the last finite one, or null),
 /// `"mismatch_history_pu"` (non-finite entries as null), `"worst_equation"` and `"last_iterate"`

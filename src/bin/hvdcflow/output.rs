@@ -79,6 +79,46 @@ impl Sink {
         }
     }
 
+    /// Writes the main output as `write` produces it, through a buffer, then a final newline:
+    /// the same bytes as [`Sink::emit`] of the whole text (which must not be empty or end with a
+    /// newline), without holding it in memory. Failures as for [`Sink::emit`].
+    pub fn emit_with(
+        &self,
+        write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+    ) -> Result<(), Failure> {
+        const BUFFER_BYTES: usize = 1 << 16;
+        let streamed = |out: &mut dyn Write| {
+            let mut out = std::io::BufWriter::with_capacity(BUFFER_BYTES, out);
+            write(&mut out)?;
+            out.write_all(b"\n")?;
+            out.flush()
+        };
+        match self.output.as_deref().filter(|p| *p != Path::new("-")) {
+            Some(path) => match std::fs::File::create(path).and_then(|mut f| streamed(&mut f)) {
+                Ok(()) => {
+                    self.info(&format!("wrote {}", shown(path)));
+                    Ok(())
+                }
+                Err(e) => Err(Failure::new(
+                    Kind::Unwritable,
+                    format!(
+                        "-o {}: cannot write the output: {}",
+                        shown(path),
+                        esc(&e.to_string())
+                    ),
+                )),
+            },
+            None => match streamed(&mut std::io::stdout().lock()) {
+                Ok(()) => Ok(()),
+                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+                Err(e) => Err(Failure::new(
+                    Kind::Stdout,
+                    format!("cannot write the output: {}", esc(&e.to_string())),
+                )),
+            },
+        }
+    }
+
     /// Reports a failure on standard error and, with `--format json` and a kind that has one,
     /// prints the JSON error document as the main output. Returns the kind left: the failure's,
     /// or that of a failure to write the document (reported too).

@@ -1,6 +1,8 @@
 //! TOML case files: the records that mirror the file ([`records`]), reading with located syntax
-//! errors ([`read`]), and writing a grid back ([`mod@write`]) so that it reads back equal.
+//! errors ([`read`]) and a one-pass fast path for the plain subset case files are written in
+//! (`fast`), and writing a grid back ([`mod@write`]) so that it reads back equal.
 
+mod fast;
 pub mod read;
 pub mod records;
 pub mod write;

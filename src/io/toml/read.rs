@@ -5,6 +5,7 @@ use std::path::Path;
 
 use crate::error::CaseError;
 use crate::io::read::{display_name, read_bytes, utf8, ReadError, MAX_FILE_BYTES};
+use crate::io::toml::fast;
 use crate::io::toml::records::{BusRecord, CaseFile, DcdcRecord, GridRecord, LineRecord, PfcRecord};
 use crate::model::Grid;
 
@@ -16,7 +17,26 @@ const MAX_REASON_CHARS: usize = 240;
 
 /// Parses and validates a case from TOML text; `file` names it in error messages.
 pub fn parse_case(text: &str, file: &str) -> Result<Grid, CaseError> {
-    let raw: CaseFile = toml::from_str(text).map_err(|e| {
+    into_grid(parse_records(text, file)?, file)
+}
+
+/// The records into a validated grid; `file` names the case in error messages.
+fn into_grid(raw: CaseFile, file: &str) -> Result<Grid, CaseError> {
+    raw.into_grid().map_err(|source| CaseError::Invalid {
+        file: file.to_string(),
+        source,
+    })
+}
+
+/// The records of a TOML case text: in one pass straight into the records when the text is in
+/// the plain subset of TOML that case files are written in (module `fast`), else (any other TOML, and
+/// every invalid file) through the `toml` crate, whose syntax errors are located here: file, line,
+/// element and the offending text.
+pub fn parse_records(text: &str, file: &str) -> Result<CaseFile, CaseError> {
+    if let Some(raw) = fast::parse_records(text) {
+        return Ok(raw);
+    }
+    toml::from_str(text).map_err(|e| {
         let start = e.span().map(|s| floor_char_boundary(text, s.start));
         let line = start.map(|s| text[..s].matches('\n').count() + 1);
         let quoted = line
@@ -37,10 +57,6 @@ pub fn parse_case(text: &str, file: &str) -> Result<Grid, CaseError> {
                 .or_else(|| locate_element(text)),
             message: format!("{reason}{quoted}"),
         }
-    })?;
-    raw.into_grid().map_err(|source| CaseError::Invalid {
-        file: file.to_string(),
-        source,
     })
 }
 
@@ -172,7 +188,10 @@ pub fn load_case(path: impl AsRef<Path>) -> Result<Grid, CaseError> {
         return crate::io::folder::load_case_folder(path);
     }
     let (name, text) = read_text(path)?;
-    parse_case(&text, &name)
+    let raw = parse_records(&text, &name)?;
+    // The text is not needed past the records: it is not held alongside the grid.
+    drop(text);
+    into_grid(raw, &name)
 }
 
 /// The text of a case file and its name in messages: capped at [`MAX_FILE_BYTES`], UTF-8.

@@ -5,6 +5,7 @@
 use serde::Deserialize;
 
 use crate::error::{ElementKind, ValidationError};
+use crate::model::ids::IdMap;
 use crate::model::validate::fields::check_bases;
 use crate::model::{
     Bus, BusKind, ControlledLine, Dcdc, DcdcMode, Grid, GridParts, Line, LineKind, Pfc, PfcMode, Resistance,
@@ -277,37 +278,47 @@ impl CaseFile {
         };
         // The grid's own fields first: a bad base must not be reported as a bus's bad pu power.
         check_bases(&bases)?;
+        // A DC/DC's default ratio is that of its buses' voltage bases (1 pu/pu), from the first
+        // bus of each id (a duplicate id is reported by the validation).
+        let nominal_ratios: Vec<f64> = if self.dcdc.is_empty() {
+            Vec::new()
+        } else {
+            let mut base_kv: IdMap<Option<f64>> = IdMap::default();
+            for b in &self.bus {
+                base_kv.entry(b.id.clone()).or_insert(b.base_voltage_kv);
+            }
+            let base_of = |id: &str| base_kv.get(id).copied().flatten().unwrap_or(bases.voltage_kv);
+            self.dcdc
+                .iter()
+                .map(|d| base_of(&d.output) / base_of(&d.input))
+                .collect()
+        };
+        // By value: the ids and references move into the grid, they are not copied.
         let buses = self
             .bus
-            .iter()
-            .map(|b| b.to_bus(&bases))
+            .into_iter()
+            .map(|b| b.into_bus(&bases))
             .collect::<Result<Vec<_>, _>>()?;
         let lines = self
             .line
-            .iter()
-            .map(LineRecord::to_line)
+            .into_iter()
+            .map(LineRecord::into_line)
             .collect::<Result<Vec<_>, _>>()?;
         let pfcs = self
             .pfc
-            .iter()
-            .map(|p| p.to_pfc(&bases))
+            .into_iter()
+            .map(|p| p.into_pfc(&bases))
             .collect::<Result<Vec<_>, _>>()?;
-        // A DC/DC's default ratio is that of its buses' voltage bases (1 pu/pu).
-        let base_of = |id: &str| {
-            self.bus
-                .iter()
-                .find(|b| b.id == id)
-                .and_then(|b| b.base_voltage_kv)
-                .unwrap_or(bases.voltage_kv)
-        };
         let dcdcs = self
             .dcdc
-            .iter()
-            .map(|d| d.to_dcdc(&bases, base_of(&d.output) / base_of(&d.input)))
+            .into_iter()
+            .zip(nominal_ratios)
+            .map(|(d, ratio)| d.into_dcdc(&bases, ratio))
             .collect::<Result<Vec<_>, _>>()?;
+        let g = self.grid;
         let (d_lo, d_hi) = crate::model::DEFAULT_V_LIMITS_PU;
         Grid::from_parts(GridParts {
-            name: g.name.clone().unwrap_or_default(),
+            name: g.name.unwrap_or_default(),
             bases,
             v_min_pu: g.v_min_pu.unwrap_or(d_lo),
             v_max_pu: g.v_max_pu.unwrap_or(d_hi),
@@ -320,7 +331,7 @@ impl CaseFile {
 }
 
 impl BusRecord {
-    fn to_bus(&self, bases: &Bases) -> Result<Bus, ValidationError> {
+    fn into_bus(self, bases: &Bases) -> Result<Bus, ValidationError> {
         let k = ElementKind::Bus;
         let id = self.id.as_str();
         let p = one_power(k, id, ("p_mw", self.p_mw), ("p_pu", self.p_pu), bases)?;
@@ -413,14 +424,14 @@ impl BusRecord {
             v_max_pu: self.v_max_pu,
             base_voltage_kv: self.base_voltage_kv,
             in_service: self.in_service.unwrap_or(true),
-            id: id.into(),
+            id: self.id,
             kind,
         })
     }
 }
 
 impl LineRecord {
-    fn to_line(&self) -> Result<Line, ValidationError> {
+    fn into_line(self) -> Result<Line, ValidationError> {
         let k = ElementKind::Line;
         let id = self.id.as_str();
         let kind = match self.kind.as_deref() {
@@ -471,9 +482,9 @@ impl LineRecord {
         Ok(Line {
             rating_mw: self.rating_mw,
             in_service: self.in_service.unwrap_or(true),
-            id: id.into(),
-            from: self.from.clone(),
-            to: self.to.clone(),
+            id: self.id,
+            from: self.from,
+            to: self.to,
             kind,
             resistance,
             length_km: self.length_km,
@@ -485,7 +496,7 @@ impl LineRecord {
 }
 
 impl PfcRecord {
-    fn to_pfc(&self, bases: &Bases) -> Result<Pfc, ValidationError> {
+    fn into_pfc(self, bases: &Bases) -> Result<Pfc, ValidationError> {
         let k = ElementKind::Pfc;
         let id = self.id.as_str();
         let target = one_power(
@@ -495,10 +506,10 @@ impl PfcRecord {
             ("p_target_pu", self.p_target_pu),
             bases,
         )?;
-        let control = match (&self.line, &self.at) {
+        let control = match (self.line, self.at) {
             (Some(line), at) => Some(ControlledLine {
-                line: line.clone(),
-                at: at.clone().unwrap_or_else(|| self.output.clone()),
+                line,
+                at: at.unwrap_or_else(|| self.output.clone()),
             }),
             (None, Some(_)) => return Err(not_allowed(k, id, "at", "`at` needs `line`")),
             (None, None) => None,
@@ -567,9 +578,9 @@ impl PfcRecord {
             n_h_min: self.n_h_min,
             rating_mw: self.rating_mw,
             in_service: self.in_service.unwrap_or(true),
-            id: id.into(),
-            input: self.input.clone(),
-            output: self.output.clone(),
+            id: self.id,
+            input: self.input,
+            output: self.output,
             mode,
             n_h: self.n_h.unwrap_or(0.0),
             control,
@@ -579,7 +590,7 @@ impl PfcRecord {
 }
 
 impl DcdcRecord {
-    fn to_dcdc(&self, bases: &Bases, nominal_ratio: f64) -> Result<Dcdc, ValidationError> {
+    fn into_dcdc(self, bases: &Bases, nominal_ratio: f64) -> Result<Dcdc, ValidationError> {
         let k = ElementKind::Dcdc;
         let id = self.id.as_str();
         let p = one_power(k, id, ("p_mw", self.p_mw), ("p_pu", self.p_pu), bases)?;
@@ -611,9 +622,9 @@ impl DcdcRecord {
             }
         };
         Ok(Dcdc {
-            id: id.into(),
-            input: self.input.clone(),
-            output: self.output.clone(),
+            id: self.id,
+            input: self.input,
+            output: self.output,
             mode,
             ratio: self.ratio.unwrap_or(nominal_ratio),
             ratio_min: self.ratio_min,

@@ -31,6 +31,14 @@ pub(crate) fn validate(p: &GridParts) -> Result<Resolved, ValidationError> {
         return Err(ValidationError::EmptyGrid);
     }
     let mut r = Resolved::default();
+    r.bus_lookup.reserve(p.buses.len());
+    r.line_lookup.reserve(p.lines.len());
+    r.pfc_lookup.reserve(p.pfcs.len());
+    r.dcdc_lookup.reserve(p.dcdcs.len());
+    r.line_ends.reserve(p.lines.len());
+    r.pfc_ends.reserve(p.pfcs.len());
+    r.pfc_control.reserve(p.pfcs.len());
+    r.dcdc_ends.reserve(p.dcdcs.len());
     for (k, b) in p.buses.iter().enumerate() {
         references::check_id(ElementKind::Bus, k, &b.id)?;
         references::register(&mut r.bus_lookup, ElementKind::Bus, &b.id, BusIx(k))?;

@@ -2,13 +2,12 @@
 //! kind; every reference to a bus or line names one that exists. Resolves each reference to its
 //! typed index, once.
 
-use std::collections::HashMap;
 use std::hash::Hash;
 
 use crate::error::{ElementKind, ValidationError};
 use crate::model::elements::{Line, Pfc};
 use crate::model::grid::Resolved;
-use crate::model::ids::{BusIx, LineIx};
+use crate::model::ids::{BusIx, IdMap, LineIx};
 
 /// An empty or blank id, or one with a control character (or a line or paragraph separator).
 pub(super) fn check_id(kind: ElementKind, position: usize, id: &str) -> Result<(), ValidationError> {
@@ -54,7 +53,7 @@ fn check_ref(
 
 /// Registers `id` as element `ix` of `kind`; a second element of the kind with the id is an error.
 pub(super) fn register<I: Copy + Eq + Hash>(
-    lookup: &mut HashMap<String, I>,
+    lookup: &mut IdMap<I>,
     kind: ElementKind,
     id: &str,
     ix: I,

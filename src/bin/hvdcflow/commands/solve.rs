@@ -3,7 +3,7 @@
 
 use hvdcflow::error::esc;
 use hvdcflow::render::csv::{csv_failure_table, csv_table, CsvTable};
-use hvdcflow::render::json::{render_failure_document, render_json_document_with};
+use hvdcflow::render::json::{render_failure_document, write_json_document_with};
 use hvdcflow::render::{render, render_table, Format};
 use hvdcflow::{load_case, solve_diagnosed};
 
@@ -43,20 +43,23 @@ pub fn run(a: &Solve, sink: &Sink) -> Result<Outcome, Failure> {
             } else {
                 (Outcome::Done, None)
             };
-            let text = format.map(|format| match format {
-                OutputFormat::Table => render_table(&pf),
-                OutputFormat::Json => {
-                    render_json_document_with(&pf, &bases, outcome.status(), error.as_deref())
-                }
-                OutputFormat::Csv => match a.table.unwrap_or(TableArg::Buses) {
+            let text = format.and_then(|format| match format {
+                OutputFormat::Table => Some(render_table(&pf)),
+                // Streamed below, not held whole.
+                OutputFormat::Json => None,
+                OutputFormat::Csv => Some(match a.table.unwrap_or(TableArg::Buses) {
                     TableArg::All => render(&pf, Format::Csv),
                     t => csv_table(&pf, &bases, csv_kind(t)),
-                },
+                }),
             });
             // Cleared before the output, so that the bar's line never mixes with it.
             phase.finish_and_clear();
             if let Some(text) = text {
                 sink.emit(&text)?;
+            } else if format == Some(OutputFormat::Json) {
+                sink.emit_with(|out| {
+                    write_json_document_with(out, &pf, &bases, outcome.status(), error.as_deref())
+                })?;
             }
             if let Some(message) = error {
                 report(&format!("error: {message}"));

@@ -1,0 +1,446 @@
+//! The fast path of reading a TOML case: one pass over the lines straight into the records
+//! ([`CaseFile`]), with no document tree, for the plain subset of TOML that case files are
+//! written in (and that [`crate::to_toml`] and `hvdcflow generate` write):
+//!
+//! - `[grid]` once, and `[[bus]]`, `[[line]]`, `[[pfc]]`, `[[dcdc]]` headers (spaces inside the
+//!   brackets and a comment after them allowed);
+//! - `key = value` lines with a bare key (`A-Za-z0-9_-`) and one scalar: a basic string without
+//!   escapes (`"B1"`), a literal string (`'B1'`), `true` / `false`, a decimal integer
+//!   (`[+-]?(0|[1-9][0-9]*)`) or a decimal float (the same followed by `.digits` and/or an
+//!   exponent `e[+-]?digits`), with a comment after it allowed;
+//! - blank lines, comment lines, LF or CRLF line ends.
+//!
+//! Anything else — an escape, an inline table or array, a dotted or quoted key, `inf`, an
+//! underscore in a number, a date, a duplicate key, an unknown key, a missing field, a value of
+//! the wrong type — makes [`parse_records`] return `None`, and the caller reads the file with the
+//! `toml` crate instead, which gives the same records for a file in the subset and the located
+//! syntax error otherwise: the fast path never decides about an invalid file.
+//!
+//! Numbers are converted as the `toml` crate converts them: integers with `i64::from_str`, floats
+//! with `f64::from_str` (a float that overflows to infinity is not taken), an integer given for a
+//! float field as `i as f64` (serde's conversion).
+
+use serde::de::{self, DeserializeSeed, Deserializer, MapAccess, Visitor};
+
+use crate::io::toml::records::{BusRecord, CaseFile, DcdcRecord, GridRecord, LineRecord, PfcRecord};
+
+/// One scalar value of the subset.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Scalar<'a> {
+    Str(&'a str),
+    Int(i64),
+    Float(f64),
+    Bool(bool),
+}
+
+/// The table the lines being read belong to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Section {
+    /// Before the first header: no key may be here (a case file has no top-level keys).
+    Top,
+    Grid,
+    Bus,
+    Line,
+    Pfc,
+    Dcdc,
+}
+
+/// The records of `text` when it is in the subset this module reads and every record
+/// deserializes; `None` otherwise (the caller then reads it with the `toml` crate).
+pub(crate) fn parse_records(text: &str) -> Option<CaseFile> {
+    let mut grid: Option<GridRecord> = None;
+    let (mut bus, mut line, mut pfc, mut dcdc) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut section = Section::Top;
+    let mut entries: Vec<(&str, Scalar<'_>)> = Vec::with_capacity(16);
+    let mut flush = |section: Section, entries: &mut Vec<(&str, Scalar<'_>)>| -> Option<()> {
+        let table = Table(entries.as_slice());
+        match section {
+            Section::Top if entries.is_empty() => {}
+            Section::Top => return None,
+            Section::Grid => grid = Some(table.record()?),
+            Section::Bus => bus.push(table.record::<BusRecord>()?),
+            Section::Line => line.push(table.record::<LineRecord>()?),
+            Section::Pfc => pfc.push(table.record::<PfcRecord>()?),
+            Section::Dcdc => dcdc.push(table.record::<DcdcRecord>()?),
+        }
+        entries.clear();
+        Some(())
+    };
+    let mut seen_grid = false;
+    for raw in text.split_inclusive('\n') {
+        let l = raw
+            .strip_suffix("\r\n")
+            .or_else(|| raw.strip_suffix('\n'))
+            .unwrap_or(raw);
+        let t = skip_ws(l);
+        if t.is_empty() {
+            continue;
+        }
+        if let Some(comment) = t.strip_prefix('#') {
+            comment_ok(comment)?;
+            continue;
+        }
+        if t.starts_with('[') {
+            flush(section, &mut entries)?;
+            section = header(t)?;
+            if section == Section::Grid {
+                if seen_grid {
+                    return None;
+                }
+                seen_grid = true;
+            }
+            continue;
+        }
+        entries.push(key_value(t)?);
+    }
+    flush(section, &mut entries)?;
+    Some(CaseFile {
+        grid: grid?,
+        bus,
+        line,
+        pfc,
+        dcdc,
+    })
+}
+
+/// `s` without its leading spaces and tabs.
+fn skip_ws(s: &str) -> &str {
+    s.trim_start_matches([' ', '\t'])
+}
+
+/// A comment's text holds no control character but tab.
+fn comment_ok(comment: &str) -> Option<()> {
+    comment
+        .chars()
+        .all(|c| c == '\t' || !(c < ' ' || c == '\u{7f}'))
+        .then_some(())
+}
+
+/// After a header or a value: nothing, or spaces and a comment.
+fn line_end(rest: &str) -> Option<()> {
+    let rest = skip_ws(rest);
+    match rest.strip_prefix('#') {
+        Some(comment) => comment_ok(comment),
+        None => rest.is_empty().then_some(()),
+    }
+}
+
+/// The length of the bare key at the start of `s` (0 when there is none).
+fn bare_key_len(s: &str) -> usize {
+    s.bytes()
+        .take_while(|b| b.is_ascii_alphanumeric() || *b == b'_' || *b == b'-')
+        .count()
+}
+
+/// The section a header line (trimmed at the start, opening with `[`) opens.
+fn header(t: &str) -> Option<Section> {
+    let (inner, array) = match t.strip_prefix("[[") {
+        Some(rest) => (rest, true),
+        None => (&t[1..], false),
+    };
+    let inner = skip_ws(inner);
+    let n = bare_key_len(inner);
+    let (name, rest) = inner.split_at(n);
+    let rest = skip_ws(rest);
+    let rest = rest.strip_prefix(if array { "]]" } else { "]" })?;
+    line_end(rest)?;
+    match (name, array) {
+        ("grid", false) => Some(Section::Grid),
+        ("bus", true) => Some(Section::Bus),
+        ("line", true) => Some(Section::Line),
+        ("pfc", true) => Some(Section::Pfc),
+        ("dcdc", true) => Some(Section::Dcdc),
+        _ => None,
+    }
+}
+
+/// A `key = value` line (trimmed at the start).
+fn key_value(t: &str) -> Option<(&str, Scalar<'_>)> {
+    let n = bare_key_len(t);
+    if n == 0 {
+        return None;
+    }
+    let (key, rest) = t.split_at(n);
+    let rest = skip_ws(rest).strip_prefix('=')?;
+    let (value, rest) = scalar(skip_ws(rest))?;
+    line_end(rest)?;
+    Some((key, value))
+}
+
+/// A byte allowed inside a string of the subset: not a backslash, nor an ASCII control
+/// character other than tab.
+fn string_byte(b: u8) -> bool {
+    b == b'\t' || (b >= b' ' && b != 0x7f && b != b'\\')
+}
+
+/// The scalar at the start of `s`, and what follows it.
+fn scalar(s: &str) -> Option<(Scalar<'_>, &str)> {
+    let first = *s.as_bytes().first()?;
+    if first == b'"' || first == b'\'' {
+        let body = &s[1..];
+        // One scan for the closing quote; an escape is read by the `toml` crate, a control
+        // character is an error there (a byte test suffices: the bytes of a multi-byte UTF-8
+        // character are all at least 0x80, and TOML forbids only ASCII controls).
+        let end = body.bytes().position(|b| b == first || !string_byte(b))?;
+        if body.as_bytes()[end] != first {
+            return None;
+        }
+        return Some((Scalar::Str(&body[..end]), &body[end + 1..]));
+    }
+    let n = s
+        .bytes()
+        .take_while(|b| !matches!(b, b' ' | b'\t' | b'#'))
+        .count();
+    let (token, rest) = s.split_at(n);
+    let value = match token {
+        "true" => Scalar::Bool(true),
+        "false" => Scalar::Bool(false),
+        _ => number(token)?,
+    };
+    Some((value, rest))
+}
+
+/// The number of digits at the start of `b`.
+fn digits(b: &[u8]) -> usize {
+    b.iter().take_while(|c| c.is_ascii_digit()).count()
+}
+
+/// A decimal integer or float of the subset, converted as the `toml` crate converts it.
+fn number(token: &str) -> Option<Scalar<'static>> {
+    let b = token.as_bytes();
+    let mut i = usize::from(matches!(b.first(), Some(b'+' | b'-')));
+    let int = digits(&b[i..]);
+    // No leading zero (`01` is not TOML), at least one digit.
+    if int == 0 || (int > 1 && b[i] == b'0') {
+        return None;
+    }
+    i += int;
+    let mut float = false;
+    if b.get(i) == Some(&b'.') {
+        let frac = digits(&b[i + 1..]);
+        if frac == 0 {
+            return None;
+        }
+        i += 1 + frac;
+        float = true;
+    }
+    if matches!(b.get(i), Some(b'e' | b'E')) {
+        i += 1;
+        if matches!(b.get(i), Some(b'+' | b'-')) {
+            i += 1;
+        }
+        let exp = digits(&b[i..]);
+        if exp == 0 {
+            return None;
+        }
+        i += exp;
+        float = true;
+    }
+    if i != b.len() {
+        return None;
+    }
+    if float {
+        let x: f64 = token.parse().ok()?;
+        x.is_finite().then_some(Scalar::Float(x))
+    } else {
+        token.parse().ok().map(Scalar::Int)
+    }
+}
+
+/// Why a record did not deserialize; the details come from the `toml` crate's reading.
+#[derive(Debug)]
+struct NotFast;
+
+impl std::fmt::Display for NotFast {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("not in the fast subset")
+    }
+}
+
+impl std::error::Error for NotFast {}
+
+impl de::Error for NotFast {
+    fn custom<T: std::fmt::Display>(_: T) -> Self {
+        NotFast
+    }
+}
+
+/// One table's key-value pairs, in file order, as a serde map.
+struct Table<'b, 'a>(&'b [(&'a str, Scalar<'a>)]);
+
+impl<'a> Table<'_, 'a> {
+    fn record<T: de::Deserialize<'a>>(self) -> Option<T> {
+        T::deserialize(self).ok()
+    }
+}
+
+impl<'de> Deserializer<'de> for Table<'_, 'de> {
+    type Error = NotFast;
+
+    fn deserialize_any<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, NotFast> {
+        visitor.visit_map(Entries {
+            entries: self.0,
+            next: 0,
+        })
+    }
+
+    serde::forward_to_deserialize_any! {
+        bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string
+        bytes byte_buf option unit unit_struct newtype_struct seq tuple
+        tuple_struct map struct enum identifier ignored_any
+    }
+}
+
+/// The map access over a table's pairs.
+struct Entries<'b, 'a> {
+    entries: &'b [(&'a str, Scalar<'a>)],
+    next: usize,
+}
+
+impl<'de> MapAccess<'de> for Entries<'_, 'de> {
+    type Error = NotFast;
+
+    fn next_key_seed<K: DeserializeSeed<'de>>(&mut self, seed: K) -> Result<Option<K::Value>, NotFast> {
+        match self.entries.get(self.next) {
+            Some((key, _)) => seed.deserialize(Value(Scalar::Str(key))).map(Some),
+            None => Ok(None),
+        }
+    }
+
+    fn next_value_seed<V: DeserializeSeed<'de>>(&mut self, seed: V) -> Result<V::Value, NotFast> {
+        let (_, value) = self.entries.get(self.next).ok_or(NotFast)?;
+        self.next += 1;
+        seed.deserialize(Value(*value))
+    }
+}
+
+/// One scalar as a serde value; an option is present (TOML has no null).
+struct Value<'a>(Scalar<'a>);
+
+impl<'de> Deserializer<'de> for Value<'de> {
+    type Error = NotFast;
+
+    fn deserialize_any<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, NotFast> {
+        match self.0 {
+            Scalar::Str(s) => visitor.visit_borrowed_str(s),
+            Scalar::Int(i) => visitor.visit_i64(i),
+            Scalar::Float(x) => visitor.visit_f64(x),
+            Scalar::Bool(b) => visitor.visit_bool(b),
+        }
+    }
+
+    fn deserialize_option<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, NotFast> {
+        visitor.visit_some(self)
+    }
+
+    serde::forward_to_deserialize_any! {
+        bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string
+        bytes byte_buf unit unit_struct newtype_struct seq tuple
+        tuple_struct map struct enum identifier ignored_any
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The records of the `toml` crate, for comparison (`Debug` prints floats exactly).
+    fn slow(text: &str) -> Option<String> {
+        toml::from_str::<CaseFile>(text).ok().map(|c| format!("{c:?}"))
+    }
+
+    fn fast(text: &str) -> Option<String> {
+        parse_records(text).map(|c| format!("{c:?}"))
+    }
+
+    /// Every case shipped in `data/` reads fast, to the records the `toml` crate reads.
+    #[test]
+    fn shipped_cases_read_fast_to_the_same_records() {
+        let mut n = 0;
+        for entry in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/data")).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&path).unwrap();
+            let Some(expected) = slow(&text) else {
+                continue;
+            };
+            assert_eq!(fast(&text), Some(expected), "{}", path.display());
+            n += 1;
+        }
+        assert!(n >= 5, "only {n} shipped cases");
+    }
+
+    /// Every shipped case as the writer writes it back reads fast, to the same records.
+    #[test]
+    fn written_cases_read_fast_to_the_same_records() {
+        let mut n = 0;
+        for entry in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/data")).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&path).unwrap();
+            let Ok(grid) = crate::io::toml::parse_case(&text, "case") else {
+                continue;
+            };
+            let written = crate::io::toml::to_toml(&grid);
+            let expected = slow(&written).unwrap();
+            assert_eq!(fast(&written), Some(expected), "{}", path.display());
+            n += 1;
+        }
+        assert!(n >= 5, "only {n} shipped cases");
+    }
+
+    const HEAD: &str = "[grid]\nbase_power_mw = 100\nbase_voltage_kv = 320.0\nconfiguration = \"bipolar\"\n";
+
+    /// Inputs at the edges of the subset: the fast path reads them as the `toml` crate does, or
+    /// leaves them to it (`None`), and never accepts a file the `toml` crate rejects.
+    #[test]
+    fn the_fast_path_agrees_or_steps_aside() {
+        let bodies = [
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1\n",
+            "[[bus]]\nid = 'A'\ntype = \"slack\"\nv_pu = 1.0 # set\n",
+            "[[bus]]\r\nid = \"A\"\r\ntype = \"slack\"\r\nv_pu = 1.0\r\n",
+            "[[ bus ]]  # the slack\nid = \"A\"\ntype = \"slack\"\nv_pu = +1e0\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1E-0\nin_service = true\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 01.0\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1.\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = .5\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1_0.0\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = inf\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1e400\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = \"1\"\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1.0\nv_pu = 1.0\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pux = 1.0\n",
+            "[[bus]]\nid = \"A\\u0042\"\ntype = \"slack\"\nv_pu = 1.0\n",
+            "[[bus]]\nid = \"\"\"A\"\"\"\ntype = \"slack\"\nv_pu = 1.0\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1.0\r",
+            "[[bus]]\nid = \"A\" x\ntype = \"slack\"\nv_pu = 1.0\n",
+            "[[bus]]\nid = \"A\tB\"\ntype = \"slack\"\nv_pu = 1.0\n",
+            "[bus]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1.0\n",
+            "[[bus]]\nbus.id = \"A\"\ntype = \"slack\"\nv_pu = 1.0\n",
+            "[grid]\nname = \"x\"\n[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1.0\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1.0\n[[line]]\nid = \"L\"\nfrom = \"A\"\nto = \"B\"\ncircuits = 2\nr_pu = 0.1\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1.0\n[[line]]\nid = \"L\"\nfrom = \"A\"\nto = \"B\"\ncircuits = 2.0\nr_pu = 0.1\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1.0\n[[line]]\nid = \"L\"\nfrom = \"A\"\nto = \"B\"\ncircuits = 99999999999999999999\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = -0\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1.0\n# é comment\n",
+            "[[bus]]\nid = \"A\"\ntype = \"slack\"\nv_pu = 1979-05-27\n",
+        ];
+        let mut fast_count = 0;
+        for body in bodies {
+            let text = format!("{HEAD}{body}");
+            let f = fast(&text);
+            if f.is_some() {
+                fast_count += 1;
+                assert_eq!(f, slow(&text), "{text:?}");
+            }
+        }
+        assert!(fast_count >= 8, "only {fast_count} read fast");
+        // Top-level keys and a missing [grid] are left to the `toml` crate.
+        assert_eq!(fast("x = 1\n[grid]\n"), None);
+        assert_eq!(fast("[[bus]]\nid = \"A\"\ntype = \"p\"\n"), None);
+    }
+}
