@@ -17,13 +17,17 @@
 //! - `meshed_200_prepared`, `meshed_200_4_pfcs_prepared`, `meshed_200_4_pfcs_one_shot`: a
 //!   generated 200-bus grid (`generate 200 --seed 1`), without and with 4 PFCs;
 //! - `meshed_10000_prepared`, `meshed_10000_200_pfcs_prepared`: 10,000 buses, without and with
-//!   200 PFCs (sparse path).
+//!   200 PFCs (sparse path);
+//! - `read_2000_toml`: the 2,000-bus generated grid's TOML case text (as `to_toml` writes it, the
+//!   fast one-pass path) parsed and validated into a grid, what `hvdcflow solve` does first.
 
 use std::hint::black_box;
 use std::path::Path;
 use std::process::Command;
 
-use hvdcflow::{generate, parse_case, GenerateOptions, Grid, Network, Problem, SolveOptions, SolverKind};
+use hvdcflow::{
+    generate, parse_case, to_toml, GenerateOptions, Grid, Network, Problem, SolveOptions, SolverKind,
+};
 
 /// The variable that makes this binary run one workload (`NAME:REPETITIONS`) instead of the
 /// driver.
@@ -31,7 +35,7 @@ const WORKLOAD: &str = "HVDCFLOW_INSTRUCTIONS_WORKLOAD";
 
 /// The workloads and their repetitions (enough for the count per repetition to be exact to well
 /// under 0.1 %).
-const WORKLOADS: [(&str, usize); 7] = [
+const WORKLOADS: [(&str, usize); 8] = [
     ("dcs3_prepared", 200),
     ("dcs3_one_shot", 100),
     ("meshed_200_prepared", 50),
@@ -39,6 +43,7 @@ const WORKLOADS: [(&str, usize); 7] = [
     ("meshed_200_4_pfcs_one_shot", 20),
     ("meshed_10000_prepared", 4),
     ("meshed_10000_200_pfcs_prepared", 4),
+    ("read_2000_toml", 4),
 ];
 
 fn main() {
@@ -110,6 +115,7 @@ fn run(name: &str, reps: usize) {
         "meshed_200_4_pfcs_prepared" => prepared(&meshed(200, 4), &opts, reps),
         "meshed_10000_prepared" => prepared(&meshed(10_000, 0), &opts, reps),
         "meshed_10000_200_pfcs_prepared" => prepared(&meshed(10_000, 200), &opts, reps),
+        "read_2000_toml" => read_toml(&to_toml(&meshed(2000, 0)), reps),
         other => panic!("unknown workload {other}"),
     }
 }
@@ -118,6 +124,13 @@ fn run(name: &str, reps: usize) {
 fn one_shot(grid: &Grid, opts: &SolveOptions, reps: usize) {
     for _ in 0..=reps {
         black_box(black_box(grid).solve(opts).is_ok());
+    }
+}
+
+/// A case's text to the validated grid: `parse_case`.
+fn read_toml(text: &str, reps: usize) {
+    for _ in 0..=reps {
+        black_box(parse_case(black_box(text), "case.toml").is_ok());
     }
 }
 
