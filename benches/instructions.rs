@@ -21,12 +21,16 @@
 //! - `*_one_shot_solve`: the validated grid to the solved state without the report (network,
 //!   problem with its pattern, workspace with its symbolic analysis, Newton), to set against the
 //!   prepared solve of the same grid.
+//! - `read_2000_toml`: the 2,000-bus generated grid's TOML case text (as `to_toml` writes it, the
+//!   fast one-pass path) parsed and validated into a grid, what `hvdcflow solve` does first.
 
 use std::hint::black_box;
 use std::path::Path;
 use std::process::Command;
 
-use hvdcflow::{generate, parse_case, GenerateOptions, Grid, Network, Problem, SolveOptions, SolverKind};
+use hvdcflow::{
+    generate, parse_case, to_toml, GenerateOptions, Grid, Network, Problem, SolveOptions, SolverKind,
+};
 
 /// The variable that makes this binary run one workload (`NAME:REPETITIONS`) instead of the
 /// driver.
@@ -34,7 +38,7 @@ const WORKLOAD: &str = "HVDCFLOW_INSTRUCTIONS_WORKLOAD";
 
 /// The workloads and their repetitions (enough for the count per repetition to be exact to well
 /// under 0.1 %).
-const WORKLOADS: [(&str, usize); 11] = [
+const WORKLOADS: [(&str, usize); 12] = [
     ("dcs3_prepared", 200),
     ("dcs3_one_shot", 100),
     ("meshed_200_prepared", 50),
@@ -46,6 +50,7 @@ const WORKLOADS: [(&str, usize); 11] = [
     ("meshed_10000_200_pfcs_prepared", 4),
     ("meshed_10000_one_shot_solve", 2),
     ("meshed_10000_200_pfcs_one_shot_solve", 2),
+    ("read_2000_toml", 4),
 ];
 
 fn main() {
@@ -128,6 +133,7 @@ fn run(name: &str, reps: usize) {
         "meshed_200_4_pfcs_prepared" => prepared(&meshed(200, 4), &opts, reps),
         "meshed_10000_prepared" => prepared(&meshed(10_000, 0), &opts, reps),
         "meshed_10000_200_pfcs_prepared" => prepared(&meshed(10_000, 200), &opts, reps),
+        "read_2000_toml" => read_toml(&to_toml(&meshed(2000, 0)), reps),
         other => match parse_meshed(other) {
             Some((buses, pfcs, kind)) => match kind {
                 "prepared" => prepared(&meshed(buses, pfcs), &opts, reps),
@@ -166,6 +172,13 @@ fn one_shot_solve(grid: &Grid, opts: &SolveOptions, reps: usize) {
         let problem = Problem::from_network(Network::from_grid(black_box(grid)));
         let mut ws = problem.workspace(SolverKind::Auto);
         black_box(problem.solve_in(&mut ws, opts).iterations);
+    }
+}
+
+/// A case's text to the validated grid: `parse_case`.
+fn read_toml(text: &str, reps: usize) {
+    for _ in 0..=reps {
+        black_box(parse_case(black_box(text), "case.toml").is_ok());
     }
 }
 
