@@ -2,7 +2,8 @@
 //! 10,000 and 100,000 buses, without PFCs and with n/50 PFCs in power mode, on the dense and the
 //! sparse path where sensible. Each measurement is a solve in a prepared problem and workspace
 //! (pattern and symbolic analysis done once, as a time series or contingency study reuses them);
-//! `prepare` measures building them. Medians are quoted in the README's scaling table.
+//! `prepare` measures building them, and `one_shot` the whole way from the validated grid to the
+//! solved state (network, problem, workspace, Newton), up to 10,000 buses. Medians are quoted in the README's scaling table.
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -40,6 +41,18 @@ fn bench_scaling(c: &mut Criterion) {
                 };
                 g.bench_with_input(BenchmarkId::new(name, &label), &(), |b, _| {
                     b.iter(|| black_box(problem.solve_in(&mut ws, &opts).iterations))
+                });
+            }
+            // One-shot: the validated grid to the solved state (network, problem with its pattern,
+            // workspace with its symbolic analysis, Newton), against the prepared solve above.
+            if n <= 10_000 {
+                let opts = SolveOptions::default();
+                g.bench_with_input(BenchmarkId::new("one_shot", &label), &(), |b, _| {
+                    b.iter(|| {
+                        let p = Problem::from_network(Network::from_grid(black_box(&grid)));
+                        let mut ws = p.workspace(SolverKind::Auto);
+                        black_box(p.solve_in(&mut ws, &opts).iterations)
+                    })
                 });
             }
             if n >= 10_000 {
