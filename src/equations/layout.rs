@@ -344,7 +344,17 @@ impl Layout {
 
     /// The ratio unknowns on the path from bus `b`'s group root to `b`.
     pub fn ratios_on_path(&self, b: BusIx) -> &[RatioOnPath] {
-        &self.ratios[self.ratio_ptr[b.0]..self.ratio_ptr[b.0 + 1]]
+        &self.ratios[self.ratio_span(b)]
+    }
+
+    /// Where [`Self::ratios_on_path`] of bus `b` lies in [`Self::ratio_entries`].
+    pub(crate) fn ratio_span(&self, b: BusIx) -> std::ops::Range<usize> {
+        self.ratio_ptr[b.0]..self.ratio_ptr[b.0 + 1]
+    }
+
+    /// The ratio unknowns on the paths of all buses, bus after bus.
+    pub(crate) fn ratio_entries(&self) -> &[RatioOnPath] {
+        &self.ratios
     }
 
     /// For converter `c`, the bus on the side away from its group's root (the one whose tie is `c`).

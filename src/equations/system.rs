@@ -38,7 +38,9 @@
 //! `System::assemble`: for a balance row, one term per stored entry `G_bc` of each member `b`
 //! (plus one per ratio unknown on `c`'s path), for a control row four. The sparsity pattern
 //! ([`CscPattern`]) and the position of every term in its value array are computed once per
-//! system; each refill is O(nnz). Nothing is stored n × n.
+//! system; each refill is O(nnz). Nothing is stored n × n. Up to `DENSE_POSITIONS_MAX` (12)
+//! unknowns the position of every term in a dense matrix is kept as well, and the dense path writes
+//! the Jacobian there directly ([`System::jacobian_dense`]).
 
 use crate::equations::layout::{Equation, Layout, Unknown};
 use crate::linalg::CscPattern;
@@ -48,6 +50,10 @@ use crate::network::{Hold, Network, PuDcdcControl, PuPfcControl, Tying};
 /// Largest round-off floor (pu) below which a mismatch counts as converged although above the
 /// tolerance: a floor above this means the equation cannot be checked to engineering precision.
 pub const ROUNDOFF_FLOOR_MAX_PU: f64 = 1e-8;
+
+/// Largest number of unknowns for which a [`System`] keeps the dense position of every Jacobian
+/// term ([`System::jacobian_dense`]): the sizes the dense LU has specialised kernels for.
+pub(crate) const DENSE_POSITIONS_MAX: usize = crate::linalg::dense::SMALL_MAX;
 
 /// The state derived from an unknown vector: ratios, voltages, currents, residual.
 #[derive(Debug, Clone, Default)]
@@ -96,6 +102,19 @@ fn fingerprint(p: &CscPattern) -> u64 {
     h
 }
 
+/// The unknowns a bus voltage `V_c` depends on, looked up once per Jacobian term: the column of its
+/// group root's voltage ([`NO_COLUMN`] when the root is a slack), and the span of the ratio
+/// unknowns on its path in [`Layout::ratio_entries`].
+#[derive(Debug, Clone, Copy)]
+struct BusColumns {
+    voltage: usize,
+    ratios_start: usize,
+    ratios_end: usize,
+}
+
+/// [`BusColumns::voltage`] of a bus whose group root voltage is fixed.
+const NO_COLUMN: usize = usize::MAX;
+
 /// The equations of one network: layout, Jacobian pattern and the position of every term in it.
 #[derive(Debug, Clone)]
 pub struct System {
@@ -105,6 +124,14 @@ pub struct System {
     slots: Vec<usize>,
     /// A fingerprint of `pattern`, to tell whether a factorization was analyzed for it.
     pattern_id: u64,
+    /// The position of every term in a dense column-major `dim × dim` matrix, for systems of at
+    /// most [`DENSE_POSITIONS_MAX`] unknowns (empty above).
+    dense_positions: Vec<u32>,
+    /// The unknowns each bus voltage depends on, by bus (see [`BusColumns`]).
+    bus_columns: Vec<BusColumns>,
+    /// The bound each unknown must stay above, by column: 0 for a voltage, −1 for a ratio
+    /// (`1 + n > 0`).
+    domain_floor: Vec<f64>,
     /// Lines at each bus: `line_at[line_ptr[b]..line_ptr[b + 1]]`.
     line_ptr: Vec<usize>,
     line_at: Vec<LineIx>,
@@ -132,11 +159,34 @@ impl System {
                 fill[b] += 1;
             }
         }
+        let bus_columns = (0..n)
+            .map(|b| {
+                let span = layout.ratio_span(BusIx(b));
+                BusColumns {
+                    voltage: layout.groups[layout.group_of[b]]
+                        .voltage_unknown
+                        .unwrap_or(NO_COLUMN),
+                    ratios_start: span.start,
+                    ratios_end: span.end,
+                }
+            })
+            .collect();
+        let domain_floor = layout
+            .unknowns
+            .iter()
+            .map(|u| match u {
+                Unknown::Voltage(_) => 0.0,
+                Unknown::Ratio(_) => -1.0,
+            })
+            .collect();
         let mut system = System {
+            bus_columns,
+            domain_floor,
             layout,
             pattern: CscPattern::default(),
             slots: Vec::new(),
             pattern_id: 0,
+            dense_positions: Vec::new(),
             line_ptr,
             line_at,
         };
@@ -158,6 +208,9 @@ impl System {
         system.assemble(net, &st, false, &mut |r, c, _| pairs.push((r, c)));
         let (pattern, slots) = CscPattern::from_pairs(system.dim(), &pairs);
         system.pattern_id = fingerprint(&pattern);
+        if system.dim() <= DENSE_POSITIONS_MAX {
+            system.dense_positions = dense_positions(&pattern, &slots);
+        }
         system.pattern = pattern;
         system.slots = slots;
         system
@@ -178,6 +231,11 @@ impl System {
         &self.pattern
     }
 
+    /// The bound each unknown must stay above, by column: 0 for a voltage, −1 for a ratio.
+    pub(crate) fn domain_floor(&self) -> &[f64] {
+        &self.domain_floor
+    }
+
     /// The fingerprint of the pattern.
     pub(crate) fn pattern_id(&self) -> u64 {
         self.pattern_id
@@ -188,7 +246,8 @@ impl System {
         &self.line_at[self.line_ptr[b.0]..self.line_ptr[b.0 + 1]]
     }
 
-    /// The layout, mutable (a slack set-point moves a group root's fixed voltage).
+    /// The layout, mutable (a slack set-point moves a group root's fixed voltage; the structure,
+    /// which the Jacobian's pattern and column lookups were built from, must not change).
     pub(crate) fn layout_mut(&mut self) -> &mut Layout {
         &mut self.layout
     }
@@ -365,15 +424,6 @@ impl System {
         predict: bool,
         sink: &mut impl FnMut(usize, usize, f64),
     ) {
-        // ∂F_r/∂V_c = a, spread over the unknowns V_c depends on.
-        let voltage = |sink: &mut dyn FnMut(usize, usize, f64), r: usize, c: usize, a: f64| {
-            if let Some(j) = self.layout.groups[self.layout.group_of[c]].voltage_unknown {
-                sink(r, j, a * st.m[c]);
-            }
-            for rp in self.layout.ratios_on_path(BusIx(c)) {
-                sink(r, rp.column, a * rp.exponent * st.v[c] / st.t[rp.slot]);
-            }
-        };
         for (r, eq) in self.layout.equations.iter().enumerate() {
             match *eq {
                 Equation::Balance(_) | Equation::Throughput(_) | Equation::Rating(_) => {
@@ -395,8 +445,7 @@ impl System {
                     let alone = predict && members.len() == 1 && matches!(eq, Equation::Balance(_));
                     for &b in members {
                         let vb = st.v[b.0];
-                        let (cols, vals) = net.g.row(b.0);
-                        let d = net.g.diag_position(b.0);
+                        let (cols, vals, d) = net.g.row_and_diagonal(b.0);
                         let (sched, dsched) = net.buses[b.0].scheduled(vb);
                         let cur = if alone { sched / vb } else { st.cur[b.0] };
                         for (k, (&c, &gbc)) in cols.iter().zip(vals).enumerate() {
@@ -404,7 +453,7 @@ impl System {
                             if k == d {
                                 a += cur - dsched;
                             }
-                            voltage(sink, r, c, sign * a);
+                            self.voltage(st, sink, r, c, sign * a);
                         }
                     }
                     if let Equation::Rating(p) = *eq {
@@ -425,21 +474,142 @@ impl System {
                     let (line, a, o, _, current) = Self::control(net, p);
                     let l = &net.lines[line.0];
                     let (da, dc) = l.controlled_gradient(st.v[a.0], st.v[o.0], current);
-                    voltage(sink, r, a.0, da);
-                    voltage(sink, r, o.0, dc);
+                    self.voltage(st, sink, r, a.0, da);
+                    self.voltage(st, sink, r, o.0, dc);
                 }
+            }
+        }
+    }
+
+    /// `∂F_r/∂V_c = a`, spread over the unknowns `V_c` depends on: `a · m_c` at the group root's
+    /// voltage, `a · (±1) · V_c / (1 + n_e)` at each ratio on the path to `c`.
+    #[inline(always)]
+    fn voltage(&self, st: &State, sink: &mut impl FnMut(usize, usize, f64), r: usize, c: usize, a: f64) {
+        let Some(&cols) = self.bus_columns.get(c) else {
+            return;
+        };
+        if cols.voltage != NO_COLUMN {
+            sink(r, cols.voltage, a * st.m[c]);
+        }
+        if cols.ratios_start < cols.ratios_end {
+            let ratios = self
+                .layout
+                .ratio_entries()
+                .get(cols.ratios_start..cols.ratios_end);
+            for rp in ratios.unwrap_or_default() {
+                sink(r, rp.column, a * rp.exponent * st.v[c] / st.t[rp.slot]);
             }
         }
     }
 
     /// Refills `values` (pattern order) with the Jacobian at `st`: O(terms).
     pub(crate) fn jacobian_values(&self, net: &Network, st: &State, predict: bool, values: &mut [f64]) {
-        values.iter_mut().for_each(|v| *v = 0.0);
-        let mut k = 0;
-        let slots = &self.slots;
+        values.fill(0.0);
+        let mut terms = self.slots.iter();
         self.assemble(net, st, predict, &mut |_, _, a| {
-            values[slots[k]] += a;
-            k += 1;
+            if let Some(v) = terms.next().and_then(|&s| values.get_mut(s)) {
+                *v += a;
+            }
         });
+    }
+
+    /// Writes the Jacobian at `st` into `dense`, a column-major `dim × dim` matrix (`(r, c)` at
+    /// `c·dim + r`) zeroed by the caller, through the dense position of every term: the same sums,
+    /// in the same order, as [`Self::jacobian_values`], without the compressed values and their
+    /// scatter. O(terms). False, with nothing written, when the system has more than
+    /// [`DENSE_POSITIONS_MAX`] unknowns (no dense positions are kept) or `dense` is not
+    /// `dim × dim`.
+    pub(crate) fn jacobian_dense(&self, net: &Network, st: &State, predict: bool, dense: &mut [f64]) -> bool {
+        let m = self.dim();
+        if m > DENSE_POSITIONS_MAX || dense.len() != m * m {
+            return false;
+        }
+        let mut terms = self.dense_positions.iter();
+        self.assemble(net, st, predict, &mut |_, _, a| {
+            if let Some(v) = terms.next().and_then(|&s| dense.get_mut(s as usize)) {
+                *v += a;
+            }
+        });
+        true
+    }
+}
+
+/// The dense position (`c·n + r` in a column-major `n × n` matrix) of every term, through its
+/// slot in the compressed pattern.
+fn dense_positions(pattern: &CscPattern, slots: &[usize]) -> Vec<u32> {
+    let n = pattern.n;
+    let mut entry = Vec::with_capacity(pattern.nnz());
+    for c in 0..n {
+        let rows = &pattern.row_idx[pattern.col_ptr[c]..pattern.col_ptr[c + 1]];
+        // Below DENSE_POSITIONS_MAX unknowns, n² fits in u32.
+        entry.extend(rows.iter().map(|&r| (c * n + r) as u32));
+    }
+    slots.iter().map(|&s| entry[s]).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The small cases: the shipped DCS3 variants and the special cases of `tests/cases/`.
+    const CASES: [&str; 9] = [
+        include_str!("../../data/cigre_dcs3.toml"),
+        include_str!("../../data/cigre_dcs3_shunt.toml"),
+        include_str!("../../tests/cases/droop_islands.toml"),
+        include_str!("../../tests/cases/fixed_nh.toml"),
+        include_str!("../../tests/cases/monopole_ohm.toml"),
+        include_str!("../../tests/cases/pfc_at_slack.toml"),
+        include_str!("../../tests/cases/pfc_chain.toml"),
+        include_str!("../../tests/cases/reversed_orientation.toml"),
+        include_str!("../../tests/cases/two_pfcs.toml"),
+    ];
+
+    /// The dense fill is the compressed fill scattered, to the bit, with and without the
+    /// prediction, at a state away from the flat start.
+    #[test]
+    fn dense_fill_is_the_compressed_fill_scattered() {
+        let mut checked = 0;
+        for text in CASES {
+            let grid = crate::parse_case(text, "case").expect("shipped case");
+            let net = Network::from_grid(&grid);
+            let sys = System::new(&net);
+            let m = sys.dim();
+            assert!(m <= DENSE_POSITIONS_MAX, "{m} unknowns");
+            let x: Vec<f64> = sys
+                .layout()
+                .unknowns
+                .iter()
+                .enumerate()
+                .map(|(k, u)| match u {
+                    Unknown::Voltage(_) => 1.0 - 0.003 * k as f64,
+                    Unknown::Ratio(_) => 0.01 + 0.002 * k as f64,
+                })
+                .collect();
+            let mut st = State::default();
+            sys.alloc_state(&net, &mut st);
+            sys.state(&net, &x, &mut st);
+            for predict in [false, true] {
+                let mut values = vec![f64::NAN; sys.pattern().nnz()];
+                sys.jacobian_values(&net, &st, predict, &mut values);
+                let p = sys.pattern();
+                let mut expect = vec![0.0; m * m];
+                for c in 0..m {
+                    for k in p.col_ptr[c]..p.col_ptr[c + 1] {
+                        expect[c * m + p.row_idx[k]] = values[k];
+                    }
+                }
+                let mut dense = vec![0.0; m * m];
+                assert!(sys.jacobian_dense(&net, &st, predict, &mut dense));
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&dense), bits(&expect));
+                assert!(expect.iter().any(|&v| v != 0.0));
+                // A matrix of the wrong size is refused, and left alone.
+                let mut short = vec![0.0; m * m - 1];
+                assert!(!sys.jacobian_dense(&net, &st, predict, &mut short));
+                assert!(short.iter().all(|&v| v == 0.0));
+            }
+            checked += 1;
+        }
+        assert_eq!(checked, CASES.len());
     }
 }

@@ -44,6 +44,12 @@ impl Conductance {
         (&self.col[r.clone()], &self.val[r])
     }
 
+    /// [`Self::row`] and [`Self::diag_position`] at once.
+    pub fn row_and_diagonal(&self, i: usize) -> (&[usize], &[f64], usize) {
+        let (start, end) = (self.row_ptr[i], self.row_ptr[i + 1]);
+        (&self.col[start..end], &self.val[start..end], self.diag[i] - start)
+    }
+
     /// Position of the diagonal entry of row `i` in the value array of [`Self::row`]'s storage.
     pub fn diag_position(&self, i: usize) -> usize {
         self.diag[i] - self.row_ptr[i]
@@ -61,16 +67,20 @@ impl Conductance {
     /// current to the precision the voltage difference allows. Also returns, per bus,
     /// `Σ_{j≠i} g_ij (|V_i| + |V_j|)`, the size of the terms, for the round-off floor.
     pub fn current_into(&self, v: &[f64], current: &mut [f64], scale: &mut [f64]) {
-        for i in 0..self.n() {
-            let (cols, vals) = self.row(i);
+        let n = self.n().min(v.len()).min(current.len()).min(scale.len());
+        for i in 0..n {
+            let (start, d, end) = (self.row_ptr[i], self.diag[i], self.row_ptr[i + 1]);
             let vi = v[i];
             let (mut acc, mut size) = (self.shunt[i] * vi, 0.0);
-            for (&j, &gij) in cols.iter().zip(vals) {
-                if j != i {
-                    acc -= gij * (vi - v[j]);
-                    size -= gij * (vi.abs() + v[j].abs());
-                }
-            }
+            let mut branch = |k: usize| {
+                let (gij, vj) = (self.val[k], v[self.col[k]]);
+                acc -= gij * (vi - vj);
+                size -= gij * (vi.abs() + vj.abs());
+            };
+            // The entries left of the diagonal, then right of it: column order, the diagonal
+            // skipped.
+            (start..d).for_each(&mut branch);
+            (d + 1..end).for_each(&mut branch);
             current[i] = acc;
             scale[i] = size;
         }

@@ -250,8 +250,7 @@ impl Problem {
                 if !stale {
                     // The first factorization of a chord run anticipates the solution.
                     let predict = chord && !factored;
-                    self.system.jacobian_values(&self.net, st, predict, values);
-                    if let Err(column) = self.factor_values(st, values, row_scale, factorization) {
+                    if let Err(column) = self.factor_jacobian(st, predict, values, row_scale, factorization) {
                         break Some(column);
                     }
                     factored = true;
@@ -272,8 +271,8 @@ impl Problem {
                 // Backtracking on ‖F‖₂: full step first.
                 let mut alpha = 1.0;
                 for _ in 0..=MAX_HALVINGS {
-                    for k in 0..m {
-                        x_try[k] = x[k] + alpha * dx[k];
+                    for ((t, &xk), &d) in x_try.iter_mut().zip(x.iter()).zip(dx.iter()) {
+                        *t = xk + alpha * d;
                     }
                     match self.out_of_domain(x_try) {
                         Some(reason) => {
@@ -380,6 +379,15 @@ impl Problem {
     }
 
     fn out_of_domain(&self, x: &[f64]) -> Option<Divergence> {
+        // Almost always every unknown is inside: one pass over the bounds, the kinds only to
+        // report the first one outside.
+        let floor = self.system.domain_floor();
+        if x.iter()
+            .zip(floor)
+            .all(|(&value, &lo)| value.is_finite() && value > lo)
+        {
+            return None;
+        }
         for (u, &value) in self.system.layout().unknowns.iter().zip(x) {
             match *u {
                 Unknown::Voltage(bus) if !(value.is_finite() && value > 0.0) => {
@@ -440,7 +448,31 @@ impl Problem {
             ..
         } = ws;
         self.system.state(&self.net, x, st);
-        self.system.jacobian_values(&self.net, st, false, values);
+        self.factor_jacobian(st, false, values, row_scale, factorization)
+    }
+
+    /// Fills the Jacobian at `st` (see [`System::assemble`] for `predict`) and factors it. On the
+    /// dense path of a small system the Jacobian is written straight into the dense LU's storage
+    /// and `values` is left alone; otherwise it goes through `values` and [`Self::factor_values`].
+    /// Errors give the column without a pivot.
+    fn factor_jacobian(
+        &self,
+        st: &State,
+        predict: bool,
+        values: &mut [f64],
+        row_scale: &mut [f64],
+        factorization: &mut Factorization,
+    ) -> Result<(), usize> {
+        if let Factorization::Dense(lu) = factorization {
+            if lu.n() == self.dim()
+                && self
+                    .system
+                    .jacobian_dense(&self.net, st, predict, lu.zeroed_matrix())
+            {
+                return lu.factor_filled().map_err(|p| p.index);
+            }
+        }
+        self.system.jacobian_values(&self.net, st, predict, values);
         self.factor_values(st, values, row_scale, factorization)
     }
 
