@@ -1,6 +1,7 @@
 //! Planning studies: a 1,000-point warm-started sweep on DCS3, the N-1 screen (every line out,
-//! PFCs blocked and controlling) of the 200-bus generated grid, and `place` (every line end ranked
-//! on the base case's factorization) on generated grids of 2,000 and 10,000 buses with n/50 PFCs.
+//! PFCs blocked and controlling) of the 200-bus (4 PFCs) and the 2,000-bus (no PFC) generated
+//! grids, and `place` (every line end ranked on the base case's factorization) on generated grids
+//! of 2,000 and 10,000 buses with n/50 PFCs.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hvdcflow::studies::{
@@ -28,6 +29,16 @@ fn benches(c: &mut Criterion) {
     let grid = generate(&GenerateOptions::new(200, 1).with_pfcs(4)).unwrap();
     c.bench_function("n_minus_1_generated_200", |b| {
         b.iter(|| contingency(&grid, &ContingencyOptions::default(), &options))
+    });
+    // `hvdcflow generate 2000 --seed 1`, then `contingency`: target ≤ 2 s. The line outages that
+    // keep the structure solve on the base case's problem (ContingencyOptions::reuse).
+    let grid = generate(&GenerateOptions::new(2000, 1)).unwrap();
+    c.bench_function("n_minus_1_generated_2000", |b| {
+        b.iter(|| {
+            let r = contingency(&grid, &ContingencyOptions::default(), &options);
+            assert!(r.work.reused > 0);
+            r
+        })
     });
     // `hvdcflow generate N --seed 1 --pfcs N/50`; targets ≤ 0.5 s (2,000) and ≤ 5 s (10,000).
     for n in [2000, 10_000] {

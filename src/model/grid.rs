@@ -117,6 +117,26 @@ impl Grid {
         })
     }
 
+    /// What [`Grid::from_parts`] would say of this grid with line `l` out of service
+    /// (`in_service = false`): `Ok` when it would be valid, else the same error, found without
+    /// copying the grid (only the topology checks read `in_service`, and only they are made
+    /// again; an index beyond the lines changes nothing: `Ok`). The N-1 screen asks it before
+    /// solving an outage on the base case's problem.
+    ///
+    /// ```
+    /// let grid = hvdcflow::parse_case(include_str!("../../data/cigre_dcs3.toml"), "dcs3")?;
+    /// let l = grid.line_index("B1-B4s").unwrap();
+    /// let expected = grid.edit(|g| g.lines[l.0].in_service = false).map(|_| ());
+    /// assert_eq!(grid.check_line_out(l), expected);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn check_line_out(&self, l: LineIx) -> Result<(), ValidationError> {
+        if l.0 >= self.parts.lines.len() {
+            return Ok(());
+        }
+        validate::validate_line_out(&self.parts, &self.ix, l)
+    }
+
     /// Every field of the grid.
     pub fn parts(&self) -> &GridParts {
         &self.parts

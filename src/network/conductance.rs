@@ -144,21 +144,8 @@ pub fn conductance_matrix(n_bus: usize, lines: &[PuLine]) -> Conductance {
     let mut new_ptr = Vec::with_capacity(n_bus + 1);
     new_ptr.push(0);
     for i in 0..n_bus {
-        let row = &mut entries[row_ptr[i]..row_ptr[i + 1]];
-        row.sort_unstable_by_key(|e| e.0);
-        for &(j, x) in row.iter() {
-            if col.len() > *new_ptr.last().unwrap_or(&0) && col.last() == Some(&j) {
-                if let Some(last) = val.last_mut() {
-                    *last += x;
-                }
-            } else {
-                if j == i {
-                    diag.push(col.len());
-                }
-                col.push(j);
-                val.push(x);
-            }
-        }
+        let d = merge_row(i, &mut entries[row_ptr[i]..row_ptr[i + 1]], &mut col, &mut val);
+        diag.push(d);
         new_ptr.push(col.len());
     }
     Conductance {
@@ -167,5 +154,83 @@ pub fn conductance_matrix(n_bus: usize, lines: &[PuLine]) -> Conductance {
         val,
         diag,
         shunt,
+    }
+}
+
+/// Sorts row `i`'s entries (diagonal first, then one per line end in line order, as
+/// [`conductance_matrix`] lays them out) by column, merges parallel lines and appends the row to
+/// `col`/`val`; returns the position of the diagonal entry. The one place a row is summed, so
+/// that [`Conductance::refresh_rows`] gives the same values bit for bit.
+fn merge_row(i: usize, row: &mut [(usize, f64)], col: &mut Vec<usize>, val: &mut Vec<f64>) -> usize {
+    let start = col.len();
+    let mut diag = start;
+    row.sort_unstable_by_key(|e| e.0);
+    for &(j, x) in row.iter() {
+        if col.len() > start && col.last() == Some(&j) {
+            if let Some(last) = val.last_mut() {
+                *last += x;
+            }
+        } else {
+            if j == i {
+                diag = col.len();
+            }
+            col.push(j);
+            val.push(x);
+        }
+    }
+    diag
+}
+
+impl Conductance {
+    /// Recomputes rows `rows` (values and shunts) from `lines`, the lines this matrix was built
+    /// from with conductances changed (ends unchanged), exactly as [`conductance_matrix`] sums
+    /// them: the result equals `conductance_matrix(n, lines)` bit for bit, so that a line taken
+    /// out (zero conductances) and put back gives the matrix of a network built with it out, and
+    /// then the original. The pattern stays (a line of zero conductance keeps its entries).
+    /// O(lines) per row. Returns false, changing nothing, when `lines` does not fit the pattern
+    /// (a row out of range, or an end moved).
+    pub fn refresh_rows(&mut self, rows: &[usize], lines: &[PuLine]) -> bool {
+        if rows.iter().any(|&i| i >= self.n()) {
+            return false;
+        }
+        // One pass over the lines for all rows: those at one of them, in line order.
+        let at: Vec<&PuLine> = lines
+            .iter()
+            .filter(|l| rows.contains(&l.from.0) || rows.contains(&l.to.0))
+            .collect();
+        let mut entries: Vec<(usize, f64)> = Vec::new();
+        let (mut col, mut val) = (Vec::new(), Vec::new());
+        let mut updates = Vec::with_capacity(rows.len());
+        for &i in rows {
+            // Row i as conductance_matrix lays it out: the diagonal, then each line end in order.
+            let (mut d, mut shunt) = (0.0, 0.0);
+            entries.clear();
+            entries.push((i, 0.0));
+            for l in &at {
+                for (a, b) in [(l.from.0, l.to.0), (l.to.0, l.from.0)] {
+                    if a == i {
+                        let half = 0.5 * l.g_shunt_pu;
+                        d += l.g_series_pu + half;
+                        shunt += half;
+                        entries.push((b, -l.g_series_pu));
+                    }
+                }
+            }
+            entries[0].1 = d;
+            col.clear();
+            val.clear();
+            let diag = merge_row(i, &mut entries, &mut col, &mut val);
+            let r = self.row_ptr[i]..self.row_ptr[i + 1];
+            if self.col[r.clone()] != col[..] || self.diag[i] - r.start != diag {
+                return false;
+            }
+            updates.push((i, val.clone(), shunt));
+        }
+        for (i, v, shunt) in updates {
+            let start = self.row_ptr[i];
+            self.val[start..start + v.len()].copy_from_slice(&v);
+            self.shunt[i] = shunt;
+        }
+        true
     }
 }

@@ -89,6 +89,27 @@ pub struct PuLine {
     pub circuits: u32,
 }
 
+impl PuLine {
+    /// Line `l` of `grid` in per unit on its buses' bases ([`crate::Line::conductances_pu`]),
+    /// with zero conductances when not `active` (out of the solve). [`Network::from_grid`]
+    /// builds its lines with it.
+    pub fn of(grid: &Grid, l: LineIx, active: bool) -> PuLine {
+        let (from, to) = grid.line_ends(l);
+        let (g_series_pu, g_shunt_pu) = if active {
+            grid.line(l).conductances_pu(&grid.bus_bases(from))
+        } else {
+            (0.0, 0.0)
+        };
+        PuLine {
+            from,
+            to,
+            g_series_pu,
+            g_shunt_pu,
+            circuits: grid.line(l).circuits,
+        }
+    }
+}
+
 /// What a PFC does, in per unit.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PuPfcControl {
@@ -303,6 +324,9 @@ pub struct Network {
     /// Whether each bus is in service (a bus out of service is a slack at 0 pu with nothing
     /// connected).
     pub bus_on: Vec<bool>,
+    /// Whether each line is in the solve ([`Grid::line_active`] when built; a line taken out
+    /// since by [`Network::set_line`] is not). A line out of the solve has zero conductances.
+    pub line_on: Vec<bool>,
 }
 
 impl Network {
@@ -326,21 +350,7 @@ impl Network {
             .collect();
         let lines: Vec<PuLine> = grid
             .line_ixs()
-            .map(|k| {
-                let (from, to) = grid.line_ends(k);
-                let (g_series_pu, g_shunt_pu) = if grid.line_active(k) {
-                    grid.line(k).conductances_pu(&grid.bus_bases(from))
-                } else {
-                    (0.0, 0.0)
-                };
-                PuLine {
-                    from,
-                    to,
-                    g_series_pu,
-                    g_shunt_pu,
-                    circuits: grid.line(k).circuits,
-                }
-            })
+            .map(|k| PuLine::of(grid, k, grid.line_active(k)))
             .collect();
         let g = conductance_matrix(grid.buses().len(), &lines);
         let mut net = Network {
@@ -352,6 +362,7 @@ impl Network {
             g,
             v_base_kv,
             bus_on: grid.buses().iter().map(|b| b.in_service).collect(),
+            line_on: grid.line_ixs().map(|k| grid.line_active(k)).collect(),
         };
         for k in grid.pfc_ixs() {
             let p = grid.pfc(k);
@@ -412,6 +423,26 @@ impl Network {
             });
         }
         net
+    }
+
+    /// Replaces line `l` by `line` (same ends, other conductances) and marks it in the solve or
+    /// not (`on`; a line out of the solve must have zero conductances, as [`PuLine::of`] gives
+    /// it), recomputing G's rows at its ends as [`conductance_matrix`] sums them
+    /// ([`Conductance::refresh_rows`]): G's pattern stays, and the network is then the one
+    /// [`Network::from_grid`] makes of the grid with the line so. Returns the line and flag
+    /// replaced, or `None`, changing nothing, when `l` is out of range or `line`'s ends differ.
+    pub fn set_line(&mut self, l: LineIx, line: PuLine, on: bool) -> Option<(PuLine, bool)> {
+        let old = *self.lines.get(l.0)?;
+        if (old.from, old.to) != (line.from, line.to) {
+            return None;
+        }
+        self.lines[l.0] = line;
+        if !self.g.refresh_rows(&[line.from.0, line.to.0], &self.lines) {
+            self.lines[l.0] = old;
+            return None;
+        }
+        let was_on = std::mem::replace(&mut self.line_on[l.0], on);
+        Some((old, was_on))
     }
 
     /// Number of buses N.

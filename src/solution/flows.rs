@@ -123,7 +123,7 @@ impl Flows {
             self.line_p_to_pu.push(pt);
             self.line_i_pu.push(l.series_current(vf, vt) + 0.0);
             self.line_shunt_loss_pu.push(sh);
-            self.line_active.push(grid.line_active(LineIx(k)));
+            self.line_active.push(net.line_on[k]);
         }
         self.losses_pu = losses;
         self.shunt_losses_pu = shunt;
@@ -248,6 +248,15 @@ impl Flows {
                 self.islands[i - 1].dcdc_in_pu += p;
             }
         }
+    }
+
+    /// Line `l`'s loading, % of its `rated_current_ka` (`None` without one): its current in kA
+    /// per circuit ([`Network::current_pu_to_ka`]), in absolute value, over the rating. The one
+    /// formula of a loading: the report ([`crate::solution::LineResult::loading_percent`]) and
+    /// the studies read it.
+    pub fn line_loading_percent(&self, grid: &Grid, net: &Network, l: LineIx) -> Option<f64> {
+        let i_ka = net.current_pu_to_ka(l, self.line_i_pu[l.0]);
+        grid.line(l).rated_current_ka.map(|r| i_ka.abs() / r * 100.0)
     }
 
     /// Sum of all bus injections, pu: equals [`Flows::losses_pu`] (converters are lossless).

@@ -14,9 +14,10 @@ pub use flows::{Flows, IslandFlows};
 pub use report::{BusResult, DcdcResult, IslandReference, IslandResult, LineResult, PfcResult, PowerFlow};
 pub use violations::{Quantity, Violation};
 
-use crate::error::SolveError;
+use crate::error::{SolveError, ValidationError};
+use crate::model::ids::LineIx;
 use crate::model::Grid;
-use crate::network::Network;
+use crate::network::{Network, PuLine};
 use crate::solve::{
     solve_limited, Outcome, Problem, SetPoint, SetPointError, SolveOptions, Start, Workspace,
 };
@@ -200,6 +201,37 @@ impl<'g> Prepared<'g> {
                 true
             }
             None => false,
+        }
+    }
+
+    /// Takes line `l` out of the solve in place, keeping the structure (the layout, the
+    /// Jacobian's pattern and the workspace's symbolic analysis; [`Problem::set_line`]): the
+    /// problem is then the one [`Prepared::new`] makes of the grid with the line out of service,
+    /// and a solve gives the same result bit for bit, through the same post-processing (the
+    /// flows, the violations and the report read which lines are in the solve from the problem).
+    /// Refused with the validation error [`Grid::from_parts`] would give that grid
+    /// ([`Grid::check_line_out`]), and with `Ok(false)` when the line is already out of the solve;
+    /// `Ok(true)`: taken out, until [`Prepared::put_line_back`].
+    pub fn take_line_out(&mut self, l: LineIx) -> Result<bool, ValidationError> {
+        if !self.problem.network().line_on.get(l.0).copied().unwrap_or(false) {
+            return Ok(false);
+        }
+        self.grid.check_line_out(l)?;
+        let out = PuLine::of(self.grid, l, false);
+        Ok(self.problem.set_line(l, out, false).is_ok())
+    }
+
+    /// Puts line `l` back as the grid gives it ([`PuLine::of`]), undoing
+    /// [`Prepared::take_line_out`]: the problem is the grid's again, bit for bit. The workspace
+    /// goes back to the factorization a new one would use, if a solve switched it (the
+    /// symmetric LDLᵀ falls back to the LU for good when a Jacobian is not definite enough).
+    pub fn put_line_back(&mut self, l: LineIx) {
+        if l.0 < self.grid.lines().len() {
+            let active = self.grid.line_active(l);
+            let _ = self.problem.set_line(l, PuLine::of(self.grid, l, active), active);
+        }
+        if !self.ws.is_fresh_for(&self.problem, self.options.solver) {
+            self.ws = self.problem.workspace(self.options.solver);
         }
     }
 

@@ -406,7 +406,7 @@ impl PowerFlow {
                     loss_pu: pf + pt,
                     loss_mw: b.p_to_mw(pf + pt),
                     i_ka,
-                    loading_percent: line.rated_current_ka.map(|r| i_ka.abs() / r * 100.0),
+                    loading_percent: f.line_loading_percent(grid, net, k),
                 }
             })
             .collect();

@@ -81,7 +81,8 @@ pub(crate) fn violations(grid: &Grid, net: &Network, f: &Flows) -> Vec<Violation
             add(ElementKind::Bus, &grid.bus(k).id, Quantity::VPu, v, hi);
         }
     }
-    for k in grid.line_ixs().filter(|&k| grid.line_active(k)) {
+    // Lines in the solve: the problem's (a line outage applied in place is out).
+    for k in grid.line_ixs().filter(|&k| net.line_on[k.0]) {
         let line = grid.line(k);
         if let Some(r) = line.rated_current_ka {
             let i_ka = net.current_pu_to_ka(k, f.line_i_pu[k.0]);

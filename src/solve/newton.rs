@@ -94,14 +94,31 @@ impl Workspace {
     }
 }
 
+impl Workspace {
+    /// True when this workspace still uses the factorization a new workspace of `problem` for
+    /// `kind` would ([`Problem::workspace`]): a solve can switch the symmetric LDLᵀ to the LU for
+    /// good, or a structurally singular pattern the sparse factorization to the dense one.
+    pub fn is_fresh_for(&self, problem: &Problem, kind: SolverKind) -> bool {
+        let (sparse, symmetric) = problem.factorization_kind(kind);
+        self.is_sparse() == sparse && self.is_symmetric() == symmetric
+    }
+}
+
 impl Problem {
-    /// A workspace for this problem, with the factorization `kind` resolves to.
-    pub fn workspace(&self, kind: SolverKind) -> Workspace {
+    /// Whether a new workspace for `kind` is sparse, and whether it is the symmetric LDLᵀ.
+    fn factorization_kind(&self, kind: SolverKind) -> (bool, bool) {
         let sparse = match kind {
             SolverKind::Auto => self.dim() > DENSE_MAX_UNKNOWNS,
             SolverKind::Dense => false,
             SolverKind::Sparse => true,
         };
+        let symmetric = sparse && self.system.layout().ratio_unknown.iter().all(Option::is_none);
+        (sparse, symmetric)
+    }
+
+    /// A workspace for this problem, with the factorization `kind` resolves to.
+    pub fn workspace(&self, kind: SolverKind) -> Workspace {
+        let (sparse, symmetric) = self.factorization_kind(kind);
         let mut state = State::default();
         self.system.alloc_state(&self.net, &mut state);
         let m = self.dim();
@@ -113,7 +130,7 @@ impl Problem {
             x_try: vec![0.0; m],
             factorization: if !sparse {
                 Factorization::Dense(DenseLu::default())
-            } else if self.system.layout().ratio_unknown.iter().all(Option::is_none) {
+            } else if symmetric {
                 Factorization::Symmetric(Box::default())
             } else {
                 Factorization::Sparse(Box::default())

@@ -1,13 +1,15 @@
 //! [`Problem`]: the power flow problem of one per-unit network — its equations ([`System`]),
 //! start, and the set-points that can change without changing its structure.
 
+use std::sync::OnceLock;
+
 use nalgebra::DMatrix;
 
 use crate::equations::system::State;
 use crate::equations::{Layout, System, Unknown};
 use crate::linalg::CscPattern;
 use crate::model::ids::{BusIx, Converter, DcdcIx, LineIx, PfcIx};
-use crate::network::{Network, PuBus, PuDcdcControl, PuPfcControl, Tying};
+use crate::network::{Network, PuBus, PuDcdcControl, PuLine, PuPfcControl, Tying};
 use crate::solve::start::start_voltages;
 
 /// A set-point change that would change a [`Problem`]'s structure, or names no element.
@@ -47,6 +49,12 @@ pub enum SetPointError {
     /// The index is beyond the network's elements.
     #[error("no such element")]
     OutOfRange,
+    /// A line's new ends differ from its ends: the pattern would change.
+    #[error("line {} would change ends; build a new problem", line.0)]
+    LineEnds {
+        /// The line.
+        line: LineIx,
+    },
 }
 
 /// `x` does not have one entry per unknown.
@@ -66,8 +74,9 @@ pub struct DimensionMismatch {
 pub struct Problem {
     pub(crate) net: Network,
     pub(crate) system: System,
-    /// Start voltage of each group root.
-    pub(crate) v_start: Vec<f64>,
+    /// Start voltage of each group root ([`start_voltages`]), computed when first needed after
+    /// a line change ([`Problem::set_line`]: a warm start needs none).
+    v_start: OnceLock<Vec<f64>>,
 }
 
 impl Problem {
@@ -81,7 +90,7 @@ impl Problem {
     /// As [`Self::new`], taking the network.
     pub fn from_network(net: Network) -> Self {
         let system = System::new(&net);
-        let v_start = start_voltages(&net, system.layout());
+        let v_start = OnceLock::from(start_voltages(&net, system.layout()));
         Problem { net, system, v_start }
     }
 
@@ -101,9 +110,37 @@ impl Problem {
             if layout.groups[g].root == bus {
                 layout.groups[g].fixed_v_pu = Some(v_pu);
             }
-            self.v_start = start_voltages(&self.net, self.system.layout());
+            self.v_start = OnceLock::from(start_voltages(&self.net, self.system.layout()));
         }
         Ok(())
+    }
+
+    /// Replaces line `l` by `line` (same ends) and marks it in the solve or not (`on`; a line out
+    /// has zero conductances, [`PuLine::of`]), keeping the structure: G's rows at its ends are
+    /// recomputed on the same pattern ([`Network::set_line`]), so the layout, the Jacobian's
+    /// pattern and its symbolic analysis in any [`crate::Workspace`] of this problem stay valid,
+    /// and the problem is then the one [`Problem::new`] makes of the network with the line so.
+    /// The start voltages follow (a line out can split an island), computed when a start first
+    /// needs them. Returns the line and flag replaced. O(lines).
+    pub fn set_line(&mut self, l: LineIx, line: PuLine, on: bool) -> Result<(PuLine, bool), SetPointError> {
+        if l.0 >= self.net.lines.len() {
+            return Err(SetPointError::OutOfRange);
+        }
+        for (field, value) in [("g_series_pu", line.g_series_pu), ("g_shunt_pu", line.g_shunt_pu)] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(SetPointError::BadValue { field, value });
+            }
+            if !on && value != 0.0 {
+                // A line out of the solve conducts nothing.
+                return Err(SetPointError::BadValue { field, value });
+            }
+        }
+        let old = self
+            .net
+            .set_line(l, line, on)
+            .ok_or(SetPointError::LineEnds { line: l })?;
+        self.v_start = OnceLock::new();
+        Ok(old)
     }
 
     /// Sets the target (pu) of PFC `pfc` in power or current mode (a current in pu of its line's
@@ -240,31 +277,40 @@ impl Problem {
             return None;
         }
         let layout = self.layout();
-        let mut x = self.initial_guess();
-        for (xi, u) in x.iter_mut().zip(&layout.unknowns) {
-            let known = match *u {
-                Unknown::Voltage(b) => Some(v_pu[b.0]).filter(|v| v.is_finite() && *v > 0.0),
-                Unknown::Ratio(Converter::Pfc(p)) => Some(pfc_n_h[p.0]).filter(|n| n.is_finite()),
-                Unknown::Ratio(Converter::Dcdc(d)) => Some(dcdc_n[d.0]).filter(|n| n.is_finite()),
-            };
-            if let Some(value) = known {
-                *xi = value;
-            }
-        }
+        let x = layout
+            .unknowns
+            .iter()
+            .map(|u| {
+                let known = match *u {
+                    Unknown::Voltage(b) => Some(v_pu[b.0]).filter(|v| v.is_finite() && *v > 0.0),
+                    Unknown::Ratio(Converter::Pfc(p)) => Some(pfc_n_h[p.0]).filter(|n| n.is_finite()),
+                    Unknown::Ratio(Converter::Dcdc(d)) => Some(dcdc_n[d.0]).filter(|n| n.is_finite()),
+                };
+                known.unwrap_or_else(|| self.initial_value(*u))
+            })
+            .collect();
         Some(x)
     }
 
     /// Writes [`Self::initial_guess`] into `x` (cleared first).
     pub(crate) fn fill_initial_guess(&self, x: &mut Vec<f64>) {
-        let layout = self.layout();
         x.clear();
-        x.extend(layout.unknowns.iter().map(|u| match *u {
-            Unknown::Voltage(b) => self.v_start[layout.group_of[b.0]],
+        x.extend(self.layout().unknowns.iter().map(|&u| self.initial_value(u)));
+    }
+
+    /// The start value of unknown `u` ([`Self::initial_guess`]).
+    fn initial_value(&self, u: Unknown) -> f64 {
+        match u {
+            Unknown::Voltage(b) => {
+                let layout = self.layout();
+                let v_start = self.v_start.get_or_init(|| start_voltages(&self.net, layout));
+                v_start[layout.group_of[b.0]]
+            }
             Unknown::Ratio(c) => match self.net.converter_tying(c) {
                 Tying::Unknown { initial } => initial,
                 _ => 0.0,
             },
-        }));
+        }
     }
 
     pub(crate) fn check_dim(&self, x: &[f64]) -> Result<(), DimensionMismatch> {

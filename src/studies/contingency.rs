@@ -21,24 +21,50 @@
 //!   converters around one section, the first in case order is fixed (then the check is made
 //!   again). With [`DcdcFallback::None`] the run is the outcome `no voltage reference` instead.
 //!
+//! # The base case's structure, reused
+//!
+//! A line outage keeps the buses, the converters and so the layout of the unknowns; a line out
+//! of service keeps its entries in the conductance matrix (with zero conductance), so the
+//! Jacobian's pattern, and its symbolic analysis, stay those of the base case. Such an outage is
+//! solved on the base case's problem with the line taken out in place
+//! ([`Prepared::take_line_out`], after [`Grid::check_line_out`] has made validation's topology
+//! checks with the line read as out): no case copied and validated, no network, layout, pattern
+//! or symbolic analysis built again — only the numeric factorizations of the Newton steps. The
+//! problem is then the one the case with the line out builds, bit for bit, and the run reads the
+//! same [`Flows`] as a rebuilt run (islands, violations, the most loaded line), so the results are
+//! the same bit for bit as with [`ContingencyOptions::reuse`] off. (A reused run does not make
+//! the [`PowerFlow`] report, whose ids are the costliest part of a run; so it does not repeat
+//! the report's own finiteness check, which would only catch a number finite in the flows that
+//! overflows in MW or kA.)
+//!
+//! The other runs are rebuilt from the case's parts, as before: bus outages, line outages that
+//! split an island (a bridge of the lines and PFCs) and line outages whose case needs a
+//! fallback (a PFC's controlled line, a floating section). A line outage whose case does not
+//! validate and admits no fallback (an island without a slack or droop bus) is answered by that
+//! validation error, the one [`Grid::from_parts`] gives. When blocking the PFCs changes nothing
+//! in the case (no PFC in a controlling or fixed mode), an outage's two runs are one problem,
+//! solved once. [`ContingencyReport::work`] counts the runs each way.
+//!
 //! # Runs in parallel, warm starts
 //!
-//! The outages are solved in parallel (rayon, [`ContingencyOptions::parallel`]); the report lists
+//! The outages are solved in parallel (rayon, [`ContingencyOptions::parallel`]), in chunks that
+//! each prepare the base case once; the report lists
 //! them in the order of [`outages`] whatever the number of threads, and each outage's result does
 //! not depend on the others. A line outage keeps the bus set, so its runs start from the base
 //! case's solution (bus voltages, PFC and DC/DC ratios; [`Prepared::start_from`],
 //! [`ContingencyOptions::warm_start`]); a warm start that fails is retried from the flat start,
 //! so the results are those of the flat start to the solver's tolerance. A bus outage starts flat.
 
-use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::ValidationError;
+use crate::graph::{Adjacency, Bridges};
+use crate::model::ids::LineIx;
 use crate::model::{BusKind, DcdcMode, Grid, GridParts, PfcMode};
 use crate::solution::{Flows, PowerFlow, Prepared};
-use crate::solve::SolveOptions;
+use crate::solve::{Problem, SolveOptions};
 
-use super::{csv_field, csv_num, text_table, violation_count, worst_loading};
+use super::{csv_field, csv_num, solve_in_chunks, text_table, worst_loading_in};
 
 /// What a DC/DC converter in power mode does when an outage leaves it (with other power-mode
 /// converters only) tying a section without a slack or droop bus to the rest of the grid (see
@@ -75,6 +101,11 @@ pub struct ContingencyOptions {
     /// Start each line outage's runs from the base case's solution (else from the flat start);
     /// the result is the same to the solver's tolerance (default true).
     pub warm_start: bool,
+    /// Solve each line outage that keeps the base case's structure on the base case's problem,
+    /// its symbolic analysis reused (else every run builds its problem from the case's parts);
+    /// the result is the same bit for bit (default true; see the
+    /// [module documentation](self)).
+    pub reuse: bool,
 }
 
 impl Default for ContingencyOptions {
@@ -84,6 +115,7 @@ impl Default for ContingencyOptions {
             dcdc_fallback: DcdcFallback::KeepRatio,
             parallel: true,
             warm_start: true,
+            reuse: true,
         }
     }
 }
@@ -199,6 +231,25 @@ pub struct ContingencyCase {
     pub controlling: ContingencyRun,
 }
 
+/// How the runs of a screen were solved: the results are the same either way (see the
+/// [module documentation](self)); the counts say how much of the work the reuse took.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ScreenWork {
+    /// Runs solved on the base case's problem with the line taken out in place (its layout,
+    /// pattern and symbolic analysis reused).
+    pub reused: usize,
+    /// Line outages' runs answered by validating the case with the line out, without copying
+    /// it: it does not validate and no fallback applies (an island without a slack or droop
+    /// bus, say), so the outcome is the error.
+    pub invalid: usize,
+    /// Runs built from the case's parts with the element out: bus outages, and line outages that
+    /// split an island, need a fallback or are already out.
+    pub rebuilt: usize,
+    /// Runs that are their outage's other run (blocking the PFCs changes nothing): not solved
+    /// again.
+    pub shared: usize,
+}
+
 /// The result of [`contingency`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ContingencyReport {
@@ -208,6 +259,9 @@ pub struct ContingencyReport {
     pub base: ContingencyRun,
     /// One entry per outage, lines first (case order), then buses.
     pub cases: Vec<ContingencyCase>,
+    /// How the runs were solved (not a result: not in the outputs).
+    #[serde(skip)]
+    pub work: ScreenWork,
 }
 
 /// The PFC a validation error blames, when blocking it can fix the error.
@@ -337,22 +391,9 @@ fn run(
 ) -> Solved {
     let mut fallbacks = Vec::new();
     if !controlling {
-        for p in parts.pfcs.iter_mut() {
-            p.mode = PfcMode::Blocked;
-            p.n_h = 0.0; // a blocked PFC must not carry an initial guess
-        }
+        parts = blocked_parts(&parts);
     }
-    let mut result = ContingencyRun {
-        outcome: RunOutcome::Failed,
-        converged: false,
-        error: None,
-        islands: None,
-        islands_created: None,
-        violations: None,
-        worst_line: None,
-        worst_loading_percent: None,
-        fallbacks: Vec::new(),
-    };
+    let mut result = unsolved();
     // Each fallback blocks one more power-mode PFC or fixes one more power-mode DC/DC converter,
     // so this ends after at most |PFCs| + |DC/DCs| + 1 tries.
     let grid = loop {
@@ -361,12 +402,7 @@ fn run(
             Err(e) => match fall_back(&e, &mut parts, base, opts.dcdc_fallback) {
                 Some(f) => fallbacks.push(f),
                 None => {
-                    result.outcome = match e {
-                        ValidationError::IslandWithoutSlack { .. } => RunOutcome::IslandedWithoutSlack,
-                        ValidationError::FloatingSection { .. } => RunOutcome::NoVoltageReference,
-                        _ => RunOutcome::Invalid,
-                    };
-                    result.error = Some(e.to_string());
+                    result = invalid(&e);
                     result.fallbacks = fallbacks.iter().map(|f| f.text(&parts, None)).collect();
                     return Solved {
                         run: result,
@@ -378,22 +414,18 @@ fn run(
         }
     };
     let mut prepared = Prepared::new(&grid, options);
-    prepared.warm_start = false;
-    if let (true, Some(b)) = (warm, base) {
-        prepared.start_from(&b.flows);
-    }
-    let (pf, flows) = match prepared.solve_diagnosed() {
+    start(&mut prepared, base, warm);
+    let pf = match prepared.solve_diagnosed() {
         Ok(pf) => {
-            fill(&mut result, &pf, base.and_then(|b| b.islands));
-            let flows = base.is_none().then(|| prepared.flows().clone());
-            (Some(pf), flows)
+            fill(&mut result, &grid, prepared.problem(), prepared.flows(), base);
+            Some(pf)
         }
         Err(f) => {
-            result.outcome = RunOutcome::Failed;
             result.error = Some(f.message);
-            (None, None)
+            None
         }
     };
+    let flows = (base.is_none() && pf.is_some()).then(|| prepared.flows().clone());
     result.fallbacks = fallbacks.iter().map(|f| f.text(&parts, pf.as_ref())).collect();
     Solved {
         run: result,
@@ -402,17 +434,95 @@ fn run(
     }
 }
 
-fn fill(r: &mut ContingencyRun, pf: &PowerFlow, base_islands: Option<usize>) {
+/// A run before it is solved.
+fn unsolved() -> ContingencyRun {
+    ContingencyRun {
+        outcome: RunOutcome::Failed,
+        converged: false,
+        error: None,
+        islands: None,
+        islands_created: None,
+        violations: None,
+        worst_line: None,
+        worst_loading_percent: None,
+        fallbacks: Vec::new(),
+    }
+}
+
+/// The run of a case that does not validate, when no fallback applies: its outcome and error.
+fn invalid(e: &ValidationError) -> ContingencyRun {
+    ContingencyRun {
+        outcome: match e {
+            ValidationError::IslandWithoutSlack { .. } => RunOutcome::IslandedWithoutSlack,
+            ValidationError::FloatingSection { .. } => RunOutcome::NoVoltageReference,
+            _ => RunOutcome::Invalid,
+        },
+        error: Some(e.to_string()),
+        ..unsolved()
+    }
+}
+
+/// Whether [`fall_back`] can apply to `e` (it blames a PFC, or it is a floating section); when
+/// not, the run is [`invalid`] whatever the base case.
+fn may_fall_back(e: &ValidationError) -> bool {
+    blamed_pfc(e).is_some() || matches!(e, ValidationError::FloatingSection { .. })
+}
+
+/// Sets the start of `prepared`'s next solve: the base case's solution when `warm`, else the
+/// flat start.
+fn start(prepared: &mut Prepared<'_>, base: Option<&Base>, warm: bool) {
+    prepared.warm_start = false;
+    prepared.reset_start();
+    if let (true, Some(b)) = (warm, base) {
+        prepared.start_from(&b.flows);
+    }
+}
+
+/// How a line outage's run was answered on the base case's problem.
+enum Reused {
+    /// Solved with the line taken out in place.
+    Solved(ContingencyRun),
+    /// The case with the line out does not validate and no fallback applies: the outcome is
+    /// the validation error ([`Grid::check_line_out`] gives the one [`Grid::from_parts`] would).
+    Invalid(ContingencyRun),
+}
+
+/// A line outage's run on the base case's problem (`prepared`, the case with the PFCs as the
+/// run has them), the line taken out in place and put back after. `None` when the run must be
+/// rebuilt: the case with the line out needs a fallback, or the line is out already. The caller
+/// leaves out the lines that split an island.
+fn reused_run(prepared: &mut Prepared<'_>, l: LineIx, base: Option<&Base>, warm: bool) -> Option<Reused> {
+    match prepared.take_line_out(l) {
+        Ok(true) => {}
+        Ok(false) => return None,
+        Err(e) if may_fall_back(&e) => return None,
+        Err(e) => return Some(Reused::Invalid(invalid(&e))),
+    }
+    let mut result = unsolved();
+    start(prepared, base, warm);
+    // The run reads the flows, as a rebuilt run does; the report (every id copied, the costliest
+    // part of a run) is not made.
+    let grid = prepared.grid();
+    match prepared.solve() {
+        Ok(s) => fill(&mut result, grid, s.problem(), s.flows(), base),
+        Err(f) => result.error = Some(f.message),
+    }
+    prepared.put_line_back(l);
+    Some(Reused::Solved(result))
+}
+
+/// A converged run's summary, from the flows of its solve (`problem`, of `grid`): the islands
+/// ([`Flows::islands`], the report's), the violations ([`Flows::violations`], the report's list)
+/// and the most loaded line ([`worst_loading`] on the flows). Islands created are counted
+/// against the base case's.
+fn fill(r: &mut ContingencyRun, grid: &Grid, problem: &Problem, f: &Flows, base: Option<&Base>) {
+    let islands = f.islands.len();
     r.outcome = RunOutcome::Converged;
     r.converged = true;
-    r.islands = Some(pf.islands.len());
-    r.islands_created = Some(
-        pf.islands
-            .len()
-            .saturating_sub(base_islands.unwrap_or(pf.islands.len())),
-    );
-    r.violations = Some(violation_count(pf));
-    if let Some((id, x)) = worst_loading(pf) {
+    r.islands = Some(islands);
+    r.islands_created = Some(islands.saturating_sub(base.and_then(|b| b.islands).unwrap_or(islands)));
+    r.violations = Some(f.violations.len());
+    if let Some((id, x)) = worst_loading_in(grid, problem, f) {
         r.worst_line = Some(id);
         r.worst_loading_percent = Some(x);
     }
@@ -458,6 +568,16 @@ fn base_case(
         _ => None,
     };
     (s.run, base)
+}
+
+/// The parts with every PFC blocked (the blocked runs' case).
+fn blocked_parts(parts: &GridParts) -> GridParts {
+    let mut p = parts.clone();
+    for pfc in p.pfcs.iter_mut() {
+        pfc.mode = PfcMode::Blocked;
+        pfc.n_h = 0.0; // a blocked PFC must not carry an initial guess
+    }
+    p
 }
 
 /// The parts with `outage` out of service.
@@ -527,27 +647,165 @@ pub fn contingency_with_progress(
     progress: &(dyn Fn(usize) + Sync),
 ) -> ContingencyReport {
     let (base_run, base) = base_case(grid, opts, options);
-    let one = |outage: &Outage| {
-        let blocked = outage_run(grid, outage, false, base.as_ref(), opts, options).run;
-        let controlling = outage_run(grid, outage, true, base.as_ref(), opts, options).run;
-        progress(1);
-        ContingencyCase {
-            outage: outage.clone(),
-            blocked,
-            controlling,
-        }
-    };
+    let base = base.as_ref();
     let list = outages(grid, opts);
-    let cases = if opts.parallel {
-        list.par_iter().map(one).collect()
+    // The blocked runs' case; when blocking changes nothing, an outage's two runs are one.
+    let blocked_parts = blocked_parts(grid.parts());
+    let shared = &blocked_parts == grid.parts();
+    let blocked_grid = if opts.reuse && !shared {
+        Grid::from_parts(blocked_parts).ok()
     } else {
-        list.iter().map(one).collect()
+        None
     };
+    let splits = if opts.reuse {
+        island_bridges(grid)
+    } else {
+        Vec::new()
+    };
+    let screen = Screen {
+        grid,
+        blocked: blocked_grid.as_ref(),
+        shared,
+        splits: &splits,
+        base,
+        opts,
+        options,
+    };
+    let threads = if opts.parallel {
+        rayon::current_num_threads()
+    } else {
+        1
+    };
+    // A few chunks per thread, to balance the load; each result is independent of the chunking.
+    let n_chunks = (4 * threads).min(list.len().div_ceil(MIN_CHUNK_LEN)).max(1);
+    let chunks: Vec<std::ops::Range<usize>> = (0..n_chunks)
+        .map(|c| c * list.len() / n_chunks..(c + 1) * list.len() / n_chunks)
+        .collect();
+    // Each chunk prepares the base case (both runs' problems, when it needs them) once.
+    let solved = solve_in_chunks(
+        &chunks,
+        opts.parallel,
+        progress,
+        || [None, None],
+        |prepared, i| screen.outage(prepared, &list[i]),
+    );
+    let mut work = ScreenWork::default();
+    let cases = solved
+        .into_iter()
+        .map(|(case, w)| {
+            work.reused += w.reused;
+            work.invalid += w.invalid;
+            work.rebuilt += w.rebuilt;
+            work.shared += w.shared;
+            case
+        })
+        .collect();
     ContingencyReport {
         case: grid.name().to_string(),
         base: base_run,
         cases,
+        work,
     }
+}
+
+/// What every outage of a screen reads.
+struct Screen<'g> {
+    grid: &'g Grid,
+    /// The case with every PFC blocked, when it differs from `grid` and validates.
+    blocked: Option<&'g Grid>,
+    /// Blocking the PFCs changes nothing: an outage's two runs are one.
+    shared: bool,
+    /// The lines that split an island ([`island_bridges`]; empty: no reuse).
+    splits: &'g [bool],
+    base: Option<&'g Base>,
+    opts: &'g ContingencyOptions,
+    options: &'g SolveOptions,
+}
+
+impl<'g> Screen<'g> {
+    /// Both runs of `outage`: on the base case's problems in `prepared` (the blocked one, the
+    /// controlling one; made on first use) when the outage keeps their structure, else rebuilt.
+    fn outage(
+        &self,
+        prepared: &mut [Option<Prepared<'g>>; 2],
+        outage: &Outage,
+    ) -> (ContingencyCase, ScreenWork) {
+        let (grid, opts) = (self.grid, self.opts);
+        let line = match outage {
+            Outage::Line(id) if opts.reuse => grid.line_index(id),
+            _ => None,
+        };
+        let splits = line.is_none_or(|l| self.splits.get(l.0).copied().unwrap_or(true));
+        let mut work = ScreenWork::default();
+        let mut one = |controlling: bool, work: &mut ScreenWork| {
+            let whole = controlling || self.shared;
+            let case = if whole { Some(grid) } else { self.blocked };
+            if let (Some(l), Some(case), true) = (line, case, splits) {
+                // A line that splits an island is rebuilt, unless its case does not validate
+                // and no fallback applies: then the outcome is the error.
+                match case.check_line_out(l) {
+                    Err(e) if !may_fall_back(&e) => {
+                        work.invalid += 1;
+                        return invalid(&e);
+                    }
+                    _ => {}
+                }
+            } else if let (Some(l), Some(case)) = (line, case) {
+                let p = prepared[usize::from(whole)].get_or_insert_with(|| Prepared::new(case, self.options));
+                match reused_run(p, l, self.base, opts.warm_start) {
+                    Some(Reused::Solved(run)) => {
+                        work.reused += 1;
+                        return run;
+                    }
+                    Some(Reused::Invalid(run)) => {
+                        work.invalid += 1;
+                        return run;
+                    }
+                    None => {}
+                }
+            }
+            work.rebuilt += 1;
+            outage_run(grid, outage, controlling, self.base, opts, self.options).run
+        };
+        let blocked = one(false, &mut work);
+        let controlling = if self.shared {
+            work.shared += 1;
+            blocked.clone()
+        } else {
+            one(true, &mut work)
+        };
+        let case = ContingencyCase {
+            outage: outage.clone(),
+            blocked,
+            controlling,
+        };
+        (case, work)
+    }
+}
+
+/// The smallest number of outages worth a chunk of their own (each chunk prepares the base case).
+const MIN_CHUNK_LEN: usize = 16;
+
+/// For each line, whether it is a bridge of the islands (buses joined by the lines and PFCs in
+/// the solve, as [`Flows`] counts them): out, it splits an island, and its runs are rebuilt.
+fn island_bridges(grid: &Grid) -> Vec<bool> {
+    let ends: Vec<Option<(usize, usize)>> = grid
+        .line_ixs()
+        .map(|l| {
+            let (f, t) = grid.line_ends(l);
+            grid.line_active(l).then_some((f.0, t.0))
+        })
+        .chain(grid.pfc_ixs().map(|p| {
+            let (i, o) = grid.pfc_terminals(p);
+            grid.pfc_active(p).then_some((i.0, o.0))
+        }))
+        .collect();
+    let bridges = Bridges::new(
+        &Adjacency::new(grid.buses().len(), &ends),
+        grid.lines().len(),
+        |_| false,
+    );
+    grid.line_ixs().map(|l| bridges.split(l.0).is_some()).collect()
 }
 
 /// One run of the screen for one outage, with its power flow when it converged: the run

@@ -21,7 +21,7 @@ pub mod timeseries;
 
 pub use contingency::{
     contingency, contingency_run, contingency_with_progress, outages, ContingencyCase, ContingencyOptions,
-    ContingencyReport, ContingencyRun, DcdcFallback, Outage, RunOutcome,
+    ContingencyReport, ContingencyRun, DcdcFallback, Outage, RunOutcome, ScreenWork,
 };
 pub use place::{candidate_grid, place, Candidate, PlaceError, PlaceOptions, PlaceReport};
 pub use plot::{plot_sweep_svg, sweep_svg, PlotError};
@@ -34,7 +34,10 @@ use std::ops::Range;
 
 use rayon::prelude::*;
 
-use crate::solution::PowerFlow;
+use crate::model::ids::LineIx;
+use crate::model::Grid;
+use crate::solution::{Flows, PowerFlow};
+use crate::solve::Problem;
 
 /// How many items a chunk solves between two progress calls.
 const PROGRESS_BATCH: usize = 64;
@@ -94,17 +97,37 @@ pub fn violation_count(pf: &PowerFlow) -> usize {
 /// case order is named: two lines in series carry the same current, and which of them round-off
 /// puts on top must not change the answer between runs, solvers or starts.
 pub fn worst_loading(pf: &PowerFlow) -> Option<(String, f64)> {
-    let loadings = || {
+    most_loaded(
         pf.lines
             .iter()
             .filter(|l| l.in_service)
-            .filter_map(|l| l.loading_percent.map(|x| (l, x)))
-            .filter(|(_, x)| x.is_finite())
-    };
-    let max = loadings().map(|(_, x)| x).max_by(f64::total_cmp)?;
-    loadings()
+            .filter_map(|l| l.loading_percent.map(|x| (l.id.as_str(), x))),
+    )
+}
+
+/// As [`worst_loading`], from the flows of a solve of `problem` (of `grid`) without the report:
+/// the same lines (in the solve), loadings ([`Flows::line_loading_percent`]) and ties.
+pub(crate) fn worst_loading_in(grid: &Grid, problem: &Problem, f: &Flows) -> Option<(String, f64)> {
+    let net = problem.network();
+    most_loaded(
+        (0..grid.lines().len())
+            .map(LineIx)
+            .filter(|l| f.line_active[l.0])
+            .filter_map(|l| {
+                f.line_loading_percent(grid, net, l)
+                    .map(|x| (grid.line(l).id.as_str(), x))
+            }),
+    )
+}
+
+/// The first of the finite `(id, loading)` pairs within [`TIE`] of the largest.
+fn most_loaded<'a>(loadings: impl Iterator<Item = (&'a str, f64)> + Clone) -> Option<(String, f64)> {
+    let loadings = loadings.filter(|(_, x)| x.is_finite());
+    let max = loadings.clone().map(|(_, x)| x).max_by(f64::total_cmp)?;
+    loadings
+        .clone()
         .find(|&(_, x)| x >= max - TIE * max.abs())
-        .map(|(l, x)| (l.id.clone(), x))
+        .map(|(id, x)| (id.to_string(), x))
 }
 
 /// Relative difference below which two loadings tie in [`worst_loading`].

@@ -40,6 +40,39 @@ pub fn dcs3() -> Grid {
     load_case(path("data/cigre_dcs3.toml")).expect("shipped case loads")
 }
 
+/// CIGRE B4 with a PFC as well as its DC/DC converters: SPDC-B4 between Bb-B4 (input) and a new
+/// bus Bb-B4s (output), in power mode on line B1-B4 (moved from Bb-B4 to Bb-B4s), 4 pu into
+/// Bb-B4s, in DCS3's mesh.
+pub fn b4_with_pfc() -> Grid {
+    let text = std::fs::read_to_string(path("data/cigre_b4.toml")).expect("shipped case reads");
+    let at = text.find("id = \"B1-B4\"").expect("line B1-B4");
+    let to = at + text[at..].find("to = \"Bb-B4\"").expect("its to end");
+    let mut text = format!(
+        "{}to = \"Bb-B4s\"{}",
+        &text[..to],
+        &text[to + "to = \"Bb-B4\"".len()..]
+    );
+    text.push_str(
+        r#"
+[[bus]]
+id = "Bb-B4s"
+type = "p"
+p_mw = 0.0
+
+[[pfc]]
+id = "SPDC-B4"
+input = "Bb-B4"
+output = "Bb-B4s"
+mode = "power"
+n_h = 0.0
+line = "B1-B4"
+at = "Bb-B4s"
+p_target_pu = 4.0
+"#,
+    );
+    hvdcflow::parse_case(&text, "cigre_b4_pfc.toml").expect("B4 with a PFC validates")
+}
+
 /// The shipped shunt-conductance variant.
 pub fn dcs3_shunt() -> Grid {
     load_case(path("data/cigre_dcs3_shunt.toml")).expect("shipped case loads")

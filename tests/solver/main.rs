@@ -9,6 +9,7 @@ mod held;
 mod invariants;
 mod jacobian;
 mod limits;
+mod line_outage;
 mod robust_solver;
 mod solver;
 mod sparse;

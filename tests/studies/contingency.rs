@@ -5,14 +5,14 @@
 
 use hvdcflow::studies::{
     contingency, contingency_run, contingency_with_progress, outages, ContingencyOptions, ContingencyReport,
-    DcdcFallback, Outage,
+    DcdcFallback, Outage, RunOutcome, ScreenWork,
 };
 use hvdcflow::{generate, load_case, DcdcMode, GenerateOptions, Grid, SolveOptions};
 use serde_json::Value;
 
 use crate::common::cli::run_lossy;
-use crate::common::dcs3;
 use crate::common::temp::Temp;
+use crate::common::{b4_with_pfc, dcs3};
 
 fn b4() -> Grid {
     load_case("data/cigre_b4.toml").unwrap()
@@ -116,8 +116,22 @@ fn cli_contingency_b4_answers_every_outage() {
 fn cli_contingency_dcdc_fallback_none_names_the_dcdc() {
     let (code, out, err) = run_lossy(&["contingency", "data/cigre_b4.toml", "--dcdc-fallback", "none"]);
     assert_eq!(code, 0, "{err}");
-    // No bar when standard error is not a terminal.
-    assert_eq!(err, "");
+    // No bar when standard error is not a terminal: one information line, how the runs were
+    // answered (-q: none).
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with("data/cigre_b4.toml: 13 outages in ")
+            && err.contains(" 3 runs on the base case's problem (its symbolic analysis reused), 2 answered by validation, 8 rebuilt, 13 the same as their outage's other run"),
+        "{err}"
+    );
+    let (_, _, quiet) = run_lossy(&[
+        "contingency",
+        "data/cigre_b4.toml",
+        "--dcdc-fallback",
+        "none",
+        "-q",
+    ]);
+    assert_eq!(quiet, "");
     assert!(out.contains("no voltage reference"), "{out}");
     assert!(!out.contains("invalid"), "{out}");
     assert!(
@@ -253,4 +267,64 @@ fn dcdc_fallback_none_keeps_the_error() {
         .unwrap()
         .contains("DC/DC converters in power mode (Cd-B1, Cd-E1)"));
     assert_eq!(DcdcFallback::default().keyword(), "keep-ratio");
+}
+
+#[test]
+fn reused_runs_are_the_rebuilt_runs_bit_for_bit() {
+    let opts = SolveOptions::default();
+    let cases = [
+        dcs3(),
+        b4(),
+        // PFCs and DC/DC converters in one case.
+        b4_with_pfc(),
+        // Outages that split an island with a slack on each side, leave a bus without one, and
+        // take out a PFC's controlled line.
+        generate(&GenerateOptions::new(60, 3).with_pfcs(2)).unwrap(),
+        // No PFC: an outage's two runs are one.
+        generate(&GenerateOptions::new(60, 3)).unwrap(),
+    ];
+    let mut work = ScreenWork::default();
+    let (mut splits, mut orphans, mut fallbacks) = (0, 0, 0);
+    for grid in &cases {
+        for converters in [false, true] {
+            let reuse = ContingencyOptions {
+                converters,
+                ..Default::default()
+            };
+            let rebuild = ContingencyOptions {
+                reuse: false,
+                ..reuse
+            };
+            let a = contingency(grid, &reuse, &opts);
+            let b = contingency(grid, &rebuild, &opts);
+            assert_eq!(a.base, b.base, "{}", grid.name());
+            assert_eq!(a.cases.len(), b.cases.len());
+            for (x, y) in a.cases.iter().zip(&b.cases) {
+                // Equal, bit for bit: outcomes, errors, fallbacks, islands, violations, loadings.
+                assert_eq!(x, y, "{}: {:?}", grid.name(), x.outage);
+                for r in [&x.blocked, &x.controlling] {
+                    splits += usize::from(r.converged && r.islands_created > Some(0));
+                    orphans += usize::from(r.outcome == RunOutcome::IslandedWithoutSlack);
+                    fallbacks += usize::from(!r.fallbacks.is_empty());
+                }
+            }
+            assert_eq!((b.work.reused, b.work.invalid), (0, 0), "{}", grid.name());
+            let runs = |w: &ScreenWork| w.reused + w.invalid + w.rebuilt + w.shared;
+            assert_eq!(runs(&a.work), 2 * a.cases.len());
+            assert_eq!(runs(&b.work), 2 * b.cases.len());
+            work.reused += a.work.reused;
+            work.invalid += a.work.invalid;
+            work.rebuilt += a.work.rebuilt;
+            work.shared += a.work.shared;
+        }
+    }
+    // Every way of answering a run was taken, and the cases cover what each way must handle.
+    assert!(
+        work.reused > 0 && work.invalid > 0 && work.rebuilt > 0 && work.shared > 0,
+        "{work:?}"
+    );
+    assert!(
+        splits > 0 && orphans > 0 && fallbacks > 0,
+        "{splits} {orphans} {fallbacks}"
+    );
 }

@@ -64,6 +64,14 @@ pub(crate) fn validate(p: &GridParts) -> Result<Resolved, ValidationError> {
         fields::dcdc(p, d)?;
         r.dcdc_ends.push((i, o));
     }
-    topology::check(p, &r)?;
+    topology::check(p, &r, None)?;
     Ok(r)
+}
+
+/// The result [`validate`] gives for `p` with line `line` out of service, when `p` itself is
+/// valid with the resolved indices `r`: only the topology checks read `in_service` (the field,
+/// id and reference checks of steps 1–5 do not), so only they are made again, on the parts as
+/// they are, with the line read as out. O(buses + lines + converters), no copy of the parts.
+pub(crate) fn validate_line_out(p: &GridParts, r: &Resolved, line: LineIx) -> Result<(), ValidationError> {
+    topology::check(p, r, Some(line.0))
 }

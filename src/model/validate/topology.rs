@@ -32,6 +32,9 @@ struct Tie<'a> {
 struct View<'a> {
     p: &'a GridParts,
     r: &'a Resolved,
+    /// A line read as out of service whatever its `in_service` says (a line outage checked
+    /// without copying the parts).
+    line_out: Option<usize>,
 }
 
 impl View<'_> {
@@ -41,7 +44,7 @@ impl View<'_> {
 
     fn line_active(&self, k: usize) -> bool {
         let (f, t) = self.r.line_ends[k];
-        self.p.lines[k].in_service && self.bus_on(f.0) && self.bus_on(t.0)
+        self.line_out != Some(k) && self.p.lines[k].in_service && self.bus_on(f.0) && self.bus_on(t.0)
     }
 
     /// The converters in the solve, PFCs then DC/DCs.
@@ -74,9 +77,9 @@ impl View<'_> {
     }
 }
 
-/// Every topology check, in order.
-pub(super) fn check(p: &GridParts, r: &Resolved) -> Result<(), ValidationError> {
-    let v = View { p, r };
+/// Every topology check, in order, with line `line_out` (if any) read as out of service.
+pub(super) fn check(p: &GridParts, r: &Resolved, line_out: Option<usize>) -> Result<(), ValidationError> {
+    let v = View { p, r, line_out };
     let n = p.buses.len();
     let ties = v.ties();
     let mut islands = UnionFind::new(n);
@@ -120,13 +123,14 @@ pub(super) fn check(p: &GridParts, r: &Resolved) -> Result<(), ValidationError> 
         }
     }
     // Every island needs a bus that sets its voltage level.
-    let mut has_ref: HashMap<usize, bool> = HashMap::new();
+    // By island root: None for no bus in service, else whether one sets the voltage.
+    let mut has_ref: Vec<Option<bool>> = vec![None; n];
     for k in (0..n).filter(|&k| v.bus_on(k)) {
-        *has_ref.entry(islands.find(k)).or_insert(false) |= v.sets_voltage(k);
+        let r = islands.find(k);
+        has_ref[r] = Some(has_ref[r].unwrap_or(false) | v.sets_voltage(k));
     }
-    let mut orphan_roots: Vec<usize> = has_ref.iter().filter(|(_, &ok)| !ok).map(|(&r, _)| r).collect();
-    orphan_roots.sort_unstable();
-    if let Some(&root) = orphan_roots.first() {
+    // The orphan island of the smallest root.
+    if let Some(root) = has_ref.iter().position(|&ok| ok == Some(false)) {
         let buses = (0..n)
             .filter(|&k| v.bus_on(k) && islands.find(k) == root)
             .map(|k| p.buses[k].id.clone())

@@ -21,8 +21,20 @@ pub fn run(a: &Contingency, sink: &Sink) -> Result<Outcome, Failure> {
         ..ContingencyOptions::default()
     };
     let bar = crate::progress::bar(outages(&grid, &options).len(), a.out.quiet, "outages");
+    let clock = std::time::Instant::now();
     let r = contingency_with_progress(&grid, &options, &SolveOptions::default(), &|k| bar.inc(k as u64));
     bar.finish_and_clear();
+    let w = r.work;
+    sink.info(&format!(
+        "{}: {} outages in {:.2} s: {} runs on the base case's problem (its symbolic analysis reused), {} answered by validation, {} rebuilt, {} the same as their outage's other run",
+        case_name(&a.case),
+        r.cases.len(),
+        clock.elapsed().as_secs_f64(),
+        w.reused,
+        w.invalid,
+        w.rebuilt,
+        w.shared
+    ));
     // The outcomes of the outages are the result; only a base case that does not solve fails.
     let (outcome, error) = if r.base.converged {
         (Outcome::Done, None)
