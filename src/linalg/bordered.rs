@@ -69,6 +69,11 @@ impl BorderedLdlt {
         }
     }
 
+    /// The order of the border.
+    pub fn border(&self) -> usize {
+        self.border
+    }
+
     /// Whether a border of `border` rows on a matrix of order `n` is worth factoring this way
     /// rather than by a general sparse LU: a border of at most 16 (measured on generated grids,
     /// where 4 ratio unknowns at 200 buses and up to 16 at 1,000 buses made the bordered solve

@@ -110,38 +110,83 @@ impl Workspace {
     }
 }
 
+/// The factorization a new workspace uses, as [`Problem::workspace`] chooses it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FactorizationKind {
+    Dense,
+    Sparse,
+    Symmetric,
+    /// With the border's order.
+    Bordered(usize),
+}
+
+impl Factorization {
+    fn kind(&self) -> FactorizationKind {
+        match self {
+            Factorization::Dense(_) => FactorizationKind::Dense,
+            Factorization::Sparse(_) => FactorizationKind::Sparse,
+            Factorization::Symmetric(_) => FactorizationKind::Symmetric,
+            Factorization::Bordered(b) => FactorizationKind::Bordered(b.border()),
+        }
+    }
+}
+
+impl Workspace {
+    /// True when this workspace still uses the factorization a new workspace of `problem` for
+    /// `kind` would ([`Problem::workspace`]): a solve can switch the symmetric or bordered LDLᵀ
+    /// to the LU for good, or a structurally singular pattern the sparse factorization to the
+    /// dense one.
+    pub fn is_fresh_for(&self, problem: &Problem, kind: SolverKind) -> bool {
+        self.factorization.kind() == problem.factorization_kind(kind)
+    }
+}
+
 impl Problem {
-    /// A workspace for this problem, with the factorization `kind` resolves to.
-    pub fn workspace(&self, kind: SolverKind) -> Workspace {
+    /// The factorization a new workspace for `kind` uses: dense up to the threshold; above it
+    /// the symmetric LDLᵀ without ratio unknowns, the bordered LDLᵀ with a few (the ratio
+    /// unknowns are laid out after the voltages, each with its control row at the same index, so
+    /// the last rows and columns are the border), the sparse LU otherwise.
+    fn factorization_kind(&self, kind: SolverKind) -> FactorizationKind {
         let sparse = match kind {
             SolverKind::Auto => self.dim() > DENSE_MAX_UNKNOWNS,
             SolverKind::Dense => false,
             SolverKind::Sparse => true,
         };
-        let mut state = State::default();
-        self.system.alloc_state(&self.net, &mut state);
         let m = self.dim();
         let layout = self.system.layout();
         let border = layout.ratio_unknown.iter().flatten().count();
-        // The ratio unknowns are laid out after the voltages, each with its control row at the
-        // same index: the last `border` rows and columns are the border.
         let last_are_ratios = layout.unknowns[m - border..]
             .iter()
             .all(|u| matches!(u, Unknown::Ratio(_)));
+        if !sparse {
+            FactorizationKind::Dense
+        } else if border == 0 {
+            FactorizationKind::Symmetric
+        } else if last_are_ratios && BorderedLdlt::worthwhile(m, border) {
+            FactorizationKind::Bordered(border)
+        } else {
+            FactorizationKind::Sparse
+        }
+    }
+
+    /// A workspace for this problem, with the factorization `kind` resolves to.
+    pub fn workspace(&self, kind: SolverKind) -> Workspace {
+        let mut state = State::default();
+        self.system.alloc_state(&self.net, &mut state);
+        let m = self.dim();
         Workspace {
             state,
             values: vec![0.0; self.system.pattern().nnz()],
             dx: vec![0.0; m],
             x: vec![0.0; m],
             x_try: vec![0.0; m],
-            factorization: if !sparse {
-                Factorization::Dense(DenseLu::default())
-            } else if border == 0 {
-                Factorization::Symmetric(Box::default())
-            } else if last_are_ratios && BorderedLdlt::worthwhile(m, border) {
-                Factorization::Bordered(Box::new(BorderedLdlt::new(border)))
-            } else {
-                Factorization::Sparse(Box::default())
+            factorization: match self.factorization_kind(kind) {
+                FactorizationKind::Dense => Factorization::Dense(DenseLu::default()),
+                FactorizationKind::Symmetric => Factorization::Symmetric(Box::default()),
+                FactorizationKind::Bordered(border) => {
+                    Factorization::Bordered(Box::new(BorderedLdlt::new(border)))
+                }
+                FactorizationKind::Sparse => Factorization::Sparse(Box::default()),
             },
             row_scale: vec![1.0; m],
             analyzed: None,
