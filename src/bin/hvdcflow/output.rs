@@ -61,21 +61,27 @@ impl Sink {
             "\n"
         };
         match self.output.as_deref().filter(|p| *p != Path::new("-")) {
-            Some(path) => match std::fs::write(path, format!("{text}{newline}")) {
-                Ok(()) => {
-                    self.info(&format!("wrote {}", shown(path)));
-                    Ok(())
-                }
-                Err(e) => Err(Failure::new(
-                    Kind::Unwritable,
-                    format!(
-                        "-o {}: cannot write the output: {}",
-                        shown(path),
-                        esc(&e.to_string())
-                    ),
-                )),
-            },
+            Some(path) => self.wrote(path, std::fs::write(path, format!("{text}{newline}"))),
             None => print_stdout(&format!("{text}{newline}")),
+        }
+    }
+
+    /// Says `wrote PATH` after a successful write of the main output to `path`, or turns its
+    /// error into the `-o` failure (exit status 2).
+    fn wrote(&self, path: &Path, result: std::io::Result<()>) -> Result<(), Failure> {
+        match result {
+            Ok(()) => {
+                self.info(&format!("wrote {}", shown(path)));
+                Ok(())
+            }
+            Err(e) => Err(Failure::new(
+                Kind::Unwritable,
+                format!(
+                    "-o {}: cannot write the output: {}",
+                    shown(path),
+                    esc(&e.to_string())
+                ),
+            )),
         }
     }
 
@@ -94,20 +100,10 @@ impl Sink {
             out.flush()
         };
         match self.output.as_deref().filter(|p| *p != Path::new("-")) {
-            Some(path) => match std::fs::File::create(path).and_then(|mut f| streamed(&mut f)) {
-                Ok(()) => {
-                    self.info(&format!("wrote {}", shown(path)));
-                    Ok(())
-                }
-                Err(e) => Err(Failure::new(
-                    Kind::Unwritable,
-                    format!(
-                        "-o {}: cannot write the output: {}",
-                        shown(path),
-                        esc(&e.to_string())
-                    ),
-                )),
-            },
+            Some(path) => self.wrote(
+                path,
+                std::fs::File::create(path).and_then(|mut f| streamed(&mut f)),
+            ),
             None => match streamed(&mut std::io::stdout().lock()) {
                 Ok(()) => Ok(()),
                 Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),

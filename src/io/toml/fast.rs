@@ -353,16 +353,23 @@ mod tests {
         parse_records(text).map(|c| format!("{c:?}"))
     }
 
+    /// The TOML files shipped in `data/`, with their text.
+    fn shipped_toml() -> Vec<(std::path::PathBuf, String)> {
+        let dir = std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/data")).unwrap();
+        dir.map(|entry| entry.unwrap().path())
+            .filter(|path| path.extension().and_then(|e| e.to_str()) == Some("toml"))
+            .map(|path| {
+                let text = std::fs::read_to_string(&path).unwrap();
+                (path, text)
+            })
+            .collect()
+    }
+
     /// Every case shipped in `data/` reads fast, to the records the `toml` crate reads.
     #[test]
     fn shipped_cases_read_fast_to_the_same_records() {
         let mut n = 0;
-        for entry in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/data")).unwrap() {
-            let path = entry.unwrap().path();
-            if path.extension().and_then(|e| e.to_str()) != Some("toml") {
-                continue;
-            }
-            let text = std::fs::read_to_string(&path).unwrap();
+        for (path, text) in shipped_toml() {
             let Some(expected) = slow(&text) else {
                 continue;
             };
@@ -376,12 +383,7 @@ mod tests {
     #[test]
     fn written_cases_read_fast_to_the_same_records() {
         let mut n = 0;
-        for entry in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/data")).unwrap() {
-            let path = entry.unwrap().path();
-            if path.extension().and_then(|e| e.to_str()) != Some("toml") {
-                continue;
-            }
-            let text = std::fs::read_to_string(&path).unwrap();
+        for (path, text) in shipped_toml() {
             let Ok(grid) = crate::io::toml::parse_case(&text, "case") else {
                 continue;
             };
