@@ -5,54 +5,11 @@
 
 use std::fmt;
 
-/// The hasher of the id look-ups ([`IdMap`]): a multiply-rotate hash a word (8 bytes) at a time,
-/// with the well-mixed high bits of the product rotated into the low bits the table indexes by.
-/// Several times faster than the standard library's SipHash on short ids; the ids come from the
-/// case being read, so hash flooding (what SipHash guards against) is not a concern.
-#[derive(Debug, Default, Clone, Copy)]
-pub struct IdHasher(u64);
-
-impl IdHasher {
-    /// An odd constant with well-spread bits (the golden ratio's, 2⁶⁴/φ).
-    const K: u64 = 0x9e37_79b9_7f4a_7c15;
-
-    fn add(&mut self, word: u64) {
-        self.0 = (self.0 ^ word).wrapping_mul(Self::K).rotate_left(29);
-    }
-}
-
-impl std::hash::Hasher for IdHasher {
-    fn write(&mut self, bytes: &[u8]) {
-        let mut words = bytes.chunks_exact(8);
-        for w in &mut words {
-            let mut word = [0u8; 8];
-            word.copy_from_slice(w);
-            self.add(u64::from_le_bytes(word));
-        }
-        let rest = words.remainder();
-        if !rest.is_empty() {
-            let mut word = [0u8; 8];
-            word[..rest.len()].copy_from_slice(rest);
-            // The length keeps "a" and "a\0" apart.
-            self.add(u64::from_le_bytes(word) ^ ((rest.len() as u64) << 59));
-        }
-    }
-
-    fn write_u8(&mut self, b: u8) {
-        self.add(u64::from(b));
-    }
-
-    fn write_usize(&mut self, n: usize) {
-        self.add(n as u64);
-    }
-
-    fn finish(&self) -> u64 {
-        self.0.wrapping_mul(Self::K)
-    }
-}
-
-/// An id look-up: id → typed index, hashed with [`IdHasher`].
-pub type IdMap<I> = std::collections::HashMap<String, I, std::hash::BuildHasherDefault<IdHasher>>;
+/// An id look-up: id → typed index, hashed with rustc's FxHash ([`rustc_hash::FxBuildHasher`]),
+/// a word at a time: several times faster than the standard library's SipHash on short ids; the
+/// ids come from the case being read, so hash flooding (what SipHash guards against) is not a
+/// concern.
+pub type IdMap<I> = std::collections::HashMap<String, I, rustc_hash::FxBuildHasher>;
 
 macro_rules! index_type {
     ($(#[$doc:meta])* $name:ident, $what:literal) => {
