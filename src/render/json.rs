@@ -180,18 +180,29 @@ pub fn render_json_document_with(
     exit_status: u8,
     error: Option<&str>,
 ) -> String {
-    pretty(&SuccessDoc {
+    pretty(&success_doc(pf, bases, exit_status, error))
+}
+
+/// The document of [`render_json_document_with`] and [`write_json_document_with`].
+fn success_doc<'a>(
+    pf: &'a PowerFlow,
+    bases: &Bases,
+    exit_status: u8,
+    error: Option<&'a str>,
+) -> SuccessDoc<'a> {
+    SuccessDoc {
         pf,
         exit_status,
         error,
         bases: bases.into(),
         units: UnitsDoc,
-    })
+    }
 }
 
 /// As [`render_json_document_with`], written into `out` as it is rendered, byte for byte the same
 /// document (no final newline), without holding it whole in memory: the command line streams a
-/// large grid's results this way.
+/// large grid's results this way. The serializer makes many small writes: give it a buffered
+/// `out` (a [`std::io::BufWriter`]) when it is a file or a stream; nothing is flushed here.
 pub fn write_json_document_with(
     out: impl std::io::Write,
     pf: &PowerFlow,
@@ -199,18 +210,8 @@ pub fn write_json_document_with(
     exit_status: u8,
     error: Option<&str>,
 ) -> std::io::Result<()> {
-    let doc = SuccessDoc {
-        pf,
-        exit_status,
-        error,
-        bases: bases.into(),
-        units: UnitsDoc,
-    };
-    // The serializer makes many small writes: into a buffer of its own, so that each is a copy,
-    // not a call through `out` (which may be a `dyn Write`).
-    let mut out = std::io::BufWriter::with_capacity(1 << 16, out);
-    serde_json::to_writer_pretty(&mut out, &doc).map_err(std::io::Error::from)?;
-    std::io::Write::flush(&mut out)
+    serde_json::to_writer_pretty(out, &success_doc(pf, bases, exit_status, error))
+        .map_err(std::io::Error::from)
 }
 
 /// The JSON document of a failed solve (exit status 3): `"converged": false`, the `"error"`

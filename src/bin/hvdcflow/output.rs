@@ -85,12 +85,13 @@ impl Sink {
         }
     }
 
-    /// Writes the main output as `write` produces it, through a buffer, then a final newline:
+    /// Writes the main output as `write` produces it, into a buffer (so that its many small
+    /// writes are copies, the file or stream seeing 64 KiB at a time), then a final newline:
     /// the same bytes as [`Sink::emit`] of the whole text (which must not be empty or end with a
     /// newline), without holding it in memory. Failures as for [`Sink::emit`].
     pub fn emit_with(
         &self,
-        write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+        write: impl FnOnce(&mut std::io::BufWriter<&mut dyn Write>) -> std::io::Result<()>,
     ) -> Result<(), Failure> {
         const BUFFER_BYTES: usize = 1 << 16;
         let streamed = |out: &mut dyn Write| {
@@ -104,14 +105,7 @@ impl Sink {
                 path,
                 std::fs::File::create(path).and_then(|mut f| streamed(&mut f)),
             ),
-            None => match streamed(&mut std::io::stdout().lock()) {
-                Ok(()) => Ok(()),
-                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-                Err(e) => Err(Failure::new(
-                    Kind::Stdout,
-                    format!("cannot write the output: {}", esc(&e.to_string())),
-                )),
-            },
+            None => stdout_written(streamed(&mut std::io::stdout().lock())),
         }
     }
 
@@ -142,7 +136,13 @@ impl Sink {
 /// quietly with the status it would have had, any other write error is [`Kind::Stdout`].
 fn print_stdout(text: &str) -> Result<(), Failure> {
     let mut out = std::io::stdout().lock();
-    match write!(out, "{text}").and_then(|_| out.flush()) {
+    stdout_written(write!(out, "{text}").and_then(|_| out.flush()))
+}
+
+/// The outcome of writing the main output to standard output: a closed pipe (`| head`) is no
+/// failure, any other error is exit status 2.
+fn stdout_written(result: std::io::Result<()>) -> Result<(), Failure> {
+    match result {
         Ok(()) => Ok(()),
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
         Err(e) => Err(Failure::new(
