@@ -486,24 +486,20 @@ fn cli_sweep_place_contingency() {
     let dir = Temp::new("studies");
     let d = dir.to_str().unwrap();
     let svg = dir.join("s.svg");
-    let (code, out, err) = run_lossy(&[
-        "sweep",
-        "data/cigre_dcs3.toml",
-        "--pfc",
-        "SPDC-1",
-        "--from",
-        "0.3",
-        "--to",
-        "0.7",
-        "--steps",
-        "5",
-        "--format",
-        "csv",
-        "--output-dir",
-        d,
-        "--plot",
-        svg.to_str().unwrap(),
-    ]);
+    let (code, out, err) = sweep_cli(
+        &[
+            &DCS3_SWEEP[..],
+            &[
+                "--format",
+                "csv",
+                "--output-dir",
+                d,
+                "--plot",
+                svg.to_str().unwrap(),
+            ][..],
+        ]
+        .concat(),
+    );
     assert_eq!(code, 0, "{err}");
     assert_eq!(out.lines().count(), 6);
     assert_eq!(std::fs::read_to_string(dir.join("sweep.csv")).unwrap(), out);
