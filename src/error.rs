@@ -302,6 +302,14 @@ pub enum ValidationError {
         /// What the value must satisfy, e.g. "must be positive".
         requirement: &'static str,
     },
+    /// A `[dynamics]` table names an element that the case does not have.
+    #[error("[dynamics.{kind}.\"{}\"]: no {kind} has this id", esc(id))]
+    UnknownDynamicsId {
+        /// Element kind of the table.
+        kind: ElementKind,
+        /// The id it names.
+        id: String,
+    },
     /// A required field is missing.
     #[error("{}: missing field {field} ({hint})", el(kind, id))]
     MissingField {

@@ -42,6 +42,7 @@
 //! line, the conventions and the measured figures.
 #![deny(missing_docs)]
 
+pub mod dynamics;
 pub mod equations;
 pub mod error;
 pub mod generate;
@@ -100,7 +101,7 @@ mod architecture {
     use std::path::Path;
 
     /// The stage of each top-level module; a module may use only modules of a lower stage.
-    const STAGES: [(&str, usize); 13] = [
+    const STAGES: [(&str, usize); 14] = [
         ("error", 0),
         ("units", 0),
         ("graph", 0),
@@ -114,6 +115,7 @@ mod architecture {
         ("render", 6),
         ("studies", 7),
         ("generate", 7),
+        ("dynamics", 8),
     ];
 
     fn files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {

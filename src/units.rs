@@ -120,6 +120,19 @@ impl Bases {
         self.configuration.conductors() * r_ohm / f64::from(circuits) / self.impedance_ohm()
     }
 
+    /// Loop inductance in pu·s of `circuits` parallel circuits whose conductors each have `l_henry`:
+    /// `l_pu = conductors · L / circuits / Z_base` (the same scaling as [`Bases::loop_r_pu`]).
+    pub fn loop_l_pu(&self, l_henry: f64, circuits: u32) -> f64 {
+        self.loop_r_pu(l_henry, circuits)
+    }
+
+    /// Capacitance in pu·s of `circuits` circuits whose conductors each have `c_farad` to ground:
+    /// `c_pu = C · circuits / conductors · Z_base` (the same scaling as [`Bases::shunt_g_pu`]); a
+    /// capacitor per pole (a converter's, a PFC's) is one circuit.
+    pub fn shunt_c_pu(&self, c_farad: f64, circuits: u32) -> f64 {
+        self.shunt_g_pu(c_farad, circuits)
+    }
+
     /// Shunt conductance in pu of `circuits` circuits whose conductors each have `g_siemens` to
     /// ground: each conductor sits at `V / conductors`, so the loss `circuits · conductors ·
     /// g · (V/conductors)²` equals `g_pu · V²` with `g_pu = g · circuits / conductors · Z_base`.

@@ -86,6 +86,7 @@ pub fn load_case_folder(dir: &Path) -> Result<Grid, CaseError> {
         line: optional(FILES[2].0).map_or(Ok(Vec::new()), |p| rows::<LineRecord>(&p, "line"))?,
         pfc: optional(FILES[3].0).map_or(Ok(Vec::new()), |p| rows::<PfcRecord>(&p, "pfc"))?,
         dcdc: optional(FILES[4].0).map_or(Ok(Vec::new()), |p| rows::<DcdcRecord>(&p, "dcdc"))?,
+        dynamics: None,
     };
     case.into_grid().map_err(|source| CaseError::Invalid {
         file: esc(&dir.display().to_string()),

@@ -242,7 +242,7 @@ impl Profile {
             let Some((id, field)) = h.rsplit_once('.') else {
                 return Err(bad("a column must be named `<element id>.<field>`".into()));
             };
-            let (target, default) = resolve(grid, id, field).map_err(bad)?;
+            let (target, default) = resolve_target(grid, id, field).map_err(bad)?;
             // One column per quantity: `p_mw` and `p_pu` of one bus are the same quantity.
             if let Some(prev) = seen.insert(target.quantity(), h.to_string()) {
                 return Err(bad(format!(
@@ -418,8 +418,8 @@ fn shape(grid: &Grid) -> [usize; 4] {
 }
 
 /// Resolves `<id>.<field>` against the grid: what it sets and the case value, in the column's
-/// unit.
-fn resolve(grid: &Grid, id: &str, field: &str) -> Result<(Target, f64), String> {
+/// unit (the time-series profile's columns and the dynamic scenarios' `set` keys).
+pub fn resolve_target(grid: &Grid, id: &str, field: &str) -> Result<(Target, f64), String> {
     let b = grid.bases();
     let unit = PowerUnit::of(field);
     let in_unit = |p_mw: f64| match unit {

@@ -8,6 +8,7 @@
 //! dropped on the way, because the parts are the whole grid.
 
 use crate::error::ValidationError;
+use crate::model::dynamics::Dynamics;
 use crate::model::elements::{Bus, Dcdc, Line, Pfc, PfcMode, DEFAULT_V_LIMITS_PU};
 use crate::model::ids::{BusIx, DcdcIx, IdMap, LineIx, PfcIx};
 use crate::model::overrides::{PfcOverride, PfcSetting};
@@ -34,6 +35,8 @@ pub struct GridParts {
     pub pfcs: Vec<Pfc>,
     /// DC/DC converters, in case order.
     pub dcdcs: Vec<Dcdc>,
+    /// The averaged model's parameters (`[dynamics]`), per element id; ignored by the power flow.
+    pub dynamics: Dynamics,
 }
 
 impl GridParts {
@@ -48,6 +51,7 @@ impl GridParts {
             lines: Vec::new(),
             pfcs: Vec::new(),
             dcdcs: Vec::new(),
+            dynamics: Dynamics::default(),
         }
     }
 }

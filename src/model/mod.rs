@@ -4,6 +4,7 @@
 //! - [`ids`]: typed indices ([`BusIx`], [`LineIx`], [`PfcIx`], [`DcdcIx`]);
 //! - [`grid`]: [`Grid`] (validated, with every reference resolved) and [`GridParts`] (all its
 //!   fields, for building and editing);
+//! - [`dynamics`]: the averaged model's parameters (`[dynamics]` tables);
 //! - [`builder`]: [`GridBuilder`], a grid in code;
 //! - [`overrides`]: [`PfcOverride`], the command line's `--pfc ID=...`;
 //! - [`validate`]: the checks, by concern.
@@ -11,6 +12,7 @@
 //! Sign convention: a bus power is the net injection **into the DC grid**, positive for generation.
 
 pub mod builder;
+pub mod dynamics;
 pub mod elements;
 pub mod grid;
 pub mod ids;

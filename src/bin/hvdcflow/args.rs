@@ -68,6 +68,58 @@ pub enum Command {
             .display_order(998)),
     )]
     Timeseries(Timeseries),
+    /// Simulate the averaged (RMS) model through a scenario of events: CSV time series and plots.
+    #[command(after_help = help::simulate())]
+    Simulate(Simulate),
+    /// Small-signal analysis at the power flow: modes, and each PFC power loop's margins.
+    #[command(after_help = help::smallsignal())]
+    Smallsignal(Smallsignal),
+}
+
+#[derive(Args)]
+pub struct Simulate {
+    /// The case file (TOML), with its optional [dynamics] tables.
+    pub case: PathBuf,
+    /// The scenario file (TOML): [simulation], [secondary], [[event]].
+    pub scenario: PathBuf,
+    /// Output format [default: csv].
+    #[arg(long, value_enum)]
+    pub format: Option<SimulateFormat>,
+    /// Write the time series to FILE instead of standard output (- for standard output).
+    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Write simulation.csv and events.csv to DIR.
+    #[arg(long, value_name = "DIR")]
+    pub output_dir: Option<PathBuf>,
+    /// Write SVG plots (controlled line power, converter powers, DC voltages, n_H) to DIR.
+    #[arg(long, value_name = "DIR")]
+    pub plot_dir: Option<PathBuf>,
+    /// No progress bar and no information lines (errors are still printed).
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SimulateFormat {
+    Csv,
+    Json,
+}
+
+#[derive(Args)]
+pub struct Smallsignal {
+    /// The case file (TOML), with its optional [dynamics] tables.
+    pub case: PathBuf,
+    /// Also tune each PFC's PI for this 2 % settling time, s (with --overshoot).
+    #[arg(long, value_name = "SECONDS")]
+    pub settling: Option<f64>,
+    /// The largest overshoot of the tuning, as a fraction (0.02: 2 %).
+    #[arg(long, default_value = "0.02")]
+    pub overshoot: f64,
+    /// Write modes.csv, loops.csv and summary.csv to DIR.
+    #[arg(long, value_name = "DIR")]
+    pub output_dir: Option<PathBuf>,
+    #[command(flatten)]
+    pub out: OutputArgs,
 }
 
 /// The output group of the subcommands that print a result (solve, validate, sweep, place,

@@ -148,3 +148,48 @@ voltage, current or rating limit.
 
 Example:
   hvdcflow timeseries data/cigre_dcs3.toml data/cigre_dcs3_year.csv --output-dir results/";
+
+/// The long help of `simulate`.
+pub fn simulate() -> String {
+    SIMULATE.to_string()
+}
+
+/// The long help of `smallsignal`.
+pub fn smallsignal() -> String {
+    SMALLSIGNAL.to_string()
+}
+
+/// `simulate`: the model, the scenario, the output and the exit statuses.
+pub const SIMULATE: &str = "\
+Examples:
+  hvdcflow simulate data/cigre_dcs3.toml data/cigre_dcs3_pfc_step.toml -o step.csv --plot-dir out/
+  hvdcflow simulate data/cigre_dcs3.toml data/cigre_dcs3_wind_drop.toml --output-dir out/
+
+The averaged model starts from the case's power flow (its state derivative there is zero) and runs
+through the scenario's events; the secondary layer re-runs the power flow at each dispatch event
+(and every period_s) and dispatches the VSC references and the PFC's set-point, n_H,ff and droop
+reference after delay_s. Dynamic parameters: the case's [dynamics] tables (docs/case-format.md).
+
+Output: CSV (default) with t_s, then <bus>.v_pu, <bus>.p_mw (converter power into the grid),
+<line>.p_from_mw, <line>.p_to_mw (from each end into the line), <pfc>.n_h, <pfc>.p_mw (through),
+<pfc>.p_ref_mw, <pfc>.converter_mw; --format json: {columns, t_s, data, events}. --output-dir D:
+simulation.csv and events.csv; --plot-dir D: SVG plots.
+
+Exit status: 0 simulated; 1 the case or the scenario is invalid or not modelled (named); 2 bad
+usage or an unwritable output; 3 the simulation failed (the power flow at a dispatch, the
+integrator, or an unstable state: named with the time).";
+
+/// `smallsignal`: what it reports.
+pub const SMALLSIGNAL: &str = "\
+Examples:
+  hvdcflow smallsignal data/cigre_dcs3.toml
+  hvdcflow smallsignal data/cigre_dcs3.toml --format json --settling 0.2 --overshoot 0.02
+
+The averaged model is linearised at the case's power flow (analytic Jacobian by dual numbers,
+checked against central finite differences): its modes (eigenvalue, frequency, damping ratio, the
+states that take part most), and for each PFC in power-flow control the open-loop frequency
+response of its power loop (the loop opened at the PI, the grid's dynamics included), with the gain
+and phase margins (the smallest over all crossings). --settling tunes the PI on a reduced plant.
+
+Exit status: 0 analysed; 1 the case is invalid or not modelled; 2 bad usage or an unwritable
+output; 3 the power flow does not solve.";

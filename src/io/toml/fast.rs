@@ -100,6 +100,7 @@ pub(crate) fn parse_records(text: &str) -> Option<CaseFile> {
         line,
         pfc,
         dcdc,
+        dynamics: None,
     })
 }
 

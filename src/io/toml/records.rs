@@ -2,9 +2,14 @@
 //! rejected) and their conversion into [`GridParts`], validated into a [`Grid`]. The format is
 //! specified in `docs/case-format.md`.
 
+use std::collections::BTreeMap;
+
 use serde::Deserialize;
 
 use crate::error::{ElementKind, ValidationError};
+use crate::model::dynamics::{
+    BusDynamics, ConverterControl, DcdcDynamics, Dynamics, LineDynamics, PfcDynamics,
+};
 use crate::model::ids::IdMap;
 use crate::model::validate::fields::check_bases;
 use crate::model::{
@@ -31,6 +36,142 @@ pub struct CaseFile {
     /// `[[dcdc]]`.
     #[serde(default)]
     pub dcdc: Vec<DcdcRecord>,
+    /// `[dynamics]`: the averaged model's parameters, per element id.
+    #[serde(default)]
+    pub dynamics: Option<DynamicsRecord>,
+}
+
+/// `[dynamics]` as written: one table per element kind, one sub-table per element id.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DynamicsRecord {
+    /// `[dynamics.bus."ID"]`.
+    #[serde(default)]
+    pub bus: BTreeMap<String, BusDynamicsRecord>,
+    /// `[dynamics.line."ID"]`.
+    #[serde(default)]
+    pub line: BTreeMap<String, LineDynamicsRecord>,
+    /// `[dynamics.pfc."ID"]`.
+    #[serde(default)]
+    pub pfc: BTreeMap<String, PfcDynamicsRecord>,
+    /// `[dynamics.dcdc."ID"]`.
+    #[serde(default)]
+    pub dcdc: BTreeMap<String, DcdcDynamicsRecord>,
+}
+
+/// `[dynamics.bus."ID"]` as written (fields: [`BusDynamics`]).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct BusDynamicsRecord {
+    pub control: Option<String>,
+    pub rating_mva: Option<f64>,
+    pub energy_kj_per_mva: Option<f64>,
+    pub tau_p_s: Option<f64>,
+    pub droop_pu: Option<f64>,
+    pub kp_v: Option<f64>,
+    pub ki_v: Option<f64>,
+}
+
+/// `[dynamics.line."ID"]` as written (fields: [`LineDynamics`]).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct LineDynamicsRecord {
+    pub sections: Option<i64>,
+    pub l_mh_per_km: Option<f64>,
+    pub c_uf_per_km: Option<f64>,
+}
+
+/// `[dynamics.pfc."ID"]` as written (fields: [`PfcDynamics`]).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct PfcDynamicsRecord {
+    pub m_droop_pu: Option<f64>,
+    pub kp: Option<f64>,
+    pub ki: Option<f64>,
+    pub t_delay_s: Option<f64>,
+    pub tau_filter_s: Option<f64>,
+    pub c_in_uf: Option<f64>,
+    pub tau_ref_s: Option<f64>,
+}
+
+/// `[dynamics.dcdc."ID"]` as written (fields: [`DcdcDynamics`]).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct DcdcDynamicsRecord {
+    pub tau_s: Option<f64>,
+}
+
+impl DynamicsRecord {
+    /// Into the model's [`Dynamics`]: keywords and counts checked here, values and ids by
+    /// [`Grid`]'s validation.
+    pub fn into_dynamics(self) -> Result<Dynamics, ValidationError> {
+        let mut d = Dynamics::default();
+        for (id, b) in self.bus {
+            let control = match b.control {
+                None => None,
+                Some(word) => Some(ConverterControl::from_keyword(&word).ok_or_else(|| {
+                    ValidationError::BadKeyword {
+                        kind: ElementKind::Bus,
+                        id: id.clone(),
+                        field: "dynamics.control",
+                        value: word.clone(),
+                        allowed: "voltage, droop, power, none",
+                    }
+                })?),
+            };
+            let bd = BusDynamics {
+                control,
+                rating_mva: b.rating_mva,
+                energy_kj_per_mva: b.energy_kj_per_mva,
+                tau_p_s: b.tau_p_s,
+                droop_pu: b.droop_pu,
+                kp_v: b.kp_v,
+                ki_v: b.ki_v,
+            };
+            d.buses.insert(id, bd);
+        }
+        for (id, l) in self.line {
+            let sections = match l.sections {
+                None => None,
+                Some(n) if (1..=1000).contains(&n) => Some(n as u32),
+                Some(n) => {
+                    return Err(ValidationError::BadValue {
+                        kind: ElementKind::Line,
+                        id,
+                        field: "dynamics.sections",
+                        value: n as f64,
+                        requirement: "must be an integer from 1 to 1000",
+                    })
+                }
+            };
+            let ld = LineDynamics {
+                sections,
+                l_mh_per_km: l.l_mh_per_km,
+                c_uf_per_km: l.c_uf_per_km,
+            };
+            d.lines.insert(id, ld);
+        }
+        for (id, p) in self.pfc {
+            let pd = PfcDynamics {
+                m_droop_pu: p.m_droop_pu,
+                kp: p.kp,
+                ki: p.ki,
+                t_delay_s: p.t_delay_s,
+                tau_filter_s: p.tau_filter_s,
+                c_in_uf: p.c_in_uf,
+                tau_ref_s: p.tau_ref_s,
+            };
+            d.pfcs.insert(id, pd);
+        }
+        for (id, x) in self.dcdc {
+            d.dcdcs.insert(id, DcdcDynamics { tau_s: x.tau_s });
+        }
+        Ok(d)
+    }
 }
 
 /// `[grid]` as written.
@@ -315,6 +456,10 @@ impl CaseFile {
             .zip(nominal_ratios)
             .map(|(d, ratio)| d.into_dcdc(&bases, ratio))
             .collect::<Result<Vec<_>, _>>()?;
+        let dynamics = match self.dynamics {
+            Some(d) => d.into_dynamics()?,
+            None => Dynamics::default(),
+        };
         let g = self.grid;
         let (d_lo, d_hi) = crate::model::DEFAULT_V_LIMITS_PU;
         Grid::from_parts(GridParts {
@@ -326,6 +471,7 @@ impl CaseFile {
             lines,
             pfcs,
             dcdcs,
+            dynamics,
         })
     }
 }

@@ -11,6 +11,7 @@
 
 use std::fmt::Write;
 
+use crate::model::dynamics::Dynamics;
 use crate::model::{BusKind, DcdcMode, Grid, LineKind, PfcMode, Resistance, DEFAULT_V_LIMITS_PU};
 
 /// A TOML float with the shortest representation that parses back to the same `f64`:
@@ -201,7 +202,68 @@ pub fn to_toml(grid: &Grid) -> String {
             let _ = writeln!(s, "in_service = false");
         }
     }
+    write_dynamics(&mut s, &grid.parts().dynamics);
     s
+}
+
+/// The `[dynamics.<kind>."ID"]` tables, each field that is given.
+fn write_dynamics(s: &mut String, d: &Dynamics) {
+    let table = |s: &mut String, kind: &str, id: &str, fields: &[(&str, Option<f64>)]| {
+        let _ = writeln!(s, "\n[dynamics.{kind}.{}]", toml_string(id));
+        for (name, value) in fields {
+            if let Some(x) = value {
+                let _ = writeln!(s, "{name} = {}", toml_float(*x));
+            }
+        }
+    };
+    for (id, b) in &d.buses {
+        table(
+            s,
+            "bus",
+            id,
+            &[
+                ("rating_mva", b.rating_mva),
+                ("energy_kj_per_mva", b.energy_kj_per_mva),
+                ("tau_p_s", b.tau_p_s),
+                ("droop_pu", b.droop_pu),
+                ("kp_v", b.kp_v),
+                ("ki_v", b.ki_v),
+            ],
+        );
+        if let Some(c) = b.control {
+            let _ = writeln!(s, "control = {}", toml_string(c.keyword()));
+        }
+    }
+    for (id, l) in &d.lines {
+        table(
+            s,
+            "line",
+            id,
+            &[("l_mh_per_km", l.l_mh_per_km), ("c_uf_per_km", l.c_uf_per_km)],
+        );
+        if let Some(n) = l.sections {
+            let _ = writeln!(s, "sections = {n}");
+        }
+    }
+    for (id, p) in &d.pfcs {
+        table(
+            s,
+            "pfc",
+            id,
+            &[
+                ("m_droop_pu", p.m_droop_pu),
+                ("kp", p.kp),
+                ("ki", p.ki),
+                ("t_delay_s", p.t_delay_s),
+                ("tau_filter_s", p.tau_filter_s),
+                ("c_in_uf", p.c_in_uf),
+                ("tau_ref_s", p.tau_ref_s),
+            ],
+        );
+    }
+    for (id, x) in &d.dcdcs {
+        table(s, "dcdc", id, &[("tau_s", x.tau_s)]);
+    }
 }
 
 #[cfg(test)]

@@ -431,3 +431,79 @@ fn negative_zero(x: f64, requirement: &'static str, for_negative_zero: &'static 
         requirement
     }
 }
+
+/// A `[dynamics]` value that must be ≥ 0 and finite.
+fn check_non_negative(
+    kind: ElementKind,
+    id: &str,
+    field: &'static str,
+    value: Option<f64>,
+) -> Result<(), ValidationError> {
+    match value {
+        Some(x) if !(x.is_finite() && x >= 0.0) => {
+            Err(bad(kind, id, field, x, "must be a finite number, zero or more"))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// A `[dynamics]` value that must be > 0 and finite.
+fn check_positive_opt(
+    kind: ElementKind,
+    id: &str,
+    field: &'static str,
+    value: Option<f64>,
+) -> Result<(), ValidationError> {
+    value.map_or(Ok(()), |x| check_positive(kind, id, field, x))
+}
+
+/// The `[dynamics]` tables: each names an element of its kind, and every value is finite and in
+/// range (time constants and ratings positive, gains and capacitances zero or more).
+pub(crate) fn dynamics(p: &GridParts, r: &crate::model::grid::Resolved) -> Result<(), ValidationError> {
+    let d = &p.dynamics;
+    let unknown = |kind, id: &str| ValidationError::UnknownDynamicsId {
+        kind,
+        id: id.to_string(),
+    };
+    let k = ElementKind::Bus;
+    for (id, b) in &d.buses {
+        if r.bus_lookup.get(id.as_str()).is_none() {
+            return Err(unknown(k, id));
+        }
+        check_positive_opt(k, id, "dynamics.rating_mva", b.rating_mva)?;
+        check_non_negative(k, id, "dynamics.energy_kj_per_mva", b.energy_kj_per_mva)?;
+        check_positive_opt(k, id, "dynamics.tau_p_s", b.tau_p_s)?;
+        check_positive_opt(k, id, "dynamics.droop_pu", b.droop_pu)?;
+        check_non_negative(k, id, "dynamics.kp_v", b.kp_v)?;
+        check_non_negative(k, id, "dynamics.ki_v", b.ki_v)?;
+    }
+    let k = ElementKind::Line;
+    for (id, l) in &d.lines {
+        if r.line_lookup.get(id.as_str()).is_none() {
+            return Err(unknown(k, id));
+        }
+        check_positive_opt(k, id, "dynamics.l_mh_per_km", l.l_mh_per_km)?;
+        check_non_negative(k, id, "dynamics.c_uf_per_km", l.c_uf_per_km)?;
+    }
+    let k = ElementKind::Pfc;
+    for (id, x) in &d.pfcs {
+        if r.pfc_lookup.get(id.as_str()).is_none() {
+            return Err(unknown(k, id));
+        }
+        check_non_negative(k, id, "dynamics.m_droop_pu", x.m_droop_pu)?;
+        check_non_negative(k, id, "dynamics.kp", x.kp)?;
+        check_non_negative(k, id, "dynamics.ki", x.ki)?;
+        check_non_negative(k, id, "dynamics.t_delay_s", x.t_delay_s)?;
+        check_positive_opt(k, id, "dynamics.tau_filter_s", x.tau_filter_s)?;
+        check_non_negative(k, id, "dynamics.c_in_uf", x.c_in_uf)?;
+        check_positive_opt(k, id, "dynamics.tau_ref_s", x.tau_ref_s)?;
+    }
+    let k = ElementKind::Dcdc;
+    for (id, x) in &d.dcdcs {
+        if r.dcdc_lookup.get(id.as_str()).is_none() {
+            return Err(unknown(k, id));
+        }
+        check_positive_opt(k, id, "dynamics.tau_s", x.tau_s)?;
+    }
+    Ok(())
+}

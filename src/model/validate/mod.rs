@@ -73,6 +73,7 @@ pub(crate) fn validate(p: &GridParts) -> Result<Resolved, ValidationError> {
         r.dcdc_ends.push((i, o));
     }
     topology::check(p, &r, None)?;
+    fields::dynamics(p, &r)?;
     Ok(r)
 }
 

@@ -7,6 +7,8 @@ mod export_matacdc;
 mod generate;
 mod import_matacdc;
 mod place;
+mod simulate;
+mod smallsignal;
 mod solve;
 mod sweep;
 mod timeseries;
@@ -30,6 +32,8 @@ pub fn run(cli: Cli) -> Result<Outcome, Kind> {
         Command::ImportMatacdc(a) => import_matacdc::run(a, &sink),
         Command::ExportMatacdc(a) => export_matacdc::run(a, &sink),
         Command::Timeseries(a) => timeseries::run(a, &sink),
+        Command::Simulate(a) => simulate::run(a, &sink),
+        Command::Smallsignal(a) => smallsignal::run(a, &sink),
     };
     result.map_err(|failure| sink.fail(failure))
 }
@@ -46,6 +50,12 @@ fn sink(command: &Command) -> Sink {
         Command::ImportMatacdc(a) => (&a.output, a.quiet, false),
         Command::ExportMatacdc(a) => (&a.output, a.quiet, false),
         Command::Timeseries(a) => (&a.output, a.quiet, false),
+        Command::Simulate(a) => (
+            &a.output,
+            a.quiet,
+            a.format == Some(crate::args::SimulateFormat::Json),
+        ),
+        Command::Smallsignal(a) => (&a.out.output, a.out.quiet, a.out.json()),
     };
     Sink::new(output.clone(), quiet, json)
 }

@@ -1,0 +1,1 @@
+//! Small-signal analysis (placeholder, filled below).
