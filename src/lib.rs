@@ -48,6 +48,7 @@ pub mod generate;
 pub mod graph;
 pub mod io;
 pub mod linalg;
+pub mod lti;
 pub mod model;
 pub mod network;
 pub mod render;
@@ -100,13 +101,14 @@ mod architecture {
     use std::path::Path;
 
     /// The stage of each top-level module; a module may use only modules of a lower stage.
-    const STAGES: [(&str, usize); 13] = [
+    const STAGES: [(&str, usize); 14] = [
         ("error", 0),
         ("units", 0),
         ("graph", 0),
         ("model", 1),
         ("network", 2),
         ("linalg", 2),
+        ("lti", 2),
         ("equations", 3),
         ("solve", 4),
         ("io", 5),

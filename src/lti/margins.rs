@@ -1,0 +1,221 @@
+//! Gain and phase margins of an open-loop frequency response.
+
+use std::f64::consts::PI;
+
+use nalgebra::Complex;
+
+use super::LtiError;
+
+/// Stability margins of an open loop `L(jω)` (conventions in the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Margins {
+    /// `−20·log10|L(jω_pc)|`, in dB, the minimum over all phase crossings; `f64::INFINITY` if the
+    /// phase never crosses `−180° + k·360°` in the scanned range.
+    pub gain_margin_db: f64,
+    /// The phase crossover of [`Margins::gain_margin_db`], in rad/s (`None` without one).
+    pub phase_crossover_rad_s: Option<f64>,
+    /// `180° + ∠L(jω_gc)` wrapped into `(−180°, 180°]`, in degrees, the minimum over all gain
+    /// crossings; `f64::INFINITY` if `|L|` never crosses 1 in the scanned range.
+    pub phase_margin_deg: f64,
+    /// The gain crossover of [`Margins::phase_margin_deg`], in rad/s (`None` without one).
+    pub gain_crossover_rad_s: Option<f64>,
+}
+
+/// `x` wrapped into `(−π, π]`.
+fn wrap(x: f64) -> f64 {
+    let y = x.rem_euclid(2.0 * PI);
+    if y > PI {
+        y - 2.0 * PI
+    } else {
+        y
+    }
+}
+
+/// A scanned frequency: `ω`, `L(jω)` and the unwrapped phase in rad.
+#[derive(Clone, Copy)]
+struct Point {
+    omega: f64,
+    l: Complex<f64>,
+    phase: f64,
+}
+
+/// Points per decade of the base scan.
+const PER_DECADE: f64 = 100.0;
+/// An interval is halved (in `log ω`) while the phase moves more than this between its ends …
+const MAX_PHASE_STEP_RAD: f64 = PI / 8.0;
+/// … or `ln|L|` moves more than this.
+const MAX_LOG_MAG_STEP: f64 = 0.25;
+/// At most this many halvings of a base interval.
+const MAX_DEPTH: u32 = 30;
+
+struct Scan<'a> {
+    f: &'a dyn Fn(f64) -> Complex<f64>,
+    points: Vec<Point>,
+}
+
+impl Scan<'_> {
+    fn at(&self, omega: f64) -> Result<Complex<f64>, LtiError> {
+        let l = (self.f)(omega);
+        if l.re.is_finite() && l.im.is_finite() {
+            Ok(l)
+        } else {
+            Err(LtiError::NonFiniteResponse {
+                omega_rad_s: omega,
+                re: l.re,
+                im: l.im,
+            })
+        }
+    }
+
+    /// Appends the points of `(last point, omega_b]`, halving where the response moves fast.
+    fn extend_to(&mut self, omega_b: f64, l_b: Complex<f64>, depth: u32) -> Result<(), LtiError> {
+        let a = *self.points.last().expect("the scan starts with a point");
+        let dphase = wrap(l_b.arg() - a.l.arg());
+        let dmag = (l_b.norm().ln() - a.l.norm().ln()).abs();
+        if depth < MAX_DEPTH && (dphase.abs() > MAX_PHASE_STEP_RAD || dmag > MAX_LOG_MAG_STEP) {
+            let mid = (a.omega * omega_b).sqrt();
+            let l_mid = self.at(mid)?;
+            self.extend_to(mid, l_mid, depth + 1)?;
+            return self.extend_to(omega_b, l_b, depth + 1);
+        }
+        self.points.push(Point {
+            omega: omega_b,
+            l: l_b,
+            phase: a.phase + dphase,
+        });
+        Ok(())
+    }
+
+    /// The unwrapped phase at `omega` inside the interval starting at `a`.
+    fn phase_near(&self, a: &Point, omega: f64) -> Result<(f64, Complex<f64>), LtiError> {
+        let l = self.at(omega)?;
+        Ok((a.phase + wrap(l.arg() - a.l.arg()), l))
+    }
+
+    /// Bisection in `log ω` on `[a, b]` for the switch of `side(ω, L, phase)`; returns `ω` and `L`.
+    fn bisect(
+        &self,
+        a: &Point,
+        b: &Point,
+        side: impl Fn(Complex<f64>, f64) -> bool,
+    ) -> Result<(f64, Complex<f64>), LtiError> {
+        let side_a = side(a.l, a.phase);
+        let (mut lo, mut hi) = (a.omega, b.omega);
+        let mut l_hi = b.l;
+        for _ in 0..100 {
+            if hi / lo - 1.0 < 1e-14 {
+                break;
+            }
+            let mid = (lo * hi).sqrt();
+            let (phase, l) = self.phase_near(a, mid)?;
+            if side(l, phase) == side_a {
+                lo = mid;
+            } else {
+                hi = mid;
+                l_hi = l;
+            }
+        }
+        let omega = (lo * hi).sqrt();
+        let l = self.at(omega).unwrap_or(l_hi);
+        Ok((omega, l))
+    }
+}
+
+/// The gain and phase margins of the open loop `open_loop(ω) = L(jω)` on
+/// `[omega_min_rad_s, omega_max_rad_s]`: a scan of 100 log-spaced points per decade, each interval
+/// halved (up to 30 times) while the phase moves more than 22.5° or `|L|` more than 28 % across it,
+/// the phase unwrapped from its principal value at `omega_min_rad_s`, every crossing refined by
+/// bisection in `log ω` to a relative width of 1e-14; the minimum over all crossings (see the module
+/// docs for the conventions).
+///
+/// ```
+/// use hvdcflow::lti::{margins, Complex};
+/// // Integrator plus delay, L = K·e^{−jωT}/(jω): ω_gc = K, PM = 90° − K·T·180°/π,
+/// // ω_pc = π/(2T), GM = 20·log10(π/(2·K·T)).
+/// let (k, t) = (2.0, 0.1);
+/// let m = margins(|w| k * Complex::new(0.0, -w * t).exp() / Complex::new(0.0, w), 1e-2, 1e3)?;
+/// assert!((m.phase_margin_deg - (90.0 - k * t * 180.0 / std::f64::consts::PI)).abs() < 1e-9);
+/// assert!((m.gain_margin_db - 20.0 * (std::f64::consts::PI / (2.0 * k * t)).log10()).abs() < 1e-9);
+/// # Ok::<(), hvdcflow::lti::LtiError>(())
+/// ```
+///
+/// # Errors
+/// [`LtiError::InvalidArgument`] unless `0 < omega_min_rad_s < omega_max_rad_s`, both finite;
+/// [`LtiError::NonFiniteResponse`] if `open_loop` returns NaN or an infinity at a scanned frequency.
+pub fn margins(
+    open_loop: impl Fn(f64) -> Complex<f64>,
+    omega_min_rad_s: f64,
+    omega_max_rad_s: f64,
+) -> Result<Margins, LtiError> {
+    if !(omega_min_rad_s.is_finite() && omega_min_rad_s > 0.0) {
+        return Err(LtiError::InvalidArgument {
+            name: "omega_min_rad_s",
+            value: omega_min_rad_s,
+            reason: "must be finite and > 0",
+        });
+    }
+    if !(omega_max_rad_s.is_finite() && omega_max_rad_s > omega_min_rad_s) {
+        return Err(LtiError::InvalidArgument {
+            name: "omega_max_rad_s",
+            value: omega_max_rad_s,
+            reason: "must be finite and > omega_min_rad_s",
+        });
+    }
+    let mut scan = Scan {
+        f: &open_loop,
+        points: Vec::new(),
+    };
+    let l0 = scan.at(omega_min_rad_s)?;
+    scan.points.push(Point {
+        omega: omega_min_rad_s,
+        l: l0,
+        phase: l0.arg(),
+    });
+    let decades = (omega_max_rad_s / omega_min_rad_s).log10();
+    let n = (decades * PER_DECADE).ceil().max(1.0) as usize;
+    for i in 1..=n {
+        let omega = if i == n {
+            omega_max_rad_s
+        } else {
+            omega_min_rad_s * 10f64.powf(decades * i as f64 / n as f64)
+        };
+        let l = scan.at(omega)?;
+        scan.extend_to(omega, l, 0)?;
+    }
+
+    let mut out = Margins {
+        gain_margin_db: f64::INFINITY,
+        phase_crossover_rad_s: None,
+        phase_margin_deg: f64::INFINITY,
+        gain_crossover_rad_s: None,
+    };
+    for pair in scan.points.windows(2) {
+        let (a, b) = (&pair[0], &pair[1]);
+        // Gain crossings: |L| passes 1.
+        if (a.l.norm() > 1.0) != (b.l.norm() > 1.0) {
+            let (omega, l) = scan.bisect(a, b, |l, _| l.norm() > 1.0)?;
+            let phase = a.phase + wrap(l.arg() - a.l.arg());
+            let pm = wrap(phase + PI).to_degrees();
+            if pm < out.phase_margin_deg {
+                out.phase_margin_deg = pm;
+                out.gain_crossover_rad_s = Some(omega);
+            }
+        }
+        // Phase crossings: the unwrapped phase passes −π + 2πm for some integer m.
+        let (ca, cb) = (
+            ((a.phase + PI) / (2.0 * PI)).floor(),
+            ((b.phase + PI) / (2.0 * PI)).floor(),
+        );
+        let (lo, hi) = (ca.min(cb) as i64, ca.max(cb) as i64);
+        for m in lo + 1..=hi {
+            let target = -PI + 2.0 * PI * m as f64;
+            let (omega, l) = scan.bisect(a, b, |_, phase| phase >= target)?;
+            let gm = -20.0 * l.norm().log10();
+            if gm < out.gain_margin_db {
+                out.gain_margin_db = gm;
+                out.phase_crossover_rad_s = Some(omega);
+            }
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,251 @@
+//! Eigenvalues, eigenvectors and participation factors of a dense real matrix.
+
+use nalgebra::linalg::balancing::balance_parlett_reinsch;
+use nalgebra::{Complex, DMatrix, Hessenberg, Schur};
+
+use super::LtiError;
+
+/// One mode of `ẋ = A·x`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mode {
+    /// The eigenvalue `λ`, in 1/s.
+    pub eigenvalue: Complex<f64>,
+    /// `|Im λ|/(2π)`, in Hz.
+    pub frequency_hz: f64,
+    /// `ζ = −Re λ/|λ|` (1 for a decaying real mode, negative when unstable, 0 for `λ = 0`).
+    pub damping_ratio: f64,
+    /// Participation factor of each state (index as in `A`): `|l_k·r_k| / Σ_k |l_k·r_k|`, summing
+    /// to 1, with `r` the right and `l` the left eigenvector.
+    pub participation: Vec<f64>,
+}
+
+fn check(a: &DMatrix<f64>) -> Result<(), LtiError> {
+    if a.nrows() != a.ncols() {
+        return Err(LtiError::NotSquare {
+            rows: a.nrows(),
+            cols: a.ncols(),
+        });
+    }
+    for j in 0..a.ncols() {
+        for i in 0..a.nrows() {
+            let value = a[(i, j)];
+            if !value.is_finite() {
+                return Err(LtiError::NonFiniteEntry {
+                    row: i,
+                    col: j,
+                    value,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `D⁻¹·A·D` with the diagonal `D` of Parlett–Reinsch balancing (same eigenvalues, better conditioned).
+fn balanced(a: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut b = a.clone();
+    balance_parlett_reinsch(&mut b);
+    b
+}
+
+/// Eigenvalues of a matrix that is square, finite and already balanced.
+fn schur_eigenvalues(b: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, LtiError> {
+    let n = b.nrows();
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    // nalgebra counts QR sweeps; LAPACK's dhseqr allows 30 per eigenvalue.
+    let max_sweeps = 30 * n.max(10);
+    if let Some(s) = Schur::try_new(b.clone(), f64::EPSILON, max_sweeps) {
+        return Ok(s.complex_eigenvalues().iter().copied().collect());
+    }
+    // nalgebra deflates a subdiagonal entry relative to its two diagonal neighbours only, which
+    // stalls when both tend to zero (eigenvalues at or near 0). QR is shift-invariant: on
+    // B + σI with σ = 2·‖B‖∞ every diagonal entry tends to at least ‖B‖∞ and the test becomes the
+    // usual one relative to the norm.
+    let sigma = 2.0
+        * b.row_iter()
+            .map(|r| r.iter().map(|x| x.abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+    let shifted = b + DMatrix::identity(n, n) * sigma;
+    let s = Schur::try_new(shifted, f64::EPSILON, max_sweeps).ok_or(LtiError::NoConvergence { n })?;
+    Ok(s.complex_eigenvalues().iter().map(|l| l - sigma).collect())
+}
+
+/// The eigenvalues of a square real matrix (balanced, then nalgebra's real Schur decomposition), in
+/// the order of the Schur form (a complex pair is adjacent, positive imaginary part first).
+pub fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, LtiError> {
+    check(a)?;
+    schur_eigenvalues(&balanced(a))
+}
+
+/// An LU factorisation with partial pivoting of `H − μI`, `H` upper Hessenberg: one multiplier per
+/// column, `O(n²)`. Row-major.
+struct HessenbergLu {
+    n: usize,
+    u: Vec<Complex<f64>>,
+    swap: Vec<bool>,
+    mult: Vec<Complex<f64>>,
+}
+
+impl HessenbergLu {
+    /// Factorises `H − μI`; a pivot smaller than `tiny` is replaced by `tiny` (the matrix is singular
+    /// to working precision when `μ` is an eigenvalue, which inverse iteration wants).
+    fn new(h: &DMatrix<f64>, mu: Complex<f64>, tiny: f64) -> Self {
+        let n = h.nrows();
+        let mut u = vec![Complex::new(0.0, 0.0); n * n];
+        for i in 0..n {
+            for j in i.saturating_sub(1)..n {
+                u[i * n + j] =
+                    Complex::new(h[(i, j)], 0.0) - if i == j { mu } else { Complex::new(0.0, 0.0) };
+            }
+        }
+        let mut swap = vec![false; n];
+        let mut mult = vec![Complex::new(0.0, 0.0); n];
+        for k in 0..n {
+            if k + 1 < n && u[(k + 1) * n + k].norm() > u[k * n + k].norm() {
+                swap[k] = true;
+                for j in k..n {
+                    u.swap(k * n + j, (k + 1) * n + j);
+                }
+            }
+            if u[k * n + k].norm() < tiny {
+                u[k * n + k] = Complex::new(tiny, 0.0);
+            }
+            if k + 1 < n {
+                let m = u[(k + 1) * n + k] / u[k * n + k];
+                mult[k] = m;
+                u[(k + 1) * n + k] = Complex::new(0.0, 0.0);
+                for j in k + 1..n {
+                    let ukj = u[k * n + j];
+                    u[(k + 1) * n + j] -= m * ukj;
+                }
+            }
+        }
+        HessenbergLu { n, u, swap, mult }
+    }
+
+    /// Overwrites `b` with `(H − μI)⁻¹·b`.
+    fn solve(&self, b: &mut [Complex<f64>]) {
+        let n = self.n;
+        for k in 0..n.saturating_sub(1) {
+            if self.swap[k] {
+                b.swap(k, k + 1);
+            }
+            let bk = b[k];
+            b[k + 1] -= self.mult[k] * bk;
+        }
+        for i in (0..n).rev() {
+            let mut s = b[i];
+            for j in i + 1..n {
+                s -= self.u[i * n + j] * b[j];
+            }
+            b[i] = s / self.u[i * n + i];
+        }
+    }
+}
+
+/// Scales `v` so that its largest entry has modulus 1; `false` if `v` is zero or not finite.
+fn normalise(v: &mut [Complex<f64>]) -> bool {
+    let m = v.iter().map(|x| x.norm()).fold(0.0, f64::max);
+    if !(m.is_finite() && m > 0.0) {
+        return false;
+    }
+    v.iter_mut().for_each(|x| *x /= m);
+    true
+}
+
+/// An eigenvector of the upper Hessenberg `h` for the eigenvalue `mu` by inverse iteration (three
+/// solves from a start vector that depends on `seed`, so that repeated eigenvalues get different
+/// vectors of their eigenspace).
+fn inverse_iteration(
+    h: &DMatrix<f64>,
+    mu: Complex<f64>,
+    tiny: f64,
+    seed: usize,
+) -> Option<Vec<Complex<f64>>> {
+    let n = h.nrows();
+    let lu = HessenbergLu::new(h, mu, tiny);
+    let mut v: Vec<Complex<f64>> = (0..n)
+        .map(|i| Complex::new(1.0 + 0.5 * ((i * (seed + 1)) as f64 * 0.7).sin(), 0.0))
+        .collect();
+    for _ in 0..3 {
+        lu.solve(&mut v);
+        if !normalise(&mut v) {
+            return None;
+        }
+    }
+    Some(v)
+}
+
+/// `Q·v` for a real `Q` and a complex `v`.
+fn mul_real(q: &DMatrix<f64>, v: &[Complex<f64>]) -> Vec<Complex<f64>> {
+    (0..q.nrows())
+        .map(|i| v.iter().enumerate().map(|(j, &x)| x * q[(i, j)]).sum())
+        .collect()
+}
+
+/// The modes of `ẋ = A·x`, sorted by damping ratio ascending (least damped first), then by imaginary
+/// part descending (a complex pair is listed twice, `+jω` first, with the same participations).
+///
+/// Eigenvalues by balancing and the real Schur form (see [`eigenvalues`]); right and left
+/// eigenvectors by inverse iteration on the Hessenberg forms `B = Q·H·Qᵀ` and `Bᵀ = P·Hₜ·Pᵀ` of the
+/// balanced `B` (the left eigenvectors of `B` are the right ones of `Bᵀ`; the participation
+/// factors are the same for `A` and `B`). `O(n³)` once, `O(n²)` per eigenvalue.
+///
+/// ```
+/// use hvdcflow::lti::modes;
+/// use nalgebra::DMatrix;
+/// // m·x'' + c·x' + k·x = 0 with m = 1, c = 0.4, k = 4: ω_n = 2 rad/s, ζ = c/(2·√(k·m)) = 0.1.
+/// let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -4.0, -0.4]);
+/// let m = modes(&a)?;
+/// assert!((m[0].damping_ratio - 0.1).abs() < 1e-12);
+/// assert!((m[0].eigenvalue.norm() - 2.0).abs() < 1e-12);
+/// # Ok::<(), hvdcflow::lti::LtiError>(())
+/// ```
+pub fn modes(a: &DMatrix<f64>) -> Result<Vec<Mode>, LtiError> {
+    check(a)?;
+    let n = a.nrows();
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    let b = balanced(a);
+    let lambdas = schur_eigenvalues(&b)?;
+    let (q, h) = Hessenberg::new(b.clone()).unpack();
+    let (p, ht) = Hessenberg::new(b.transpose()).unpack();
+    let norm = b.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    let tiny = if norm > 0.0 {
+        f64::EPSILON * norm
+    } else {
+        f64::MIN_POSITIVE.sqrt()
+    };
+    let mut out = Vec::with_capacity(n);
+    for (idx, &lambda) in lambdas.iter().enumerate() {
+        // Work with the member of a complex pair that has Im ≥ 0; its partner has the conjugate
+        // vectors and so the same participations.
+        let mu = if lambda.im < 0.0 { lambda.conj() } else { lambda };
+        let right = inverse_iteration(&h, mu, tiny, idx).map(|z| mul_real(&q, &z));
+        let left = inverse_iteration(&ht, mu, tiny, idx + n).map(|z| mul_real(&p, &z));
+        let (Some(r), Some(l)) = (right, left) else {
+            return Err(LtiError::NoConvergence { n });
+        };
+        let weights: Vec<f64> = l.iter().zip(&r).map(|(x, y)| (x * y).norm()).collect();
+        let total: f64 = weights.iter().sum();
+        if !(total.is_finite() && total > 0.0) {
+            return Err(LtiError::NoConvergence { n });
+        }
+        let modulus = lambda.norm();
+        out.push(Mode {
+            eigenvalue: lambda,
+            frequency_hz: lambda.im.abs() / (2.0 * std::f64::consts::PI),
+            damping_ratio: if modulus > 0.0 { -lambda.re / modulus } else { 0.0 },
+            participation: weights.iter().map(|w| w / total).collect(),
+        });
+    }
+    out.sort_by(|x, y| {
+        x.damping_ratio
+            .total_cmp(&y.damping_ratio)
+            .then(y.eigenvalue.im.total_cmp(&x.eigenvalue.im))
+    });
+    Ok(out)
+}

@@ -1,0 +1,240 @@
+//! Step-response metrics and a PI tuner.
+
+use super::{LtiError, Tf};
+
+fn bad(reason: impl Into<String>) -> LtiError {
+    LtiError::BadSamples {
+        reason: reason.into(),
+    }
+}
+
+/// First value, last value and `A = y∞ − y0` of finite samples with a nonzero step.
+fn step_ends(samples: &[(f64, f64)]) -> Result<(f64, f64, f64), LtiError> {
+    if samples.len() < 2 {
+        return Err(bad(format!("{} samples: need at least 2", samples.len())));
+    }
+    if let Some((i, &(t, y))) = samples
+        .iter()
+        .enumerate()
+        .find(|(_, (t, y))| !(t.is_finite() && y.is_finite()))
+    {
+        return Err(bad(format!("sample {i} (t = {t} s, y = {y}) is not finite")));
+    }
+    let (y0, yf) = (samples[0].1, samples[samples.len() - 1].1);
+    let amplitude = yf - y0;
+    if amplitude == 0.0 {
+        return Err(bad(format!(
+            "first and last samples are equal (y = {y0}): no step to measure"
+        )));
+    }
+    Ok((y0, yf, amplitude))
+}
+
+/// The settling time, in s after the first sample: when `|y − y∞|` leaves `band·|y∞ − y0|` for the
+/// last time (`y0`, `y∞` the first and last samples; linear interpolation between samples; `0` if it
+/// never leaves). `band = 0.02` is the usual 2 % band. The samples must run until the response has
+/// settled, since the last one is taken as the final value.
+///
+/// # Errors
+/// [`LtiError::BadSamples`] with fewer than 2 samples, a non-finite sample or no step;
+/// [`LtiError::InvalidArgument`] unless `0 < band < 1`.
+pub fn settling_time_s(samples: &[(f64, f64)], band: f64) -> Result<f64, LtiError> {
+    if !(band > 0.0 && band < 1.0) {
+        return Err(LtiError::InvalidArgument {
+            name: "band",
+            value: band,
+            reason: "must be in (0, 1)",
+        });
+    }
+    let (_, yf, amplitude) = step_ends(samples)?;
+    let tol = band * amplitude.abs();
+    let t0 = samples[0].0;
+    let Some(k) = samples.iter().rposition(|&(_, y)| (y - yf).abs() > tol) else {
+        return Ok(0.0);
+    };
+    // k < last, since the last sample is the final value. e(θ) = e_k + (e_{k+1} − e_k)·θ = ±tol.
+    let ((ta, ya), (tb, yb)) = (samples[k], samples[k + 1]);
+    let (ea, eb) = (ya - yf, yb - yf);
+    let theta = (ea - tol * ea.signum()) / (ea - eb);
+    Ok(ta + (tb - ta) * theta - t0)
+}
+
+/// The overshoot past the final value, as a fraction of the step: `max(0, max (y − y∞)·sign A)/|A|`
+/// with `A = y∞ − y0` (`y0`, `y∞` the first and last samples).
+///
+/// # Errors
+/// [`LtiError::BadSamples`] with fewer than 2 samples, a non-finite sample or no step.
+pub fn overshoot(samples: &[(f64, f64)]) -> Result<f64, LtiError> {
+    let (_, yf, amplitude) = step_ends(samples)?;
+    let peak = samples
+        .iter()
+        .map(|&(_, y)| (y - yf) * amplitude.signum())
+        .fold(0.0, f64::max);
+    Ok(peak / amplitude.abs())
+}
+
+/// The gains found by [`tune_pi`] and the closed loop's measured step metrics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PiTuning {
+    /// Proportional gain.
+    pub kp: f64,
+    /// Integral gain, in 1/s.
+    pub ki: f64,
+    /// 2 % settling time of the unity-feedback closed loop's step response, in s.
+    pub settling_s: f64,
+    /// Overshoot of that response (fraction).
+    pub overshoot: f64,
+}
+
+/// ln 50: a first-order response `1 − e^{−t/τ}` enters the 2 % band at `t = τ·ln 50`.
+const LN_50: f64 = 3.912_023_005_428_146;
+
+/// Settling time and overshoot of the unity-feedback loop around `kp + ki/s` in series with
+/// `plant`: measured on the exact step response over `[0, 10·t_s,target]` with 4,000 samples per
+/// target settling time; `None` if the loop is unstable or has not settled by the end.
+fn closed_loop_metrics(plant: &Tf, kp: f64, ki: f64, target_s: f64) -> Option<(f64, f64)> {
+    let closed = Tf::pi(kp, ki).ok()?.series(plant).ok()?.feedback().ok()?;
+    if !closed.is_stable().ok()? {
+        return None;
+    }
+    let samples = closed.step_response(10.0 * target_s, target_s / 4000.0).ok()?;
+    let last = samples.last()?.1;
+    if (last - closed.dc_gain()).abs() > 1e-4 {
+        return None;
+    }
+    Some((settling_time_s(&samples, 0.02).ok()?, overshoot(&samples).ok()?))
+}
+
+/// PI gains `(kp, ki)` for which the unity-feedback loop `(kp + ki/s)·plant` settles (2 % band) in
+/// `settling_s` with at most `overshoot` (a fraction: 0.02 is 2 %).
+///
+/// Method (see the module docs): pole placement on the first-order model `K/(τs + 1)` (`K` the DC
+/// gain, `τ = d1/d0 − n1/n0` the mean residence time, taken as 0 when negative) with the PI zero on
+/// the plant pole: `ki = ln 50/(K·t_s)`, `kp = τ·ki`, exact for a first-order plant (closed loop
+/// `1/(τ_cl·s + 1)`, no overshoot). If those gains miss the specification on the full plant (settling
+/// off by more than 1 % or overshoot above the bound), a Nelder–Mead search on `(ln kp, ln ki)`
+/// minimises `ln²(t_s/settling_s) + 10⁴·max(0, OS − overshoot)²`. The returned metrics are measured on
+/// the closed loop's exact step response over `10·settling_s` (4,000 samples per `settling_s`).
+///
+/// # Errors
+/// [`LtiError::InvalidArgument`] unless `settling_s > 0` and `0 ≤ overshoot < 1`;
+/// [`LtiError::TuningUnsupported`] if the plant's DC gain is zero or infinite (a PI needs a finite,
+/// nonzero one) or the plant is improper; [`LtiError::TuningFailed`] (with the best gains found) if
+/// no gains settle within 2 % of `settling_s` with the overshoot bound.
+pub fn tune_pi(plant: &Tf, settling_s: f64, overshoot: f64) -> Result<PiTuning, LtiError> {
+    if !(settling_s.is_finite() && settling_s > 0.0) {
+        return Err(LtiError::InvalidArgument {
+            name: "settling_s",
+            value: settling_s,
+            reason: "must be > 0",
+        });
+    }
+    if !(overshoot.is_finite() && (0.0..1.0).contains(&overshoot)) {
+        return Err(LtiError::InvalidArgument {
+            name: "overshoot",
+            value: overshoot,
+            reason: "must be in [0, 1)",
+        });
+    }
+    let k = plant.dc_gain();
+    if !(k.is_finite() && k != 0.0) {
+        return Err(LtiError::TuningUnsupported {
+            reason: format!("the plant's DC gain is {k}: need a finite, nonzero one"),
+        });
+    }
+    if plant.num().len() > plant.den().len() {
+        return Err(LtiError::TuningUnsupported {
+            reason: "the plant is improper".into(),
+        });
+    }
+    // Mean residence time −G'(0)/G(0) = d1/d0 − n1/n0, after cancelling common powers of s.
+    let strip = |p: &[f64]| -> Vec<f64> { p.iter().copied().skip_while(|&c| c == 0.0).collect() };
+    let (n, d) = (strip(plant.num()), strip(plant.den()));
+    let coef = |p: &[f64], i: usize| p.get(i).copied().unwrap_or(0.0);
+    let tau = (coef(&d, 1) / coef(&d, 0) - coef(&n, 1) / coef(&n, 0)).max(0.0);
+    let ki0 = LN_50 / (k * settling_s);
+    let kp0 = tau * ki0;
+
+    let meets = |m: (f64, f64), tol: f64| (m.0 / settling_s - 1.0).abs() <= tol && m.1 <= overshoot + 1e-9;
+    if let Some(m) = closed_loop_metrics(plant, kp0, ki0, settling_s) {
+        if meets(m, 0.01) {
+            return Ok(PiTuning {
+                kp: kp0,
+                ki: ki0,
+                settling_s: m.0,
+                overshoot: m.1,
+            });
+        }
+    }
+
+    // Nelder–Mead on x = (ln(kp/kp_scale), ln(ki/ki0)); the sign of the gains follows K's.
+    let kp_scale = if kp0 != 0.0 { kp0 } else { 0.1 * ki0 * settling_s };
+    let gains = |x: [f64; 2]| (kp_scale * x[0].exp(), ki0 * x[1].exp());
+    let cost = |x: [f64; 2]| -> f64 {
+        let (kp, ki) = gains(x);
+        match closed_loop_metrics(plant, kp, ki, settling_s) {
+            Some((ts, os)) => (ts / settling_s).ln().powi(2) + 1e4 * (os - overshoot).max(0.0).powi(2),
+            None => 1e6 + x[0] * x[0] + x[1] * x[1],
+        }
+    };
+    let mut simplex = [[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]].map(|x| (cost(x), x));
+    for _ in 0..300 {
+        simplex.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if simplex[2].0 - simplex[0].0 < 1e-12 && simplex[0].0 < 1e5 {
+            break;
+        }
+        let c = [
+            (simplex[0].1[0] + simplex[1].1[0]) / 2.0,
+            (simplex[0].1[1] + simplex[1].1[1]) / 2.0,
+        ];
+        let w = simplex[2].1;
+        let at = |t: f64| [c[0] + t * (w[0] - c[0]), c[1] + t * (w[1] - c[1])];
+        let r = at(-1.0);
+        let fr = cost(r);
+        if fr < simplex[0].0 {
+            let e = at(-2.0);
+            let fe = cost(e);
+            simplex[2] = if fe < fr { (fe, e) } else { (fr, r) };
+        } else if fr < simplex[1].0 {
+            simplex[2] = (fr, r);
+        } else {
+            let (t, f_ref) = if fr < simplex[2].0 {
+                (-0.5, fr)
+            } else {
+                (0.5, simplex[2].0)
+            };
+            let ct = at(t);
+            let fc = cost(ct);
+            if fc < f_ref {
+                simplex[2] = (fc, ct);
+            } else {
+                let best = simplex[0].1;
+                for v in simplex.iter_mut().skip(1) {
+                    v.1 = [(v.1[0] + best[0]) / 2.0, (v.1[1] + best[1]) / 2.0];
+                    v.0 = cost(v.1);
+                }
+            }
+        }
+    }
+    simplex.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (kp, ki) = gains(simplex[0].1);
+    match closed_loop_metrics(plant, kp, ki, settling_s) {
+        Some(m) if meets(m, 0.02) => Ok(PiTuning {
+            kp,
+            ki,
+            settling_s: m.0,
+            overshoot: m.1,
+        }),
+        other => {
+            let (ts, os) = other.unwrap_or((f64::INFINITY, f64::NAN));
+            Err(LtiError::TuningFailed {
+                target_settling_s: settling_s,
+                target_overshoot: overshoot,
+                kp,
+                ki,
+                settling_s: ts,
+                overshoot: os,
+            })
+        }
+    }
+}
