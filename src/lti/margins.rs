@@ -219,3 +219,160 @@ pub fn margins(
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lti::Tf;
+
+    fn delay(w: f64, t: f64) -> Complex<f64> {
+        Complex::new(0.0, -w * t).exp()
+    }
+
+    /// K·e^{−sT}/s: ω_gc = K, PM = 90° − K·T·180°/π; ω_pc = π/(2T), GM = 20·log10(π/(2KT)).
+    fn check_integrator_delay(m: &Margins, k: f64, t: f64) {
+        assert!((m.gain_crossover_rad_s.unwrap() - k).abs() < 1e-10 * k, "{m:?}");
+        assert!(
+            (m.phase_margin_deg - (90.0 - (k * t).to_degrees())).abs() < 1e-8,
+            "{m:?}"
+        );
+        assert!(
+            (m.phase_crossover_rad_s.unwrap() - PI / (2.0 * t)).abs() < 1e-10 / t,
+            "{m:?}"
+        );
+        assert!(
+            (m.gain_margin_db - 20.0 * (PI / (2.0 * k * t)).log10()).abs() < 1e-8,
+            "{m:?}"
+        );
+    }
+
+    #[test]
+    fn integrator_plus_delay_matches_the_closed_form() {
+        for (k, t) in [(1.0, 0.1), (5.0, 0.02), (0.3, 1.5)] {
+            let m = margins(|w| k * delay(w, t) / Complex::new(0.0, w), 1e-3, 1e4).unwrap();
+            check_integrator_delay(&m, k, t);
+        }
+        // Unstable (K·T > π/2): both margins negative, same closed forms.
+        let (k, t) = (20.0, 0.1);
+        let m = margins(|w| k * delay(w, t) / Complex::new(0.0, w), 1e-2, 1e3).unwrap();
+        check_integrator_delay(&m, k, t);
+        assert!(m.phase_margin_deg < 0.0 && m.gain_margin_db < 0.0);
+    }
+
+    #[test]
+    fn first_order_plus_dead_time_with_a_cancelling_pi_is_an_integrator_plus_delay() {
+        // (kp + ki/s)·K·e^{−sL}/(τs + 1) with ki/kp = 1/τ = kp·K/τ·e^{−sL}/s.
+        let (k, tau, l, kp) = (2.0, 0.4, 0.05, 1.5);
+        let open = Tf::pi(kp, kp / tau)
+            .unwrap()
+            .series(&Tf::first_order(k, tau).unwrap())
+            .unwrap();
+        let m = margins(|w| open.freq(w) * delay(w, l), 1e-2, 1e4).unwrap();
+        check_integrator_delay(&m, kp * k / tau, l);
+    }
+
+    #[test]
+    fn first_order_plus_dead_time_with_a_gain_matches_the_closed_form() {
+        // K·e^{−sL}/(τs + 1): |L| = 1 at ω_gc = √(K² − 1)/τ, PM = 180° − atan(ω_gc·τ) − ω_gc·L;
+        // the phase crossover solves atan(ωτ) + ωL = π (Newton here), GM = 20·log10(√(1 + ω²τ²)/K).
+        let (k, tau, l) = (4.0, 1.0, 0.2);
+        let m = margins(|w| k * delay(w, l) / Complex::new(1.0, w * tau), 1e-3, 1e3).unwrap();
+        let wgc = (k * k - 1.0).sqrt() / tau;
+        assert!((m.gain_crossover_rad_s.unwrap() - wgc).abs() < 1e-10);
+        assert!(
+            (m.phase_margin_deg - (180.0 - (wgc * tau).atan().to_degrees() - (wgc * l).to_degrees())).abs()
+                < 1e-8
+        );
+        let mut w = 5.0;
+        for _ in 0..50 {
+            w -= ((w * tau).atan() + w * l - PI) / (tau / (1.0 + w * w * tau * tau) + l);
+        }
+        assert!((m.phase_crossover_rad_s.unwrap() - w).abs() < 1e-9 * w);
+        assert!((m.gain_margin_db - 20.0 * ((1.0 + w * w * tau * tau).sqrt() / k).log10()).abs() < 1e-8);
+    }
+
+    #[test]
+    fn the_minimum_is_taken_over_all_phase_crossings_minus_540_included() {
+        // L = R(ω)·e^{−jωT}, R real and positive with a bump at 3π/T: the phase crosses −180° at π/T
+        // and −540° at 3π/T, where |L| is larger, so the gain margin is −20·log10 R(3π/T).
+        // R < 1 everywhere: no gain crossing.
+        let t = 0.01;
+        let r = |w: f64| 0.3 + 0.5 * (-((w - 3.0 * PI / t) / (0.3 * PI / t)).powi(2)).exp();
+        let m = margins(|w| r(w) * delay(w, t), 1.0, 1e4).unwrap();
+        assert!(
+            (m.phase_crossover_rad_s.unwrap() - 3.0 * PI / t).abs() < 1e-9 / t,
+            "{m:?}"
+        );
+        assert!((m.gain_margin_db + 20.0 * r(3.0 * PI / t).log10()).abs() < 1e-10);
+        assert_eq!(
+            (m.phase_margin_deg, m.gain_crossover_rad_s),
+            (f64::INFINITY, None)
+        );
+        // Without the bump the first crossing is the minimum.
+        let m = margins(|w| 0.3 * delay(w, t), 1.0, 1e4).unwrap();
+        assert!((m.phase_crossover_rad_s.unwrap() - PI / t).abs() < 1e-9 / t);
+        assert!((m.gain_margin_db + 20.0 * 0.3f64.log10()).abs() < 1e-10);
+    }
+
+    #[test]
+    fn the_minimum_is_taken_over_all_gain_crossings() {
+        // |L| = 1 at ω = 1 and 100 (phase −90° − ω·T): the second crossing has the lower margin.
+        // L = R(ω)·(−j)·e^{−jωT} with R = 2 between the crossings: R(ω) = 2^{bump}, real.
+        let t = 1e-3;
+        let r = |w: f64| {
+            if (1.0..=100.0).contains(&w) {
+                2f64.powf(((w.ln() / 100f64.ln()) * PI).sin())
+            } else {
+                0.5
+            }
+        };
+        let m = margins(|w| r(w) * Complex::new(0.0, -1.0) * delay(w, t), 1e-2, 1e3).unwrap();
+        assert!((m.gain_crossover_rad_s.unwrap() - 100.0).abs() < 1e-8, "{m:?}");
+        assert!((m.phase_margin_deg - (90.0 - (100.0 * t).to_degrees())).abs() < 1e-7);
+    }
+
+    #[test]
+    fn a_phase_that_never_crosses_gives_an_infinite_gain_margin() {
+        // K/(s + 1), K = 3: phase in (−90°, 0]; ω_gc = √(K² − 1), PM = 180° − atan(ω_gc).
+        let m = margins(|w| 3.0 / Complex::new(1.0, w), 1e-3, 1e3).unwrap();
+        assert_eq!((m.gain_margin_db, m.phase_crossover_rad_s), (f64::INFINITY, None));
+        assert!((m.gain_crossover_rad_s.unwrap() - 8f64.sqrt()).abs() < 1e-10);
+        assert!((m.phase_margin_deg - (180.0 - 8f64.sqrt().atan().to_degrees())).abs() < 1e-8);
+    }
+
+    #[test]
+    fn bad_ranges_and_non_finite_responses_are_errors() {
+        let l = |w: f64| Complex::new(1.0 / w, 0.0);
+        assert!(matches!(
+            margins(l, 0.0, 1.0),
+            Err(LtiError::InvalidArgument {
+                name: "omega_min_rad_s",
+                ..
+            })
+        ));
+        assert!(matches!(
+            margins(l, 1.0, 1.0),
+            Err(LtiError::InvalidArgument {
+                name: "omega_max_rad_s",
+                ..
+            })
+        ));
+        assert!(matches!(
+            margins(l, 1.0, f64::INFINITY),
+            Err(LtiError::InvalidArgument { .. })
+        ));
+        let e = margins(
+            |w| {
+                if w > 10.0 {
+                    Complex::new(f64::NAN, 0.0)
+                } else {
+                    l(w)
+                }
+            },
+            1.0,
+            100.0,
+        )
+        .unwrap_err();
+        assert!(matches!(e, LtiError::NonFiniteResponse { omega_rad_s, .. } if omega_rad_s > 10.0));
+    }
+}

@@ -51,8 +51,9 @@ fn balanced(a: &DMatrix<f64>) -> DMatrix<f64> {
 /// Eigenvalues of a matrix that is square, finite and already balanced.
 fn schur_eigenvalues(b: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, LtiError> {
     let n = b.nrows();
-    if n == 0 {
-        return Ok(Vec::new());
+    if b.iter().all(|&x| x == 0.0) {
+        // (nalgebra's Schur scales by the largest entry: 0/0 for the zero matrix.)
+        return Ok(vec![Complex::new(0.0, 0.0); n]);
     }
     // nalgebra counts QR sweeps; LAPACK's dhseqr allows 30 per eigenvalue.
     let max_sweeps = 30 * n.max(10);
@@ -248,4 +249,195 @@ pub fn modes(a: &DMatrix<f64>) -> Result<Vec<Mode>, LtiError> {
             .then(y.eigenvalue.im.total_cmp(&x.eigenvalue.im))
     });
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn close(a: Complex<f64>, b: Complex<f64>, tol: f64) -> bool {
+        (a - b).norm() <= tol
+    }
+
+    #[test]
+    fn mass_spring_damper_has_its_damping_ratio_and_natural_frequency() {
+        // m·x'' + c·x' + k·x = 0, state (x, v): ω_n = √(k/m), ζ = c/(2√(k·m)).
+        let (m, c, k) = (2.0, 0.8, 8.0);
+        let (wn, zeta) = ((k / m as f64).sqrt(), c / (2.0 * (k * m as f64).sqrt()));
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -k / m, -c / m]);
+        let found = modes(&a).unwrap();
+        assert_eq!(found.len(), 2);
+        let wd = wn * (1.0 - zeta * zeta).sqrt();
+        assert!(close(found[0].eigenvalue, Complex::new(-zeta * wn, wd), 1e-13));
+        assert!(close(found[1].eigenvalue, Complex::new(-zeta * wn, -wd), 1e-13));
+        for md in &found {
+            assert!((md.damping_ratio - 0.1).abs() < 1e-13);
+            assert!((md.frequency_hz - wd / (2.0 * PI)).abs() < 1e-13);
+            // Companion form: r = (1, λ), l = (λ + 2ζω_n, 1), |l_1 r_1| = |l_2 r_2| = ω_n.
+            assert!(
+                md.participation.iter().all(|p| (p - 0.5).abs() < 1e-12),
+                "{:?}",
+                md.participation
+            );
+        }
+    }
+
+    /// Block diagonal [−1] ⊕ [[0, 1], [−4, −0.4]] ⊕ [[−3, 1], [0, −5]], states permuted by `perm`
+    /// (state `i` of the block form is state `perm[i]` of the matrix).
+    fn blocks(perm: [usize; 5]) -> DMatrix<f64> {
+        let b = DMatrix::from_row_slice(
+            5,
+            5,
+            &[
+                -1.0, 0.0, 0.0, 0.0, 0.0, //
+                0.0, 0.0, 1.0, 0.0, 0.0, //
+                0.0, -4.0, -0.4, 0.0, 0.0, //
+                0.0, 0.0, 0.0, -3.0, 1.0, //
+                0.0, 0.0, 0.0, 0.0, -5.0,
+            ],
+        );
+        let mut a = DMatrix::zeros(5, 5);
+        for i in 0..5 {
+            for j in 0..5 {
+                a[(perm[i], perm[j])] = b[(i, j)];
+            }
+        }
+        a
+    }
+
+    #[test]
+    fn block_diagonal_participations_are_those_of_each_block() {
+        let perm = [3, 0, 4, 1, 2];
+        let found = modes(&blocks(perm)).unwrap();
+        // Sorted by ζ: the pair (ζ = 0.1, ω_n = 2) first, then the three real modes (ζ = 1).
+        assert!(close(
+            found[0].eigenvalue,
+            Complex::new(-0.2, (4.0f64 - 0.04).sqrt()),
+            1e-13
+        ));
+        assert!(close(found[1].eigenvalue, found[0].eigenvalue.conj(), 0.0));
+        // Expected participation in block-form states: the pair 1/2, 1/2 on its two states (the
+        // companion form above); −1 all on state 0; for [[a, b], [0, d]] the mode a has r = (1, 0) and
+        // mode d has l = (0, 1): all on one state each.
+        let expected = |lambda: Complex<f64>| -> [f64; 5] {
+            if lambda.im != 0.0 {
+                [0.0, 0.5, 0.5, 0.0, 0.0]
+            } else if (lambda.re + 1.0).abs() < 1e-9 {
+                [1.0, 0.0, 0.0, 0.0, 0.0]
+            } else if (lambda.re + 3.0).abs() < 1e-9 {
+                [0.0, 0.0, 0.0, 1.0, 0.0]
+            } else {
+                [0.0, 0.0, 0.0, 0.0, 1.0]
+            }
+        };
+        let mut reals: Vec<f64> = found[2..].iter().map(|m| m.eigenvalue.re).collect();
+        reals.sort_by(f64::total_cmp);
+        assert!(
+            reals
+                .iter()
+                .zip([-5.0, -3.0, -1.0])
+                .all(|(x, y)| (x - y).abs() < 1e-12),
+            "{reals:?}"
+        );
+        for md in &found {
+            let want = expected(md.eigenvalue);
+            for i in 0..5 {
+                assert!((md.participation[perm[i]] - want[i]).abs() < 1e-10, "{md:?}");
+            }
+            assert!(md.damping_ratio == 1.0 || (md.damping_ratio - 0.1).abs() < 1e-13);
+        }
+    }
+
+    #[test]
+    fn real_eigenvalues_have_no_frequency_and_unstable_modes_come_first() {
+        // Symmetric [[−2, 1], [1, −2]] ⊕ [0.5]: λ = −1, −3 (l = r = (1, ±1)/√2, p = 1/2, 1/2) and +0.5.
+        let a = DMatrix::from_row_slice(3, 3, &[-2.0, 1.0, 0.0, 1.0, -2.0, 0.0, 0.0, 0.0, 0.5]);
+        let found = modes(&a).unwrap();
+        assert!(close(found[0].eigenvalue, Complex::new(0.5, 0.0), 1e-14));
+        assert_eq!((found[0].damping_ratio, found[0].frequency_hz), (-1.0, 0.0));
+        assert!((found[0].participation[2] - 1.0).abs() < 1e-15 && found[0].participation[0] < 1e-15);
+        for md in &found[1..] {
+            assert_eq!((md.damping_ratio, md.frequency_hz), (1.0, 0.0));
+            assert!((md.participation[0] - 0.5).abs() < 1e-12 && md.participation[2] < 1e-15);
+        }
+        let mut re: Vec<f64> = found[1..].iter().map(|m| m.eigenvalue.re).collect();
+        re.sort_by(f64::total_cmp);
+        assert!((re[0] + 3.0).abs() < 1e-13 && (re[1] + 1.0).abs() < 1e-13);
+    }
+
+    #[test]
+    fn undamped_and_zero_eigenvalues_converge() {
+        // Zero diagonal: ±j, ±2j (ζ = 0) and a nilpotent 2×2 Jordan block (λ = 0 twice).
+        let mut a = DMatrix::zeros(6, 6);
+        a[(0, 1)] = 1.0;
+        a[(1, 0)] = -1.0;
+        a[(2, 3)] = 2.0;
+        a[(3, 2)] = -2.0;
+        a[(4, 5)] = 1.0;
+        let found = modes(&a).unwrap();
+        let mut im: Vec<f64> = found.iter().map(|m| m.eigenvalue.im).collect();
+        im.sort_by(f64::total_cmp);
+        for (x, y) in im.iter().zip([-2.0, -1.0, 0.0, 0.0, 1.0, 2.0]) {
+            assert!((x - y).abs() < 1e-12, "{im:?}");
+        }
+        assert!(found
+            .iter()
+            .all(|m| m.damping_ratio.abs() < 1e-12 && m.eigenvalue.re.abs() < 1e-12));
+        assert_eq!(
+            eigenvalues(&DMatrix::zeros(3, 3)).unwrap(),
+            vec![Complex::new(0.0, 0.0); 3]
+        );
+        assert!(modes(&DMatrix::zeros(0, 0)).unwrap().is_empty());
+    }
+
+    #[test]
+    fn a_dense_200_state_matrix_keeps_its_trace_invariants() {
+        // Σλ = tr A and Σλ² = tr A², on a pseudo-random stable-ish matrix.
+        let n = 200;
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let a = DMatrix::from_fn(n, n, |i, j| rnd() - if i == j { 3.0 } else { 0.0 });
+        let found = modes(&a).unwrap();
+        assert_eq!(found.len(), n);
+        let s1: Complex<f64> = found.iter().map(|m| m.eigenvalue).sum();
+        let s2: Complex<f64> = found.iter().map(|m| m.eigenvalue * m.eigenvalue).sum();
+        assert!(
+            close(s1, Complex::new(a.trace(), 0.0), 1e-9 * n as f64),
+            "{s1} vs {}",
+            a.trace()
+        );
+        assert!(close(s2, Complex::new((&a * &a).trace(), 0.0), 1e-8 * n as f64));
+        for w in found.windows(2) {
+            assert!(w[0].damping_ratio <= w[1].damping_ratio);
+        }
+        for md in &found {
+            assert!((md.participation.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            assert!(md.participation.iter().all(|p| *p >= 0.0));
+        }
+    }
+
+    #[test]
+    fn bad_matrices_are_errors() {
+        let mut a = DMatrix::from_element(3, 3, 1.0);
+        a[(1, 2)] = f64::NAN;
+        assert!(matches!(
+            modes(&a),
+            Err(LtiError::NonFiniteEntry { row: 1, col: 2, .. })
+        ));
+        a[(1, 2)] = f64::NEG_INFINITY;
+        assert!(matches!(
+            eigenvalues(&a),
+            Err(LtiError::NonFiniteEntry { row: 1, col: 2, .. })
+        ));
+        assert_eq!(
+            modes(&DMatrix::zeros(2, 3)),
+            Err(LtiError::NotSquare { rows: 2, cols: 3 })
+        );
+    }
 }

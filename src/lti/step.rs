@@ -238,3 +238,164 @@ pub fn tune_pi(plant: &Tf, settling_s: f64, overshoot: f64) -> Result<PiTuning, 
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn first_order_samples(tau: f64, t0: f64, y0: f64, step: f64) -> Vec<(f64, f64)> {
+        (0..=20_000)
+            .map(|i| i as f64 * tau / 1000.0)
+            .map(|t| (t0 + t, y0 + step * (1.0 - (-t / tau).exp())))
+            .collect()
+    }
+
+    #[test]
+    fn first_order_settling_is_tau_ln_50_without_overshoot() {
+        let tau = 0.2;
+        let s = first_order_samples(tau, 0.0, 0.0, 1.0);
+        // The last sample is 1 − e^{−20}: the band is 2 % of that.
+        assert!((settling_time_s(&s, 0.02).unwrap() - tau * LN_50).abs() < 1e-6 * tau);
+        assert!((settling_time_s(&s, 0.05).unwrap() - tau * 20f64.ln()).abs() < 1e-6 * tau);
+        assert_eq!(overshoot(&s).unwrap(), 0.0);
+        // A step down at t = 5 s, 0.5 → 0.4: the time is counted from the first sample.
+        let s = first_order_samples(tau, 5.0, 0.5, -0.1);
+        assert!((settling_time_s(&s, 0.02).unwrap() - tau * LN_50).abs() < 1e-6 * tau);
+    }
+
+    #[test]
+    fn second_order_overshoot_matches_the_closed_form() {
+        // ω²/(s² + 2ζωs + ω²): OS = exp(−ζπ/√(1 − ζ²)), in both step directions.
+        for z in [0.1f64, 0.45, 0.7] {
+            let w = 5.0;
+            let g = Tf::new([w * w], [w * w, 2.0 * z * w, 1.0]).unwrap();
+            let y = g.step_response(40.0 / (z * w), 1e-4).unwrap();
+            let want = (-z * std::f64::consts::PI / (1.0 - z * z).sqrt()).exp();
+            assert!((overshoot(&y).unwrap() - want).abs() < 1e-6, "ζ = {z}");
+            let down: Vec<(f64, f64)> = y.iter().map(|&(t, v)| (t, 0.5 - 0.1 * v)).collect();
+            assert!((overshoot(&down).unwrap() - want).abs() < 1e-6, "ζ = {z}");
+        }
+    }
+
+    #[test]
+    fn settling_is_the_last_exit_from_the_band() {
+        // Outside the band until t = 1 (linear 0 → 1 at t = 1 s … no: 0 → 1.5), then back in:
+        // y = 1.5 at t = 1, then 1.0 from t = 2 on; the last exit is at y = 1.02 on the way down.
+        let s: Vec<(f64, f64)> = vec![
+            (0.0, 0.0),
+            (1.0, 1.5),
+            (2.0, 1.0),
+            (3.0, 1.0),
+            (4.0, 1.03),
+            (5.0, 1.0),
+            (6.0, 1.0),
+        ];
+        // Between (4, 1.03) and (5, 1.0): |y − 1| = 0.02 at t = 4 + 1/3.
+        assert!((settling_time_s(&s, 0.02).unwrap() - (4.0 + 1.0 / 3.0)).abs() < 1e-12);
+        assert!((overshoot(&s).unwrap() - 0.5).abs() < 1e-15);
+        // Never outside the band after the first sample… the first sample is always outside.
+        assert!((settling_time_s(&[(0.0, 0.0), (1.0, 1.0)], 0.02).unwrap() - 0.98).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_samples_are_errors() {
+        assert!(matches!(
+            settling_time_s(&[(0.0, 1.0)], 0.02),
+            Err(LtiError::BadSamples { .. })
+        ));
+        assert!(matches!(
+            overshoot(&[(0.0, 1.0), (1.0, 1.0)]),
+            Err(LtiError::BadSamples { .. })
+        ));
+        let e = overshoot(&[(0.0, 0.0), (1.0, f64::NAN), (2.0, 1.0)]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "step samples: sample 1 (t = 1 s, y = NaN) is not finite"
+        );
+        assert!(matches!(
+            settling_time_s(&[(0.0, 0.0), (1.0, 1.0)], 0.0),
+            Err(LtiError::InvalidArgument { .. })
+        ));
+    }
+
+    #[test]
+    fn tune_pi_places_the_pole_of_a_first_order_plant() {
+        // K/(τs + 1) with the PI zero on the plant pole: closed loop 1/(τ_cl·s + 1), τ_cl = τ/(K·kp),
+        // 2 % settling τ_cl·ln 50 = t_s ⇒ kp = τ·ln 50/(K·t_s), ki = kp/τ, no overshoot.
+        let (k, tau, ts) = (2.0, 0.5, 0.2);
+        let plant = Tf::first_order(k, tau).unwrap();
+        let r = tune_pi(&plant, ts, 0.02).unwrap();
+        assert!((r.kp - tau * LN_50 / (k * ts)).abs() < 1e-12);
+        assert!((r.ki - LN_50 / (k * ts)).abs() < 1e-12);
+        assert!((r.settling_s - ts).abs() < 1e-6 * ts, "{r:?}");
+        assert!(r.overshoot < 1e-9, "{r:?}");
+        // A negative plant gain gives negative gains.
+        let r = tune_pi(&Tf::first_order(-k, tau).unwrap(), ts, 0.02).unwrap();
+        assert!((r.kp + tau * LN_50 / (k * ts)).abs() < 1e-12 && (r.settling_s - ts).abs() < 1e-6 * ts);
+    }
+
+    /// The closed loop's metrics measured independently (finer samples, longer horizon).
+    fn measured(plant: &Tf, r: &PiTuning) -> (f64, f64) {
+        let cl = Tf::pi(r.kp, r.ki)
+            .unwrap()
+            .series(plant)
+            .unwrap()
+            .feedback()
+            .unwrap();
+        let y = cl
+            .step_response(30.0 * r.settling_s, r.settling_s / 20_000.0)
+            .unwrap();
+        (settling_time_s(&y, 0.02).unwrap(), overshoot(&y).unwrap())
+    }
+
+    #[test]
+    fn tune_pi_meets_the_specification_on_a_plant_with_delay() {
+        // Two lags and a Padé delay: the first-order model misses, the search corrects.
+        let plant = Tf::first_order(1.5, 0.05)
+            .unwrap()
+            .series(&Tf::first_order(1.0, 0.02).unwrap())
+            .unwrap()
+            .series(&Tf::pade2(0.01).unwrap())
+            .unwrap();
+        for (ts, os) in [(0.2, 0.02), (0.3, 0.1)] {
+            let r = tune_pi(&plant, ts, os).unwrap();
+            assert!(
+                (r.settling_s / ts - 1.0).abs() <= 0.02 && r.overshoot <= os + 1e-9,
+                "{r:?}"
+            );
+            let (ts_m, os_m) = measured(&plant, &r);
+            assert!((ts_m - r.settling_s).abs() < 1e-4 * ts, "{r:?}: measured {ts_m}");
+            assert!((os_m - r.overshoot).abs() < 1e-5, "{r:?}: measured {os_m}");
+        }
+    }
+
+    #[test]
+    fn tune_pi_rejects_what_it_cannot_tune() {
+        let integrator = Tf::new([1.0], [0.0, 1.0]).unwrap();
+        assert!(matches!(
+            tune_pi(&integrator, 0.2, 0.02),
+            Err(LtiError::TuningUnsupported { .. })
+        ));
+        let plant = Tf::first_order(1.0, 0.1).unwrap();
+        assert!(matches!(
+            tune_pi(&plant, 0.0, 0.02),
+            Err(LtiError::InvalidArgument {
+                name: "settling_s",
+                ..
+            })
+        ));
+        assert!(matches!(
+            tune_pi(&plant, 0.2, -0.1),
+            Err(LtiError::InvalidArgument {
+                name: "overshoot",
+                ..
+            })
+        ));
+        // A 1 s delay cannot settle in 0.1 s.
+        let slow = plant.series(&Tf::pade2(1.0).unwrap()).unwrap();
+        assert!(matches!(
+            tune_pi(&slow, 0.1, 0.02),
+            Err(LtiError::TuningFailed { .. })
+        ));
+    }
+}
