@@ -137,11 +137,14 @@ impl HessenbergLu {
             b[k + 1] -= self.mult[k] * bk;
         }
         for i in (0..n).rev() {
-            let mut s = b[i];
-            for j in i + 1..n {
-                s -= self.u[i * n + j] * b[j];
-            }
-            b[i] = s / self.u[i * n + i];
+            let row = &self.u[i * n..(i + 1) * n];
+            let s = b[i]
+                - row[i + 1..]
+                    .iter()
+                    .zip(&b[i + 1..])
+                    .map(|(u, x)| u * x)
+                    .sum::<Complex<f64>>();
+            b[i] = s / row[i];
         }
     }
 }
@@ -263,8 +266,8 @@ mod tests {
     #[test]
     fn mass_spring_damper_has_its_damping_ratio_and_natural_frequency() {
         // m·x'' + c·x' + k·x = 0, state (x, v): ω_n = √(k/m), ζ = c/(2√(k·m)).
-        let (m, c, k) = (2.0, 0.8, 8.0);
-        let (wn, zeta) = ((k / m as f64).sqrt(), c / (2.0 * (k * m as f64).sqrt()));
+        let (m, c, k): (f64, f64, f64) = (2.0, 0.8, 8.0);
+        let (wn, zeta) = ((k / m).sqrt(), c / (2.0 * (k * m).sqrt()));
         let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -k / m, -c / m]);
         let found = modes(&a).unwrap();
         assert_eq!(found.len(), 2);

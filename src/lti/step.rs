@@ -86,18 +86,25 @@ pub struct PiTuning {
     pub overshoot: f64,
 }
 
+/// The tuner's step responses run for `HORIZON` target settling times …
+const HORIZON: f64 = 6.0;
+/// … with this many samples per target settling time.
+const PER_SETTLING: f64 = 1000.0;
+
 /// ln 50: a first-order response `1 − e^{−t/τ}` enters the 2 % band at `t = τ·ln 50`.
 const LN_50: f64 = 3.912_023_005_428_146;
 
 /// Settling time and overshoot of the unity-feedback loop around `kp + ki/s` in series with
-/// `plant`: measured on the exact step response over `[0, 10·t_s,target]` with 4,000 samples per
+/// `plant`: measured on the exact step response over `[0, 6·t_s,target]` with 1,000 samples per
 /// target settling time; `None` if the loop is unstable or has not settled by the end.
 fn closed_loop_metrics(plant: &Tf, kp: f64, ki: f64, target_s: f64) -> Option<(f64, f64)> {
     let closed = Tf::pi(kp, ki).ok()?.series(plant).ok()?.feedback().ok()?;
     if !closed.is_stable().ok()? {
         return None;
     }
-    let samples = closed.step_response(10.0 * target_s, target_s / 4000.0).ok()?;
+    let samples = closed
+        .step_response(HORIZON * target_s, target_s / PER_SETTLING)
+        .ok()?;
     let last = samples.last()?.1;
     if (last - closed.dc_gain()).abs() > 1e-4 {
         return None;
@@ -113,7 +120,9 @@ fn closed_loop_metrics(plant: &Tf, kp: f64, ki: f64, target_s: f64) -> Option<(f
 /// the plant pole: `ki = ln 50/(K·t_s)`, `kp = τ·ki`, exact for a first-order plant (closed loop
 /// `1/(τ_cl·s + 1)`, no overshoot). If those gains miss the specification on the full plant (settling
 /// off by more than 1 % or overshoot above the bound), a Nelder–Mead search on `(ln kp, ln ki)`
-/// minimises `ln²(t_s/settling_s) + 10⁴·max(0, OS − overshoot)²`. The returned metrics are measured on
+/// minimises `ln²(t_s/settling_s)` (plus `1 + 10⁴·(OS − overshoot)²` when the overshoot exceeds its
+/// bound, and `10⁻⁶·|x|²` to prefer the pole-placement gains), from the best point of a 9×9 grid
+/// spanning a factor `e²` either way of each gain, and stops once settling is within 0.5 %. The returned metrics are measured on
 /// the closed loop's exact step response over `10·settling_s` (4,000 samples per `settling_s`).
 ///
 /// # Errors
@@ -173,14 +182,40 @@ pub fn tune_pi(plant: &Tf, settling_s: f64, overshoot: f64) -> Result<PiTuning, 
     let cost = |x: [f64; 2]| -> f64 {
         let (kp, ki) = gains(x);
         match closed_loop_metrics(plant, kp, ki, settling_s) {
-            Some((ts, os)) => (ts / settling_s).ln().powi(2) + 1e4 * (os - overshoot).max(0.0).powi(2),
+            Some((ts, os)) => {
+                (ts / settling_s).ln().powi(2)
+                    + if os > overshoot {
+                        1.0 + 1e4 * (os - overshoot).powi(2)
+                    } else {
+                        0.0
+                    }
+                    + 1e-6 * (x[0] * x[0] + x[1] * x[1])
+            }
             None => 1e6 + x[0] * x[0] + x[1] * x[1],
         }
     };
-    let mut simplex = [[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]].map(|x| (cost(x), x));
-    for _ in 0..300 {
+    // The search stops at a cost below this: settling within 0.5 % and the overshoot bound held
+    // (any excess overshoot costs more than 1).
+    const GOOD_ENOUGH: f64 = 2.4e-5;
+    // A coarse grid over a factor e² either way of each gain, then Nelder–Mead from its best point.
+    let mut start = ([0.0, 0.0], f64::INFINITY);
+    'grid: for i in -4..=4 {
+        for j in -4..=4 {
+            let x = [0.5 * i as f64, 0.5 * j as f64];
+            let f = cost(x);
+            if f < start.1 {
+                start = (x, f);
+                if f < GOOD_ENOUGH {
+                    break 'grid;
+                }
+            }
+        }
+    }
+    let x0 = start.0;
+    let mut simplex = [x0, [x0[0] + 0.1, x0[1]], [x0[0], x0[1] + 0.1]].map(|x| (cost(x), x));
+    for _ in 0..200 {
         simplex.sort_by(|a, b| a.0.total_cmp(&b.0));
-        if simplex[2].0 - simplex[0].0 < 1e-12 && simplex[0].0 < 1e5 {
+        if simplex[0].0 < GOOD_ENOUGH || simplex[2].0 - simplex[0].0 < 1e-12 && simplex[0].0 < 1e5 {
             break;
         }
         let c = [

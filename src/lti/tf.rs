@@ -1,7 +1,7 @@
 //! Rational transfer functions.
 
 use nalgebra::linalg::balancing::balance_parlett_reinsch;
-use nalgebra::{Complex, DMatrix, DVector};
+use nalgebra::{Complex, DMatrix};
 
 use super::{poly, LtiError};
 
@@ -297,19 +297,28 @@ impl Tf {
         m.view_mut((0, 0), (n, n)).copy_from(&(am * dt_s));
         m[(n - 1, n)] = dt_s / scale[n - 1]; // S⁻¹·B·Δt, B = e_{n−1}
         let e = expm(&m);
-        let phi = e.view((0, 0), (n, n)).into_owned();
-        let gamma = e.view((0, n), (n, 1)).into_owned();
-        let cb = DVector::from_fn(n, |i, _| c[i] * scale[i]); // C·S
-        let mut x = DVector::zeros(n);
+        // Row-major Φ, Γ and C·S for a plain loop (no allocation per step).
+        let phi: Vec<f64> = (0..n * n).map(|k| e[(k / n, k % n)]).collect();
+        let gamma: Vec<f64> = (0..n).map(|i| e[(i, n)]).collect();
+        let cs: Vec<f64> = (0..n).map(|i| c[i] * scale[i]).collect(); // C·S
+        let (mut x, mut next) = (vec![0.0; n], vec![0.0; n]);
         for k in 0..=steps {
-            let y = cb.dot(&x) + d_ff;
+            let y = cs.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>() + d_ff;
             if !y.is_finite() {
                 return Err(LtiError::NonFiniteResult {
                     what: "step response",
                 });
             }
             out.push((k as f64 * dt_s, y));
-            x = &phi * &x + &gamma;
+            for (i, xi) in next.iter_mut().enumerate() {
+                *xi = phi[i * n..(i + 1) * n]
+                    .iter()
+                    .zip(&x)
+                    .map(|(a, b)| a * b)
+                    .sum::<f64>()
+                    + gamma[i];
+            }
+            std::mem::swap(&mut x, &mut next);
         }
         Ok(out)
     }
