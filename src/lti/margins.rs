@@ -69,7 +69,9 @@ impl Scan<'_> {
 
     /// Appends the points of `(last point, omega_b]`, halving where the response moves fast.
     fn extend_to(&mut self, omega_b: f64, l_b: Complex<f64>, depth: u32) -> Result<(), LtiError> {
-        let a = *self.points.last().expect("the scan starts with a point");
+        let Some(&a) = self.points.last() else {
+            return Ok(()); // the scan starts with a point
+        };
         let dphase = wrap(l_b.arg() - a.l.arg());
         let dmag = (l_b.norm().ln() - a.l.norm().ln()).abs();
         if depth < MAX_DEPTH && (dphase.abs() > MAX_PHASE_STEP_RAD || dmag > MAX_LOG_MAG_STEP) {

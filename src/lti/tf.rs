@@ -13,8 +13,10 @@ use super::{poly, LtiError};
 /// let loop_tf = Tf::pi(2.0, 4.0)?.series(&Tf::first_order(3.0, 0.5)?)?;
 /// let closed = loop_tf.feedback()?;
 /// assert!((closed.dc_gain() - 1.0).abs() < 1e-12); // integral action
-/// let l = loop_tf.eval(Complex::new(0.0, 1.0)); // L(j·1 rad/s)
-/// assert!((l - (2.0 + 4.0 / Complex::new(0.0, 1.0)) * 3.0 / Complex::new(1.0, 0.5)).norm() < 1e-12);
+/// let j = Complex::new(0.0, 1.0);
+/// let l = loop_tf.eval(j); // L(j·1 rad/s)
+/// let want = (2.0 + 4.0 / j) * 3.0 / Complex::new(1.0, 0.5);
+/// assert!((l - want).norm() < 1e-12);
 /// # Ok::<(), hvdcflow::lti::LtiError>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
