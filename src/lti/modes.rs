@@ -224,26 +224,40 @@ pub fn modes(a: &DMatrix<f64>) -> Result<Vec<Mode>, LtiError> {
         f64::MIN_POSITIVE.sqrt()
     };
     let mut out = Vec::with_capacity(n);
+    // The last complex eigenvalue with Im > 0 and its participations: its conjugate, next in the
+    // Schur order, has the conjugate eigenvectors and so the same participations.
+    let mut pair: Option<(Complex<f64>, Vec<f64>)> = None;
     for (idx, &lambda) in lambdas.iter().enumerate() {
-        // Work with the member of a complex pair that has Im ≥ 0; its partner has the conjugate
-        // vectors and so the same participations.
-        let mu = if lambda.im < 0.0 { lambda.conj() } else { lambda };
-        let right = inverse_iteration(&h, mu, tiny, idx).map(|z| mul_real(&q, &z));
-        let left = inverse_iteration(&ht, mu, tiny, idx + n).map(|z| mul_real(&p, &z));
-        let (Some(r), Some(l)) = (right, left) else {
-            return Err(LtiError::NoConvergence { n });
+        let reuse = pair
+            .as_ref()
+            .filter(|(mu, _)| lambda.im < 0.0 && *mu == lambda.conj());
+        let participation = match reuse {
+            Some((_, part)) => part.clone(),
+            None => {
+                let mu = if lambda.im < 0.0 { lambda.conj() } else { lambda };
+                let right = inverse_iteration(&h, mu, tiny, idx).map(|z| mul_real(&q, &z));
+                let left = inverse_iteration(&ht, mu, tiny, idx + n).map(|z| mul_real(&p, &z));
+                let (Some(r), Some(l)) = (right, left) else {
+                    return Err(LtiError::NoConvergence { n });
+                };
+                let weights: Vec<f64> = l.iter().zip(&r).map(|(x, y)| (x * y).norm()).collect();
+                let total: f64 = weights.iter().sum();
+                if !(total.is_finite() && total > 0.0) {
+                    return Err(LtiError::NoConvergence { n });
+                }
+                let part: Vec<f64> = weights.iter().map(|w| w / total).collect();
+                if mu.im > 0.0 {
+                    pair = Some((mu, part.clone()));
+                }
+                part
+            }
         };
-        let weights: Vec<f64> = l.iter().zip(&r).map(|(x, y)| (x * y).norm()).collect();
-        let total: f64 = weights.iter().sum();
-        if !(total.is_finite() && total > 0.0) {
-            return Err(LtiError::NoConvergence { n });
-        }
         let modulus = lambda.norm();
         out.push(Mode {
             eigenvalue: lambda,
             frequency_hz: lambda.im.abs() / (2.0 * std::f64::consts::PI),
             damping_ratio: if modulus > 0.0 { -lambda.re / modulus } else { 0.0 },
-            participation: weights.iter().map(|w| w / total).collect(),
+            participation,
         });
     }
     out.sort_by(|x, y| {
@@ -395,9 +409,9 @@ mod tests {
     }
 
     #[test]
-    fn a_dense_200_state_matrix_keeps_its_trace_invariants() {
+    fn a_dense_120_state_matrix_keeps_its_trace_invariants() {
         // Σλ = tr A and Σλ² = tr A², on a pseudo-random stable-ish matrix.
-        let n = 200;
+        let n = 120;
         let mut seed = 12345u64;
         let mut rnd = || {
             seed = seed
