@@ -41,9 +41,11 @@
 //! DC gain, `τ` the plant's mean residence time `T_ar = d1/d0 − n1/n0`, exact for a first-order lag,
 //! `T` for a Padé delay) by cancelling the plant pole with the PI zero (`ki/kp = 1/τ`), which leaves
 //! `1/(τ_cl·s + 1)` with `τ_cl = τ/(K·kp)` and a 2 % settling time `τ_cl·ln 50`:
-//! `ki = ln 50/(K·t_s)`, `kp = τ·ki`. When the full plant misses the specification with those gains,
-//! a Nelder–Mead search on `(ln kp, ln ki)` minimises `ln²(t_s/t_s,target)` plus a penalty on the
-//! overshoot above its bound, on the exact step response of the closed loop.
+//! `ki = ln 50/(K·t_s)`, `kp = τ·ki`. When the full plant misses the specification with those gains
+//! (settling off by more than 1 %, or too much overshoot), the best point of a 9×9 grid spanning a
+//! factor `e²` either way of each gain starts a Nelder–Mead search on `(ln kp, ln ki)` that minimises
+//! `ln²(t_s/t_s,target)`, plus `1 + 10⁴·(OS − OS_max)²` when the overshoot exceeds its bound, on the
+//! exact step response of the closed loop; it stops once the settling time is within 0.5 %.
 //!
 //! # Modal analysis ([`modes`])
 //!
@@ -53,6 +55,11 @@
 //! eigenvalue). Frequency `f = |Im λ|/(2π)`, damping ratio `ζ = −Re λ/|λ|` (`0` for `λ = 0`), and the
 //! participation of state `k` in mode `i` the **magnitude** convention `p_ki = |l_ki·r_ki| /
 //! Σ_k |l_ki·r_ki|` (invariant under the balancing's diagonal similarity; sums to 1).
+//!
+//! The inverse iteration factorises `H − λI` with a Hessenberg LU (one multiplier per column,
+//! `O(n²)`) rather than a dense complex LU (`O(n³)` per eigenvalue, `O(n⁴)` in all). When nalgebra's
+//! QR iteration stalls (it deflates relative to the two neighbouring diagonal entries, which fails
+//! when both tend to zero), it is rerun on `A + σI`, `σ = 2‖A‖∞`, and the eigenvalues shifted back.
 
 mod error;
 mod margins;

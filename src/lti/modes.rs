@@ -440,6 +440,52 @@ mod tests {
     }
 
     #[test]
+    fn a_nilpotent_companion_matrix_converges() {
+        // The companion matrix of s⁴ (ones on the subdiagonal): λ = 0 four times, defective, where
+        // QR with zero shifts only permutes; the computed eigenvalues are O(ε^{1/4}) from 0.
+        let a = DMatrix::from_fn(4, 4, |i, j| if i == j + 1 { 1.0 } else { 0.0 });
+        let l = eigenvalues(&a).unwrap();
+        assert_eq!(l.len(), 4);
+        assert!(l.iter().all(|x| x.norm() < 1e-3), "{l:?}");
+        let found = modes(&a).unwrap();
+        assert!(found
+            .iter()
+            .all(|m| (m.participation.iter().sum::<f64>() - 1.0).abs() < 1e-12));
+    }
+
+    #[test]
+    fn the_cyclic_permutation_of_order_6_converges_through_the_shifted_rerun() {
+        // The 6×6 cyclic shift (orthogonal, already Hessenberg) stalls nalgebra's QR iteration,
+        // which has no exceptional shifts; the rerun on A + σI converges. λ = e^{jπk/3}, k = 0..5.
+        let n = 6;
+        let a = DMatrix::from_fn(n, n, |i, j| {
+            if i == j + 1 || (i == 0 && j == n - 1) {
+                1.0
+            } else {
+                0.0
+            }
+        });
+        assert!(Schur::try_new(balanced(&a), f64::EPSILON, 30 * n.max(10)).is_none());
+        let mut angles: Vec<f64> = eigenvalues(&a)
+            .unwrap()
+            .iter()
+            .inspect(|l| assert!((l.norm() - 1.0).abs() < 1e-12, "{l}"))
+            .map(|l| (l.arg() + 0.1).rem_euclid(2.0 * PI) - 0.1)
+            .collect();
+        angles.sort_by(f64::total_cmp);
+        for (k, x) in angles.iter().enumerate() {
+            assert!((x - k as f64 * PI / 3.0).abs() < 1e-12, "{angles:?}");
+        }
+        // Each mode involves every state equally (the eigenvectors are the Fourier vectors).
+        for m in modes(&a).unwrap() {
+            assert!(
+                m.participation.iter().all(|p| (p - 1.0 / 6.0).abs() < 1e-10),
+                "{m:?}"
+            );
+        }
+    }
+
+    #[test]
     fn bad_matrices_are_errors() {
         let mut a = DMatrix::from_element(3, 3, 1.0);
         a[(1, 2)] = f64::NAN;
