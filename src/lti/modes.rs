@@ -1,7 +1,7 @@
 //! Eigenvalues, eigenvectors and participation factors of a dense real matrix.
 
 use nalgebra::linalg::balancing::balance_parlett_reinsch;
-use nalgebra::{Complex, DMatrix, Hessenberg, Schur};
+use nalgebra::{Complex, DMatrix, DVector, Hessenberg, Schur};
 
 use super::LtiError;
 
@@ -41,11 +41,34 @@ fn check(a: &DMatrix<f64>) -> Result<(), LtiError> {
     Ok(())
 }
 
-/// `D⁻¹·A·D` with the diagonal `D` of Parlett–Reinsch balancing (same eigenvalues, better conditioned).
-fn balanced(a: &DMatrix<f64>) -> DMatrix<f64> {
-    let mut b = a.clone();
-    balance_parlett_reinsch(&mut b);
-    b
+/// `(B, c)` with `B = D⁻¹·(A/c)·D`: `A` divided by the power of two `c` that puts its largest entry in
+/// `[1, 2)` (exact; it keeps the balancing's squared norms from overflowing, on which nalgebra's
+/// balancing never ends), then the diagonal `D` of Parlett–Reinsch balancing. The eigenvalues of `A`
+/// are `c` times those of `B`; the participation factors are the same.
+/// Balances `m` in place (`m ← D⁻¹·m·D`) and returns `D`'s diagonal, overflow-safe as [`balanced`]
+/// (the balancing is invariant under scaling by a power of two).
+pub(crate) fn balance(m: &mut DMatrix<f64>) -> DVector<f64> {
+    let (b, c, d) = balanced_with_diagonal(m);
+    *m = b * c;
+    d
+}
+
+/// `(B, c)` with `B = D⁻¹·(A/c)·D`: `A` divided by the power of two `c` that puts its largest entry in
+/// `[1, 2)` (exact; it keeps the balancing's squared norms from overflowing, on which nalgebra's
+/// balancing never ends), then the diagonal `D` of Parlett–Reinsch balancing. The eigenvalues of `A`
+/// are `c` times those of `B`; the participation factors are the same.
+fn balanced(a: &DMatrix<f64>) -> (DMatrix<f64>, f64) {
+    let (b, c, _) = balanced_with_diagonal(a);
+    (b, c)
+}
+
+/// [`balanced`] and `D`'s diagonal.
+fn balanced_with_diagonal(a: &DMatrix<f64>) -> (DMatrix<f64>, f64, DVector<f64>) {
+    let max = a.iter().fold(0.0, |m: f64, x| m.max(x.abs()));
+    let c = if max > 0.0 { max.log2().floor().exp2() } else { 1.0 };
+    let mut b = a / c;
+    let d = balance_parlett_reinsch(&mut b);
+    (b, c, d)
 }
 
 /// Eigenvalues of a matrix that is square, finite and already balanced.
@@ -60,10 +83,11 @@ fn schur_eigenvalues(b: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, LtiError> {
     if let Some(s) = Schur::try_new(b.clone(), f64::EPSILON, max_sweeps) {
         return Ok(s.complex_eigenvalues().iter().copied().collect());
     }
-    // nalgebra deflates a subdiagonal entry relative to its two diagonal neighbours only, which
-    // stalls when both tend to zero (eigenvalues at or near 0). QR is shift-invariant: on
-    // B + σI with σ = 2·‖B‖∞ every diagonal entry tends to at least ‖B‖∞ and the test becomes the
-    // usual one relative to the norm.
+    // nalgebra's QR iteration has no exceptional shifts, and deflates a subdiagonal entry relative
+    // to its two diagonal neighbours only: it stalls on some orthogonal matrices (the 6×6 cyclic
+    // shift) and when both neighbours tend to zero. QR is shift-invariant: on B + σI with
+    // σ = 2·‖B‖∞ every diagonal entry tends to at least ‖B‖∞, the test becomes the usual one
+    // relative to the norm, and the symmetry that stalls it is broken.
     let sigma = 2.0
         * b.row_iter()
             .map(|r| r.iter().map(|x| x.abs()).sum::<f64>())
@@ -77,7 +101,8 @@ fn schur_eigenvalues(b: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, LtiError> {
 /// the order of the Schur form (a complex pair is adjacent, positive imaginary part first).
 pub fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, LtiError> {
     check(a)?;
-    schur_eigenvalues(&balanced(a))
+    let (b, c) = balanced(a);
+    Ok(schur_eigenvalues(&b)?.into_iter().map(|l| l * c).collect())
 }
 
 /// An LU factorisation with partial pivoting of `H − μI`, `H` upper Hessenberg: one multiplier per
@@ -213,7 +238,7 @@ pub fn modes(a: &DMatrix<f64>) -> Result<Vec<Mode>, LtiError> {
     if n == 0 {
         return Ok(Vec::new());
     }
-    let b = balanced(a);
+    let (b, c) = balanced(a);
     let lambdas = schur_eigenvalues(&b)?;
     let (q, h) = Hessenberg::new(b.clone()).unpack();
     let (p, ht) = Hessenberg::new(b.transpose()).unpack();
@@ -252,6 +277,7 @@ pub fn modes(a: &DMatrix<f64>) -> Result<Vec<Mode>, LtiError> {
                 part
             }
         };
+        let lambda = lambda * c;
         let modulus = lambda.norm();
         out.push(Mode {
             eigenvalue: lambda,
@@ -465,7 +491,7 @@ mod tests {
                 0.0
             }
         });
-        assert!(Schur::try_new(balanced(&a), f64::EPSILON, 30 * n.max(10)).is_none());
+        assert!(Schur::try_new(balanced(&a).0, f64::EPSILON, 30 * n.max(10)).is_none());
         let mut angles: Vec<f64> = eigenvalues(&a)
             .unwrap()
             .iter()
@@ -482,6 +508,21 @@ mod tests {
                 m.participation.iter().all(|p| (p - 1.0 / 6.0).abs() < 1e-10),
                 "{m:?}"
             );
+        }
+    }
+
+    #[test]
+    fn huge_and_tiny_scales_give_scaled_eigenvalues() {
+        // λ(c·A) = c·λ(A) for the mass-spring-damper (ζ = 0.1, ω_n = 2) at c = 10^±200.
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -4.0, -0.4]);
+        for c in [1e200, 1e-200] {
+            let found = modes(&(&a * c)).unwrap();
+            assert!(
+                (found[0].eigenvalue / c - Complex::new(-0.2, 0.04f64.mul_add(-1.0, 4.0).sqrt())).norm()
+                    < 1e-13
+            );
+            assert!((found[0].damping_ratio - 0.1).abs() < 1e-13);
+            assert!(found[0].participation.iter().all(|p| (p - 0.5).abs() < 1e-12));
         }
     }
 

@@ -1,9 +1,8 @@
 //! Rational transfer functions.
 
-use nalgebra::linalg::balancing::balance_parlett_reinsch;
 use nalgebra::{Complex, DMatrix};
 
-use super::{poly, LtiError};
+use super::{modes::balance, poly, LtiError};
 
 /// A rational transfer function `N(s)/D(s)`, coefficients in ascending powers of `s`.
 ///
@@ -231,7 +230,10 @@ impl Tf {
     /// Exact discretisation (zero-order hold, exact for a step) of the controllable canonical
     /// realisation of `G = N/D` with `D` made monic: `A` the companion matrix of `D`, `B = e_n`,
     /// `C = N − b_n·D` (strictly proper part), `D_ff = b_n`; `A` balanced by a diagonal similarity
-    /// first, then `[[Φ, Γ], [0, 1]] = exp([[A, B], [0, 0]]·Δt)`, `x[k+1] = Φ·x[k] + Γ`.
+    /// first, then `[[Φ, Γ], [0, 1]] = exp([[A, B], [0, 0]]·Δt)` (Taylor series with scaling and
+    /// squaring), `x[k+1] = Φ·x[k] + Γ`. The exponential is accurate relative to `‖A‖`: a pole
+    /// `R` times slower than the fastest is resolved to about `R·ε` relative (the tests check a spread of
+    /// 10⁴ to 1e-10); for spreads beyond ~10¹², use a realisation in modal form.
     ///
     /// # Errors
     /// [`LtiError::Improper`]; [`LtiError::InvalidArgument`] unless `0 < dt_s ≤ t_end_s`, both
@@ -294,7 +296,7 @@ impl Tf {
                 0.0
             }
         });
-        let scale = balance_parlett_reinsch(&mut am); // am = S⁻¹·A·S, x = S·x_b
+        let scale = balance(&mut am); // am = S⁻¹·A·S, x = S·x_b
         let mut m = DMatrix::zeros(n + 1, n + 1);
         m.view_mut((0, 0), (n, n)).copy_from(&(am * dt_s));
         m[(n - 1, n)] = dt_s / scale[n - 1]; // S⁻¹·B·Δt, B = e_{n−1}
@@ -508,6 +510,17 @@ mod tests {
             let exact = 1.0 - (a * (-t).exp() - (-a * t).exp()) / (a - 1.0);
             assert!((v - exact).abs() < 1e-10, "t = {t}: {v} vs {exact}");
         }
+    }
+
+    #[test]
+    fn a_huge_companion_matrix_is_balanced_without_overflow() {
+        // den = 1e160 + 1e160·s + s² (monic): companion entries 1e160, whose squares overflow, on
+        // which nalgebra's balancing alone never returns. The response is finite; its accuracy is
+        // relative to ‖A‖ = 1e160, so the slow pole (−1) is lost here (see `step_response`).
+        let g = Tf::new([1.0], [1.0, 1.0, 1e-160]).unwrap();
+        let y = g.step_response(1.0, 0.1).unwrap();
+        assert_eq!(y.len(), 11);
+        assert!(y.iter().all(|(_, v)| v.is_finite()) && y[0].1 == 0.0);
     }
 
     #[test]
