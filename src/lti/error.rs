@@ -56,6 +56,26 @@ pub enum LtiError {
         /// The offending value.
         value: f64,
     },
+    /// A state-space vector's length does not match the order of `A`.
+    #[error("state-space model: {what} has {found} entries, A is {expected}×{expected}")]
+    DimensionMismatch {
+        /// `"b"` or `"c"`.
+        what: &'static str,
+        /// The order of `A`.
+        expected: usize,
+        /// The vector's length.
+        found: usize,
+    },
+    /// A state-space vector entry or the feedthrough is NaN or infinite.
+    #[error("state-space model: {what}[{index}] = {value}: must be finite")]
+    NonFiniteValue {
+        /// `"b"`, `"c"` or `"d"`.
+        what: &'static str,
+        /// The entry (0 for `d`).
+        index: usize,
+        /// The offending value.
+        value: f64,
+    },
     /// The QR iteration for the eigenvalues did not converge.
     #[error("eigenvalues of the {n}×{n} matrix: the QR iteration did not converge")]
     NoConvergence {

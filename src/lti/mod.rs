@@ -15,6 +15,12 @@
 //! between samples, so it is exact up to rounding): `x[k+1] = Φ·x[k] + Γ`, `y[k] = C·x[k] + D`, with
 //! `[[Φ, Γ], [0, 1]] = exp([[A, B], [0, 0]]·Δt)`.
 //!
+//! # State-space models ([`StateSpace`])
+//!
+//! `ẋ = A·x + B·u`, `y = C·x + D·u`, one input and one output: `G(s) = C·(sI − A)⁻¹·B + D` through the
+//! Hessenberg form `A = Q·H·Qᵀ` computed once (`O(n²)` per frequency), the poles are the eigenvalues
+//! of `A`, the step response the same exact zero-order hold as for a [`Tf`].
+//!
 //! # Stability margins ([`margins`])
 //!
 //! On any open-loop frequency response `L(jω)` (a closure: a transfer function, a grid model's
@@ -65,12 +71,14 @@ mod error;
 mod margins;
 mod modes;
 mod poly;
+mod ss;
 mod step;
 mod tf;
 
 pub use error::LtiError;
 pub use margins::{margins, Margins};
 pub use modes::{eigenvalues, modes, Mode};
+pub use ss::StateSpace;
 pub use step::{overshoot, settling_time_s, tune_pi, PiTuning};
 pub use tf::Tf;
 

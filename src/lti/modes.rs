@@ -19,7 +19,8 @@ pub struct Mode {
     pub participation: Vec<f64>,
 }
 
-fn check(a: &DMatrix<f64>) -> Result<(), LtiError> {
+/// `a` square with finite entries.
+pub(crate) fn check(a: &DMatrix<f64>) -> Result<(), LtiError> {
     if a.nrows() != a.ncols() {
         return Err(LtiError::NotSquare {
             rows: a.nrows(),
@@ -107,7 +108,7 @@ pub fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, LtiError> {
 
 /// An LU factorisation with partial pivoting of `H − μI`, `H` upper Hessenberg: one multiplier per
 /// column, `O(n²)`. Row-major.
-struct HessenbergLu {
+pub(crate) struct HessenbergLu {
     n: usize,
     u: Vec<Complex<f64>>,
     swap: Vec<bool>,
@@ -117,7 +118,7 @@ struct HessenbergLu {
 impl HessenbergLu {
     /// Factorises `H − μI`; a pivot smaller than `tiny` is replaced by `tiny` (the matrix is singular
     /// to working precision when `μ` is an eigenvalue, which inverse iteration wants).
-    fn new(h: &DMatrix<f64>, mu: Complex<f64>, tiny: f64) -> Self {
+    pub(crate) fn new(h: &DMatrix<f64>, mu: Complex<f64>, tiny: f64) -> Self {
         let n = h.nrows();
         let mut u = vec![Complex::new(0.0, 0.0); n * n];
         for i in 0..n {
@@ -152,7 +153,7 @@ impl HessenbergLu {
     }
 
     /// Overwrites `b` with `(H − μI)⁻¹·b`.
-    fn solve(&self, b: &mut [Complex<f64>]) {
+    pub(crate) fn solve(&self, b: &mut [Complex<f64>]) {
         let n = self.n;
         for k in 0..n.saturating_sub(1) {
             if self.swap[k] {

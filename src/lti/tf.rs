@@ -1,6 +1,6 @@
 //! Rational transfer functions.
 
-use nalgebra::{Complex, DMatrix};
+use nalgebra::{Complex, DMatrix, DVector};
 
 use super::{modes::balance, poly, LtiError};
 
@@ -37,7 +37,7 @@ fn finite(name: &'static str, value: f64) -> Result<f64, LtiError> {
 }
 
 /// `exp(M)` by scaling and squaring a Taylor series (`‖M/2^s‖₁ ≤ 1/2`, terms to 1e-17 relative).
-fn expm(m: &DMatrix<f64>) -> DMatrix<f64> {
+pub(crate) fn expm(m: &DMatrix<f64>) -> DMatrix<f64> {
     let n = m.nrows();
     let norm = (0..n)
         .map(|j| m.column(j).iter().map(|x| x.abs()).sum::<f64>())
@@ -239,29 +239,7 @@ impl Tf {
     /// [`LtiError::Improper`]; [`LtiError::InvalidArgument`] unless `0 < dt_s ≤ t_end_s`, both
     /// finite, and at most 10⁷ samples; [`LtiError::NonFiniteResult`] if the response overflows.
     pub fn step_response(&self, t_end_s: f64, dt_s: f64) -> Result<Vec<(f64, f64)>, LtiError> {
-        if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(LtiError::InvalidArgument {
-                name: "dt_s",
-                value: dt_s,
-                reason: "must be > 0",
-            });
-        }
-        if !(t_end_s.is_finite() && t_end_s >= dt_s) {
-            return Err(LtiError::InvalidArgument {
-                name: "t_end_s",
-                value: t_end_s,
-                reason: "must be ≥ dt_s",
-            });
-        }
-        let steps = (t_end_s / dt_s - 1e-9).ceil();
-        if steps > 1e7 {
-            return Err(LtiError::InvalidArgument {
-                name: "dt_s",
-                value: dt_s,
-                reason: "gives more than 10^7 samples up to t_end_s",
-            });
-        }
-        let steps = steps as usize;
+        let steps = step_count(t_end_s, dt_s)?;
         let (nd, nn) = (poly::degree(&self.den), poly::degree(&self.num));
         if nn > nd && !poly::is_zero(&self.num) {
             return Err(LtiError::Improper {
@@ -280,14 +258,8 @@ impl Tf {
             });
         }
         let d_ff = b[n];
-        let c: Vec<f64> = (0..n).map(|i| b[i] - d_ff * a[i]).collect();
-        let mut out = Vec::with_capacity(steps + 1);
-        if n == 0 {
-            out.extend((0..=steps).map(|k| (k as f64 * dt_s, d_ff)));
-            return Ok(out);
-        }
         // ẋ_i = x_{i+1} (i < n−1), ẋ_{n−1} = −Σ a_i·x_i + u; y = Σ c_i·x_i + D_ff·u.
-        let mut am = DMatrix::from_fn(n, n, |i, j| {
+        let am = DMatrix::from_fn(n, n, |i, j| {
             if i + 1 == n {
                 -a[j]
             } else if j == i + 1 {
@@ -296,36 +268,87 @@ impl Tf {
                 0.0
             }
         });
-        let scale = balance(&mut am); // am = S⁻¹·A·S, x = S·x_b
-        let mut m = DMatrix::zeros(n + 1, n + 1);
-        m.view_mut((0, 0), (n, n)).copy_from(&(am * dt_s));
-        m[(n - 1, n)] = dt_s / scale[n - 1]; // S⁻¹·B·Δt, B = e_{n−1}
-        let e = expm(&m);
-        // Row-major Φ, Γ and C·S for a plain loop (no allocation per step).
-        let phi: Vec<f64> = (0..n * n).map(|k| e[(k / n, k % n)]).collect();
-        let gamma: Vec<f64> = (0..n).map(|i| e[(i, n)]).collect();
-        let cs: Vec<f64> = (0..n).map(|i| c[i] * scale[i]).collect(); // C·S
-        let (mut x, mut next) = (vec![0.0; n], vec![0.0; n]);
-        for k in 0..=steps {
-            let y = cs.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>() + d_ff;
-            if !y.is_finite() {
-                return Err(LtiError::NonFiniteResult {
-                    what: "step response",
-                });
-            }
-            out.push((k as f64 * dt_s, y));
-            for (i, xi) in next.iter_mut().enumerate() {
-                *xi = phi[i * n..(i + 1) * n]
-                    .iter()
-                    .zip(&x)
-                    .map(|(a, b)| a * b)
-                    .sum::<f64>()
-                    + gamma[i];
-            }
-            std::mem::swap(&mut x, &mut next);
-        }
-        Ok(out)
+        let bm = DVector::from_fn(n, |i, _| if i + 1 == n { 1.0 } else { 0.0 });
+        let cm = DVector::from_fn(n, |i, _| b[i] - d_ff * a[i]);
+        realisation_step(am, &bm, &cm, d_ff, dt_s, steps)
     }
+}
+
+/// The number of steps `k·dt_s` up to the first at or after `t_end_s`, validated.
+pub(crate) fn step_count(t_end_s: f64, dt_s: f64) -> Result<usize, LtiError> {
+    if !(dt_s.is_finite() && dt_s > 0.0) {
+        return Err(LtiError::InvalidArgument {
+            name: "dt_s",
+            value: dt_s,
+            reason: "must be > 0",
+        });
+    }
+    if !(t_end_s.is_finite() && t_end_s >= dt_s) {
+        return Err(LtiError::InvalidArgument {
+            name: "t_end_s",
+            value: t_end_s,
+            reason: "must be ≥ dt_s",
+        });
+    }
+    let steps = (t_end_s / dt_s - 1e-9).ceil();
+    if steps > 1e7 {
+        return Err(LtiError::InvalidArgument {
+            name: "dt_s",
+            value: dt_s,
+            reason: "gives more than 10^7 samples up to t_end_s",
+        });
+    }
+    Ok(steps as usize)
+}
+
+/// The unit-step response of `ẋ = A·x + B·u`, `y = C·x + D·u` from `x = 0` (finite entries):
+/// `A` balanced (`S⁻¹·A·S`, `S⁻¹·B`, `C·S`), then the exact zero-order hold
+/// `[[Φ, Γ], [0, 1]] = exp([[A, B], [0, 0]]·Δt)`, `x[k+1] = Φ·x[k] + Γ`, for `k = 0..=steps`.
+pub(crate) fn realisation_step(
+    mut a: DMatrix<f64>,
+    b: &DVector<f64>,
+    c: &DVector<f64>,
+    d: f64,
+    dt_s: f64,
+    steps: usize,
+) -> Result<Vec<(f64, f64)>, LtiError> {
+    let n = a.nrows();
+    let mut out = Vec::with_capacity(steps + 1);
+    if n == 0 {
+        out.extend((0..=steps).map(|k| (k as f64 * dt_s, d)));
+        return Ok(out);
+    }
+    let scale = balance(&mut a);
+    let mut m = DMatrix::zeros(n + 1, n + 1);
+    m.view_mut((0, 0), (n, n)).copy_from(&(a * dt_s));
+    for i in 0..n {
+        m[(i, n)] = b[i] / scale[i] * dt_s;
+    }
+    let e = expm(&m);
+    // Row-major Φ, Γ and C·S for a plain loop (no allocation per step).
+    let phi: Vec<f64> = (0..n * n).map(|k| e[(k / n, k % n)]).collect();
+    let gamma: Vec<f64> = (0..n).map(|i| e[(i, n)]).collect();
+    let cs: Vec<f64> = (0..n).map(|i| c[i] * scale[i]).collect();
+    let (mut x, mut next) = (vec![0.0; n], vec![0.0; n]);
+    for k in 0..=steps {
+        let y = cs.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>() + d;
+        if !y.is_finite() {
+            return Err(LtiError::NonFiniteResult {
+                what: "step response",
+            });
+        }
+        out.push((k as f64 * dt_s, y));
+        for (i, xi) in next.iter_mut().enumerate() {
+            *xi = phi[i * n..(i + 1) * n]
+                .iter()
+                .zip(&x)
+                .map(|(a, b)| a * b)
+                .sum::<f64>()
+                + gamma[i];
+        }
+        std::mem::swap(&mut x, &mut next);
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
