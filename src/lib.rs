@@ -49,6 +49,7 @@ pub mod generate;
 pub mod graph;
 pub mod io;
 pub mod linalg;
+pub mod lti;
 pub mod model;
 pub mod network;
 pub mod render;
@@ -108,6 +109,7 @@ mod architecture {
         ("model", 1),
         ("network", 2),
         ("linalg", 2),
+        ("lti", 2),
         ("equations", 3),
         ("solve", 4),
         ("io", 5),
