@@ -24,7 +24,7 @@ pub mod smallsignal;
 
 pub use model::AveragedModel;
 pub use scenario::{Event, EventKind, Method, Scenario};
-pub use simulate::{simulate, Simulation};
+pub use simulate::{simulate, trajectory, Simulation};
 
 use crate::error::{esc, SolveError};
 

@@ -796,6 +796,14 @@ impl AveragedModel {
         }
     }
 
+    /// The power loop's error `e = P_m − P_ref` of PFC port `p` (0 when not in control).
+    pub(crate) fn pfc_error<T: Real>(&self, x: &[T], p: usize) -> T {
+        match &self.ports[p].kind {
+            PortKind::Pfc(c) if c.active => self.pfc_command(x, p, c).1,
+            _ => T::cst(0.0),
+        }
+    }
+
     /// The voltage of bus `b`.
     fn v<T: Real>(&self, x: &[T], b: BusIx) -> T {
         match self.nodes[b.0] {

@@ -155,7 +155,15 @@ pub fn simulate(
         next: 0,
         t_end: scenario.t_end_s,
     };
-    sampler.emit_upto(0.0, &mut sim, grid, &model, &|_| x.clone());
+    {
+        let x_start = x.clone();
+        let m = &model;
+        let mut out = |tk: f64, xs: &[f64]| {
+            sim.t_s.push(tk);
+            sim.rows.push(row(grid, &m.outputs(tk, xs)));
+        };
+        sampler.emit_upto(0.0, &mut out, &|_| x_start.clone());
+    }
     let mut t = 0.0;
     loop {
         queue.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -163,17 +171,17 @@ pub fn simulate(
             .first()
             .map_or(scenario.t_end_s, |q| q.0.min(scenario.t_end_s));
         if t_next > t {
-            sim.steps += integrate(
-                &model,
-                scenario,
-                t,
-                t_next,
-                &mut x,
-                &mut sampler,
-                &mut sim,
-                grid,
-                progress,
-            )?;
+            let tol = (scenario.method, scenario.rtol, scenario.atol);
+            let (mut t_s, mut rows) = (std::mem::take(&mut sim.t_s), std::mem::take(&mut sim.rows));
+            let m = &model;
+            let mut out = |tk: f64, xs: &[f64]| {
+                t_s.push(tk);
+                rows.push(row(grid, &m.outputs(tk, xs)));
+            };
+            let steps = integrate(&model, tol, t, t_next, &mut x, &mut sampler, &mut out, progress);
+            sim.t_s = t_s;
+            sim.rows = rows;
+            sim.steps += steps?;
             t = t_next;
         }
         if t >= scenario.t_end_s {
@@ -343,15 +351,8 @@ impl Sampler {
         (k as f64 * self.dt).min(self.t_end)
     }
 
-    /// Emits every sample with time ≤ `t` (`state(t_k)` gives the state there).
-    fn emit_upto(
-        &mut self,
-        t: f64,
-        sim: &mut Simulation,
-        grid: &Grid,
-        model: &AveragedModel,
-        state: &dyn Fn(f64) -> Vec<f64>,
-    ) {
+    /// Emits every sample with time ≤ `t` (`state(t_k)` gives the state there) to `out`.
+    fn emit_upto(&mut self, t: f64, out: &mut dyn FnMut(f64, &[f64]), state: &dyn Fn(f64) -> Vec<f64>) {
         loop {
             let tk = self.time(self.next);
             let last = self.next > 0 && self.time(self.next - 1) >= self.t_end;
@@ -359,24 +360,43 @@ impl Sampler {
                 return;
             }
             let x = state(tk);
-            sim.t_s.push(tk);
-            sim.rows.push(row(grid, &model.outputs(tk, &x)));
+            out(tk, &x);
             self.next += 1;
         }
     }
 }
 
-/// Integrates `model` from `t0` to `t1`, starting at `x` (left at the end state); returns the steps.
+/// The states of `model` from `x_start` at `t = 0` sampled every `dt_s` up to `t_end_s`, with no
+/// event (the small-signal checks run it from a perturbed equilibrium).
+pub fn trajectory(
+    model: &AveragedModel,
+    x_start: &[f64],
+    t_end_s: f64,
+    dt_s: f64,
+    method: Method,
+    rtol: f64,
+    atol: f64,
+) -> Result<Vec<(f64, Vec<f64>)>, DynamicsError> {
+    let mut x = x_start.to_vec();
+    let mut sampler = Sampler { dt: dt_s, next: 0, t_end: t_end_s };
+    let mut samples = Vec::new();
+    let mut out = |t: f64, xs: &[f64]| samples.push((t, xs.to_vec()));
+    sampler.emit_upto(0.0, &mut out, &|_| x_start.to_vec());
+    integrate(model, (method, rtol, atol), 0.0, t_end_s, &mut x, &mut sampler, &mut out, &mut |_| {})?;
+    Ok(samples)
+}
+
+/// Integrates `model` from `t0` to `t1` with `(method, rtol, atol)`, starting at `x` (left at the
+/// end state), handing the samples to `out`; returns the steps.
 #[allow(clippy::too_many_arguments)]
 fn integrate(
     model: &AveragedModel,
-    sc: &Scenario,
+    (method, rtol, atol): (Method, f64, f64),
     t0: f64,
     t1: f64,
     x: &mut Vec<f64>,
     sampler: &mut Sampler,
-    sim: &mut Simulation,
-    grid: &Grid,
+    out: &mut dyn FnMut(f64, &[f64]),
     progress: &mut dyn FnMut(f64),
 ) -> Result<usize, DynamicsError> {
     let n = x.len();
@@ -387,8 +407,8 @@ fn integrate(
     };
     let problem = OdeBuilder::<M>::new()
         .t0(t0)
-        .rtol(sc.rtol)
-        .atol(vec![sc.atol; n])
+        .rtol(rtol)
+        .atol(vec![atol; n])
         .rhs_implicit(
             |y: &[f64], _p: &[f64], t: f64, dy: &mut [f64]| model.rhs(t, y, dy),
             |y: &[f64], _p: &[f64], t: f64, v: &[f64], out: &mut [f64]| model.jacobian_times(t, y, v, out),
@@ -399,6 +419,7 @@ fn integrate(
         )
         .build()
         .map_err(|e| fail(t0, &e))?;
+    #[allow(clippy::too_many_arguments)]
     fn run<'a, Eqn, S>(
         mut solver: S,
         model: &AveragedModel,
@@ -406,8 +427,7 @@ fn integrate(
         t1: f64,
         x: &mut Vec<f64>,
         sampler: &mut Sampler,
-        sim: &mut Simulation,
-        grid: &Grid,
+        out: &mut dyn FnMut(f64, &[f64]),
         progress: &mut dyn FnMut(f64),
     ) -> Result<usize, DynamicsError>
     where
@@ -439,7 +459,7 @@ fn integrate(
                         Err(_) => y.clone(),
                     }
                 };
-                sampler.emit_upto(t, sim, grid, model, &state);
+                sampler.emit_upto(t, out, &state);
             }
             if steps % 500 == 0 {
                 progress(t);
@@ -454,18 +474,18 @@ fn integrate(
             }
         }
     }
-    match sc.method {
+    match method {
         Method::Bdf => {
             let solver = problem.bdf::<Ls>().map_err(|e| fail(t0, &e))?;
-            run(solver, model, t0, t1, x, sampler, sim, grid, progress)
+            run(solver, model, t0, t1, x, sampler, out, progress)
         }
         Method::TrBdf2 => {
             let solver = problem.tr_bdf2::<Ls>().map_err(|e| fail(t0, &e))?;
-            run(solver, model, t0, t1, x, sampler, sim, grid, progress)
+            run(solver, model, t0, t1, x, sampler, out, progress)
         }
         Method::Esdirk34 => {
             let solver = problem.esdirk34::<Ls>().map_err(|e| fail(t0, &e))?;
-            run(solver, model, t0, t1, x, sampler, sim, grid, progress)
+            run(solver, model, t0, t1, x, sampler, out, progress)
         }
     }
 }

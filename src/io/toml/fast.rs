@@ -369,31 +369,42 @@ mod tests {
     /// Every case shipped in `data/` reads fast, to the records the `toml` crate reads.
     #[test]
     fn shipped_cases_read_fast_to_the_same_records() {
-        let mut n = 0;
+        let (mut n, mut aside) = (0, 0);
         for (path, text) in shipped_toml() {
             let Some(expected) = slow(&text) else {
                 continue;
             };
+            if text.contains("\n[dynamics.") {
+                // `[dynamics.<kind>."ID"]` tables are not in the fast subset: it steps aside.
+                assert_eq!(fast(&text), None, "{}", path.display());
+                aside += 1;
+                continue;
+            }
             assert_eq!(fast(&text), Some(expected), "{}", path.display());
             n += 1;
         }
-        assert!(n >= 5, "only {n} shipped cases");
+        assert!(n >= 4 && n + aside >= 5, "only {n} shipped cases read fast, {aside} stepped aside");
     }
 
     /// Every shipped case as the writer writes it back reads fast, to the same records.
     #[test]
     fn written_cases_read_fast_to_the_same_records() {
-        let mut n = 0;
+        let (mut n, mut aside) = (0, 0);
         for (path, text) in shipped_toml() {
             let Ok(grid) = crate::io::toml::parse_case(&text, "case") else {
                 continue;
             };
             let written = crate::io::toml::to_toml(&grid);
             let expected = slow(&written).unwrap();
+            if written.contains("\n[dynamics.") {
+                assert_eq!(fast(&written), None, "{}", path.display());
+                aside += 1;
+                continue;
+            }
             assert_eq!(fast(&written), Some(expected), "{}", path.display());
             n += 1;
         }
-        assert!(n >= 5, "only {n} shipped cases");
+        assert!(n >= 4 && n + aside >= 5, "only {n} shipped cases read fast, {aside} stepped aside");
     }
 
     const HEAD: &str = "[grid]\nbase_power_mw = 100\nbase_voltage_kv = 320.0\nconfiguration = \"bipolar\"\n";

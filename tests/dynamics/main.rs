@@ -1,0 +1,6 @@
+//! Dynamics: the averaged model, the simulation of the paper's scenarios, the small-signal
+//! analysis (one test binary, one module per topic).
+
+mod model;
+mod simulate;
+mod smallsignal;

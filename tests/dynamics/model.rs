@@ -1,0 +1,122 @@
+//! The averaged model at the power flow: at rest there, its Jacobian exact, its errors named.
+
+use hvdcflow::dynamics::AveragedModel;
+use hvdcflow::{parse_case, Grid, Prepared, SolveOptions};
+
+pub fn dcs3() -> Grid {
+    parse_case(include_str!("../../data/cigre_dcs3.toml"), "cigre_dcs3.toml").unwrap()
+}
+
+/// The model of `grid` at its power flow.
+pub fn model_of(grid: &Grid) -> AveragedModel {
+    let mut prepared = Prepared::new(grid, &SolveOptions::default());
+    let flows = prepared.solve().expect("the case solves").flows().clone();
+    AveragedModel::new(grid, &flows).expect("the model builds")
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+#[test]
+fn the_power_flow_is_an_equilibrium() {
+    // DCS3 as shipped (SPDC-1 in power control), blocked, and with the cable shunt: dx/dt = 0 at
+    // the power flow to the solver's tolerance (the PFC's input node has the least capacitance,
+    // so the mismatch shows most there).
+    let shunt = parse_case(include_str!("../../data/cigre_dcs3_shunt.toml"), "shunt").unwrap();
+    let blocked = dcs3().edit(|g| g.pfcs[0].mode = hvdcflow::PfcMode::Blocked).unwrap();
+    for grid in [dcs3(), blocked, shunt] {
+        let m = model_of(&grid);
+        let mut dx = vec![1.0; m.len()];
+        m.derivative(0.0, m.initial_state(), &mut dx);
+        assert!(max_abs(&dx) <= 1e-9, "{}: |dx/dt| = {:e}", grid.name(), max_abs(&dx));
+        assert!(m.len() > 20, "{} states", m.len());
+    }
+}
+
+#[test]
+fn sections_and_shunt_keep_the_equilibrium() {
+    // Three π-sections on every line with the cable shunt: the shunt stays at the line ends, as in
+    // the static π model, so the power flow is still the equilibrium.
+    let mut text = include_str!("../../data/cigre_dcs3_shunt.toml").to_string();
+    for id in ["A1-C2", "A1-B1", "A1-B4", "C2-D1", "D1-E1", "B1-E1", "B1-B4s", "B2-B4"] {
+        text.push_str(&format!("\n[dynamics.line.\"{id}\"]\nsections = 3\n"));
+    }
+    let grid = parse_case(&text, "sections").unwrap();
+    let m = model_of(&grid);
+    let mut dx = vec![1.0; m.len()];
+    m.derivative(0.0, m.initial_state(), &mut dx);
+    assert!(max_abs(&dx) <= 1e-9, "|dx/dt| = {:e}", max_abs(&dx));
+    assert!(m.state_names().iter().any(|n| n == "A1-C2.u2_pu"));
+}
+
+#[test]
+fn the_jacobian_matches_central_differences() {
+    let grid = dcs3();
+    let m = model_of(&grid);
+    // A point off the equilibrium, so that every nonlinearity has a slope.
+    let x: Vec<f64> = m.initial_state().iter().enumerate().map(|(k, v)| v + 1e-4 * ((k % 7) as f64 - 3.0)).collect();
+    let j = m.jacobian(0.0, &x);
+    let n = m.len();
+    let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+    let mut worst = 0.0f64;
+    for k in 0..n {
+        let h = 1e-6 * x[k].abs().max(1e-3);
+        let (mut xp, mut xm) = (x.clone(), x.clone());
+        xp[k] += h;
+        xm[k] -= h;
+        m.derivative(0.0, &xp, &mut fp);
+        m.derivative(0.0, &xm, &mut fm);
+        for r in 0..n {
+            let fd = (fp[r] - fm[r]) / (2.0 * h);
+            // Relative to the row's largest entry: central differences carry a round-off of
+            // about eps·|f|/h, and |f| scales with the row.
+            let scale = (0..n).map(|c| j[(r, c)].abs()).fold(1.0, f64::max);
+            worst = worst.max((fd - j[(r, k)]).abs() / scale);
+        }
+    }
+    assert!(worst < 1e-5, "largest relative difference {worst:e}");
+}
+
+#[test]
+fn errors_name_the_element() {
+    // A [dynamics] table for an element the case does not have.
+    let text = format!("{}\n[dynamics.bus.\"Bb-X\"]\nrating_mva = 100.0\n", include_str!("../../data/cigre_dcs3.toml"));
+    let e = parse_case(&text, "x.toml").unwrap_err().to_string();
+    assert!(e.contains("Bb-X") && e.contains("dynamics"), "{e}");
+    // A bad value.
+    let text = format!("{}\n[dynamics.line.\"A1-C2\"]\nl_mh_per_km = -1.0\n", include_str!("../../data/cigre_dcs3.toml"));
+    let e = parse_case(&text, "x.toml").unwrap_err().to_string();
+    assert!(e.contains("A1-C2") && e.contains("l_mh_per_km"), "{e}");
+    // An unknown control keyword.
+    let text = format!("{}\n[dynamics.bus.\"Bb-E1\"]\ncontrol = \"grid-forming\"\n", include_str!("../../data/cigre_dcs3.toml"));
+    let e = parse_case(&text, "x.toml").unwrap_err().to_string();
+    assert!(e.contains("Bb-E1") && e.contains("voltage, droop, power, none"), "{e}");
+    // A bus left without capacitance: a junction whose only line has none.
+    let text = format!(
+        "{}\n[dynamics.line.\"D1-E1\"]\nc_uf_per_km = 0.0\n[dynamics.line.\"B1-E1\"]\nc_uf_per_km = 0.0\n",
+        include_str!("../../data/cigre_dcs3.toml")
+    );
+    let grid = parse_case(&text, "x.toml").unwrap();
+    let mut prepared = Prepared::new(&grid, &SolveOptions::default());
+    let flows = prepared.solve().unwrap().flows().clone();
+    let e = AveragedModel::new(&grid, &flows).unwrap_err().to_string();
+    assert!(e.contains("Bb-E1") && e.contains("capacitance"), "{e}");
+    // A droop converter without a slope.
+    let text = format!("{}\n[dynamics.bus.\"Bb-E1\"]\ncontrol = \"droop\"\n", include_str!("../../data/cigre_dcs3.toml"));
+    let e = parse_case(&text, "x.toml").and_then(|g| Ok(g)).map(|g| {
+        let mut p = Prepared::new(&g, &SolveOptions::default());
+        let f = p.solve().unwrap().flows().clone();
+        AveragedModel::new(&g, &f).unwrap_err().to_string()
+    });
+    let e = e.unwrap();
+    assert!(e.contains("Bb-E1") && e.contains("droop_pu"), "{e}");
+}
+
+#[test]
+fn dynamics_tables_survive_to_toml() {
+    let grid = dcs3();
+    assert!(!grid.parts().dynamics.is_empty());
+    let back = parse_case(&hvdcflow::to_toml(&grid), "written.toml").unwrap();
+    assert_eq!(back, grid);
+}
