@@ -79,7 +79,7 @@ pub use error::LtiError;
 pub use margins::{margins, Margins};
 pub use modes::{eigenvalues, modes, Mode};
 pub use ss::StateSpace;
-pub use step::{overshoot, settling_time_s, tune_pi, PiTuning};
+pub use step::{overshoot, settling_time_s, tune_pi, PiPlant, PiTuning};
 pub use tf::Tf;
 
 /// The complex number type of the module: num-complex's `Complex<f64>` (re-exported by nalgebra).

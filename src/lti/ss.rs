@@ -4,7 +4,7 @@ use nalgebra::{Complex, DMatrix, DVector, Hessenberg};
 
 use super::modes::{check, eigenvalues, HessenbergLu};
 use super::tf::{realisation_step, step_count};
-use super::LtiError;
+use super::{LtiError, PiPlant};
 
 /// `ẋ = A·x + B·u`, `y = C·x + D·u` (one input, one output), with `A = Q·H·Qᵀ` reduced to Hessenberg
 /// form once so that `G(s) = C·(sI − A)⁻¹·B + D = (C·Q)·(sI − H)⁻¹·(Qᵀ·B) + D` costs `O(n²)` per `s`
@@ -129,6 +129,51 @@ impl StateSpace {
     }
 }
 
+impl PiPlant for StateSpace {
+    /// `K = D − C·A⁻¹·B`, and `T_ar = −G'(0)/K = C·A⁻²·B/K` (`G'(s) = −C·(sI − A)⁻²·B`).
+    fn first_order_model(&self) -> Result<(f64, f64), LtiError> {
+        if self.order() == 0 {
+            return Ok((self.d, 0.0));
+        }
+        let lu = self.a.clone().lu();
+        let (Some(x), true) = (lu.solve(&self.b), lu.is_invertible()) else {
+            return Err(LtiError::TuningUnsupported {
+                reason: "A is singular: the plant has no finite DC gain".into(),
+            });
+        };
+        let x2 = lu.solve(&x).unwrap_or_else(|| x.clone() * f64::NAN);
+        let k = self.d - self.c.dot(&x);
+        Ok((k, self.c.dot(&x2) / k))
+    }
+
+    /// The loop in state space, states `(x, z)` with `z' = r − y`, `u = kp·(r − y) + ki·z`, and
+    /// `g = 1/(1 + D·kp)` from solving `y = C·x + D·u` for `y`:
+    /// `ẋ = (A − g·kp·B·C)·x + g·ki·B·z + g·kp·B·r`, `ż = −g·C·x − g·D·ki·z + g·r`,
+    /// `y = g·C·x + g·D·ki·z + g·D·kp·r`.
+    fn pi_loop_step(&self, kp: f64, ki: f64, t_end_s: f64, dt_s: f64) -> Option<Vec<(f64, f64)>> {
+        let n = self.order();
+        let g = 1.0 / (1.0 + self.d * kp);
+        if !g.is_finite() {
+            return None;
+        }
+        let mut a = DMatrix::zeros(n + 1, n + 1);
+        for i in 0..n {
+            for j in 0..n {
+                a[(i, j)] = self.a[(i, j)] - g * kp * self.b[i] * self.c[j];
+            }
+            a[(i, n)] = g * ki * self.b[i];
+            a[(n, i)] = -g * self.c[i];
+        }
+        a[(n, n)] = -g * self.d * ki;
+        let b = DVector::from_fn(n + 1, |i, _| if i < n { g * kp * self.b[i] } else { g });
+        let c = DVector::from_fn(n + 1, |i, _| if i < n { g * self.c[i] } else { g * self.d * ki });
+        if !eigenvalues(&a).ok()?.iter().all(|l| l.re < 0.0) {
+            return None;
+        }
+        realisation_step(a, &b, &c, g * self.d * kp, dt_s, step_count(t_end_s, dt_s).ok()?).ok()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -199,6 +244,53 @@ mod tests {
         let g = StateSpace::new(DMatrix::zeros(0, 0), DVector::zeros(0), DVector::zeros(0), 2.5).unwrap();
         assert_eq!(g.freq(3.0), Complex::new(2.5, 0.0));
         assert!(g.step_response(1.0, 0.5).unwrap().iter().all(|&(_, y)| y == 2.5));
+    }
+
+    #[test]
+    fn tune_pi_on_a_state_space_plant_gives_the_transfer_function_answer() {
+        // ẋ = −x/τ + u, y = (K/τ)·x + 0: K/(τs + 1); and the chain with a feedthrough added.
+        let (k, tau) = (2.0, 0.5);
+        let lag = StateSpace::new(
+            DMatrix::from_element(1, 1, -1.0 / tau),
+            DVector::from_element(1, 1.0),
+            DVector::from_element(1, k / tau),
+            0.0,
+        )
+        .unwrap();
+        let (a, b) = (
+            crate::lti::tune_pi(&lag, 0.2, 0.02).unwrap(),
+            crate::lti::tune_pi(&Tf::first_order(k, tau).unwrap(), 0.2, 0.02).unwrap(),
+        );
+        assert!(
+            (a.kp - b.kp).abs() < 1e-12 * b.kp && (a.ki - b.ki).abs() < 1e-12 * b.ki,
+            "{a:?} {b:?}"
+        );
+        assert!((a.settling_s - b.settling_s).abs() < 1e-9 && (a.overshoot - b.overshoot).abs() < 1e-9);
+        // With D ≠ 0 the loop's algebraic part is solved: same step response as the Tf loop.
+        let (ss, tf) = chain();
+        let ss = StateSpace::new(ss.a.clone(), ss.b.clone(), ss.c.clone(), 0.3).unwrap();
+        let tf = tf.parallel(&Tf::gain(0.3).unwrap()).unwrap();
+        let (x, y) = (
+            ss.pi_loop_step(0.1, 0.3, 30.0, 0.01),
+            tf.pi_loop_step(0.1, 0.3, 30.0, 0.01),
+        );
+        assert_eq!((x.is_some(), y.is_some()), (true, true));
+        let (x, y) = (x.unwrap(), y.unwrap());
+        assert!(
+            x.iter().zip(&y).all(|(p, q)| (p.1 - q.1).abs() < 1e-10),
+            "{:?} vs {:?}",
+            &x[..3],
+            &y[..3]
+        );
+        assert_eq!(ss.first_order_model().unwrap().0, ss.dc_gain());
+        // Both forms agree on which gains destabilise the loop.
+        for (kp, ki) in [(0.5, 0.8), (2.0, 0.5), (0.05, 3.0)] {
+            let (x, y) = (
+                ss.pi_loop_step(kp, ki, 1.0, 0.01),
+                tf.pi_loop_step(kp, ki, 1.0, 0.01),
+            );
+            assert_eq!(x.is_some(), y.is_some(), "kp = {kp}, ki = {ki}");
+        }
     }
 
     #[test]

@@ -94,43 +94,77 @@ const PER_SETTLING: f64 = 1000.0;
 /// ln 50: a first-order response `1 − e^{−t/τ}` enters the 2 % band at `t = τ·ln 50`.
 const LN_50: f64 = 3.912_023_005_428_146;
 
+/// A plant [`tune_pi`] can close a loop around: a [`Tf`] or a [`StateSpace`](super::StateSpace).
+pub trait PiPlant {
+    /// The DC gain `K = G(0)` and the mean residence time `T_ar = −G'(0)/G(0)` (exact `τ` for
+    /// `K/(τs + 1)`); [`LtiError::TuningUnsupported`] if the plant has no such model.
+    fn first_order_model(&self) -> Result<(f64, f64), LtiError>;
+    /// The unit-step response of the unity-feedback loop `(kp + ki/s)·G` over `[0, t_end_s]`, `None`
+    /// if that loop is unstable or cannot be formed.
+    fn pi_loop_step(&self, kp: f64, ki: f64, t_end_s: f64, dt_s: f64) -> Option<Vec<(f64, f64)>>;
+}
+
+impl PiPlant for Tf {
+    fn first_order_model(&self) -> Result<(f64, f64), LtiError> {
+        if self.num().len() > self.den().len() {
+            return Err(LtiError::TuningUnsupported {
+                reason: "the plant is improper".into(),
+            });
+        }
+        // Mean residence time −G'(0)/G(0) = d1/d0 − n1/n0, after cancelling common powers of s.
+        let strip = |p: &[f64]| -> Vec<f64> { p.iter().copied().skip_while(|&c| c == 0.0).collect() };
+        let (n, d) = (strip(self.num()), strip(self.den()));
+        let coef = |p: &[f64], i: usize| p.get(i).copied().unwrap_or(0.0);
+        Ok((
+            self.dc_gain(),
+            coef(&d, 1) / coef(&d, 0) - coef(&n, 1) / coef(&n, 0),
+        ))
+    }
+
+    fn pi_loop_step(&self, kp: f64, ki: f64, t_end_s: f64, dt_s: f64) -> Option<Vec<(f64, f64)>> {
+        let closed = Tf::pi(kp, ki).ok()?.series(self).ok()?.feedback().ok()?;
+        if !closed.is_stable().ok()? {
+            return None;
+        }
+        closed.step_response(t_end_s, dt_s).ok()
+    }
+}
+
 /// Settling time and overshoot of the unity-feedback loop around `kp + ki/s` in series with
 /// `plant`: measured on the exact step response over `[0, 6·t_s,target]` with 1,000 samples per
-/// target settling time; `None` if the loop is unstable or has not settled by the end.
-fn closed_loop_metrics(plant: &Tf, kp: f64, ki: f64, target_s: f64) -> Option<(f64, f64)> {
-    let closed = Tf::pi(kp, ki).ok()?.series(plant).ok()?.feedback().ok()?;
-    if !closed.is_stable().ok()? {
-        return None;
-    }
-    let samples = closed
-        .step_response(HORIZON * target_s, target_s / PER_SETTLING)
-        .ok()?;
+/// target settling time; `None` if the loop is unstable or has not settled (within 1e-4 of its
+/// final value 1, which the integral action sets) by the end.
+fn closed_loop_metrics(plant: &impl PiPlant, kp: f64, ki: f64, target_s: f64) -> Option<(f64, f64)> {
+    let samples = plant.pi_loop_step(kp, ki, HORIZON * target_s, target_s / PER_SETTLING)?;
     let last = samples.last()?.1;
-    if (last - closed.dc_gain()).abs() > 1e-4 {
+    if (last - 1.0).abs() > 1e-4 {
         return None;
     }
     Some((settling_time_s(&samples, 0.02).ok()?, overshoot(&samples).ok()?))
 }
 
 /// PI gains `(kp, ki)` for which the unity-feedback loop `(kp + ki/s)·plant` settles (2 % band) in
-/// `settling_s` with at most `overshoot` (a fraction: 0.02 is 2 %).
+/// `settling_s` with at most `overshoot` (a fraction: 0.02 is 2 %). The plant is a [`Tf`] or a
+/// [`StateSpace`](super::StateSpace).
 ///
 /// Method (see the module docs): pole placement on the first-order model `K/(τs + 1)` (`K` the DC
-/// gain, `τ = d1/d0 − n1/n0` the mean residence time, taken as 0 when negative) with the PI zero on
-/// the plant pole: `ki = ln 50/(K·t_s)`, `kp = τ·ki`, exact for a first-order plant (closed loop
-/// `1/(τ_cl·s + 1)`, no overshoot). If those gains miss the specification on the full plant (settling
-/// off by more than 1 % or overshoot above the bound), a Nelder–Mead search on `(ln kp, ln ki)`
-/// minimises `ln²(t_s/settling_s)` (plus `1 + 10⁴·(OS − overshoot)²` when the overshoot exceeds its
-/// bound, and `10⁻⁶·|x|²` to prefer the pole-placement gains), from the best point of a 9×9 grid
-/// spanning a factor `e²` either way of each gain, and stops once settling is within 0.5 %. The returned metrics are measured on
-/// the closed loop's exact step response over `10·settling_s` (4,000 samples per `settling_s`).
+/// gain, `τ = −G'(0)/G(0)` the mean residence time, `d1/d0 − n1/n0` for a `Tf`, `C·A⁻²·B/K` for a
+/// state-space model, taken as 0 when negative) with the PI zero on the plant pole:
+/// `ki = ln 50/(K·t_s)`, `kp = τ·ki`, exact for a first-order plant (closed loop `1/(τ_cl·s + 1)`, no
+/// overshoot). If those gains miss the specification on the full plant (settling off by more than 1 %
+/// or overshoot above the bound), a Nelder–Mead search on `(ln kp, ln ki)` minimises
+/// `ln²(t_s/settling_s)` (plus `1 + 10⁴·(OS − overshoot)²` when the overshoot exceeds its bound, and
+/// `10⁻⁶·|x|²` to prefer the pole-placement gains), from the best point of a 9×9 grid spanning a
+/// factor `e²` either way of each gain, and stops once settling is within 0.5 %. The returned metrics
+/// are measured on the closed loop's exact step response over `6·settling_s` (1,000 samples per
+/// `settling_s`); a loop that is unstable or not within 1e-4 of its final value by then is rejected.
 ///
 /// # Errors
 /// [`LtiError::InvalidArgument`] unless `settling_s > 0` and `0 ≤ overshoot < 1`;
 /// [`LtiError::TuningUnsupported`] if the plant's DC gain is zero or infinite (a PI needs a finite,
 /// nonzero one) or the plant is improper; [`LtiError::TuningFailed`] (with the best gains found) if
 /// no gains settle within 2 % of `settling_s` with the overshoot bound.
-pub fn tune_pi(plant: &Tf, settling_s: f64, overshoot: f64) -> Result<PiTuning, LtiError> {
+pub fn tune_pi(plant: &impl PiPlant, settling_s: f64, overshoot: f64) -> Result<PiTuning, LtiError> {
     if !(settling_s.is_finite() && settling_s > 0.0) {
         return Err(LtiError::InvalidArgument {
             name: "settling_s",
@@ -145,22 +179,13 @@ pub fn tune_pi(plant: &Tf, settling_s: f64, overshoot: f64) -> Result<PiTuning, 
             reason: "must be in [0, 1)",
         });
     }
-    let k = plant.dc_gain();
+    let (k, tau) = plant.first_order_model()?;
     if !(k.is_finite() && k != 0.0) {
         return Err(LtiError::TuningUnsupported {
             reason: format!("the plant's DC gain is {k}: need a finite, nonzero one"),
         });
     }
-    if plant.num().len() > plant.den().len() {
-        return Err(LtiError::TuningUnsupported {
-            reason: "the plant is improper".into(),
-        });
-    }
-    // Mean residence time −G'(0)/G(0) = d1/d0 − n1/n0, after cancelling common powers of s.
-    let strip = |p: &[f64]| -> Vec<f64> { p.iter().copied().skip_while(|&c| c == 0.0).collect() };
-    let (n, d) = (strip(plant.num()), strip(plant.den()));
-    let coef = |p: &[f64], i: usize| p.get(i).copied().unwrap_or(0.0);
-    let tau = (coef(&d, 1) / coef(&d, 0) - coef(&n, 1) / coef(&n, 0)).max(0.0);
+    let tau = if tau.is_finite() { tau.max(0.0) } else { 0.0 };
     let ki0 = LN_50 / (k * settling_s);
     let kp0 = tau * ki0;
 
