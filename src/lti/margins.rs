@@ -80,6 +80,9 @@ impl Scan<'_> {
             self.extend_to(mid, l_mid, depth + 1)?;
             return self.extend_to(omega_b, l_b, depth + 1);
         }
+        if omega_b <= a.omega {
+            return Ok(()); // an included frequency equal to a grid point
+        }
         self.points.push(Point {
             omega: omega_b,
             l: l_b,
@@ -149,6 +152,30 @@ pub fn margins(
     omega_min_rad_s: f64,
     omega_max_rad_s: f64,
 ) -> Result<Margins, LtiError> {
+    margins_including(open_loop, omega_min_rad_s, omega_max_rad_s, &[])
+}
+
+/// [`margins`] with the frequencies `include_rad_s` added to the base scan (those outside the range
+/// are ignored). A lightly damped pole pair is refined on by itself (its phase swings by 180°), but a
+/// peak narrower than the scan's 2.3 % spacing whose phase and magnitude come back by the next point
+/// (a pole pair next to a zero pair) is not seen: pass the natural frequencies `|λ|` of the lightly
+/// damped modes (from [`modes`](super::modes)) to be sure.
+///
+/// # Errors
+/// As [`margins`], and [`LtiError::InvalidArgument`] if an entry of `include_rad_s` is not finite.
+pub fn margins_including(
+    open_loop: impl Fn(f64) -> Complex<f64>,
+    omega_min_rad_s: f64,
+    omega_max_rad_s: f64,
+    include_rad_s: &[f64],
+) -> Result<Margins, LtiError> {
+    if let Some(&bad) = include_rad_s.iter().find(|w| !w.is_finite()) {
+        return Err(LtiError::InvalidArgument {
+            name: "include_rad_s",
+            value: bad,
+            reason: "must be finite",
+        });
+    }
     if !(omega_min_rad_s.is_finite() && omega_min_rad_s > 0.0) {
         return Err(LtiError::InvalidArgument {
             name: "omega_min_rad_s",
@@ -175,12 +202,18 @@ pub fn margins(
     });
     let decades = (omega_max_rad_s / omega_min_rad_s).log10();
     let n = (decades * PER_DECADE).ceil().max(1.0) as usize;
-    for i in 1..=n {
-        let omega = if i == n {
-            omega_max_rad_s
-        } else {
-            omega_min_rad_s * 10f64.powf(decades * i as f64 / n as f64)
-        };
+    let mut grid: Vec<f64> = (1..n)
+        .map(|i| omega_min_rad_s * 10f64.powf(decades * i as f64 / n as f64))
+        .chain(
+            include_rad_s
+                .iter()
+                .copied()
+                .filter(|&w| w > omega_min_rad_s && w < omega_max_rad_s),
+        )
+        .collect();
+    grid.sort_by(f64::total_cmp);
+    grid.push(omega_max_rad_s);
+    for omega in grid {
         let l = scan.at(omega)?;
         scan.extend_to(omega, l, 0)?;
     }
@@ -340,6 +373,52 @@ mod tests {
         assert_eq!((m.gain_margin_db, m.phase_crossover_rad_s), (f64::INFINITY, None));
         assert!((m.gain_crossover_rad_s.unwrap() - 8f64.sqrt()).abs() < 1e-10);
         assert!((m.phase_margin_deg - (180.0 - 8f64.sqrt().atan().to_degrees())).abs() < 1e-8);
+    }
+
+    #[test]
+    fn a_peak_between_scan_points_is_found_when_its_frequency_is_included() {
+        // L = −j·R(ω), R = 0.5 + 1.5·exp(−((ω − ω_r)/w)²) with w = 5·10⁻⁴·ω_r, ω_r midway between two
+        // scan points: the phase (−90°) and |L| at the points do not move, so nothing is refined.
+        // (A lightly damped pole pair is found without help: its phase swings by 180°; a pole pair
+        // next to a zero pair is not.) R = 1 at ω_r ± w·√ln 3, PM = 90°.
+        let wr = 10f64.powf(0.505);
+        let w = 5e-4 * wr;
+        let l = |x: f64| Complex::new(0.0, -(0.5 + 1.5 * (-((x - wr) / w).powi(2)).exp()));
+        let missed = margins(l, 1.0, 100.0).unwrap();
+        assert_eq!(
+            (missed.phase_margin_deg, missed.gain_crossover_rad_s),
+            (f64::INFINITY, None)
+        );
+        let m = margins_including(l, 1.0, 100.0, &[wr, 0.5, f64::MAX]).unwrap();
+        assert!(
+            (m.gain_crossover_rad_s.unwrap() - (wr - w * 3f64.ln().sqrt())).abs() < 1e-12 * wr,
+            "{m:?}"
+        );
+        assert!((m.phase_margin_deg - 90.0).abs() < 1e-12, "{m:?}");
+        assert!(matches!(
+            margins_including(l, 1.0, 100.0, &[f64::NAN]),
+            Err(LtiError::InvalidArgument {
+                name: "include_rad_s",
+                ..
+            })
+        ));
+        // A lightly damped resonance k·ω_r²/(s² + 2ζω_r s + ω_r²) at the same place is found by the
+        // phase refinement alone: with u = (ω/ω_r)², |L| = 1 at u = 1 − 2ζ² ± √((1 − 2ζ²)² − 1 + k²),
+        // phase −atan2(2ζ√u, 1 − u); the upper crossing has the smaller margin.
+        let (z, k) = (1e-3, 3e-3);
+        let res = |x: f64| {
+            let s = Complex::new(0.0, x);
+            k * wr * wr / (s * s + 2.0 * z * wr * s + wr * wr)
+        };
+        let m = margins(res, 1.0, 100.0).unwrap();
+        let b = 1.0 - 2.0 * z * z;
+        let u = b + (b * b - 1.0 + k * k).sqrt();
+        let pm = 180.0 - (2.0 * z * u.sqrt()).atan2(1.0 - u).to_degrees();
+        assert!(
+            (m.gain_crossover_rad_s.unwrap() - wr * u.sqrt()).abs() < 1e-9 * wr,
+            "{m:?}"
+        );
+        assert!((m.phase_margin_deg - pm).abs() < 1e-6, "{m:?} vs {pm}");
     }
 
     #[test]

@@ -76,7 +76,7 @@ mod step;
 mod tf;
 
 pub use error::LtiError;
-pub use margins::{margins, Margins};
+pub use margins::{margins, margins_including, Margins};
 pub use modes::{eigenvalues, modes, Mode};
 pub use ss::StateSpace;
 pub use step::{overshoot, settling_time_s, tune_pi, PiPlant, PiTuning};
