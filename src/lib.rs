@@ -102,7 +102,7 @@ mod architecture {
     use std::path::Path;
 
     /// The stage of each top-level module; a module may use only modules of a lower stage.
-    const STAGES: [(&str, usize); 14] = [
+    const STAGES: [(&str, usize); 15] = [
         ("error", 0),
         ("units", 0),
         ("graph", 0),

@@ -219,9 +219,9 @@ impl AveragedModel {
             }
             let _ = o;
         }
-        for b in 0..nb {
-            if nodes[b] == Node::Off && net.bus_on[b] {
-                nodes[b] = Node::State(next(&mut names, format!("{}.v_pu", grid.bus(BusIx(b)).id)));
+        for (b, node) in nodes.iter_mut().enumerate() {
+            if *node == Node::Off && net.bus_on[b] {
+                *node = Node::State(next(&mut names, format!("{}.v_pu", grid.bus(BusIx(b)).id)));
             }
         }
         // Where the capacitance of a bus goes: itself, or its two-port's input.
@@ -442,7 +442,7 @@ impl AveragedModel {
         }
         for (b, node) in nodes.iter().enumerate() {
             if let Node::State(_) = node {
-                if !(c_bus[b] > 0.0) {
+                if c_bus[b].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
                     return Err(DynamicsError::Unsupported {
                         element: grid.bus(BusIx(b)).id.clone(),
                         reason: "has no capacitance: give its converter a dynamics.rating_mva, or its lines a capacitance".into(),

@@ -378,11 +378,24 @@ pub fn trajectory(
     atol: f64,
 ) -> Result<Vec<(f64, Vec<f64>)>, DynamicsError> {
     let mut x = x_start.to_vec();
-    let mut sampler = Sampler { dt: dt_s, next: 0, t_end: t_end_s };
+    let mut sampler = Sampler {
+        dt: dt_s,
+        next: 0,
+        t_end: t_end_s,
+    };
     let mut samples = Vec::new();
     let mut out = |t: f64, xs: &[f64]| samples.push((t, xs.to_vec()));
     sampler.emit_upto(0.0, &mut out, &|_| x_start.to_vec());
-    integrate(model, (method, rtol, atol), 0.0, t_end_s, &mut x, &mut sampler, &mut out, &mut |_| {})?;
+    integrate(
+        model,
+        (method, rtol, atol),
+        0.0,
+        t_end_s,
+        &mut x,
+        &mut sampler,
+        &mut out,
+        &mut |_| {},
+    )?;
     Ok(samples)
 }
 

@@ -21,7 +21,7 @@ use nalgebra::{DMatrix, DVector};
 use crate::dynamics::dual::Dual;
 use crate::dynamics::model::{AveragedModel, PortKind};
 use crate::dynamics::DynamicsError;
-use crate::lti::{margins, modes, tune_pi, Margins, Mode, PiTuning, StateSpace, Tf};
+use crate::lti::{margins_including, modes, tune_pi, Margins, Mode, PiTuning, StateSpace, Tf};
 use crate::model::Grid;
 use crate::solution::Prepared;
 use crate::solve::SolveOptions;
@@ -56,8 +56,8 @@ pub struct LoopReport {
     pub margins: Margins,
     /// The mode of the PFC's input node (largest participation of its voltage).
     pub input_node_mode: Option<ModeReport>,
-    /// The gains of [`LoopReport::filter_sweep`]: the tuned ones when a tuning was asked for,
-    /// else the case's.
+    /// The gains of [`LoopReport::filter_sweep`]: the tuned ones (the sweep is made only when a
+    /// tuning is asked for).
     pub sweep_gains: (f64, f64),
     /// The loop at [`LoopReport::sweep_gains`] for each measurement filter of [`FILTERS_S`].
     pub filter_sweep: Vec<FilterPoint>,
@@ -122,7 +122,10 @@ pub fn analyse(
     let mut prepared = Prepared::new(grid, options);
     let flows = prepared
         .solve()
-        .map_err(|f| DynamicsError::PowerFlow { t_s: 0.0, source: f.error })?
+        .map_err(|f| DynamicsError::PowerFlow {
+            t_s: 0.0,
+            source: f.error,
+        })?
         .flows()
         .clone();
     let model = AveragedModel::new(grid, &flows)?;
@@ -131,7 +134,11 @@ pub fn analyse(
     let jacobian_fd_difference = fd_difference(&model, &x0, &a);
     let names = model.state_names().to_vec();
     let all = modes(&a).map_err(lti_err)?;
-    let reports: Vec<ModeReport> = all.iter().filter(|m| m.eigenvalue.im >= 0.0).map(|m| report(m, &names)).collect();
+    let reports: Vec<ModeReport> = all
+        .iter()
+        .filter(|m| m.eigenvalue.im >= 0.0)
+        .map(|m| report(m, &names))
+        .collect();
     let mut loops = Vec::new();
     for (p, port) in model.ports.iter().enumerate() {
         let PortKind::Pfc(c) = &port.kind else { continue };
@@ -144,7 +151,9 @@ pub fn analyse(
         let (kp, ki) = (c.kp, c.ki);
         let m = loop_margins(&plant, kp, ki)?;
         // The input node's mode, and the loop against the measurement filter.
-        let input_state = names.iter().position(|n| *n == format!("{}.v_pu", grid.bus(port.input).id));
+        let input_state = names
+            .iter()
+            .position(|n| *n == format!("{}.v_pu", grid.bus(port.input).id));
         let node_mode = |ms: &[Mode]| -> Option<Mode> {
             let k = input_state?;
             ms.iter()
@@ -159,7 +168,13 @@ pub fn analyse(
                 let reduced = Tf::gain(plant_dc_gain)
                     .and_then(|g| g.series(&Tf::first_order(1.0, c.tau_f)?))
                     .and_then(|g| g.series(&Tf::first_order(1.0, c.tau_ref)?))
-                    .and_then(|g| if c.t_delay > 0.0 { g.series(&Tf::pade2(c.t_delay)?) } else { Ok(g) })
+                    .and_then(|g| {
+                        if c.t_delay > 0.0 {
+                            g.series(&Tf::pade2(c.t_delay)?)
+                        } else {
+                            Ok(g)
+                        }
+                    })
                     .map_err(lti_err)?;
                 let t = tune_pi(&reduced, settling_s, overshoot).map_err(lti_err)?;
                 let m = loop_margins(&plant, t.kp, t.ki)?;
@@ -168,7 +183,10 @@ pub fn analyse(
         };
         let sweep_gains = tuning.as_ref().map_or((kp, ki), |(t, _)| (t.kp, t.ki));
         let mut filter_sweep = Vec::new();
-        for tau in FILTERS_S {
+        // The sweep tells something only where the loop reaches the node's frequency: with the
+        // tuned gains (the case's integral-only default leaves the node mode untouched).
+        let taus: &[f64] = if tuning.is_some() { &FILTERS_S } else { &[] };
+        for &tau in taus {
             let mut m2 = model.clone();
             if let PortKind::Pfc(c2) = &mut m2.ports[p].kind {
                 c2.tau_f = tau;
@@ -197,18 +215,32 @@ pub fn analyse(
             tuning,
         });
     }
-    Ok(SmallSignal { states: names, modes: reports, loops, jacobian_fd_difference })
+    Ok(SmallSignal {
+        states: names,
+        modes: reports,
+        loops,
+        jacobian_fd_difference,
+    })
 }
 
-/// The margins of `L = −(kp + ki/s)·G`.
+/// The margins of `L = −(kp + ki/s)·G`, the scan refined at the plant's modes (|λ|), so that a
+/// lightly damped resonance is not stepped over.
 fn loop_margins(plant: &StateSpace, kp: f64, ki: f64) -> Result<Margins, DynamicsError> {
-    margins(
+    let at: Vec<f64> = plant
+        .poles()
+        .map_err(lti_err)?
+        .iter()
+        .map(|p| p.norm())
+        .filter(|w| *w > OMEGA_RANGE_RAD_S.0 && *w < OMEGA_RANGE_RAD_S.1)
+        .collect();
+    margins_including(
         |w| {
             let s = nalgebra::Complex::new(0.0, w);
             -(nalgebra::Complex::new(kp, 0.0) + nalgebra::Complex::new(ki, 0.0) / s) * plant.freq(w)
         },
         OMEGA_RANGE_RAD_S.0,
         OMEGA_RANGE_RAD_S.1,
+        &at,
     )
     .map_err(lti_err)
 }
@@ -233,7 +265,14 @@ fn open_loop_plant(model: &AveragedModel, p: usize, x0: &[f64]) -> Result<StateS
     // C: ∂e/∂x by dual numbers, one seed per state.
     let mut c = DVector::zeros(keep.len());
     for (ci, &k) in keep.iter().enumerate() {
-        let xd: Vec<Dual> = x0.iter().enumerate().map(|(i, &v)| Dual { v, d: if i == k { 1.0 } else { 0.0 } }).collect();
+        let xd: Vec<Dual> = x0
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| Dual {
+                v,
+                d: if i == k { 1.0 } else { 0.0 },
+            })
+            .collect();
         c[ci] = open.pfc_error(&xd, p).d;
     }
     StateSpace::new(a, b, c, 0.0).map_err(lti_err)
@@ -251,7 +290,11 @@ fn report(m: &Mode, names: &[String]) -> ModeReport {
         imag_rad_s: m.eigenvalue.im.abs(),
         frequency_hz: m.frequency_hz,
         damping_ratio: m.damping_ratio,
-        dominant: idx.iter().take(3).map(|&k| (names[k].clone(), m.participation[k])).collect(),
+        dominant: idx
+            .iter()
+            .take(3)
+            .map(|&k| (names[k].clone(), m.participation[k]))
+            .collect(),
     }
 }
 

@@ -1,7 +1,8 @@
 //! A case as a folder of CSV tables, one per element kind, with the case file's keys as columns
 //! (the convention of PyPSA's `import_from_csv_folder`): `grid.csv` (one row: the `[grid]` keys),
 //! and `buses.csv`, `lines.csv`, `pfcs.csv`, `dcdcs.csv` (one row per `[[bus]]`, `[[line]]`,
-//! `[[pfc]]`, `[[dcdc]]`; each optional). An empty cell is an absent key. The rows become the
+//! `[[pfc]]`, `[[dcdc]]`; each optional), and `dynamics.toml` (optional: the case's `[dynamics]`
+//! tables, as TOML, since they are tables of tables). An empty cell is an absent key. The rows become the
 //! same records as the TOML file's and go through the same validation, so a folder and a TOML
 //! file with the same content give the same grid; [`to_case_folder`] writes a grid's folder.
 //!
@@ -39,6 +40,29 @@ pub const FILES: [(&str, &str); 5] = [
     ("pfcs.csv", "pfc"),
     ("dcdcs.csv", "dcdc"),
 ];
+
+/// The file of the `[dynamics]` tables (TOML).
+pub const DYNAMICS_FILE: &str = "dynamics.toml";
+
+/// `dynamics.toml`: the `[dynamics]` tables, read with the TOML case file's records.
+fn dynamics(path: &Path) -> Result<crate::io::toml::records::DynamicsRecord, CaseError> {
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct File {
+        dynamics: crate::io::toml::records::DynamicsRecord,
+    }
+    let (name, text) = read_text(path)?;
+    toml::from_str::<File>(&text)
+        .map(|f| f.dynamics)
+        .map_err(|e| CaseError::Syntax {
+            file: name.clone(),
+            line: e
+                .span()
+                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1),
+            element: None,
+            message: e.message().trim().to_string(),
+        })
+}
 
 /// Keys whose cells are text (ids, modes, names), kept verbatim: `007` stays a string.
 const TEXT_KEYS: [&str; 12] = [
@@ -86,7 +110,10 @@ pub fn load_case_folder(dir: &Path) -> Result<Grid, CaseError> {
         line: optional(FILES[2].0).map_or(Ok(Vec::new()), |p| rows::<LineRecord>(&p, "line"))?,
         pfc: optional(FILES[3].0).map_or(Ok(Vec::new()), |p| rows::<PfcRecord>(&p, "pfc"))?,
         dcdc: optional(FILES[4].0).map_or(Ok(Vec::new()), |p| rows::<DcdcRecord>(&p, "dcdc"))?,
-        dynamics: None,
+        dynamics: match optional(DYNAMICS_FILE) {
+            Some(p) => Some(dynamics(&p)?),
+            None => None,
+        },
     };
     case.into_grid().map_err(|source| CaseError::Invalid {
         file: esc(&dir.display().to_string()),
@@ -226,6 +253,11 @@ pub fn to_case_folder(grid: &Grid) -> Vec<(&'static str, String)> {
             text.push('\n');
         }
         out.push((file, text));
+    }
+    // The `[dynamics]` tables, as the TOML writer writes them.
+    let full = to_toml(grid);
+    if let Some(k) = full.find("\n[dynamics.") {
+        out.push((DYNAMICS_FILE, full[k + 1..].to_string()));
     }
     out
 }

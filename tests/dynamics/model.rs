@@ -24,12 +24,19 @@ fn the_power_flow_is_an_equilibrium() {
     // the power flow to the solver's tolerance (the PFC's input node has the least capacitance,
     // so the mismatch shows most there).
     let shunt = parse_case(include_str!("../../data/cigre_dcs3_shunt.toml"), "shunt").unwrap();
-    let blocked = dcs3().edit(|g| g.pfcs[0].mode = hvdcflow::PfcMode::Blocked).unwrap();
+    let blocked = dcs3()
+        .edit(|g| g.pfcs[0].mode = hvdcflow::PfcMode::Blocked)
+        .unwrap();
     for grid in [dcs3(), blocked, shunt] {
         let m = model_of(&grid);
         let mut dx = vec![1.0; m.len()];
         m.derivative(0.0, m.initial_state(), &mut dx);
-        assert!(max_abs(&dx) <= 1e-9, "{}: |dx/dt| = {:e}", grid.name(), max_abs(&dx));
+        assert!(
+            max_abs(&dx) <= 1e-9,
+            "{}: |dx/dt| = {:e}",
+            grid.name(),
+            max_abs(&dx)
+        );
         assert!(m.len() > 20, "{} states", m.len());
     }
 }
@@ -39,7 +46,9 @@ fn sections_and_shunt_keep_the_equilibrium() {
     // Three π-sections on every line with the cable shunt: the shunt stays at the line ends, as in
     // the static π model, so the power flow is still the equilibrium.
     let mut text = include_str!("../../data/cigre_dcs3_shunt.toml").to_string();
-    for id in ["A1-C2", "A1-B1", "A1-B4", "C2-D1", "D1-E1", "B1-E1", "B1-B4s", "B2-B4"] {
+    for id in [
+        "A1-C2", "A1-B1", "A1-B4", "C2-D1", "D1-E1", "B1-E1", "B1-B4s", "B2-B4",
+    ] {
         text.push_str(&format!("\n[dynamics.line.\"{id}\"]\nsections = 3\n"));
     }
     let grid = parse_case(&text, "sections").unwrap();
@@ -55,7 +64,12 @@ fn the_jacobian_matches_central_differences() {
     let grid = dcs3();
     let m = model_of(&grid);
     // A point off the equilibrium, so that every nonlinearity has a slope.
-    let x: Vec<f64> = m.initial_state().iter().enumerate().map(|(k, v)| v + 1e-4 * ((k % 7) as f64 - 3.0)).collect();
+    let x: Vec<f64> = m
+        .initial_state()
+        .iter()
+        .enumerate()
+        .map(|(k, v)| v + 1e-4 * ((k % 7) as f64 - 3.0))
+        .collect();
     let j = m.jacobian(0.0, &x);
     let n = m.len();
     let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
@@ -81,17 +95,29 @@ fn the_jacobian_matches_central_differences() {
 #[test]
 fn errors_name_the_element() {
     // A [dynamics] table for an element the case does not have.
-    let text = format!("{}\n[dynamics.bus.\"Bb-X\"]\nrating_mva = 100.0\n", include_str!("../../data/cigre_dcs3.toml"));
+    let text = format!(
+        "{}\n[dynamics.bus.\"Bb-X\"]\nrating_mva = 100.0\n",
+        include_str!("../../data/cigre_dcs3.toml")
+    );
     let e = parse_case(&text, "x.toml").unwrap_err().to_string();
     assert!(e.contains("Bb-X") && e.contains("dynamics"), "{e}");
     // A bad value.
-    let text = format!("{}\n[dynamics.line.\"A1-C2\"]\nl_mh_per_km = -1.0\n", include_str!("../../data/cigre_dcs3.toml"));
+    let text = format!(
+        "{}\n[dynamics.line.\"A1-C2\"]\nl_mh_per_km = -1.0\n",
+        include_str!("../../data/cigre_dcs3.toml")
+    );
     let e = parse_case(&text, "x.toml").unwrap_err().to_string();
     assert!(e.contains("A1-C2") && e.contains("l_mh_per_km"), "{e}");
     // An unknown control keyword.
-    let text = format!("{}\n[dynamics.bus.\"Bb-E1\"]\ncontrol = \"grid-forming\"\n", include_str!("../../data/cigre_dcs3.toml"));
+    let text = format!(
+        "{}\n[dynamics.bus.\"Bb-E1\"]\ncontrol = \"grid-forming\"\n",
+        include_str!("../../data/cigre_dcs3.toml")
+    );
     let e = parse_case(&text, "x.toml").unwrap_err().to_string();
-    assert!(e.contains("Bb-E1") && e.contains("voltage, droop, power, none"), "{e}");
+    assert!(
+        e.contains("Bb-E1") && e.contains("voltage, droop, power, none"),
+        "{e}"
+    );
     // A bus left without capacitance: a junction whose only line has none.
     let text = format!(
         "{}\n[dynamics.line.\"D1-E1\"]\nc_uf_per_km = 0.0\n[dynamics.line.\"B1-E1\"]\nc_uf_per_km = 0.0\n",
@@ -103,8 +129,11 @@ fn errors_name_the_element() {
     let e = AveragedModel::new(&grid, &flows).unwrap_err().to_string();
     assert!(e.contains("Bb-E1") && e.contains("capacitance"), "{e}");
     // A droop converter without a slope.
-    let text = format!("{}\n[dynamics.bus.\"Bb-E1\"]\ncontrol = \"droop\"\n", include_str!("../../data/cigre_dcs3.toml"));
-    let e = parse_case(&text, "x.toml").and_then(|g| Ok(g)).map(|g| {
+    let text = format!(
+        "{}\n[dynamics.bus.\"Bb-E1\"]\ncontrol = \"droop\"\n",
+        include_str!("../../data/cigre_dcs3.toml")
+    );
+    let e = parse_case(&text, "x.toml").map(|g| {
         let mut p = Prepared::new(&g, &SolveOptions::default());
         let f = p.solve().unwrap().flows().clone();
         AveragedModel::new(&g, &f).unwrap_err().to_string()

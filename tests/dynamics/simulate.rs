@@ -45,7 +45,10 @@ fn line_pu(sim: &Simulation, t: f64) -> f64 {
 fn pfc_step_settles_and_ends_at_the_new_power_flow() {
     let grid = dcs3();
     // The shipped scenario, its dispatch moved from 5 s to 0.5 s and its end from 10 s to 2.5 s.
-    let sim = run(&grid, &shifted(include_str!("../../data/cigre_dcs3_pfc_step.toml"), 4.5, 2.5));
+    let sim = run(
+        &grid,
+        &shifted(include_str!("../../data/cigre_dcs3_pfc_step.toml"), 4.5, 2.5),
+    );
     assert!(sim.initial_derivative <= 1e-9);
     // Before the event: the power flow (Table III) to 1e-6 pu.
     let pf = solve(&grid, &SolveOptions::default()).unwrap();
@@ -65,9 +68,14 @@ fn pfc_step_settles_and_ends_at_the_new_power_flow() {
         .find(|(_, p)| ((-**p / 500.0) - 0.4).abs() > 0.02 * 0.4)
         .map_or(0.5, |(t, _)| *t);
     assert!(settled - 0.5 <= 1.0, "last outside the 2 % band at {settled} s");
-    assert!(settled - 0.5 > 0.05, "the line cannot follow at once ({settled} s)");
+    assert!(
+        settled - 0.5 > 0.05,
+        "the line cannot follow at once ({settled} s)"
+    );
     // The end: the power flow with SPDC-1 at 0.4 pu (≤ 1e-4 pu), n_H included.
-    let target = grid.with_override(&"SPDC-1=p_pu:0.4".parse::<PfcOverride>().unwrap()).unwrap();
+    let target = grid
+        .with_override(&"SPDC-1=p_pu:0.4".parse::<PfcOverride>().unwrap())
+        .unwrap();
     let pf = solve(&target, &SolveOptions::default()).unwrap();
     for b in &pf.buses {
         let v = at(&sim, &format!("{}.v_pu", b.id), 2.5);
@@ -75,22 +83,33 @@ fn pfc_step_settles_and_ends_at_the_new_power_flow() {
     }
     assert!((line_pu(&sim, 2.5) - 0.4).abs() <= 1e-4);
     let n = at(&sim, "SPDC-1.n_h", 2.5);
-    assert!((n - pf.pfcs[0].n_h).abs() <= 1e-5, "n_H {n} vs {}", pf.pfcs[0].n_h);
+    assert!(
+        (n - pf.pfcs[0].n_h).abs() <= 1e-5,
+        "n_H {n} vs {}",
+        pf.pfcs[0].n_h
+    );
 }
 
 #[test]
 fn wind_drop_is_stable_and_the_line_returns_to_its_set_point() {
     let grid = dcs3();
     // The shipped scenario 2.5 s earlier (the drop at 0.5 s, the re-dispatch at 2.5 s), to 5 s.
-    let sim = run(&grid, &shifted(include_str!("../../data/cigre_dcs3_wind_drop.toml"), 2.5, 5.0));
+    let sim = run(
+        &grid,
+        &shifted(include_str!("../../data/cigre_dcs3_wind_drop.toml"), 2.5, 5.0),
+    );
     assert!((line_pu(&sim, 0.49) - 0.5).abs() <= 1e-6);
     // The drop lowers the line's power (the PFC droop follows the falling voltage) ...
-    let dip = (500..2500).map(|k| line_pu(&sim, k as f64 * 1e-3)).fold(f64::INFINITY, f64::min);
+    let dip = (500..2500)
+        .map(|k| line_pu(&sim, k as f64 * 1e-3))
+        .fold(f64::INFINITY, f64::min);
     assert!(dip < 0.49, "the line should dip, min {dip}");
     // ... the VSCs pick up the deficit, the voltages stay in a narrow band ...
     for b in ["Bb-A1", "Bb-B1", "Bb-B2"] {
         let v = sim.column(&format!("{b}.v_pu")).unwrap();
-        let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| (l.min(*x), h.max(*x)));
+        let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
+            (l.min(*x), h.max(*x))
+        });
         assert!(lo > 0.97 && hi < 1.03, "{b}: {lo}..{hi}");
     }
     // ... and after the re-dispatch the line is back at 0.5 pu, the state the power flow of the
@@ -117,11 +136,19 @@ fn methods_agree() {
     let base = shifted(include_str!("../../data/cigre_dcs3_pfc_step.toml"), 4.9, 1.1);
     let sims: Vec<Simulation> = ["bdf", "tr-bdf2", "esdirk34"]
         .iter()
-        .map(|m| run(&grid, &base.replace("method = \"bdf\"", &format!("method = \"{m}\""))))
+        .map(|m| {
+            run(
+                &grid,
+                &base.replace("method = \"bdf\"", &format!("method = \"{m}\"")),
+            )
+        })
         .collect();
     for t in [0.16, 0.2, 0.3, 0.6, 1.1] {
         let p: Vec<f64> = sims.iter().map(|s| line_pu(s, t)).collect();
-        assert!((p[0] - p[1]).abs() < 1e-4 && (p[0] - p[2]).abs() < 1e-4, "t = {t}: {p:?}");
+        assert!(
+            (p[0] - p[1]).abs() < 1e-4 && (p[0] - p[2]).abs() < 1e-4,
+            "t = {t}: {p:?}"
+        );
     }
 }
 
@@ -184,7 +211,9 @@ fn scenario_errors_name_what_is_wrong() {
         &grid,
     )
     .unwrap();
-    let e = simulate(&grid, &sc, &SolveOptions::default(), &mut |_| {}).unwrap_err().to_string();
+    let e = simulate(&grid, &sc, &SolveOptions::default(), &mut |_| {})
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("Bb-E1") && e.contains("converter"), "{e}");
     let _ = parse_case;
 }

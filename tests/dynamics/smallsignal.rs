@@ -12,18 +12,33 @@ use crate::model::{dcs3, model_of};
 #[test]
 fn dcs3_modes_node_mode_and_margins() {
     let ss = analyse(&dcs3(), &SolveOptions::default(), None).unwrap();
-    assert!(ss.jacobian_fd_difference < 1e-6, "{:e}", ss.jacobian_fd_difference);
+    assert!(
+        ss.jacobian_fd_difference < 1e-6,
+        "{:e}",
+        ss.jacobian_fd_difference
+    );
     assert!(ss.modes.iter().all(|m| m.real_per_s < 0.0), "an unstable mode");
-    assert!(ss.modes.windows(2).all(|w| w[0].damping_ratio <= w[1].damping_ratio));
+    assert!(ss
+        .modes
+        .windows(2)
+        .all(|w| w[0].damping_ratio <= w[1].damping_ratio));
     let l = &ss.loops[0];
     assert_eq!(l.pfc, "SPDC-1");
     // The poorly damped mode of the PFC's input node (no converter capacitor): a few hundred Hz.
     let node = l.input_node_mode.as_ref().unwrap();
     assert_eq!(node.dominant[0].0, "Bb-B4.v_pu");
-    assert!(node.frequency_hz > 100.0 && node.frequency_hz < 400.0, "{} Hz", node.frequency_hz);
+    assert!(
+        node.frequency_hz > 100.0 && node.frequency_hz < 400.0,
+        "{} Hz",
+        node.frequency_hz
+    );
     assert!(node.damping_ratio < 0.02, "ζ = {}", node.damping_ratio);
     // The default loop is stable with margins.
-    assert!(l.margins.gain_margin_db > 6.0 && l.margins.phase_margin_deg > 30.0, "{:?}", l.margins);
+    assert!(
+        l.margins.gain_margin_db > 6.0 && l.margins.phase_margin_deg > 30.0,
+        "{:?}",
+        l.margins
+    );
     assert!(l.plant_dc_gain > 0.0);
     // Gain margin by its definition: |L| at the phase crossover is 10^(−GM/20).
     let (kp, ki) = (l.kp, l.ki);
@@ -36,13 +51,19 @@ fn tuning_on_the_reduced_plant_and_the_filter_that_damps_the_node_mode() {
     let ss = analyse(&dcs3(), &SolveOptions::default(), Some((0.2, 0.02))).unwrap();
     let l = &ss.loops[0];
     let (t, _) = l.tuning.as_ref().unwrap();
-    assert!((t.settling_s - 0.2).abs() < 0.01 && t.overshoot <= 0.02 + 1e-9, "{t:?}");
+    assert!(
+        (t.settling_s - 0.2).abs() < 0.01 && t.overshoot <= 0.02 + 1e-9,
+        "{t:?}"
+    );
     assert_eq!(l.sweep_gains, (t.kp, t.ki));
     // With the tuned gains, a faster measurement filter leaves the input node's mode less damped
     // than a 2 ms one.
     let fast = l.filter_sweep.first().unwrap();
     let two_ms = l.filter_sweep.iter().find(|p| p.tau_filter_s == 2e-3).unwrap();
-    assert!(two_ms.node_damping_ratio > 2.0 * fast.node_damping_ratio, "{fast:?} {two_ms:?}");
+    assert!(
+        two_ms.node_damping_ratio > 2.0 * fast.node_damping_ratio,
+        "{fast:?} {two_ms:?}"
+    );
 }
 
 #[test]
@@ -62,7 +83,9 @@ fn the_linearisation_predicts_the_simulation() {
     d0[k] = delta;
     for (t, x) in samples.iter().skip(1) {
         let lin = (&a * *t).exp() * &d0;
-        let worst = (0..x0.len()).map(|i| ((x[i] - x0[i]) - lin[i]).abs()).fold(0.0, f64::max);
+        let worst = (0..x0.len())
+            .map(|i| ((x[i] - x0[i]) - lin[i]).abs())
+            .fold(0.0, f64::max);
         assert!(worst < 1e-3 * delta, "t = {t}: {worst:e}");
     }
 }

@@ -204,7 +204,19 @@ fn without(text: &str, id_lines: &[&str]) -> String {
         let at = t.find(id_line).unwrap_or_else(|| panic!("{id_line}"));
         let start = t[..at].rfind("[[").unwrap();
         let end = t[at..].find("\n\n").map_or(t.len(), |k| at + k + 1);
-        format!("{}{}", &t[..start], &t[end..])
+        let t = format!("{}{}", &t[..start], &t[end..]);
+        // And the element's `[dynamics.<kind>."ID"]` table, if it has one.
+        let id = id_line.trim_start_matches("id = ");
+        match t
+            .find(&format!(".{id}]\n"))
+            .and_then(|k| t[..k].rfind("\n[dynamics.").map(|s| (s, k)))
+        {
+            Some((s, k)) => {
+                let end = t[k..].find("\n\n").map_or(t.len(), |e| k + e + 1);
+                format!("{}{}", &t[..s + 1], &t[end..])
+            }
+            None => t,
+        }
     })
 }
 

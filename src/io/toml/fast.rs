@@ -383,7 +383,10 @@ mod tests {
             assert_eq!(fast(&text), Some(expected), "{}", path.display());
             n += 1;
         }
-        assert!(n >= 4 && n + aside >= 5, "only {n} shipped cases read fast, {aside} stepped aside");
+        assert!(
+            n >= 4 && n + aside >= 5,
+            "only {n} shipped cases read fast, {aside} stepped aside"
+        );
     }
 
     /// Every shipped case as the writer writes it back reads fast, to the same records.
@@ -404,7 +407,10 @@ mod tests {
             assert_eq!(fast(&written), Some(expected), "{}", path.display());
             n += 1;
         }
-        assert!(n >= 4 && n + aside >= 5, "only {n} shipped cases read fast, {aside} stepped aside");
+        assert!(
+            n >= 4 && n + aside >= 5,
+            "only {n} shipped cases read fast, {aside} stepped aside"
+        );
     }
 
     const HEAD: &str = "[grid]\nbase_power_mw = 100\nbase_voltage_kv = 320.0\nconfiguration = \"bipolar\"\n";

@@ -467,7 +467,7 @@ pub(crate) fn dynamics(p: &GridParts, r: &crate::model::grid::Resolved) -> Resul
     };
     let k = ElementKind::Bus;
     for (id, b) in &d.buses {
-        if r.bus_lookup.get(id.as_str()).is_none() {
+        if !r.bus_lookup.contains_key(id.as_str()) {
             return Err(unknown(k, id));
         }
         check_positive_opt(k, id, "dynamics.rating_mva", b.rating_mva)?;
@@ -479,7 +479,7 @@ pub(crate) fn dynamics(p: &GridParts, r: &crate::model::grid::Resolved) -> Resul
     }
     let k = ElementKind::Line;
     for (id, l) in &d.lines {
-        if r.line_lookup.get(id.as_str()).is_none() {
+        if !r.line_lookup.contains_key(id.as_str()) {
             return Err(unknown(k, id));
         }
         check_positive_opt(k, id, "dynamics.l_mh_per_km", l.l_mh_per_km)?;
@@ -487,7 +487,7 @@ pub(crate) fn dynamics(p: &GridParts, r: &crate::model::grid::Resolved) -> Resul
     }
     let k = ElementKind::Pfc;
     for (id, x) in &d.pfcs {
-        if r.pfc_lookup.get(id.as_str()).is_none() {
+        if !r.pfc_lookup.contains_key(id.as_str()) {
             return Err(unknown(k, id));
         }
         check_non_negative(k, id, "dynamics.m_droop_pu", x.m_droop_pu)?;
@@ -500,7 +500,7 @@ pub(crate) fn dynamics(p: &GridParts, r: &crate::model::grid::Resolved) -> Resul
     }
     let k = ElementKind::Dcdc;
     for (id, x) in &d.dcdcs {
-        if r.dcdc_lookup.get(id.as_str()).is_none() {
+        if !r.dcdc_lookup.contains_key(id.as_str()) {
             return Err(unknown(k, id));
         }
         check_positive_opt(k, id, "dynamics.tau_s", x.tau_s)?;

@@ -13,24 +13,41 @@ use crate::output::{case_name, shown, write_dir, Sink};
 pub fn run(a: &Smallsignal, sink: &Sink) -> Result<Outcome, Failure> {
     if let Some(t) = a.settling {
         if !(t.is_finite() && t > 0.0) {
-            return Err(Failure::usage(format!("--settling {t}: must be a positive number of seconds")));
+            return Err(Failure::usage(format!(
+                "--settling {t}: must be a positive number of seconds"
+            )));
         }
     }
     if !(a.overshoot.is_finite() && (0.0..1.0).contains(&a.overshoot)) {
-        return Err(Failure::usage(format!("--overshoot {}: must be a fraction from 0 to below 1", a.overshoot)));
+        return Err(Failure::usage(format!(
+            "--overshoot {}: must be a fraction from 0 to below 1",
+            a.overshoot
+        )));
     }
     let grid = load_case(&a.case).map_err(Failure::invalid)?;
-    let ss = analyse(&grid, &SolveOptions::default(), a.settling.map(|t| (t, a.overshoot))).map_err(|e| match e {
+    let ss = analyse(
+        &grid,
+        &SolveOptions::default(),
+        a.settling.map(|t| (t, a.overshoot)),
+    )
+    .map_err(|e| match e {
         DynamicsError::Unsupported { .. } => Failure::invalid(e),
         _ => Failure::new(Kind::SolveFailed, format!("{}: {e}", case_name(&a.case))),
     })?;
     if let Some(dir) = &a.output_dir {
         write_dir(
             dir,
-            &[("modes.csv", modes_csv(&ss)), ("loops.csv", loops_csv(&ss)), ("summary.csv", summary_csv(&ss))],
+            &[
+                ("modes.csv", modes_csv(&ss)),
+                ("loops.csv", loops_csv(&ss)),
+                ("summary.csv", summary_csv(&ss)),
+            ],
         )
         .map_err(|e| e.failure(dir, None))?;
-        sink.info(&format!("wrote modes.csv, loops.csv and summary.csv to {}", shown(dir)));
+        sink.info(&format!(
+            "wrote modes.csv, loops.csv and summary.csv to {}",
+            shown(dir)
+        ));
     }
     sink.info(&format!(
         "{}: {} states, {} modes, {} PFC loops; analytic Jacobian within {:.1e} of finite differences",
@@ -124,7 +141,11 @@ fn opt_hz(w: Option<f64>) -> String {
 }
 
 fn dominant(m: &ModeReport) -> String {
-    m.dominant.iter().map(|(s, p)| format!("{s} {:.2}", p)).collect::<Vec<_>>().join(", ")
+    m.dominant
+        .iter()
+        .map(|(s, p)| format!("{s} {:.2}", p))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn table(ss: &SmallSignal) -> String {
@@ -187,7 +208,10 @@ fn table(ss: &SmallSignal) -> String {
         }
     }
     s.push_str("\nModes (least damped first; one of each conjugate pair)\n");
-    s.push_str(&format!("{:>14} {:>14} {:>10} {:>9}  {}\n", "real_per_s", "imag_rad_s", "freq_hz", "damping", "dominant states"));
+    s.push_str(&format!(
+        "{:>14} {:>14} {:>10} {:>9}  {}\n",
+        "real_per_s", "imag_rad_s", "freq_hz", "damping", "dominant states"
+    ));
     for m in &ss.modes {
         s.push_str(&format!(
             "{:>14} {:>14} {:>10} {:>9}  {}\n",
@@ -202,10 +226,14 @@ fn table(ss: &SmallSignal) -> String {
 }
 
 fn modes_csv(ss: &SmallSignal) -> String {
-    let mut s = String::from("real_per_s,imag_rad_s,frequency_hz,damping_ratio,dominant_state,participation\n");
+    let mut s =
+        String::from("real_per_s,imag_rad_s,frequency_hz,damping_ratio,dominant_state,participation\n");
     for m in &ss.modes {
         let (d, p) = m.dominant.first().cloned().unwrap_or_default();
-        s.push_str(&format!("{},{},{},{},{},{}\n", m.real_per_s, m.imag_rad_s, m.frequency_hz, m.damping_ratio, d, p));
+        s.push_str(&format!(
+            "{},{},{},{},{},{}\n",
+            m.real_per_s, m.imag_rad_s, m.frequency_hz, m.damping_ratio, d, p
+        ));
     }
     s
 }
@@ -215,7 +243,13 @@ fn loops_csv(ss: &SmallSignal) -> String {
         "pfc,kp,ki,plant_dc_gain,gain_margin_db,phase_crossover_hz,phase_margin_deg,gain_crossover_hz\n",
     );
     let o = |w: Option<f64>| w.map_or(String::new(), |w| (w / (2.0 * std::f64::consts::PI)).to_string());
-    let inf = |x: f64| if x.is_finite() { x.to_string() } else { String::new() };
+    let inf = |x: f64| {
+        if x.is_finite() {
+            x.to_string()
+        } else {
+            String::new()
+        }
+    };
     for l in &ss.loops {
         s.push_str(&format!(
             "{},{},{},{},{},{},{},{}\n",
