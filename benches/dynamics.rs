@@ -1,5 +1,5 @@
 //! Criterion benchmark: the paper's two 10 s scenarios through `hvdcflow::dynamics::simulate`
-//! (BDF, the shipped tolerances, 1 ms output), and the small-signal analysis of DCS3 (modes and the
+//! (ESDIRK34, the shipped tolerances, 1 ms output), and the small-signal analysis of DCS3 (modes and the
 //! PFC loop's margins; with the tuning and the filter sweep as its own line).
 //! `cargo bench --bench dynamics`; the medians are quoted in the README section "Dynamics".
 

@@ -5,7 +5,7 @@
 //! [simulation]
 //! t_end_s = 10.0
 //! output_step_s = 0.001     # sampling of the CSV (the integrator's steps are its own)
-//! method = "bdf"            # bdf | tr-bdf2 | esdirk34
+//! method = "esdirk34"       # esdirk34 (default) | tr-bdf2 | bdf
 //! rtol = 1e-6
 //! atol = 1e-9
 //!
@@ -35,10 +35,13 @@ use crate::io::profile::{resolve_target, Target};
 use crate::model::ids::{LineIx, PfcIx};
 use crate::model::Grid;
 
-/// The integration method (diffsol's).
+/// The integration method (diffsol's). The default is [`Method::Esdirk34`]: on CIGRE B4 the
+/// variable-order BDF kept a 15 Hz oscillation of 7e-4 pu alive for 10 s that the linearisation
+/// (damping 0.024) and both SDIRK methods let decay — BDF above order 2 is not A-stable, and the
+/// grid's lightly damped node modes sit near the imaginary axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
-    /// Variable-order BDF (stiff; like MATLAB's ode15s).
+    /// Variable-order BDF (stiff; like MATLAB's ode15s); see the caveat above.
     Bdf,
     /// SDIRK with the TR-BDF2 tableau (like ode23t).
     TrBdf2,
@@ -215,7 +218,7 @@ impl Scenario {
                 "simulation: more than 10 million output samples; raise output_step_s".into(),
             ));
         }
-        let method = match sim.method.as_deref().unwrap_or("bdf") {
+        let method = match sim.method.as_deref().unwrap_or("esdirk34") {
             "bdf" => Method::Bdf,
             "tr-bdf2" => Method::TrBdf2,
             "esdirk34" => Method::Esdirk34,

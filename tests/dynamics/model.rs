@@ -149,3 +149,65 @@ fn dynamics_tables_survive_to_toml() {
     let back = parse_case(&hvdcflow::to_toml(&grid), "written.toml").unwrap();
     assert_eq!(back, grid);
 }
+
+/// CIGRE B4 with a 1000 MVA rating (40 kJ/MVA) at every converter bus: its power-mode DC/DC
+/// converters become ratio lags in the model.
+fn b4_with_ratings() -> Grid {
+    let mut text = include_str!("../../data/cigre_b4.toml").to_string();
+    let base = parse_case(&text, "b4").unwrap();
+    for b in base.buses() {
+        let converter = match b.kind {
+            hvdcflow::BusKind::P { p_mw } => p_mw != 0.0,
+            _ => true,
+        };
+        if converter {
+            text.push_str(&format!("\n[dynamics.bus.\"{}\"]\nrating_mva = 1000.0\n", b.id));
+        }
+    }
+    parse_case(&text, "b4 with ratings").unwrap()
+}
+
+#[test]
+fn cigre_b4_with_dc_dc_converters() {
+    let grid = b4_with_ratings();
+    assert!(!grid.dcdcs().is_empty());
+    let m = model_of(&grid);
+    assert!(m.state_names().iter().any(|n| n == "Cd-B1.n"));
+    let mut dx = vec![1.0; m.len()];
+    m.derivative(0.0, m.initial_state(), &mut dx);
+    assert!(max_abs(&dx) <= 1e-9, "|dx/dt| = {:e}", max_abs(&dx));
+    let ss = hvdcflow::dynamics::smallsignal::analyse(&grid, &SolveOptions::default(), None).unwrap();
+    assert!(ss.modes.iter().all(|m| m.real_per_s < 0.0));
+    // A step of Bb-C2's infeed, re-dispatched: the end is the power flow of the changed grid, with
+    // the DC/DC converters at its ratios (the slowest mode, Bm-B2's voltage control against the
+    // DC/DC lags, decays at about 1.4/s: 4 s leave 2e-5 pu).
+    let sc = hvdcflow::dynamics::Scenario::parse(
+        "[simulation]\nt_end_s = 4.0\noutput_step_s = 0.01\natol = 1e-8\n\
+         [[event]]\nt_s = 0.1\nkind = \"step\"\nset = { \"Bb-C2.p_mw\" = 300.0 }\n\
+         [[event]]\nt_s = 0.1\nkind = \"dispatch\"\n",
+        "b4.toml",
+        &grid,
+    )
+    .unwrap();
+    let sim = hvdcflow::dynamics::simulate(&grid, &sc, &SolveOptions::default(), &mut |_| {}).unwrap();
+    let c2 = grid.bus_index("Bb-C2").unwrap();
+    let end = grid
+        .edit(|g| g.buses[c2.0].kind = hvdcflow::BusKind::P { p_mw: 300.0 })
+        .unwrap();
+    let pf = hvdcflow::solve(&end, &SolveOptions::default()).unwrap();
+    let last = sim.rows.last().unwrap();
+    for b in &pf.buses {
+        let k = sim
+            .columns
+            .iter()
+            .position(|c| *c == format!("{}.v_pu", b.id))
+            .unwrap();
+        assert!(
+            (last[k] - b.v_pu).abs() <= 1e-4,
+            "{}: {} vs {}",
+            b.id,
+            last[k],
+            b.v_pu
+        );
+    }
+}
