@@ -27,9 +27,9 @@ use hvdcflow::{
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyKeyError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::IntoPyObjectExt;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBytes, PyDict, PyList};
+use pyo3::IntoPyObjectExt;
 
 create_exception!(
     _native,
@@ -151,9 +151,6 @@ fn key_in_message(message: &str) -> Option<String> {
 
 /// `CaseError(file, line, element, id, key)`.
 fn case_err(py: Python<'_>, e: &RsCaseError) -> PyErr {
-    let none = || -> (Option<String>, Option<usize>, Option<String>, Option<String>, Option<String>) {
-        (None, None, None, None, None)
-    };
     let (file, line, element, id, key) = match e {
         RsCaseError::Io { path, .. } | RsCaseError::TooLarge { path, .. } => {
             (Some(path.display().to_string()), None, None, None, None)
@@ -179,7 +176,7 @@ fn case_err(py: Python<'_>, e: &RsCaseError) -> PyErr {
             };
             (Some(file.clone()), None, element, id, field.map(str::to_string))
         }
-        _ => none(),
+        _ => (None, None, None, None, None),
     };
     raise::<CaseError>(
         py,
@@ -456,6 +453,13 @@ impl Grid {
         )
     }
 
+    /// Pickling (for multiprocessing and Dask): the grid travels as its TOML text, which reads
+    /// back to the same grid.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String, String))> {
+        let parse = py.import("hvdcflow._native")?.getattr("parse_case")?;
+        Ok((parse, (hvdcflow::to_toml(&self.grid), "<pickle>".to_string())))
+    }
+
     /// The grid as a TOML case file (reads back to the same grid).
     fn to_toml(&self) -> String {
         hvdcflow::to_toml(&self.grid)
@@ -476,7 +480,8 @@ impl Grid {
                 )))
             }
         };
-        let out = hvdcflow::export_matacdc(&self.grid, &ExportOptions { pfc }).map_err(|e| matacdc_err(py, &e))?;
+        let out =
+            hvdcflow::export_matacdc(&self.grid, &ExportOptions { pfc }).map_err(|e| matacdc_err(py, &e))?;
         warn_all(py, &out.warnings)?;
         Ok(out.text)
     }
@@ -513,6 +518,7 @@ impl Grid {
     /// one of: blocked=True (n_H = 0), n_h=VALUE (fixed ratio), p_pu= / p_mw= (power mode: the
     /// power out of the controlled line into its `at` end), i_ka= (current mode, kA per circuit).
     #[pyo3(signature = (id, *, blocked = false, n_h = None, p_pu = None, p_mw = None, i_ka = None))]
+    #[allow(clippy::too_many_arguments)]
     fn with_pfc(
         &self,
         py: Python<'_>,
@@ -536,11 +542,15 @@ impl Grid {
                 "with_pfc takes exactly one of blocked=True, n_h=, p_pu=, p_mw=, i_ka=",
             ));
         };
-        if let PfcSetting::FixedNh(x) | PfcSetting::TargetPu(x) | PfcSetting::TargetMw(x) | PfcSetting::CurrentKa(x) =
-            setting
+        if let PfcSetting::FixedNh(x)
+        | PfcSetting::TargetPu(x)
+        | PfcSetting::TargetMw(x)
+        | PfcSetting::CurrentKa(x) = setting
         {
             if !x.is_finite() {
-                return Err(PyValueError::new_err(format!("pfc {id:?}: {x} is not a finite number")));
+                return Err(PyValueError::new_err(format!(
+                    "pfc {id:?}: {x} is not a finite number"
+                )));
             }
         }
         let ov = PfcOverride {
@@ -572,7 +582,9 @@ impl Grid {
     ) -> PyResult<Grid> {
         let grid = &*self.grid;
         let Some(b) = grid.bus_index(id) else {
-            return Err(PyKeyError::new_err(format!("bus {id:?}: no such bus in the case")));
+            return Err(PyKeyError::new_err(format!(
+                "bus {id:?}: no such bus in the case"
+            )));
         };
         let s_base = grid.bases().power_mw;
         let both = |a: Option<f64>, b: Option<f64>, names: &str| -> PyResult<Option<f64>> {
@@ -591,9 +603,7 @@ impl Grid {
             let (element, key) = ("bus", field.to_string());
             raise::<ValidationError>(
                 py,
-                format!(
-                    "bus \"{id}\": field {field}: a {keyword} bus has no such set-point"
-                ),
+                format!("bus \"{id}\": field {field}: a {keyword} bus has no such set-point"),
                 vec![
                     ("element", obj(py, element)),
                     ("id", obj(py, id)),
@@ -609,7 +619,9 @@ impl Grid {
                 {
                     return Err(mismatch(f));
                 }
-                BusKind::P { p_mw: p.unwrap_or(p_mw) }
+                BusKind::P {
+                    p_mw: p.unwrap_or(p_mw),
+                }
             }
             BusKind::Slack { v_pu: v } => {
                 if let Some(f) = [(p, "p_mw"), (p_set, "p_set_mw"), (v_set_pu, "v_set_pu")]
@@ -618,7 +630,9 @@ impl Grid {
                 {
                     return Err(mismatch(f));
                 }
-                BusKind::Slack { v_pu: v_pu.unwrap_or(v) }
+                BusKind::Slack {
+                    v_pu: v_pu.unwrap_or(v),
+                }
             }
             BusKind::Droop {
                 v_set_pu: vs,
@@ -626,7 +640,10 @@ impl Grid {
                 droop_pu,
                 deadband_pu,
             } => {
-                if let Some(f) = [(p, "p_mw"), (v_pu, "v_pu")].iter().find_map(|(x, f)| x.map(|_| *f)) {
+                if let Some(f) = [(p, "p_mw"), (v_pu, "v_pu")]
+                    .iter()
+                    .find_map(|(x, f)| x.map(|_| *f))
+                {
                     return Err(mismatch(f));
                 }
                 BusKind::Droop {
@@ -821,7 +838,15 @@ impl Grid {
         study_frame(
             py,
             &report.to_csv(),
-            &["element", "id", "run", "outcome", "worst_line", "fallbacks", "error"],
+            &[
+                "element",
+                "id",
+                "run",
+                "outcome",
+                "worst_line",
+                "fallbacks",
+                "error",
+            ],
         )
     }
 
@@ -861,7 +886,9 @@ impl Grid {
         let is_path: bool = frames.call_method1("is_path", (profile,))?.extract()?;
         let (profile, step_values) = if is_path {
             let path: std::path::PathBuf = profile.extract()?;
-            let p = py.detach(|| Profile::load(&path, grid)).map_err(|e| profile_err(py, &e))?;
+            let p = py
+                .detach(|| Profile::load(&path, grid))
+                .map_err(|e| profile_err(py, &e))?;
             (p, None)
         } else {
             let parts = frames.call_method1("profile_parts", (profile,))?;
@@ -965,7 +992,9 @@ fn timeseries_columns<'py>(
     let labels = profile.labels();
     data.append(PyList::new(
         py,
-        results.iter().map(|r| labels.get(r.row).cloned().unwrap_or_default()),
+        results
+            .iter()
+            .map(|r| labels.get(r.row).cloned().unwrap_or_default()),
     )?)?;
     dtypes.push("str");
     data.append(PyList::new(py, results.iter().map(|r| r.converged))?)?;
@@ -1117,7 +1146,10 @@ impl Prepared {
         }
         let mut set = Vec::with_capacity(keys.len());
         if !keys.is_empty() {
-            let mut cache = self.targets.lock().map_err(|_| PyValueError::new_err("poisoned"))?;
+            let mut cache = self
+                .targets
+                .lock()
+                .map_err(|_| PyValueError::new_err("poisoned"))?;
             let targets = match cache.get(&keys) {
                 Some(t) => t.clone(),
                 None => {
@@ -1148,7 +1180,10 @@ impl Prepared {
             Solve(Box<SolveFailure>),
         }
         let out = py.detach(|| {
-            let mut cell = self.cell.lock().map_err(|_| Fail::Set(String::new(), RsSetPointError::OutOfRange))?;
+            let mut cell = self
+                .cell
+                .lock()
+                .map_err(|_| Fail::Set(String::new(), RsSetPointError::OutOfRange))?;
             let bases = cell.borrow_owner().bases();
             cell.with_dependent_mut(|_, p| {
                 for (sp, k) in &set {
@@ -1211,16 +1246,38 @@ impl PowerFlow {
             .get_or_try_init(py, || {
                 let pf = &self.pf;
                 let (name, index, (keys, data, dtypes)) = match k {
-                    0 => ("buses", Some("id"), table_columns(py, "buses", &BUSES, &pf.buses)?),
-                    1 => ("lines", Some("id"), table_columns(py, "lines", &LINES, &pf.lines)?),
+                    0 => (
+                        "buses",
+                        Some("id"),
+                        table_columns(py, "buses", &BUSES, &pf.buses)?,
+                    ),
+                    1 => (
+                        "lines",
+                        Some("id"),
+                        table_columns(py, "lines", &LINES, &pf.lines)?,
+                    ),
                     2 => ("pfcs", Some("id"), table_columns(py, "pfcs", &PFCS, &pf.pfcs)?),
-                    3 => ("dcdcs", Some("id"), table_columns(py, "dcdcs", &DCDCS, &pf.dcdcs)?),
-                    4 => ("islands", Some("island"), table_columns(py, "islands", &ISLANDS, &pf.islands)?),
-                    _ => ("violations", None, table_columns(py, "violations", &VIOLATIONS, &pf.violations)?),
+                    3 => (
+                        "dcdcs",
+                        Some("id"),
+                        table_columns(py, "dcdcs", &DCDCS, &pf.dcdcs)?,
+                    ),
+                    4 => (
+                        "islands",
+                        Some("island"),
+                        table_columns(py, "islands", &ISLANDS, &pf.islands)?,
+                    ),
+                    _ => (
+                        "violations",
+                        None,
+                        table_columns(py, "violations", &VIOLATIONS, &pf.violations)?,
+                    ),
                 };
                 let _ = name;
                 let frames = py.import("hvdcflow._frames")?;
-                Ok(frames.call_method1("table", (keys, data, dtypes, index))?.unbind())
+                Ok(frames
+                    .call_method1("table", (keys, data, dtypes, index))?
+                    .unbind())
             })
             .map(|f| f.clone_ref(py))
     }

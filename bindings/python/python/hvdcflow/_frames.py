@@ -31,6 +31,17 @@ class Table(pd.DataFrame):
             return super().__repr__()
 
 
+def _masked(values, dtype):
+    """A nullable pandas array (None: missing), built from its values and mask directly (pd.array
+    with a dtype name is ~100 times slower)."""
+    mask = np.fromiter((v is None for v in values), dtype=bool, count=len(values))
+    if dtype == "Int64":
+        data = np.fromiter((0 if v is None else v for v in values), dtype=np.int64, count=len(values))
+        return pd.arrays.IntegerArray(data, mask)
+    data = np.fromiter((bool(v) for v in values), dtype=bool, count=len(values))
+    return pd.arrays.BooleanArray(data, mask)
+
+
 def _column(values, dtype):
     if isinstance(values, (bytes, bytearray)):
         return np.frombuffer(values, dtype=np.float64).copy()
@@ -41,24 +52,36 @@ def _column(values, dtype):
     if dtype == "bool":
         return np.array(values, dtype=bool)
     if dtype in _NULLABLE:
-        return pd.array(values, dtype=dtype)
-    # Text: pandas infers its string dtype (object in pandas 2, str in pandas 3).
-    return pd.array(values, dtype=object) if any(v is None for v in values) else values
+        return _masked(values, dtype)
+    # Text: an object array (None: missing), as pandas 2 and 3 both keep it.
+    out = np.empty(len(values), dtype=object)
+    out[:] = values
+    return out
+
+
+def _frame(cls, arrays, names, index):
+    """A DataFrame of the column arrays, through pandas' array constructor when it has one (twice
+    as fast as from a dict), else from a dict."""
+    try:
+        return cls._from_arrays(arrays, columns=names, index=index, verify_integrity=False)
+    except (AttributeError, TypeError):
+        return cls(dict(zip(names, arrays)), columns=names, index=index)
 
 
 def table(keys, columns, dtypes, index):
     """A DataFrame of the columns; `index` (a key or None) becomes its index."""
-    data = {}
+    arrays = []
+    names = []
     idx = None
     for key, values, dtype in zip(keys, columns, dtypes):
         if key == index:
-            idx = pd.Index(values, name=key, dtype=None if dtype == "str" else dtype)
+            idx = pd.Index(_column(values, dtype), name=key)
         else:
-            data[key] = _column(values, dtype)
-    names = [k for k in keys if k != index]
+            arrays.append(_column(values, dtype))
+            names.append(key)
     if idx is None:
-        return Table(data, columns=names)
-    return Table(data, columns=names, index=idx)
+        idx = pd.RangeIndex(len(arrays[0]) if arrays else 0)
+    return _frame(Table, arrays, names, idx)
 
 
 def read_csv(text, str_columns=()):
@@ -97,12 +120,10 @@ def timeseries_frame(names, columns, dtypes, steps, rows):
     """The time series' output DataFrame (the CLI's CSV columns, in order). `steps`: the input
     DataFrame's step values (kept with their dtype) or None (the labels as text); `rows`: the
     profile row of each result."""
-    data = {}
-    for name, values, dtype in zip(names, columns, dtypes):
-        data[name] = _column(values, dtype)
+    arrays = [_column(values, dtype) for values, dtype in zip(columns, dtypes)]
     if steps is not None:
-        data["step"] = np.asarray(steps)[np.asarray(rows, dtype=np.int64)]
-    return pd.DataFrame(data, columns=list(names))
+        arrays[0] = np.asarray(steps)[np.asarray(rows, dtype=np.int64)]
+    return _frame(pd.DataFrame, arrays, list(names), pd.RangeIndex(len(rows)))
 
 
 __all__ = ["table", "read_csv", "profile_parts", "timeseries_frame", "is_path"]
