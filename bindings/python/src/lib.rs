@@ -8,7 +8,9 @@
 #![deny(missing_docs)]
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use hvdcflow::io::profile::Target;
 use hvdcflow::render::columns::{Column, Value};
@@ -764,7 +766,7 @@ impl Grid {
         let grid = &*self.grid;
         let bar = Bar::new(progress, spec.steps as u64, "sweep");
         let out = py.detach(|| sweep_with_progress(grid, &spec, &options, &|n| bar.inc(n)));
-        bar.finish();
+        bar.finish(py);
         let s = out.map_err(|e| PyValueError::new_err(e.to_string()))?;
         study_frame(py, &s.to_csv(), &["at_limit", "worst_line", "error"])
     }
@@ -788,11 +790,17 @@ impl Grid {
         let options = solve_options(tolerance_pu, max_iterations, strict_limits, solver)?;
         let opts = PlaceOptions { shift_mw, lines };
         let grid = &*self.grid;
-        let bar = Bar::new(progress, 2 * grid.lines().len() as u64, "place");
-        let out = py.detach(|| place_with_progress(grid, &opts, &options, &|n| bar.inc(n)));
-        bar.finish();
+        // Two candidates per selected line in service.
+        let selected = grid
+            .lines()
+            .iter()
+            .filter(|l| l.in_service && opts.lines.as_ref().is_none_or(|ls| ls.contains(&l.id)))
+            .count();
+        let bar = Bar::new(progress, 2 * selected as u64, "place");
+        let out = py.detach(|| place_with_progress(grid, &opts, &options, &|done| bar.set(done)));
+        bar.finish(py);
         match out {
-            Ok(r) => study_frame(py, &r.to_csv(), &["line", "end", "new_bus", "worst_line", "note"]),
+            Ok(r) => study_frame(py, &r.to_csv(), &["line", "end", "new_bus", "note"]),
             Err(hvdcflow::studies::PlaceError::Base(e)) => Err(solve_err(py, &e)),
             Err(e) => Err(PyValueError::new_err(e.to_string())),
         }
@@ -834,7 +842,7 @@ impl Grid {
         let n = hvdcflow::studies::contingency::outages(grid, &opts).len() as u64;
         let bar = Bar::new(progress, n, "contingency");
         let report = py.detach(|| contingency_with_progress(grid, &opts, &options, &|k| bar.inc(k)));
-        bar.finish();
+        bar.finish(py);
         study_frame(
             py,
             &report.to_csv(),
@@ -914,7 +922,7 @@ impl Grid {
         let results = py
             .detach(|| hvdcflow::timeseries::run_with_progress(grid, &profile, &options, &|n| bar.inc(n)))
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        bar.finish();
+        bar.finish(py);
         let (names, data, dtypes) = timeseries_columns(py, grid, &profile, &results)?;
         let rows: Vec<usize> = results.iter().map(|r| r.row).collect();
         Ok(frames
@@ -1057,33 +1065,81 @@ fn timeseries_columns<'py>(
     Ok((names, data, dtypes))
 }
 
-/// A progress bar on standard error, drawn only when asked (`progress=True`).
-struct Bar(Option<indicatif::ProgressBar>);
+/// Progress on Python's `sys.stderr` (so that Jupyter shows it too), only when asked
+/// (`progress=True`): `WHAT: DONE/TOTAL` redrawn at most every 0.2 s from the worker threads (each
+/// redraw takes the GIL for a moment), and a last line with the time taken.
+struct Bar {
+    on: bool,
+    total: u64,
+    what: &'static str,
+    done: AtomicU64,
+    start: Instant,
+    last: Mutex<Instant>,
+}
 
 impl Bar {
-    fn new(on: bool, len: u64, what: &str) -> Bar {
-        Bar(on.then(|| {
-            let bar = indicatif::ProgressBar::new(len);
-            if let Ok(style) =
-                indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} ({elapsed}, eta {eta})")
-            {
-                bar.set_style(style.progress_chars("=> "));
-            }
-            bar.set_message(what.to_string());
-            bar
-        }))
+    fn new(on: bool, total: u64, what: &'static str) -> Bar {
+        let now = Instant::now();
+        Bar {
+            on,
+            total,
+            what,
+            done: AtomicU64::new(0),
+            start: now,
+            last: Mutex::new(now),
+        }
     }
 
+    /// `n` more done.
     fn inc(&self, n: usize) {
-        if let Some(b) = &self.0 {
-            b.inc(n as u64);
+        if self.on {
+            let done = self.done.fetch_add(n as u64, Ordering::Relaxed) + n as u64;
+            self.draw(done);
         }
     }
 
-    fn finish(&self) {
-        if let Some(b) = &self.0 {
-            b.finish();
+    /// `done` done so far.
+    fn set(&self, done: usize) {
+        if self.on {
+            let done = self
+                .done
+                .fetch_max(done as u64, Ordering::Relaxed)
+                .max(done as u64);
+            self.draw(done);
         }
+    }
+
+    fn draw(&self, done: u64) {
+        let Ok(mut last) = self.last.try_lock() else {
+            return;
+        };
+        if last.elapsed() >= Duration::from_millis(200) {
+            *last = Instant::now();
+            drop(last);
+            let line = format!("\r{}: {done}/{}", self.what, self.total);
+            Python::attach(|py| write_stderr(py, &line));
+        }
+    }
+
+    fn finish(&self, py: Python<'_>) {
+        if self.on {
+            let line = format!(
+                "\r{}: {}/{} in {:.2} s\n",
+                self.what,
+                self.done.load(Ordering::Relaxed),
+                self.total,
+                self.start.elapsed().as_secs_f64()
+            );
+            write_stderr(py, &line);
+        }
+    }
+}
+
+/// Writes `text` to Python's `sys.stderr` (errors ignored: progress is not worth failing for).
+fn write_stderr(py: Python<'_>, text: &str) {
+    if let Ok(err) = py.import("sys").and_then(|sys| sys.getattr("stderr")) {
+        let _ = err.call_method1("write", (text,));
+        let _ = err.call_method0("flush");
     }
 }
 

@@ -88,7 +88,9 @@ def read_csv(text, str_columns=()):
     """A study's CSV (the CLI's `--format csv`) as a DataFrame: the same columns, text columns as
     text, empty cells as NaN / None."""
     dtype = {c: str for c in str_columns}
-    return pd.read_csv(io.StringIO(text), dtype=dtype, keep_default_na=False, na_values=[""])
+    return pd.read_csv(
+        io.StringIO(text), dtype=dtype, keep_default_na=False, na_values=[""], float_precision="round_trip"
+    )
 
 
 def profile_parts(profile):
