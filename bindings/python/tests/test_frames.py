@@ -154,3 +154,38 @@ def test_slicing_gives_plain_frames(cases):
     df = cases["dcs3"].buses
     assert type(df[["v_pu"]]) is pd.DataFrame
     assert np.allclose(df["v_kv"], df["v_pu"] * 800.0)
+
+
+def test_the_fast_constructor_gives_pandas_own_frame(dcs3, data, monkeypatch):
+    """The tables are made from pandas' blocks directly; they equal what pandas' general
+    constructor makes of the same columns, for every table of every case above."""
+    from hvdcflow import _frames
+
+    seen = []
+    fast = _frames.table
+
+    def both(keys, columns, dtypes, index):
+        a = fast(keys, columns, dtypes, index)
+        b = fast(keys, columns, dtypes, index, fast=False)
+        pd.testing.assert_frame_equal(a, b, check_frame_type=True)
+        assert [str(d) for d in a.dtypes] == [str(d) for d in b.dtypes]
+        seen.append(len(a))
+        return a
+
+    monkeypatch.setattr(_frames, "table", both)
+    grids = [dcs3, hvdcflow.load_case(data / "cigre_b4.toml"), dcs3.with_bus("Bb-C2", p_mw=2000),
+             dcs3.with_out_of_service(["Bb-E1"])]
+    for g in grids:
+        pf = g.solve()
+        for name in DTYPES:
+            getattr(pf, name)
+    assert len(seen) == 6 * len(grids) and 0 in seen and max(seen) >= 8
+
+
+def test_renaming_one_index_leaves_the_next_table_alone(dcs3):
+    p = dcs3.prepare()
+    a = p.solve().buses
+    a.index.name = "bus"
+    a.columns.name = "quantity"
+    b = p.solve().buses
+    assert b.index.name == "id" and b.columns.name is None

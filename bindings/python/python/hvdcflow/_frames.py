@@ -68,20 +68,86 @@ def _frame(cls, arrays, names, index):
         return cls(dict(zip(names, arrays)), columns=names, index=index)
 
 
-def table(keys, columns, dtypes, index):
-    """A DataFrame of the columns; `index` (a key or None) becomes its index."""
-    arrays = []
+try:  # pandas' block manager, to make a small table in one step (pandas 2 and 3)
+    from pandas._libs.internals import BlockPlacement as _Placement
+    from pandas.core.internals.blocks import new_block as _new_block
+    from pandas.core.internals.managers import BlockManager as _Manager
+
+    _BLOCKS = hasattr(pd.DataFrame, "_from_mgr")
+except ImportError:  # pragma: no cover - other pandas versions take the general path
+    _BLOCKS = False
+
+_NUMPY = {"float64": np.float64, "int64": np.int64, "bool": bool}
+
+
+def _blocks_frame(cls, data, names, idx):
+    """The table as pandas' blocks made directly: one 2-D block per numpy dtype and one per
+    nullable column (pandas would otherwise form and consolidate them column by column, which is
+    most of the cost of a small table). `data`: (values, dtype) per column."""
+    n = len(idx)
+    groups = {}
+    blocks = []
+    for pos, (values, dtype) in enumerate(data):
+        if dtype in _NULLABLE:
+            blocks.append(_new_block(_masked(values, dtype), _Placement(slice(pos, pos + 1)), ndim=2))
+        else:
+            groups.setdefault(dtype, []).append(pos)
+    for dtype, where in groups.items():
+        if dtype in _NUMPY:
+            block = np.array([data[pos][0] for pos in where], dtype=_NUMPY[dtype]).reshape(len(where), n)
+        else:
+            block = np.empty((len(where), n), dtype=object)
+            for row, pos in enumerate(where):
+                block[row, :] = data[pos][0]
+        blocks.append(_new_block(block, _Placement(np.array(where, dtype=np.intp)), ndim=2))
+    mgr = _Manager(tuple(blocks), [_index(tuple(names), None, object), idx], verify_integrity=False)
+    return cls._from_mgr(mgr, axes=mgr.axes)
+
+
+_INDEXES = {}
+
+
+def _index(values, name, dtype):
+    """An Index of `values` (a tuple): a view of one made once for the tables that have the same
+    (pandas takes ~50 µs to make an Index, more than a small table's data). At most 256 are
+    kept."""
+    key = (values, name, dtype)
+    idx = _INDEXES.get(key)
+    if idx is None:
+        if len(_INDEXES) >= 256:
+            _INDEXES.clear()
+        if dtype is object:
+            arr = np.empty(len(values), dtype=object)
+            arr[:] = values
+            idx = pd.Index(arr, name=name, dtype=object)
+        else:
+            idx = pd.Index(np.array(values, dtype=dtype), name=name)
+        _INDEXES[key] = idx
+    # A view per table, so that renaming one table's index leaves the others alone.
+    view = getattr(idx, "_view", None)
+    return view() if view is not None else idx.copy()
+
+
+def table(keys, columns, dtypes, index, fast=True):
+    """A DataFrame of the columns; `index` (a key or None) becomes its index. `fast=False` takes
+    pandas' general constructor (the tests check that both give the same frame)."""
+    data = []
     names = []
     idx = None
     for key, values, dtype in zip(keys, columns, dtypes):
         if key == index:
-            idx = pd.Index(_column(values, dtype), name=key)
+            idx = _index(tuple(values), key, object if dtype == "str" else _NUMPY[dtype])
         else:
-            arrays.append(_column(values, dtype))
+            data.append((values, dtype))
             names.append(key)
     if idx is None:
-        idx = pd.RangeIndex(len(arrays[0]) if arrays else 0)
-    return _frame(Table, arrays, names, idx)
+        idx = pd.RangeIndex(len(data[0][0]) if data else 0)
+    if fast and _BLOCKS:
+        try:
+            return _blocks_frame(Table, data, names, idx)
+        except Exception:  # noqa: BLE001 - an internals mismatch: the general path below
+            pass
+    return _frame(Table, [_column(v, d) for v, d in data], names, idx)
 
 
 def read_csv(text, str_columns=()):
