@@ -462,9 +462,11 @@ impl Grid {
         Ok((parse, (hvdcflow::to_toml(&self.grid), "<pickle>".to_string())))
     }
 
-    /// The grid as a TOML case file (reads back to the same grid).
-    fn to_toml(&self) -> String {
-        hvdcflow::to_toml(&self.grid)
+    /// The grid as a TOML case file (reads back to the same grid). The GIL is released while
+    /// writing.
+    fn to_toml(&self, py: Python<'_>) -> String {
+        let grid = &*self.grid;
+        py.detach(|| hvdcflow::to_toml(grid))
     }
 
     /// The grid as a MATACDC 1.0 DC case (a MATLAB function file). `pfc='refuse'` (default)
@@ -715,13 +717,15 @@ impl Grid {
     #[pyo3(signature = (*, tolerance_pu = 1e-10, max_iterations = 20, strict_limits = false, solver = "auto"))]
     fn prepare(
         &self,
+        py: Python<'_>,
         tolerance_pu: f64,
         max_iterations: usize,
         strict_limits: bool,
         solver: &str,
     ) -> PyResult<Prepared> {
         let options = solve_options(tolerance_pu, max_iterations, strict_limits, solver)?;
-        let cell = PreparedCell::new(self.grid.clone(), |g| hvdcflow::Prepared::new(g, &options));
+        let grid = self.grid.clone();
+        let cell = py.detach(|| PreparedCell::new(grid, |g| hvdcflow::Prepared::new(g, &options)));
         Ok(Prepared {
             cell: Mutex::new(cell),
             targets: Mutex::new(HashMap::new()),

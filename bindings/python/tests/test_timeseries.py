@@ -133,24 +133,39 @@ def test_parallel_equals_sequential(dcs3, year):
     pd.testing.assert_frame_equal(a, b)
 
 
-def test_the_gil_is_released(dcs3, year):
-    """While one thread is inside a time series, another runs Python code (it could not if the
-    call held the GIL)."""
-    big = pd.concat([year] * 4, ignore_index=True)
-    inside = threading.Event()
+def test_the_gil_is_released(dcs3, year, tmp_path):
+    """While one thread is inside a time series (read from a file, so the call is Rust from start
+    to end but for building the DataFrame), another runs Python code at a good part of its free
+    speed; if the call held the GIL, the other thread would run only in the few switch intervals
+    (5 ms each) around it."""
+    path = tmp_path / "years.csv"
+    pd.concat([year] * 4, ignore_index=True).to_csv(path, index=False)
+    dcs3.timeseries(path, steps=(0, 10))
+
+    def spin(seconds):
+        n, end = 0, time.perf_counter() + seconds
+        while time.perf_counter() < end:
+            n += 1
+        return n
+
+    free_rate = spin(0.2) / 0.2
+    window = {}
     done = threading.Event()
-    count = 0
 
     def work():
-        inside.set()
-        dcs3.timeseries(big, parallel=False)
+        t = time.perf_counter()
+        dcs3.timeseries(path, parallel=False)
+        window["seconds"] = time.perf_counter() - t
         done.set()
 
     t = threading.Thread(target=work)
+    count = 0
     t.start()
-    inside.wait()
-    time.sleep(0.005)  # let the worker enter the call
     while not done.is_set():
         count += 1
+        time.perf_counter()
     t.join()
-    assert count > 1000, f"the main thread ran {count} loops during the call"
+    seconds = window["seconds"]
+    assert seconds > 0.1, f"the call took {seconds:.3f} s: too short to tell"
+    share = count / (free_rate * seconds)
+    assert share > 0.2, f"the main thread ran at {share:.0%} of its free speed during the call"
