@@ -1187,8 +1187,10 @@ impl Prepared {
     /// or `p.solve(**{'Bb-C2.p_mw': 400})`: p_mw / p_pu of a P bus, v_pu of a slack bus,
     /// p_set_mw / p_set_pu / v_set_pu of a droop bus, p_target_mw / p_target_pu / i_target_ka / n_h
     /// of a PFC in its mode, p_mw / p_pu of a DC/DC converter in power mode. A set-point stays
-    /// until it is set again. Outages (`in_service`) change the structure: use
-    /// Grid.with_out_of_service and prepare that grid. Returns a PowerFlow.
+    /// until it is set again (on a SetPointError, those before the rejected one stay set).
+    /// Outages (`in_service`) change the structure: use Grid.with_out_of_service and prepare
+    /// that grid. Returns a PowerFlow; raises ProfileError for an unknown element or field,
+    /// SetPointError for a value out of bounds, SolveError when the solve fails.
     #[pyo3(signature = (set_points = None, **kwargs))]
     fn solve(
         &self,
