@@ -23,7 +23,7 @@ def test_the_year_matches_the_cli_bit_for_bit(dcs3, data, tmp_path):
             "-o", out, "--quiet")
     assert r.returncode == 0, r.stderr
     cli = pd.read_csv(out, dtype={"step": str, "error": str}, keep_default_na=False, na_values=[""],
-                      float_precision="round_trip")
+                      **hvdcflow._frames.EXACT_FLOATS)
     df = dcs3.timeseries(data / "cigre_dcs3_year.csv", steps=(0, 600))
     assert list(df.columns) == list(cli.columns)
     assert len(df) == 600

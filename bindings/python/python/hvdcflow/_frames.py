@@ -100,7 +100,7 @@ def _blocks_frame(cls, data, names, idx):
             for row, pos in enumerate(where):
                 block[row, :] = data[pos][0]
         blocks.append(_new_block(block, _Placement(np.array(where, dtype=np.intp)), ndim=2))
-    mgr = _Manager(tuple(blocks), [_index(tuple(names), None, object), idx], verify_integrity=False)
+    mgr = _Manager(tuple(blocks), [_index(tuple(names), None, None), idx], verify_integrity=False)
     return cls._from_mgr(mgr, axes=mgr.axes)
 
 
@@ -116,10 +116,8 @@ def _index(values, name, dtype):
     if idx is None:
         if len(_INDEXES) >= 256:
             _INDEXES.clear()
-        if dtype is object:
-            arr = np.empty(len(values), dtype=object)
-            arr[:] = values
-            idx = pd.Index(arr, name=name, dtype=object)
+        if dtype is None:  # text: pandas' own inference (object in pandas 2, str in pandas 3)
+            idx = pd.Index(list(values), name=name)
         else:
             idx = pd.Index(np.array(values, dtype=dtype), name=name)
         _INDEXES[key] = idx
@@ -136,7 +134,7 @@ def table(keys, columns, dtypes, index, fast=True):
     idx = None
     for key, values, dtype in zip(keys, columns, dtypes):
         if key == index:
-            idx = _index(tuple(values), key, object if dtype == "str" else _NUMPY[dtype])
+            idx = _index(tuple(values), key, None if dtype == "str" else _NUMPY[dtype])
         else:
             data.append((values, dtype))
             names.append(key)
@@ -150,12 +148,17 @@ def table(keys, columns, dtypes, index, fast=True):
     return _frame(Table, [_column(v, d) for v, d in data], names, idx)
 
 
+# Reading back a number the crate wrote with Rust's `{}` (shortest round trip) gives the same
+# float64: pandas 3's parser does so by default, pandas 2's with float_precision="round_trip".
+EXACT_FLOATS = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+
+
 def read_csv(text, str_columns=()):
     """A study's CSV (the CLI's `--format csv`) as a DataFrame: the same columns, text columns as
     text, empty cells as NaN / None."""
     dtype = {c: str for c in str_columns}
     return pd.read_csv(
-        io.StringIO(text), dtype=dtype, keep_default_na=False, na_values=[""], float_precision="round_trip"
+        io.StringIO(text), dtype=dtype, keep_default_na=False, na_values=[""], **EXACT_FLOATS
     )
 
 
