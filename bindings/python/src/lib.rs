@@ -1169,6 +1169,12 @@ self_cell::self_cell!(
     }
 );
 
+/// The guard of `m`, also after a panic while it was held (a panic surfaces in Python as
+/// PanicException; the state it left is a prepared problem between two set-points, still usable).
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// A grid prepared for many solves: its problem is laid out once, the factorization's symbolic
 /// analysis is reused, each solve starts from the last solution, and set-points change in place.
 #[pyclass(frozen, module = "hvdcflow")]
@@ -1208,14 +1214,11 @@ impl Prepared {
         }
         let mut set = Vec::with_capacity(keys.len());
         if !keys.is_empty() {
-            let mut cache = self
-                .targets
-                .lock()
-                .map_err(|_| PyValueError::new_err("poisoned"))?;
+            let mut cache = lock(&self.targets);
             let targets = match cache.get(&keys) {
                 Some(t) => t.clone(),
                 None => {
-                    let cell = self.cell.lock().map_err(|_| PyValueError::new_err("poisoned"))?;
+                    let cell = lock(&self.cell);
                     let header = format!("step,{}\n", keys.join(","));
                     let profile = Profile::parse(&header, "<set-points>", cell.borrow_owner())
                         .map_err(|e| profile_err(py, &e))?;
@@ -1242,10 +1245,7 @@ impl Prepared {
             Solve(Box<SolveFailure>),
         }
         let out = py.detach(|| {
-            let mut cell = self
-                .cell
-                .lock()
-                .map_err(|_| Fail::Set(String::new(), RsSetPointError::OutOfRange))?;
+            let mut cell = lock(&self.cell);
             let bases = cell.borrow_owner().bases();
             cell.with_dependent_mut(|_, p| {
                 for (sp, k) in &set {
@@ -1268,7 +1268,7 @@ impl Prepared {
 
     /// Forgets the warm start: the next solve starts flat.
     fn reset_start(&self) -> PyResult<()> {
-        let mut cell = self.cell.lock().map_err(|_| PyValueError::new_err("poisoned"))?;
+        let mut cell = lock(&self.cell);
         cell.with_dependent_mut(|_, p| p.reset_start());
         Ok(())
     }
@@ -1276,7 +1276,7 @@ impl Prepared {
     /// The grid this solver was prepared from (without the set-points applied since).
     #[getter]
     fn grid(&self) -> PyResult<Grid> {
-        let cell = self.cell.lock().map_err(|_| PyValueError::new_err("poisoned"))?;
+        let cell = lock(&self.cell);
         Ok(Grid {
             grid: cell.borrow_owner().clone(),
         })
@@ -1307,35 +1307,20 @@ impl PowerFlow {
         self.frames[k]
             .get_or_try_init(py, || {
                 let pf = &self.pf;
-                let (name, index, (keys, data, dtypes)) = match k {
-                    0 => (
-                        "buses",
-                        Some("id"),
-                        table_columns(py, "buses", &BUSES, &pf.buses)?,
-                    ),
-                    1 => (
-                        "lines",
-                        Some("id"),
-                        table_columns(py, "lines", &LINES, &pf.lines)?,
-                    ),
-                    2 => ("pfcs", Some("id"), table_columns(py, "pfcs", &PFCS, &pf.pfcs)?),
-                    3 => (
-                        "dcdcs",
-                        Some("id"),
-                        table_columns(py, "dcdcs", &DCDCS, &pf.dcdcs)?,
-                    ),
+                let (index, (keys, data, dtypes)) = match k {
+                    0 => (Some("id"), table_columns(py, "buses", &BUSES, &pf.buses)?),
+                    1 => (Some("id"), table_columns(py, "lines", &LINES, &pf.lines)?),
+                    2 => (Some("id"), table_columns(py, "pfcs", &PFCS, &pf.pfcs)?),
+                    3 => (Some("id"), table_columns(py, "dcdcs", &DCDCS, &pf.dcdcs)?),
                     4 => (
-                        "islands",
                         Some("island"),
                         table_columns(py, "islands", &ISLANDS, &pf.islands)?,
                     ),
                     _ => (
-                        "violations",
                         None,
                         table_columns(py, "violations", &VIOLATIONS, &pf.violations)?,
                     ),
                 };
-                let _ = name;
                 let frames = py.import("hvdcflow._frames")?;
                 Ok(frames
                     .call_method1("table", (keys, data, dtypes, index))?
