@@ -163,3 +163,15 @@ def test_an_island_without_reference_is_a_case_error():
     net.vsc.loc[0, "control_mode_dc"] = "p_mw"
     with pytest.raises(hvdcflow.CaseError, match="no slack"):
         hvdcflow.from_pandapower(net)
+
+
+def test_a_bus_out_of_service():
+    net = meshed()
+    net.bus_dc.loc[3, "in_service"] = False  # its VSC and line leave the solve with it
+    runpp(net)
+    pf = hvdcflow.from_pandapower(net).solve()
+    on = ["0", "1", "2"]
+    dv = np.abs(pf.buses.loc[on, "v_pu"].to_numpy() - net.res_bus_dc.vm_pu[:3].to_numpy())
+    assert dv.max() <= TOL_PU
+    assert not pf.buses.loc["3", "in_service"] and np.isnan(net.res_bus_dc.vm_pu[3])
+    assert abs(pf.buses.loc["0", "p_mw"] + net.res_bus_dc.p_mw[0]) <= 1e-6
