@@ -9,7 +9,8 @@
 //! dispatched `delay_s` later ([`AveragedModel::dispatch`]).
 
 use diffsol::{
-    FaerLU, FaerMat, OdeBuilder, OdeEquationsImplicit, OdeSolverConfig, OdeSolverMethod, OdeSolverStopReason,
+    NalgebraLU, NalgebraMat, OdeBuilder, OdeEquationsImplicit, OdeSolverConfig, OdeSolverMethod,
+    OdeSolverStopReason,
 };
 
 use crate::dynamics::model::{AveragedModel, Outputs};
@@ -20,11 +21,11 @@ use crate::model::{Grid, PfcMode};
 use crate::solution::{Flows, Prepared};
 use crate::solve::{SetPoint, SolveOptions};
 
-type M = FaerMat<f64>;
+type M = NalgebraMat<f64>;
 
 /// The most integrator steps between two events before the run is abandoned as too stiff.
 pub const MAX_STEPS_PER_SEGMENT: usize = 2_000_000;
-type Ls = FaerLU<f64>;
+type Ls = NalgebraLU<f64>;
 
 /// A finished simulation: sampled outputs in engineering units, and what happened.
 #[derive(Debug, Clone, PartialEq)]
@@ -444,7 +445,7 @@ fn integrate(
         progress: &mut dyn FnMut(f64),
     ) -> Result<usize, DynamicsError>
     where
-        Eqn: OdeEquationsImplicit<T = f64, V = diffsol::FaerVec<f64>> + 'a,
+        Eqn: OdeEquationsImplicit<T = f64, V = diffsol::NalgebraVec<f64>> + 'a,
         S: OdeSolverMethod<'a, Eqn>,
     {
         let fail = |t_s: f64, e: &dyn std::fmt::Display| DynamicsError::Integration {
@@ -476,9 +477,6 @@ fn integrate(
             }
             if steps % 500 == 0 {
                 progress(t);
-                if std::env::var("HVDC_DEBUG").is_ok() {
-                    eprintln!("t = {t}, h = {}", solver.state().h);
-                }
             }
             if done {
                 *x = y;
