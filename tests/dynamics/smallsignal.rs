@@ -89,3 +89,43 @@ fn the_linearisation_predicts_the_simulation() {
         assert!(worst < 1e-3 * delta, "t = {t}: {worst:e}");
     }
 }
+
+#[test]
+fn eigenvalues_fitted_from_a_simulation_agree() {
+    // Dynamic mode decomposition: from the equilibrium with every state perturbed by ~1e-7, the
+    // simulated deviations X_k at steps of h give Φ = X_{k+1} X_k⁺ ≈ exp(A·h), whose eigenvalues
+    // μ give fitted modes λ = ln(μ)/h. Each mode of the linearisation slower than 500/s (the
+    // grid's modes, the PFC loop's; the faster ones are gone within a few samples) has a fitted
+    // one within 2 % of |λ|.
+    let grid = dcs3();
+    let m = model_of(&grid);
+    let x0 = m.initial_state().to_vec();
+    let n = x0.len();
+    let mut xs = x0.clone();
+    for (k, x) in xs.iter_mut().enumerate() {
+        *x += 1e-7 * (1.0 + ((k * 7919) % 13) as f64 / 13.0) * if k % 2 == 0 { 1.0 } else { -1.0 };
+    }
+    let h = 2e-3;
+    let snaps = 10 * n;
+    let samples = trajectory(&m, &xs, h * snaps as f64, h, Method::Esdirk34, 1e-11, 1e-16).unwrap();
+    let dev = |k: usize| DVector::from_iterator(n, (0..n).map(|i| samples[k].1[i] - x0[i]));
+    let x = nalgebra::DMatrix::from_columns(&(0..snaps).map(dev).collect::<Vec<_>>());
+    let y = nalgebra::DMatrix::from_columns(&(1..=snaps).map(dev).collect::<Vec<_>>());
+    let phi = &y * x.pseudo_inverse(1e-14).unwrap();
+    let fitted: Vec<nalgebra::Complex<f64>> = hvdcflow::lti::eigenvalues(&phi)
+        .unwrap()
+        .iter()
+        .map(|mu| mu.ln() / h)
+        .collect();
+    let exact = hvdcflow::lti::eigenvalues(&m.jacobian(0.0, &x0)).unwrap();
+    let mut checked = 0;
+    for l in exact.iter().filter(|l| l.norm() < 500.0) {
+        let best = fitted
+            .iter()
+            .map(|f| (f - l).norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(best <= 0.02 * l.norm(), "λ = {l}: nearest fitted {best:e} away");
+        checked += 1;
+    }
+    assert!(checked >= 12, "{checked} modes checked");
+}
