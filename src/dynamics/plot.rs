@@ -49,7 +49,8 @@ fn panel_svg(
                 .filter(|(_, y)| y.is_finite())
                 .map(|(&t, y)| (t, if negate { -y } else { y }))
                 .collect();
-            Some((c.clone(), pts))
+            // A negated column is named as what it shows: `−<column>`.
+            Some((if negate { format!("−{c}") } else { c.clone() }, pts))
         })
         .filter(|(_, p)| !p.is_empty())
         .collect();

@@ -400,6 +400,14 @@ pub fn trajectory(
     Ok(samples)
 }
 
+/// The integrator's error at `t_s`.
+fn fail(t_s: f64, e: &dyn std::fmt::Display) -> DynamicsError {
+    DynamicsError::Integration {
+        t_s,
+        message: e.to_string(),
+    }
+}
+
 /// Integrates `model` from `t0` to `t1` with `(method, rtol, atol)`, starting at `x` (left at the
 /// end state), handing the samples to `out`; returns the steps.
 #[allow(clippy::too_many_arguments)]
@@ -415,10 +423,6 @@ fn integrate(
 ) -> Result<usize, DynamicsError> {
     let n = x.len();
     let x0 = x.clone();
-    let fail = |t_s: f64, e: &dyn std::fmt::Display| DynamicsError::Integration {
-        t_s,
-        message: e.to_string(),
-    };
     let problem = OdeBuilder::<M>::new()
         .t0(t0)
         .rtol(rtol)
@@ -448,10 +452,6 @@ fn integrate(
         Eqn: OdeEquationsImplicit<T = f64, V = diffsol::NalgebraVec<f64>> + 'a,
         S: OdeSolverMethod<'a, Eqn>,
     {
-        let fail = |t_s: f64, e: &dyn std::fmt::Display| DynamicsError::Integration {
-            t_s,
-            message: e.to_string(),
-        };
         solver.set_stop_time(t1).map_err(|e| fail(t0, &e))?;
         *solver.config_mut().as_base_mut().maximum_number_timesteps = MAX_STEPS_PER_SEGMENT;
         let n = x.len();

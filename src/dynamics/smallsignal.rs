@@ -131,7 +131,7 @@ pub fn analyse(
     let model = AveragedModel::new(grid, &flows)?;
     let x0 = model.initial_state().to_vec();
     let a = model.jacobian(0.0, &x0);
-    let jacobian_fd_difference = fd_difference(&model, &x0, &a);
+    let jacobian_fd_difference = jacobian_fd_difference(&model, &x0);
     let names = model.state_names().to_vec();
     let all = modes(&a).map_err(lti_err)?;
     let reports: Vec<ModeReport> = all
@@ -298,8 +298,10 @@ fn report(m: &Mode, names: &[String]) -> ModeReport {
     }
 }
 
-/// The largest relative difference of `a` to central differences of the right-hand side.
-fn fd_difference(model: &AveragedModel, x: &[f64], a: &DMatrix<f64>) -> f64 {
+/// The largest difference of the model's analytic Jacobian at `x` to central differences of its
+/// right-hand side (step `1e-6·max(|x_k|, 1e-3)`), relative to the largest entry of each row.
+pub fn jacobian_fd_difference(model: &AveragedModel, x: &[f64]) -> f64 {
+    let a = model.jacobian(0.0, x);
     let n = x.len();
     let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
     let mut worst = 0.0f64;

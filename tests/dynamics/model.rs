@@ -70,26 +70,10 @@ fn the_jacobian_matches_central_differences() {
         .enumerate()
         .map(|(k, v)| v + 1e-4 * ((k % 7) as f64 - 3.0))
         .collect();
-    let j = m.jacobian(0.0, &x);
-    let n = m.len();
-    let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
-    let mut worst = 0.0f64;
-    for k in 0..n {
-        let h = 1e-6 * x[k].abs().max(1e-3);
-        let (mut xp, mut xm) = (x.clone(), x.clone());
-        xp[k] += h;
-        xm[k] -= h;
-        m.derivative(0.0, &xp, &mut fp);
-        m.derivative(0.0, &xm, &mut fm);
-        for r in 0..n {
-            let fd = (fp[r] - fm[r]) / (2.0 * h);
-            // Relative to the row's largest entry: central differences carry a round-off of
-            // about eps·|f|/h, and |f| scales with the row.
-            let scale = (0..n).map(|c| j[(r, c)].abs()).fold(1.0, f64::max);
-            worst = worst.max((fd - j[(r, k)]).abs() / scale);
-        }
-    }
-    assert!(worst < 1e-5, "largest relative difference {worst:e}");
+    let worst = hvdcflow::dynamics::smallsignal::jacobian_fd_difference(&m, &x);
+    // Two independent computations: dual numbers through the right-hand side, and central
+    // differences of its f64 evaluation.
+    assert!(worst < 1e-6, "largest relative difference {worst:e}");
 }
 
 #[test]
