@@ -134,26 +134,11 @@ fn dynamics_tables_survive_to_toml() {
     assert_eq!(back, grid);
 }
 
-/// CIGRE B4 with a 1000 MVA rating (40 kJ/MVA) at every converter bus: its power-mode DC/DC
-/// converters become ratio lags in the model.
-fn b4_with_ratings() -> Grid {
-    let mut text = include_str!("../../data/cigre_b4.toml").to_string();
-    let base = parse_case(&text, "b4").unwrap();
-    for b in base.buses() {
-        let converter = match b.kind {
-            hvdcflow::BusKind::P { p_mw } => p_mw != 0.0,
-            _ => true,
-        };
-        if converter {
-            text.push_str(&format!("\n[dynamics.bus.\"{}\"]\nrating_mva = 1000.0\n", b.id));
-        }
-    }
-    parse_case(&text, "b4 with ratings").unwrap()
-}
-
 #[test]
 fn cigre_b4_with_dc_dc_converters() {
-    let grid = b4_with_ratings();
+    // The shipped case, with CIGRE's converter ratings in its [dynamics] tables: its power-mode
+    // DC/DC converters become ratio lags in the model.
+    let grid = parse_case(include_str!("../../data/cigre_b4.toml"), "cigre_b4.toml").unwrap();
     assert!(!grid.dcdcs().is_empty());
     let m = model_of(&grid);
     assert!(m.state_names().iter().any(|n| n == "Cd-B1.n"));

@@ -384,7 +384,7 @@ mod tests {
             n += 1;
         }
         assert!(
-            n >= 4 && n + aside >= 5,
+            n >= 3 && n + aside >= 5,
             "only {n} shipped cases read fast, {aside} stepped aside"
         );
     }
@@ -408,7 +408,7 @@ mod tests {
             n += 1;
         }
         assert!(
-            n >= 4 && n + aside >= 5,
+            n >= 3 && n + aside >= 5,
             "only {n} shipped cases read fast, {aside} stepped aside"
         );
     }
