@@ -37,9 +37,9 @@ use crate::model::dynamics::{
     DEFAULT_M_PFC, DEFAULT_SECTIONS, DEFAULT_TAU_FILTER_S, DEFAULT_TAU_P_S, DEFAULT_TAU_RATIO_S,
     DEFAULT_T_DELAY_S,
 };
-use crate::model::ids::{BusIx, DcdcIx, LineIx, PfcIx};
+use crate::model::ids::{BusIx, Converter, DcdcIx, LineIx, PfcIx};
 use crate::model::{BusKind, Grid};
-use crate::network::{Network, PuBus, PuDcdcControl, PuPfcControl};
+use crate::network::{Network, PuBus, PuPfcControl, Tying};
 use crate::solution::Flows;
 
 /// What a bus is in the model.
@@ -188,26 +188,20 @@ impl AveragedModel {
         };
         // Two-ports first: their output buses are algebraic.
         let mut nodes = vec![Node::Off; nb];
-        let mut port_ends = Vec::new();
-        for (k, p) in net.pfcs.iter().enumerate() {
-            if !matches!(p.control, PuPfcControl::Out) {
-                port_ends.push((p.input, p.output, Some(PfcIx(k)), None));
-            }
-        }
-        for (k, d) in net.dcdcs.iter().enumerate() {
-            if !matches!(d.control, PuDcdcControl::Out) {
-                port_ends.push((d.input, d.output, None, Some(DcdcIx(k))));
-            }
-        }
-        for (slot, (_, o, _, _)) in port_ends.iter().enumerate() {
+        // The two-ports in service, in the network's order; slot k is `ports[k]` below.
+        let port_ends: Vec<(BusIx, BusIx, Converter)> = net
+            .converters()
+            .filter(|(.., tying)| !matches!(tying, Tying::Out))
+            .map(|(c, i, o, _)| (i, o, c))
+            .collect();
+        for (slot, (_, o, _)) in port_ends.iter().enumerate() {
             nodes[o.0] = Node::Output(slot);
         }
-        for &(i, o, pfc, dcdc) in &port_ends {
+        for &(i, _, c) in &port_ends {
             if matches!(nodes[i.0], Node::Output(_)) {
-                let id = match (pfc, dcdc) {
-                    (Some(p), _) => grid.pfc(p).id.clone(),
-                    (_, Some(d)) => grid.dcdc(d).id.clone(),
-                    _ => String::new(),
+                let id = match c {
+                    Converter::Pfc(p) => grid.pfc(p).id.clone(),
+                    Converter::Dcdc(d) => grid.dcdc(d).id.clone(),
                 };
                 return Err(DynamicsError::Unsupported {
                     element: id,
@@ -217,7 +211,6 @@ impl AveragedModel {
                     ),
                 });
             }
-            let _ = o;
         }
         for (b, node) in nodes.iter_mut().enumerate() {
             if *node == Node::Off && net.bus_on[b] {
@@ -368,75 +361,76 @@ impl AveragedModel {
         }
         // Two-ports.
         let mut ports = Vec::new();
-        for &(input, output, pfc, dcdc) in &port_ends {
-            let kind = if let Some(k) = pfc {
-                let pd = dynp.pfcs.get(&grid.pfc(k).id).cloned().unwrap_or_default();
-                let pu = &net.pfcs[k.0];
-                let id = &grid.pfc(k).id;
-                let line = match pu.control.controlled_line() {
-                    Some((l, at)) => {
-                        let ix = lines.iter().position(|d| d.line == l).ok_or_else(|| {
-                            DynamicsError::Unsupported {
-                                element: id.clone(),
-                                reason: "its controlled line is out of service".into(),
-                            }
-                        })?;
-                        Some((ix, at, matches!(pu.control, PuPfcControl::Current { .. })))
-                    }
-                    None => None,
-                };
-                let pr = next(&mut names, format!("{id}.p_ref_filtered_pu"));
-                let pm = next(&mut names, format!("{id}.p_meas_pu"));
-                // The reference filter's default: the controlled line's own L/R, the plant's
-                // dominant lag, so that the feed-forward alone follows the filtered set-point.
-                let tau_ref = pd
-                    .tau_ref_s
-                    .unwrap_or_else(|| line.map_or(0.05, |(ix, _, _)| lines[ix].l_s / lines[ix].r_s));
-                let xi = next(&mut names, format!("{id}.x_i"));
-                let t_delay = pd.t_delay_s.unwrap_or(DEFAULT_T_DELAY_S);
-                let pade = if t_delay > 0.0 {
-                    let z = next(&mut names, format!("{id}.pade1"));
-                    next(&mut names, format!("{id}.pade2"));
-                    Some(z)
-                } else {
-                    None
-                };
-                let c_in = pd.c_in_uf.unwrap_or(0.0) * 1e-6;
-                c_bus[input.0] += grid.bus_bases(input).shunt_c_pu(c_in, 1);
-                let n_pf = flows.pfc_n_h[k.0];
-                PortKind::Pfc(PfcControl {
-                    pfc: k,
-                    line,
-                    active: pu.control.controlled_line().is_some(),
-                    n_fixed: n_pf,
-                    m_droop: pd.m_droop_pu.unwrap_or(DEFAULT_M_PFC),
-                    kp: pd.kp.unwrap_or(DEFAULT_KP_PFC),
-                    ki: pd.ki.unwrap_or(DEFAULT_KI_PFC),
-                    t_delay,
-                    tau_f: pd.tau_filter_s.unwrap_or(DEFAULT_TAU_FILTER_S),
-                    p_set: 0.0,
-                    n_ff: n_pf,
-                    v_ref: flows.v_pu[input.0],
-                    n_min: pu.n_h_min,
-                    n_max: pu.n_h_max,
-                    tau_ref,
-                    pr,
-                    pm,
-                    xi,
-                    pade,
-                    open: None,
-                })
-            } else if let Some(d) = dcdc {
-                let dd = dynp.dcdcs.get(&grid.dcdc(d).id).cloned().unwrap_or_default();
-                let state = next(&mut names, format!("{}.n", grid.dcdc(d).id));
-                PortKind::Dcdc {
-                    dcdc: d,
-                    state,
-                    tau: dd.tau_s.unwrap_or(DEFAULT_TAU_RATIO_S),
-                    n_ref: flows.dcdc_n[d.0],
+        for &(input, output, converter) in &port_ends {
+            let kind = match converter {
+                Converter::Pfc(k) => {
+                    let pd = dynp.pfcs.get(&grid.pfc(k).id).cloned().unwrap_or_default();
+                    let pu = &net.pfcs[k.0];
+                    let id = &grid.pfc(k).id;
+                    let line = match pu.control.controlled_line() {
+                        Some((l, at)) => {
+                            let ix = lines.iter().position(|d| d.line == l).ok_or_else(|| {
+                                DynamicsError::Unsupported {
+                                    element: id.clone(),
+                                    reason: "its controlled line is out of service".into(),
+                                }
+                            })?;
+                            Some((ix, at, matches!(pu.control, PuPfcControl::Current { .. })))
+                        }
+                        None => None,
+                    };
+                    let pr = next(&mut names, format!("{id}.p_ref_filtered_pu"));
+                    let pm = next(&mut names, format!("{id}.p_meas_pu"));
+                    // The reference filter's default: the controlled line's own L/R, the plant's
+                    // dominant lag, so that the feed-forward alone follows the filtered set-point.
+                    let tau_ref = pd
+                        .tau_ref_s
+                        .unwrap_or_else(|| line.map_or(0.05, |(ix, _, _)| lines[ix].l_s / lines[ix].r_s));
+                    let xi = next(&mut names, format!("{id}.x_i"));
+                    let t_delay = pd.t_delay_s.unwrap_or(DEFAULT_T_DELAY_S);
+                    let pade = if t_delay > 0.0 {
+                        let z = next(&mut names, format!("{id}.pade1"));
+                        next(&mut names, format!("{id}.pade2"));
+                        Some(z)
+                    } else {
+                        None
+                    };
+                    let c_in = pd.c_in_uf.unwrap_or(0.0) * 1e-6;
+                    c_bus[input.0] += grid.bus_bases(input).shunt_c_pu(c_in, 1);
+                    let n_pf = flows.pfc_n_h[k.0];
+                    PortKind::Pfc(PfcControl {
+                        pfc: k,
+                        line,
+                        active: pu.control.controlled_line().is_some(),
+                        n_fixed: n_pf,
+                        m_droop: pd.m_droop_pu.unwrap_or(DEFAULT_M_PFC),
+                        kp: pd.kp.unwrap_or(DEFAULT_KP_PFC),
+                        ki: pd.ki.unwrap_or(DEFAULT_KI_PFC),
+                        t_delay,
+                        tau_f: pd.tau_filter_s.unwrap_or(DEFAULT_TAU_FILTER_S),
+                        p_set: 0.0,
+                        n_ff: n_pf,
+                        v_ref: flows.v_pu[input.0],
+                        n_min: pu.n_h_min,
+                        n_max: pu.n_h_max,
+                        tau_ref,
+                        pr,
+                        pm,
+                        xi,
+                        pade,
+                        open: None,
+                    })
                 }
-            } else {
-                continue;
+                Converter::Dcdc(d) => {
+                    let dd = dynp.dcdcs.get(&grid.dcdc(d).id).cloned().unwrap_or_default();
+                    let state = next(&mut names, format!("{}.n", grid.dcdc(d).id));
+                    PortKind::Dcdc {
+                        dcdc: d,
+                        state,
+                        tau: dd.tau_s.unwrap_or(DEFAULT_TAU_RATIO_S),
+                        n_ref: flows.dcdc_n[d.0],
+                    }
+                }
             };
             ports.push(Port { input, output, kind });
         }
@@ -461,17 +455,16 @@ impl AveragedModel {
             names,
             x0: Vec::new(),
         };
-        model.dispatch(grid, flows);
+        model.dispatch(flows);
         model.x0 = model.state_of(flows);
         Ok(model)
     }
 
-    /// The secondary layer's dispatch of a power-flow solution `flows` (of `grid`, which has the
-    /// model's structure): each VSC's references (voltage: `V_ref`; droop: `P_set`, `V_set`; power:
+    /// The secondary layer's dispatch of a power-flow solution `flows` (of a grid with the model's
+    /// structure): each VSC's references (voltage: `V_ref`; droop: `P_set`, `V_set`; power:
     /// `P_ref`), each PFC's set-point (the controlled quantity the power flow reached), feed-forward
     /// ratio `n_H,ff = n_H` and droop reference `V_in,ref`, each DC/DC's ratio.
-    pub fn dispatch(&mut self, grid: &Grid, flows: &Flows) {
-        let _ = grid;
+    pub fn dispatch(&mut self, flows: &Flows) {
         for c in &mut self.convs {
             let (v, p) = (flows.v_pu[c.bus.0], flows.p_pu[c.bus.0]);
             match &mut c.law {
@@ -542,7 +535,6 @@ impl AveragedModel {
         };
         match target {
             Target::BusP(bus, u) | Target::DroopP(bus, u) => {
-                let x = self.x0.clone();
                 let c = self.convs.iter_mut().find(|c| c.bus == bus).ok_or_else(|| {
                     DynamicsError::Unsupported {
                         element: grid.bus(bus).id.clone(),
@@ -550,7 +542,6 @@ impl AveragedModel {
                             .into(),
                     }
                 })?;
-                let _ = x;
                 match &mut c.law {
                     Law::Power { p_ref, ramp: r } => {
                         let now = ramped(t_s, *p_ref, *r);
@@ -769,18 +760,37 @@ impl AveragedModel {
         }
     }
 
+    /// The PFC's power reference `P_ref = P_r + (V_in − V_in,ref)/m_PFC` (the droop on the
+    /// filtered set-point; without droop, `P_r`).
+    fn pfc_reference<T: Real>(x: &[T], v_in: T, c: &PfcControl) -> T {
+        if c.m_droop > 0.0 {
+            (v_in - c.v_ref) / c.m_droop + x[c.pr]
+        } else {
+            x[c.pr]
+        }
+    }
+
+    /// The net current into each bus from its lines (section ends and end shunts) and its
+    /// converters, before the two-ports: what a two-port's output bus asks of its input.
+    fn bus_injections<T: Real>(&self, x: &[T]) -> Vec<T> {
+        let mut inj: Vec<T> = vec![T::cst(0.0); self.nodes.len()];
+        for l in self.lines.iter().filter(|l| l.on) {
+            inj[l.a.0] = inj[l.a.0] - self.line_out(x, l, true);
+            inj[l.b.0] = inj[l.b.0] - self.line_out(x, l, false);
+        }
+        for c in &self.convs {
+            inj[c.bus.0] = inj[c.bus.0] + x[c.p] / self.v(x, c.bus);
+        }
+        inj
+    }
+
     /// The PFC's command `n_cmd`, its error `e`, and whether the integrator may run.
     fn pfc_command<T: Real>(&self, x: &[T], p: usize, c: &PfcControl) -> (T, T, bool) {
         if !c.active {
             return (T::cst(c.n_fixed), T::cst(0.0), false);
         }
         let v_in = self.v(x, self.ports[p].input);
-        let p_ref = if c.m_droop > 0.0 {
-            (v_in - c.v_ref) / c.m_droop + x[c.pr]
-        } else {
-            x[c.pr]
-        };
-        let e = x[c.pm] - p_ref;
+        let e = x[c.pm] - Self::pfc_reference(x, v_in, c);
         let dv = match c.open {
             Some(u) => T::cst(u) + x[c.xi],
             None => e * c.kp + x[c.xi],
@@ -855,11 +865,8 @@ impl AveragedModel {
             *d = T::cst(0.0);
         }
         // Net current into each bus (state or algebraic), before the two-ports.
-        let nb = self.nodes.len();
-        let mut inj: Vec<T> = vec![T::cst(0.0); nb];
+        let mut inj = self.bus_injections(x);
         for l in self.lines.iter().filter(|l| l.on) {
-            inj[l.a.0] = inj[l.a.0] - self.line_out(x, l, true);
-            inj[l.b.0] = inj[l.b.0] - self.line_out(x, l, false);
             // Sections.
             for j in 0..l.sections {
                 let u_k = if j == 0 {
@@ -882,7 +889,6 @@ impl AveragedModel {
         for c in &self.convs {
             let v = self.v(x, c.bus);
             let p = x[c.p];
-            inj[c.bus.0] = inj[c.bus.0] + p / v;
             let p_ref = match c.law {
                 Law::Power { p_ref, ramp } => T::cst(ramped(t, p_ref, ramp)),
                 Law::Droop { law } => {
@@ -973,9 +979,9 @@ impl AveragedModel {
     /// Outputs at state `x`, per unit: each bus's voltage and converter power, each line's
     /// end powers (from each end into the line, the power flow's convention), each PFC's ratio,
     /// power through, reference and converter power.
-    pub(crate) fn outputs(&self, t_s: f64, x: &[f64]) -> Outputs {
-        let _ = t_s;
+    pub(crate) fn outputs(&self, x: &[f64]) -> Outputs {
         let nb = self.nodes.len();
+        let inj = self.bus_injections(x);
         let mut o = Outputs {
             v_pu: (0..nb).map(|b| self.v(x, BusIx(b))).collect(),
             p_pu: vec![0.0; nb],
@@ -1000,28 +1006,11 @@ impl AveragedModel {
             if let PortKind::Pfc(c) = &port.kind {
                 let n = self.port_n(x, k);
                 // Power through: what the output bus hands to the grid, V_out·I_k.
-                let mut i_k = 0.0;
-                for l in self.lines.iter().filter(|l| l.on) {
-                    if l.a == port.output {
-                        i_k += self.line_out(x, l, true);
-                    }
-                    if l.b == port.output {
-                        i_k += self.line_out(x, l, false);
-                    }
-                }
-                for cv in &self.convs {
-                    if cv.bus == port.output {
-                        i_k -= x[cv.p] / o.v_pu[port.output.0];
-                    }
-                }
-                let p_through = o.v_pu[port.output.0] * i_k;
-                let v_in = o.v_pu[port.input.0];
-                let p_ref = if !c.active {
-                    f64::NAN
-                } else if c.m_droop > 0.0 {
-                    x[c.pr] + (v_in - c.v_ref) / c.m_droop
+                let p_through = -o.v_pu[port.output.0] * inj[port.output.0];
+                let p_ref = if c.active {
+                    Self::pfc_reference(x, o.v_pu[port.input.0], c)
                 } else {
-                    x[c.pr]
+                    f64::NAN
                 };
                 o.pfc_n_h.push((c.pfc, n));
                 o.pfc_p_pu.push((c.pfc, p_through));

@@ -191,9 +191,7 @@ impl Scenario {
             message,
         };
         let raw: File = toml::from_str(text).map_err(|e| {
-            let line = e
-                .span()
-                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            let line = e.span().map(|s| crate::io::toml::read::line_of(text, s.start));
             err(line, e.message().trim().to_string())
         })?;
         let sim = raw.simulation;

@@ -19,7 +19,7 @@ use crate::dynamics::DynamicsError;
 use crate::io::profile::Target;
 use crate::model::{Grid, PfcMode};
 use crate::solution::{Flows, Prepared};
-use crate::solve::{SetPoint, SolveOptions};
+use crate::solve::SolveOptions;
 
 type M = NalgebraMat<f64>;
 
@@ -101,28 +101,14 @@ pub fn simulate(
     options: &SolveOptions,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Simulation, DynamicsError> {
-    let pf_at = |t_s: f64, grid: &Grid, set: &[SetPoint]| -> Result<Flows, DynamicsError> {
-        let mut prepared = Prepared::new(grid, options);
-        for sp in set {
-            prepared.apply(sp).map_err(|e| DynamicsError::Scenario {
-                file: "scenario".into(),
-                line: None,
-                message: format!("at t = {t_s} s: {e}"),
-            })?;
-        }
-        let sol = prepared
-            .solve()
-            .map_err(|f| DynamicsError::PowerFlow { t_s, source: f.error })?;
-        Ok(sol.flows().clone())
-    };
-    let flows0 = pf_at(0.0, grid, &[])?;
+    let flows0 = flows_at(grid, options, &[], 0.0)?;
     let mut model = AveragedModel::new(grid, &flows0)?;
     let mut x = model.initial_state().to_vec();
     let mut dx = vec![0.0; x.len()];
     model.rhs(0.0, &x, &mut dx);
     let initial_derivative = dx.iter().fold(0.0f64, |m, d| m.max(d.abs()));
 
-    let columns = columns(grid, &model.outputs(0.0, &x));
+    let columns = columns(grid, &model.outputs(&x));
     let mut sim = Simulation {
         columns,
         t_s: Vec::new(),
@@ -134,7 +120,7 @@ pub fn simulate(
     };
     // The secondary layer's grid, as the events leave it, and its set-points.
     let mut sec_grid = grid.clone();
-    let mut set_points: Vec<SetPoint> = Vec::new();
+    let mut set_points: Vec<(Target, f64)> = Vec::new();
     let mut queue: Vec<(f64, usize, Action)> = Vec::new();
     let mut seq = 0usize;
     let mut push = |queue: &mut Vec<(f64, usize, Action)>, t: f64, a: Action| {
@@ -161,7 +147,7 @@ pub fn simulate(
         let m = &model;
         let mut out = |tk: f64, xs: &[f64]| {
             sim.t_s.push(tk);
-            sim.rows.push(row(grid, &m.outputs(tk, xs)));
+            sim.rows.push(row(grid, &m.outputs(xs)));
         };
         sampler.emit_upto(0.0, &mut out, &|_| x_start.clone());
     }
@@ -177,7 +163,7 @@ pub fn simulate(
             let m = &model;
             let mut out = |tk: f64, xs: &[f64]| {
                 t_s.push(tk);
-                rows.push(row(grid, &m.outputs(tk, xs)));
+                rows.push(row(grid, &m.outputs(xs)));
             };
             let steps = integrate(&model, tol, t, t_next, &mut x, &mut sampler, &mut out, progress);
             sim.t_s = t_s;
@@ -198,7 +184,7 @@ pub fn simulate(
                             model.apply_local(grid, target, value, None, t)?;
                             record(&mut set_points, target, value);
                         }
-                        sim.log.push((t, format!("step: {}", describe(grid, set))));
+                        sim.log.push((t, format!("step: {}", describe(set))));
                     }
                     EventKind::Ramp { set, duration_s } => {
                         for &(target, value) in set {
@@ -206,14 +192,14 @@ pub fn simulate(
                             record(&mut set_points, target, value);
                         }
                         sim.log
-                            .push((t, format!("ramp over {duration_s} s: {}", describe(grid, set))));
+                            .push((t, format!("ramp over {duration_s} s: {}", describe(set))));
                     }
                     EventKind::Dispatch(set) => {
                         for &(target, value) in set {
                             record(&mut set_points, target, value);
                         }
                         sim.log
-                            .push((t, format!("secondary layer: power flow {}", describe(grid, set))));
+                            .push((t, format!("secondary layer: power flow {}", describe(set))));
                         push(&mut queue, t, Action::Run);
                     }
                     EventKind::Trip(l) => {
@@ -244,18 +230,19 @@ pub fn simulate(
                                 element: grid.pfc(p).id.clone(),
                                 reason: format!("its mode change leaves a grid that does not validate: {e}"),
                             })?;
-                        set_points.retain(|sp| !matches!(sp, SetPoint::PfcTarget { pfc, .. } if *pfc == p));
+                        set_points
+                            .retain(|(target, _)| !matches!(target, Target::PfcTarget(q, _) if *q == p));
                         let word = if on { "power-flow control" } else { "blocked" };
                         sim.log.push((t, format!("pfc {} {word}", grid.pfc(p).id)));
                     }
                 }
             }
             Action::Run => {
-                let flows = pf_at(t, &sec_grid, &set_points)?;
+                let flows = flows_at(&sec_grid, options, &set_points, t)?;
                 push(&mut queue, t + scenario.delay_s, Action::Apply(Box::new(flows)));
             }
             Action::Apply(flows) => {
-                model.dispatch(&sec_grid, &flows);
+                model.dispatch(&flows);
                 sim.log.push((t, "secondary layer: references dispatched".into()));
             }
         }
@@ -264,39 +251,39 @@ pub fn simulate(
     Ok(sim)
 }
 
-/// Keeps the latest value of each set-point.
-fn record(set_points: &mut Vec<SetPoint>, target: Target, value: f64) {
-    if let Some(sp) = target.set_point(value) {
-        set_points.retain(|old| {
-            std::mem::discriminant(old) != std::mem::discriminant(&sp) || !same_element(old, &sp)
-        });
-        set_points.push(sp);
-    }
+/// Keeps the latest value of each set-point (one per quantity and element, whatever its unit).
+fn record(set_points: &mut Vec<(Target, f64)>, target: Target, value: f64) {
+    set_points.retain(|(old, _)| old.quantity() != target.quantity());
+    set_points.push((target, value));
 }
 
-fn same_element(a: &SetPoint, b: &SetPoint) -> bool {
-    format!("{:?}", element_of(a)) == format!("{:?}", element_of(b))
-}
-
-fn element_of(sp: &SetPoint) -> Option<(u8, usize)> {
-    Some(match *sp {
-        SetPoint::BusP { bus, .. } => (0, bus.0),
-        SetPoint::SlackV { bus, .. } => (1, bus.0),
-        SetPoint::DroopP { bus, .. } => (2, bus.0),
-        SetPoint::DroopV { bus, .. } => (3, bus.0),
-        SetPoint::PfcTarget { pfc, .. } => (4, pfc.0),
-        SetPoint::PfcCurrent { pfc, .. } => (5, pfc.0),
-        SetPoint::PfcRatio { pfc, .. } => (6, pfc.0),
-        SetPoint::DcdcPower { dcdc, .. } => (7, dcdc.0),
-    })
-}
-
-fn describe(grid: &Grid, set: &[(Target, f64)]) -> String {
-    let _ = grid;
+fn describe(set: &[(Target, f64)]) -> String {
     set.iter()
         .map(|(t, v)| format!("{t:?} = {v}"))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// The power flow of `grid` with the set-points `set` (values in their targets' units), as the
+/// secondary layer (and the model's initial state) solves it.
+pub(crate) fn flows_at(
+    grid: &Grid,
+    options: &SolveOptions,
+    set: &[(Target, f64)],
+    t_s: f64,
+) -> Result<Flows, DynamicsError> {
+    let mut prepared = Prepared::new(grid, options);
+    for sp in set.iter().filter_map(|&(t, v)| t.set_point(v)) {
+        prepared.apply(&sp).map_err(|e| DynamicsError::Scenario {
+            file: "scenario".into(),
+            line: None,
+            message: format!("at t = {t_s} s: {e}"),
+        })?;
+    }
+    let sol = prepared
+        .solve()
+        .map_err(|f| DynamicsError::PowerFlow { t_s, source: f.error })?;
+    Ok(sol.flows().clone())
 }
 
 /// The output columns (see [`Simulation::columns`]).

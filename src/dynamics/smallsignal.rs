@@ -23,7 +23,6 @@ use crate::dynamics::model::{AveragedModel, PortKind};
 use crate::dynamics::DynamicsError;
 use crate::lti::{margins_including, modes, tune_pi, Margins, Mode, PiTuning, StateSpace, Tf};
 use crate::model::Grid;
-use crate::solution::Prepared;
 use crate::solve::SolveOptions;
 
 /// One mode, with the states that take part most.
@@ -119,15 +118,7 @@ pub fn analyse(
     options: &SolveOptions,
     tune: Option<(f64, f64)>,
 ) -> Result<SmallSignal, DynamicsError> {
-    let mut prepared = Prepared::new(grid, options);
-    let flows = prepared
-        .solve()
-        .map_err(|f| DynamicsError::PowerFlow {
-            t_s: 0.0,
-            source: f.error,
-        })?
-        .flows()
-        .clone();
+    let flows = crate::dynamics::simulate::flows_at(grid, options, &[], 0.0)?;
     let model = AveragedModel::new(grid, &flows)?;
     let x0 = model.initial_state().to_vec();
     let a = model.jacobian(0.0, &x0);
@@ -250,13 +241,14 @@ fn loop_margins(plant: &StateSpace, kp: f64, ki: f64) -> Result<Margins, Dynamic
 /// column, `C` the gradient of the loop error, both without the `x_i` row and column.
 fn open_loop_plant(model: &AveragedModel, p: usize, x0: &[f64]) -> Result<StateSpace, DynamicsError> {
     let mut open = model.clone();
-    let xi = match &mut open.ports[p].kind {
-        PortKind::Pfc(c) => {
-            c.open = Some(0.0);
-            c.xi
-        }
-        PortKind::Dcdc { .. } => unreachable_dcdc(),
+    let PortKind::Pfc(c) = &mut open.ports[p].kind else {
+        return Err(DynamicsError::Unsupported {
+            element: format!("two-port #{p}"),
+            reason: "is a DC/DC converter: it has no power loop".into(),
+        });
     };
+    c.open = Some(0.0);
+    let xi = c.xi;
     let j = open.jacobian(0.0, x0);
     let n = x0.len();
     let keep: Vec<usize> = (0..n).filter(|&k| k != xi).collect();
@@ -276,10 +268,6 @@ fn open_loop_plant(model: &AveragedModel, p: usize, x0: &[f64]) -> Result<StateS
         c[ci] = open.pfc_error(&xd, p).d;
     }
     StateSpace::new(a, b, c, 0.0).map_err(lti_err)
-}
-
-fn unreachable_dcdc() -> usize {
-    0
 }
 
 fn report(m: &Mode, names: &[String]) -> ModeReport {

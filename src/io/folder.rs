@@ -54,14 +54,7 @@ fn dynamics(path: &Path) -> Result<crate::io::toml::records::DynamicsRecord, Cas
     let (name, text) = read_text(path)?;
     toml::from_str::<File>(&text)
         .map(|f| f.dynamics)
-        .map_err(|e| CaseError::Syntax {
-            file: name.clone(),
-            line: e
-                .span()
-                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1),
-            element: None,
-            message: e.message().trim().to_string(),
-        })
+        .map_err(|e| crate::io::toml::read::syntax_error(&text, &name, &e))
 }
 
 /// Keys whose cells are text (ids, modes, names), kept verbatim: `007` stays a string.

@@ -161,7 +161,7 @@ impl Target {
     }
 
     /// The quantity the column sets, whatever its unit: two columns of one quantity are an error.
-    fn quantity(&self) -> (u8, usize) {
+    pub(crate) fn quantity(&self) -> (u8, usize) {
         match *self {
             Target::BusP(b, _) => (0, b.0),
             Target::SlackV(b) => (1, b.0),

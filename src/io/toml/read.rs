@@ -36,28 +36,38 @@ pub fn parse_records(text: &str, file: &str) -> Result<CaseFile, CaseError> {
     if let Some(raw) = fast::parse_records(text) {
         return Ok(raw);
     }
-    toml::from_str(text).map_err(|e| {
-        let start = e.span().map(|s| floor_char_boundary(text, s.start));
-        let line = start.map(|s| text[..s].matches('\n').count() + 1);
-        let quoted = line
-            .and_then(|l| text.lines().nth(l - 1))
-            .map(|src| format!(" (in `{}`)", cut(src.trim())))
-            .unwrap_or_default();
-        let reason = e.message().trim();
-        let reason = if reason.is_empty() {
-            "invalid TOML".to_string()
-        } else {
-            cut_to(reason, MAX_REASON_CHARS)
-        };
-        CaseError::Syntax {
-            file: file.to_string(),
-            line,
-            element: start
-                .and_then(|s| element_at(text, s))
-                .or_else(|| locate_element(text)),
-            message: format!("{reason}{quoted}"),
-        }
-    })
+    toml::from_str(text).map_err(|e| syntax_error(text, file, &e))
+}
+
+/// A `toml` crate error in `text` (of `file`) as a [`CaseError::Syntax`]: the line, the element
+/// and the offending text.
+pub(crate) fn syntax_error(text: &str, file: &str, e: &toml::de::Error) -> CaseError {
+    let start = e.span().map(|s| floor_char_boundary(text, s.start));
+    let line = start.map(|s| line_of(text, s));
+    let quoted = line
+        .and_then(|l| text.lines().nth(l - 1))
+        .map(|src| format!(" (in `{}`)", cut(src.trim())))
+        .unwrap_or_default();
+    let reason = e.message().trim();
+    let reason = if reason.is_empty() {
+        "invalid TOML".to_string()
+    } else {
+        cut_to(reason, MAX_REASON_CHARS)
+    };
+    CaseError::Syntax {
+        file: file.to_string(),
+        line,
+        element: start
+            .and_then(|s| element_at(text, s))
+            .or_else(|| locate_element(text)),
+        message: format!("{reason}{quoted}"),
+    }
+}
+
+/// The 1-based line of byte `i` of `text` (`i` beyond the text: its last line; inside a
+/// character: that character's line).
+pub(crate) fn line_of(text: &str, i: usize) -> usize {
+    text[..floor_char_boundary(text, i)].matches('\n').count() + 1
 }
 
 /// The largest char boundary of `text` at or below `i`.
