@@ -139,6 +139,32 @@ impl Grid {
         validate::validate_line_out(&self.parts, &self.ix, l)
     }
 
+    /// What [`Grid::check_line_out_with`] needs to answer many line outages of this grid: its
+    /// bridges, found once. O(buses + lines + converters).
+    pub(crate) fn line_out_shortcut(&self) -> validate::LineOutShortcut {
+        validate::LineOutShortcut::new(&self.parts, &self.ix)
+    }
+
+    /// [`Grid::check_line_out`] through `shortcut` (made by this grid's
+    /// [`Grid::line_out_shortcut`]): the same answer, without the checks when no converter
+    /// controls and the line is not a bridge (see [`validate::LineOutShortcut`]).
+    pub(crate) fn check_line_out_with(
+        &self,
+        shortcut: &validate::LineOutShortcut,
+        l: LineIx,
+    ) -> Result<(), ValidationError> {
+        if l.0 >= self.parts.lines.len() {
+            return Ok(());
+        }
+        shortcut.check(&self.parts, &self.ix, l.0)
+    }
+
+    /// The resolved indices (unit tests of the validation).
+    #[cfg(test)]
+    pub(crate) fn ix_for_tests(&self) -> &Resolved {
+        &self.ix
+    }
+
     /// Every field of the grid.
     pub fn parts(&self) -> &GridParts {
         &self.parts

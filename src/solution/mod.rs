@@ -16,6 +16,7 @@ pub use violations::{Quantity, Violation};
 
 use crate::error::{SolveError, ValidationError};
 use crate::model::ids::LineIx;
+use crate::model::validate::LineOutShortcut;
 use crate::model::Grid;
 use crate::network::{Network, PuLine};
 use crate::solve::{
@@ -109,6 +110,8 @@ pub struct Prepared<'g> {
     flows: Flows,
     held: Option<Problem>,
     outcome: Outcome,
+    /// The grid's bridges, for [`Prepared::take_line_out`] (made on its first call).
+    line_out: Option<LineOutShortcut>,
 }
 
 /// A converged solve of a [`Prepared`] grid.
@@ -160,6 +163,7 @@ impl<'g> Prepared<'g> {
             flows: Flows::default(),
             held: None,
             outcome: Outcome::empty(),
+            line_out: None,
         }
     }
 
@@ -216,7 +220,9 @@ impl<'g> Prepared<'g> {
         if !self.problem.network().line_on.get(l.0).copied().unwrap_or(false) {
             return Ok(false);
         }
-        self.grid.check_line_out(l)?;
+        let grid = self.grid;
+        let shortcut = self.line_out.get_or_insert_with(|| grid.line_out_shortcut());
+        grid.check_line_out_with(shortcut, l)?;
         let out = PuLine::of(self.grid, l, false);
         Ok(self.problem.set_line(l, out, false).is_ok())
     }

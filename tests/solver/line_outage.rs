@@ -17,6 +17,12 @@ fn cases() -> Vec<Grid> {
         // Outages that split an island with a slack on each side, leave a bus without one, and
         // take out a PFC's controlled line.
         generate(&GenerateOptions::new(60, 3).with_pfcs(2)).unwrap(),
+        // No converter controls: the outages of lines that are not bridges skip the topology
+        // checks (`Prepared::take_line_out`'s shortcut), the bridges do not.
+        generate(&GenerateOptions::new(60, 3)).unwrap(),
+        dcs3()
+            .edit(|g| g.pfcs[0].mode = hvdcflow::PfcMode::Blocked)
+            .unwrap(),
     ]
 }
 

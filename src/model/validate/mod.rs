@@ -84,3 +84,5 @@ pub(crate) fn validate(p: &GridParts) -> Result<Resolved, ValidationError> {
 pub(crate) fn validate_line_out(p: &GridParts, r: &Resolved, line: LineIx) -> Result<(), ValidationError> {
     topology::check(p, r, Some(line.0))
 }
+
+pub(crate) use topology::LineOutShortcut;

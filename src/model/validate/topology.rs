@@ -154,6 +154,57 @@ pub(super) fn check(p: &GridParts, r: &Resolved, line_out: Option<usize>) -> Res
     controllable(&v, &ties, &mut islands)
 }
 
+/// What the topology checks need to answer many line outages of one valid grid quickly: which
+/// lines are bridges of the islands' graph (lines and converters in the solve), and whether any
+/// converter in the solve controls (a PFC in power or current mode, a DC/DC converter not fixed).
+///
+/// When no converter controls, an outage of a line that is not a bridge passes every check
+/// [`check`] makes, so it needs none of them:
+/// - the converter loops and the slacks tied by ratios do not read the lines;
+/// - the islands are those of the valid grid (the line's ends stay joined), so each keeps its
+///   voltage-setting bus;
+/// - every converter's ratio is known, so the level sets are the islands and no converter joins
+///   two of them: no floating section;
+/// - no PFC controls, so none loses its line or its controllability.
+///
+/// Any other outage (a bridge, or a grid with a controlling converter) is checked in full.
+#[derive(Debug, Clone)]
+pub(crate) struct LineOutShortcut {
+    /// Per line: out, it needs the full check.
+    full_check: Vec<bool>,
+}
+
+impl LineOutShortcut {
+    /// The shortcut of the valid grid `p` (resolved as `r`). O(buses + lines + converters).
+    pub(crate) fn new(p: &GridParts, r: &Resolved) -> LineOutShortcut {
+        let v = View { p, r, line_out: None };
+        let ties = v.ties();
+        let full_check = if ties.iter().any(|t| !t.known) {
+            vec![true; p.lines.len()]
+        } else {
+            let ends: Vec<Option<(usize, usize)>> = (0..p.lines.len())
+                .map(|l| {
+                    v.line_active(l)
+                        .then(|| (r.line_ends[l].0 .0, r.line_ends[l].1 .0))
+                })
+                .chain(ties.iter().map(|t| Some((t.input, t.output))))
+                .collect();
+            let bridges = Bridges::new(&Adjacency::new(p.buses.len(), &ends), p.lines.len(), |_| false);
+            (0..p.lines.len()).map(|l| bridges.split(l).is_some()).collect()
+        };
+        LineOutShortcut { full_check }
+    }
+
+    /// [`check`] with line `line` out, made in full only where the shortcut does not answer.
+    pub(crate) fn check(&self, p: &GridParts, r: &Resolved, line: usize) -> Result<(), ValidationError> {
+        if self.full_check.get(line).copied().unwrap_or(true) {
+            check(p, r, Some(line))
+        } else {
+            Ok(())
+        }
+    }
+}
+
 fn out_of_service(pfc: &str, line: &str) -> ValidationError {
     ValidationError::UncontrollableLine {
         pfc: pfc.to_string(),
@@ -287,4 +338,45 @@ fn controllable(v: &View<'_>, ties: &[Tie<'_>], islands: &mut UnionFind) -> Resu
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::model::PfcMode;
+    use crate::{generate, parse_case, GenerateOptions, Grid};
+
+    /// The shortcut answers as the full check for every line, and answers without it for the
+    /// lines that are not bridges when no converter controls.
+    #[test]
+    fn the_line_out_shortcut_answers_as_the_full_check() {
+        let dcs3 = parse_case(include_str!("../../../data/cigre_dcs3.toml"), "dcs3").unwrap();
+        let blocked = dcs3.edit(|g| g.pfcs[0].mode = PfcMode::Blocked).unwrap();
+        let cases: Vec<(Grid, bool)> = vec![
+            (dcs3, false),
+            (blocked, true),
+            (generate(&GenerateOptions::new(60, 3)).unwrap(), true),
+            (
+                generate(&GenerateOptions::new(60, 3).with_pfcs(2)).unwrap(),
+                false,
+            ),
+        ];
+        let (mut skipped, mut errors) = (0, 0);
+        for (grid, shortcut_applies) in &cases {
+            let (p, r) = (grid.parts(), &grid.ix_for_tests());
+            let shortcut = super::LineOutShortcut::new(p, r);
+            for l in 0..p.lines.len() {
+                let full = super::check(p, r, Some(l));
+                assert_eq!(shortcut.check(p, r, l), full, "{} line {l}", grid.name());
+                errors += usize::from(full.is_err());
+                skipped += usize::from(!shortcut.full_check[l]);
+            }
+            assert_eq!(
+                shortcut.full_check.iter().any(|&f| !f),
+                *shortcut_applies,
+                "{}",
+                grid.name()
+            );
+        }
+        assert!(skipped > 0 && errors > 0, "{skipped} skipped, {errors} errors");
+    }
 }
