@@ -34,6 +34,17 @@ fn noise(n: usize) -> f64 {
 }
 
 impl DenseLu {
+    /// An LU for dense `n × n` matrices, ready for [`Self::zeroed_matrix`] and
+    /// [`Self::factor_filled`] (what [`LinearSolver::analyze`] of any `n × n` pattern gives).
+    pub fn of_order(n: usize) -> DenseLu {
+        DenseLu {
+            n,
+            a: vec![0.0; n * n],
+            swaps: vec![0; n],
+            tiny: vec![0.0; n],
+        }
+    }
+
     /// The order analyzed for.
     pub fn n(&self) -> usize {
         self.n
@@ -67,6 +78,23 @@ impl DenseLu {
         for (t, col) in self.tiny.iter_mut().zip(self.a.chunks_exact(n.max(1))) {
             *t = noise * col.iter().fold(0.0_f64, |big, x| big.max(x.abs()));
         }
+        self.eliminate()
+    }
+
+    /// As [`Self::factor_filled`], a pivot of column `k` being noise when it is below
+    /// `noise · scale[k]` instead of relative to the column's entries: for a matrix whose entries
+    /// are sums that cancel, `scale[k]` the largest sum of magnitudes in column `k`.
+    pub fn factor_filled_with_scale(&mut self, scale: &[f64]) -> Result<(), SingularPivot> {
+        let noise = noise(self.n);
+        for (k, t) in self.tiny.iter_mut().enumerate() {
+            *t = noise * scale.get(k).copied().unwrap_or(f64::INFINITY);
+        }
+        self.eliminate()
+    }
+
+    /// Gaussian elimination with partial pivoting in place, against the thresholds in `tiny`.
+    fn eliminate(&mut self) -> Result<(), SingularPivot> {
+        let n = self.n;
         let m = &mut self.a;
         for k in 0..n {
             let col_k = k * n;

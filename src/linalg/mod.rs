@@ -19,19 +19,22 @@
 //! [`SparseLdlt`] ([`ldlt`]), faer's LDLᵀ for symmetric matrices; and [`BorderedLdlt`]
 //! ([`bordered`]), the LDLᵀ of a symmetric block with a small unsymmetric border as a dense Schur
 //! complement. The sparse costs grow with the factor's nonzeros. The pattern is [`CscPattern`]
-//! ([`pattern`]).
+//! ([`pattern`]). [`RowUpdate`] ([`rows`]) corrects a factorization for a matrix that differs
+//! from the factored one in a few rows (Woodbury's identity).
 
 pub mod bordered;
 pub mod dense;
 pub mod ldlt;
 pub mod lu;
 pub mod pattern;
+pub mod rows;
 
 pub use bordered::BorderedLdlt;
 pub use dense::DenseLu;
 pub use ldlt::SparseLdlt;
 pub use lu::SparseLu;
 pub use pattern::CscPattern;
+pub use rows::RowUpdate;
 
 /// A column of the matrix had no usable pivot: the unknown at `index` is not determined.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -208,6 +208,20 @@ impl<'g> Prepared<'g> {
         }
     }
 
+    /// Keeps the factorization the next solve makes first, at its start (the warm start, else
+    /// the flat start), for the solves that follow: a solve after [`Prepared::take_line_out`]
+    /// from the same start then corrects it for the rows of the line's two ends (Woodbury's
+    /// identity) instead of factoring ([`Problem::keep_reference`]; the result is the same to the
+    /// solver's tolerance, not bit for bit). False when nothing could be kept (a problem on the
+    /// dense path, or a Jacobian singular there).
+    pub fn keep_reference(&mut self) -> bool {
+        let x = match (&self.warm, self.warm_start) {
+            (Some(x), true) => x.clone(),
+            _ => self.problem.initial_guess(),
+        };
+        self.problem.keep_reference(&mut self.ws, &x).is_ok() && self.ws.has_reference()
+    }
+
     /// Takes line `l` out of the solve in place, keeping the structure (the layout, the
     /// Jacobian's pattern and the workspace's symbolic analysis; [`Problem::set_line`]): the
     /// problem is then the one [`Prepared::new`] makes of the grid with the line out of service,
@@ -237,7 +251,7 @@ impl<'g> Prepared<'g> {
             let _ = self.problem.set_line(l, PuLine::of(self.grid, l, active), active);
         }
         if !self.ws.is_fresh_for(&self.problem, self.options.solver) {
-            self.ws = self.problem.workspace(self.options.solver);
+            self.ws.renew(&self.problem, self.options.solver);
         }
     }
 

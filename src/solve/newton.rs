@@ -24,7 +24,7 @@
 
 use crate::equations::system::State;
 use crate::equations::{Equation, System, Unknown, ROUNDOFF_FLOOR_MAX_PU};
-use crate::linalg::{BorderedLdlt, DenseLu, LinearSolver, SparseLdlt, SparseLu};
+use crate::linalg::{BorderedLdlt, DenseLu, LinearSolver, RowUpdate, SparseLdlt, SparseLu};
 use crate::solve::options::{SolveOptions, SolverKind, DENSE_MAX_UNKNOWNS};
 use crate::solve::outcome::{Divergence, Outcome, Termination};
 use crate::solve::problem::{DimensionMismatch, Problem};
@@ -84,7 +84,27 @@ pub struct Workspace {
     factorization: Factorization,
     /// Fingerprint of the pattern the factorization was analyzed for (None: not yet).
     analyzed: Option<u64>,
+    /// The kept reference factorization ([`Problem::keep_reference`]), if any.
+    reference: Option<Box<Reference>>,
     outcome: Outcome,
+}
+
+/// A factorization kept across solves: of the Jacobian at a reference state, as a chord run's
+/// first factorization makes it there ([`System::assemble`]'s `predict`), with the values it
+/// factored. A later run whose first Jacobian differs from it in at most
+/// [`RowUpdate::MAX_ROWS`] rows — a line outage started from the base case's solution changes
+/// the rows of the line's ends only — corrects it by Woodbury's identity instead of factoring.
+#[derive(Debug)]
+struct Reference {
+    /// The pattern it was made on.
+    pattern_id: u64,
+    /// The values factored (rows scaled by `row_scale`), in pattern order.
+    values: Vec<f64>,
+    /// The row scaling of the factored matrix (all ones when not scaled).
+    row_scale: Vec<f64>,
+    factorization: Factorization,
+    /// The correction for the present run's matrix.
+    update: RowUpdate,
 }
 
 impl Workspace {
@@ -101,6 +121,20 @@ impl Workspace {
     /// True when the sparse LDLᵀ of the symmetric scaled Jacobian is in use.
     pub fn is_symmetric(&self) -> bool {
         matches!(self.factorization, Factorization::Symmetric(_))
+    }
+
+    /// Makes this workspace the one [`Problem::workspace`] gives for `problem` and `kind`, keeping
+    /// its reference factorization ([`Problem::keep_reference`]; a reference made on another
+    /// pattern is never used).
+    pub fn renew(&mut self, problem: &Problem, kind: SolverKind) {
+        let reference = self.reference.take();
+        *self = problem.workspace(kind);
+        self.reference = reference;
+    }
+
+    /// True when a reference factorization is kept ([`Problem::keep_reference`]).
+    pub fn has_reference(&self) -> bool {
+        self.reference.is_some()
     }
 
     /// True when the bordered factorization is in use: LDLᵀ of the scaled Jacobian's symmetric
@@ -190,6 +224,7 @@ impl Problem {
             },
             row_scale: vec![1.0; m],
             analyzed: None,
+            reference: None,
             outcome: Outcome::empty(),
         }
     }
@@ -278,6 +313,7 @@ impl Problem {
             x_try,
             row_scale,
             factorization,
+            reference,
             outcome,
             ..
         } = ws;
@@ -290,6 +326,8 @@ impl Problem {
         let tol = options.tolerance_pu;
         let mut iterations = 0;
         let (mut factored, mut factorizations, mut last_ratio) = (false, 0usize, f64::INFINITY);
+        // The present factorization is the kept reference corrected for a few rows.
+        let (mut corrected, mut reference_updates) = (false, 0usize);
         self.system.state(&self.net, x, st);
         let mut res = self.system.evaluate(&self.net, st, tol);
         let termination = loop {
@@ -318,19 +356,33 @@ impl Problem {
             let mut first_reason = None;
             let singular = loop {
                 if !stale {
-                    // The first factorization of a chord run anticipates the solution.
+                    // The first factorization of a chord run anticipates the solution; it may be
+                    // the kept reference, corrected.
                     let predict = chord && !factored;
-                    if let Err(column) = self.factor_jacobian(st, predict, values, row_scale, factorization) {
-                        break Some(column);
+                    corrected = predict
+                        && reference
+                            .as_deref_mut()
+                            .is_some_and(|r| self.correct_reference(st, values, row_scale, r));
+                    if corrected {
+                        reference_updates += 1;
+                    } else {
+                        if let Err(column) =
+                            self.factor_jacobian(st, predict, values, row_scale, factorization)
+                        {
+                            break Some(column);
+                        }
+                        factorizations += 1;
                     }
                     factored = true;
-                    factorizations += 1;
                 }
-                let scaled = factorization.scaled();
+                let scaled = corrected || factorization.scaled();
                 for ((d, f), s) in dx.iter_mut().zip(&st.f).zip(row_scale.iter()) {
                     *d = if scaled { -f * s } else { -f };
                 }
-                factorization.solver().solve_in_place(dx);
+                match (corrected, reference.as_deref_mut()) {
+                    (true, Some(r)) => r.update.solve_in_place(r.factorization.solver(), dx),
+                    _ => factorization.solver().solve_in_place(dx),
+                }
                 if let Some(column) = dx.iter().position(|d| !d.is_finite()) {
                     if stale {
                         stale = false;
@@ -400,6 +452,7 @@ impl Problem {
         outcome.termination = termination;
         outcome.iterations = iterations;
         outcome.factorizations = factorizations;
+        outcome.reference_updates = reference_updates;
         outcome.worst_row = res.worst_row;
         outcome.x.clone_from(x);
         outcome.v_pu.clone_from(&st.v);
@@ -519,6 +572,79 @@ impl Problem {
         } = ws;
         self.system.state(&self.net, x, st);
         self.factor_jacobian(st, false, values, row_scale, factorization)
+    }
+
+    /// Keeps in `ws` the factorization a chord run started at `x` makes first (the Jacobian there,
+    /// anticipating the solution), for the solves that follow in `ws`: a run whose first
+    /// Jacobian differs from it in at most [`RowUpdate::MAX_ROWS`] rows — this problem with a
+    /// line taken out in place ([`Problem::set_line`]), started at the same `x` — solves with it
+    /// corrected by Woodbury's identity instead of a factorization of its own
+    /// ([`Outcome::reference_updates`] counts them). The steps are then those of its own
+    /// factorization up to round-off, so the result is the same to the solver's tolerance, not
+    /// bit for bit. Nothing is kept for a problem on the dense path (no chord steps). Errors give
+    /// the column without a pivot (nothing is kept).
+    pub fn keep_reference(&self, ws: &mut Workspace, x: &[f64]) -> Result<(), usize> {
+        ws.reference = None;
+        self.check_dim(x).map_err(|_| 0usize)?;
+        if self.dim() <= DENSE_MAX_UNKNOWNS {
+            return Ok(());
+        }
+        if ws.state.v.len() != self.net.n_bus() || ws.values.len() != self.system.pattern().nnz() {
+            *ws = self.workspace(SolverKind::Auto);
+        }
+        let pattern = self.system.pattern();
+        let mut factorization = match ws.factorization.kind() {
+            FactorizationKind::Dense => return Ok(()),
+            FactorizationKind::Sparse => Factorization::Sparse(Box::default()),
+            FactorizationKind::Symmetric => Factorization::Symmetric(Box::default()),
+            FactorizationKind::Bordered(border) => {
+                Factorization::Bordered(Box::new(BorderedLdlt::new(border)))
+            }
+        };
+        if factorization.solver().analyze(pattern).is_err() {
+            return Err(0);
+        }
+        let mut values = vec![0.0; pattern.nnz()];
+        let mut row_scale = vec![1.0; self.dim()];
+        self.system.state(&self.net, x, &mut ws.state);
+        self.system
+            .jacobian_values(&self.net, &ws.state, true, &mut values);
+        self.factor_values(&ws.state, &mut values, &mut row_scale, &mut factorization)?;
+        ws.reference = Some(Box::new(Reference {
+            pattern_id: self.system.pattern_id(),
+            values,
+            row_scale,
+            factorization,
+            update: RowUpdate::default(),
+        }));
+        Ok(())
+    }
+
+    /// Fills the anticipating Jacobian at `st` into `values`, scaled as `r`'s, and prepares
+    /// `r`'s correction for it; true (with `row_scale` set to `r`'s) when it applies.
+    fn correct_reference(
+        &self,
+        st: &State,
+        values: &mut [f64],
+        row_scale: &mut [f64],
+        r: &mut Reference,
+    ) -> bool {
+        if r.pattern_id != self.system.pattern_id() || r.row_scale.len() != row_scale.len() {
+            return false;
+        }
+        let pattern = self.system.pattern();
+        self.system.jacobian_values(&self.net, st, true, values);
+        for (v, &row) in values.iter_mut().zip(&pattern.row_idx) {
+            *v *= r.row_scale[row];
+        }
+        if !r
+            .update
+            .prepare(pattern, &r.values, values, r.factorization.solver())
+        {
+            return false;
+        }
+        row_scale.copy_from_slice(&r.row_scale);
+        true
     }
 
     /// Fills the Jacobian at `st` (see [`System::assemble`] for `predict`) and factors it. On the

@@ -90,6 +90,9 @@ pub struct Outcome {
     pub restarts: usize,
     /// Numeric factorizations of the Jacobian (fewer than `iterations` when chord steps reused one).
     pub factorizations: usize,
+    /// First factorizations replaced by the workspace's kept reference corrected for a few rows
+    /// ([`crate::Problem::keep_reference`]; 0 or 1 per run).
+    pub reference_updates: usize,
 }
 
 impl Outcome {
@@ -123,6 +126,7 @@ impl Outcome {
             worst_row: None,
             restarts: 0,
             factorizations: 0,
+            reference_updates: 0,
         }
     }
 }

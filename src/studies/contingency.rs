@@ -32,7 +32,16 @@
 //! or symbolic analysis built again — only the numeric factorizations of the Newton steps. The
 //! problem is then the one the case with the line out builds, bit for bit, and the run reads the
 //! same [`Flows`] as a rebuilt run (islands, violations, the most loaded line), so the results are
-//! the same bit for bit as with [`ContingencyOptions::reuse`] off. (A reused run does not make
+//! the same bit for bit as with [`ContingencyOptions::reuse`] off, when each reused run factors
+//! its own Jacobian ([`ContingencyOptions::reuse_factorization`] off).
+//!
+//! By default it does not: the chunk keeps the factorization the base case's problem makes
+//! first at the outages' start ([`Prepared::keep_reference`]), and a reused run's Jacobian
+//! there differs from it only in the rows of the line's two ends, so the run solves with that
+//! factorization corrected for those rows by Woodbury's identity ([`crate::linalg::RowUpdate`]:
+//! two solves instead of a numeric factorization) — the same matrix up to round-off, so the
+//! result is the same to the solver's tolerance, not bit for bit. [`ScreenWork`] counts the
+//! runs that needed no factorization of their own. (A reused run does not make
 //! the [`PowerFlow`] report, whose ids are the costliest part of a run; so it does not repeat
 //! the report's own finiteness check, which would only catch a number finite in the flows that
 //! overflows in MW or kA.)
@@ -106,6 +115,11 @@ pub struct ContingencyOptions {
     /// the result is the same bit for bit (default true; see the
     /// [module documentation](self)).
     pub reuse: bool,
+    /// With [`Self::reuse`]: keep the base case's first factorization and solve each reused
+    /// line outage with it corrected for the rows of the line's ends (Woodbury's identity,
+    /// [`Prepared::keep_reference`]) instead of a factorization of its own; the result is the
+    /// same to the solver's tolerance instead of bit for bit (default true).
+    pub reuse_factorization: bool,
 }
 
 impl Default for ContingencyOptions {
@@ -116,6 +130,7 @@ impl Default for ContingencyOptions {
             parallel: true,
             warm_start: true,
             reuse: true,
+            reuse_factorization: true,
         }
     }
 }
@@ -248,6 +263,10 @@ pub struct ScreenWork {
     /// Runs that are their outage's other run (blocking the PFCs changes nothing): not solved
     /// again.
     pub shared: usize,
+    /// Of the `reused` runs, those solved without a factorization of their own: the base
+    /// case's, corrected for the line ([`ContingencyOptions::reuse_factorization`]), served
+    /// every chord step.
+    pub factorization_reused: usize,
 }
 
 /// The result of [`contingency`].
@@ -480,8 +499,8 @@ fn start(prepared: &mut Prepared<'_>, base: Option<&Base>, warm: bool) {
 
 /// How a line outage's run was answered on the base case's problem.
 enum Reused {
-    /// Solved with the line taken out in place.
-    Solved(ContingencyRun),
+    /// Solved with the line taken out in place; true when with no factorization of its own.
+    Solved(ContingencyRun, bool),
     /// The case with the line out does not validate and no fallback applies: the outcome is
     /// the validation error ([`Grid::check_line_out`] gives the one [`Grid::from_parts`] would).
     Invalid(ContingencyRun),
@@ -503,12 +522,16 @@ fn reused_run(prepared: &mut Prepared<'_>, l: LineIx, base: Option<&Base>, warm:
     // The run reads the flows, as a rebuilt run does; the report (every id copied, the costliest
     // part of a run) is not made.
     let grid = prepared.grid();
+    let mut no_factorization = false;
     match prepared.solve() {
-        Ok(s) => fill(&mut result, grid, s.problem(), s.flows(), base),
+        Ok(s) => {
+            fill(&mut result, grid, s.problem(), s.flows(), base);
+            no_factorization = s.outcome().factorizations == 0 && s.outcome().reference_updates > 0;
+        }
         Err(f) => result.error = Some(f.message),
     }
     prepared.put_line_back(l);
-    Some(Reused::Solved(result))
+    Some(Reused::Solved(result, no_factorization))
 }
 
 /// A converged run's summary, from the flows of its solve (`problem`, of `grid`): the islands
@@ -697,6 +720,7 @@ pub fn contingency_with_progress(
             work.invalid += w.invalid;
             work.rebuilt += w.rebuilt;
             work.shared += w.shared;
+            work.factorization_reused += w.factorization_reused;
             case
         })
         .collect();
@@ -723,6 +747,18 @@ struct Screen<'g> {
 }
 
 impl<'g> Screen<'g> {
+    /// The base case `case` prepared for the reused line outages: with
+    /// [`ContingencyOptions::reuse_factorization`], its first factorization from the start the
+    /// outages take is kept ([`Prepared::keep_reference`]).
+    fn prepare(&self, case: &'g Grid) -> Prepared<'g> {
+        let mut p = Prepared::new(case, self.options);
+        if self.opts.reuse_factorization {
+            start(&mut p, self.base, self.opts.warm_start);
+            p.keep_reference();
+        }
+        p
+    }
+
     /// Both runs of `outage`: on the base case's problems in `prepared` (the blocked one, the
     /// controlling one; made on first use) when the outage keeps their structure, else rebuilt.
     fn outage(
@@ -751,10 +787,11 @@ impl<'g> Screen<'g> {
                     _ => {}
                 }
             } else if let (Some(l), Some(case)) = (line, case) {
-                let p = prepared[usize::from(whole)].get_or_insert_with(|| Prepared::new(case, self.options));
+                let p = prepared[usize::from(whole)].get_or_insert_with(|| self.prepare(case));
                 match reused_run(p, l, self.base, opts.warm_start) {
-                    Some(Reused::Solved(run)) => {
+                    Some(Reused::Solved(run, no_factorization)) => {
                         work.reused += 1;
+                        work.factorization_reused += usize::from(no_factorization);
                         return run;
                     }
                     Some(Reused::Invalid(run)) => {

@@ -121,7 +121,7 @@ fn cli_contingency_dcdc_fallback_none_names_the_dcdc() {
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(
         err.starts_with("data/cigre_b4.toml: 13 outages in ")
-            && err.contains(" 3 runs on the base case's problem (its symbolic analysis reused), 2 answered by validation, 8 rebuilt, 13 the same as their outage's other run"),
+            && err.contains(" 3 runs on the base case's problem (its symbolic analysis reused; 0 of them solved with its factorization corrected for the line, none of their own), 2 answered by validation, 8 rebuilt, 13 the same as their outage's other run"),
         "{err}"
     );
     let (_, _, quiet) = run_lossy(&[
@@ -287,8 +287,11 @@ fn reused_runs_are_the_rebuilt_runs_bit_for_bit() {
     let (mut splits, mut orphans, mut fallbacks) = (0, 0, 0);
     for grid in &cases {
         for converters in [false, true] {
+            // Bit for bit: each reused run factors its own Jacobian (the base case's corrected
+            // for the line gives the same to the tolerance only, tested below).
             let reuse = ContingencyOptions {
                 converters,
+                reuse_factorization: false,
                 ..Default::default()
             };
             let rebuild = ContingencyOptions {
@@ -327,4 +330,33 @@ fn reused_runs_are_the_rebuilt_runs_bit_for_bit() {
         splits > 0 && orphans > 0 && fallbacks > 0,
         "{splits} {orphans} {fallbacks}"
     );
+}
+
+#[test]
+fn the_base_factorization_corrected_for_each_line_gives_the_rebuilt_runs_to_the_tolerance() {
+    let opts = SolveOptions::default();
+    let cases = [
+        generate(&GenerateOptions::new(60, 3)).unwrap(),
+        generate(&GenerateOptions::new(60, 3).with_pfcs(2)).unwrap(),
+        generate(&GenerateOptions::new(200, 1)).unwrap(),
+    ];
+    let mut corrected = 0;
+    for grid in &cases {
+        let fast = ContingencyOptions::default();
+        let own = ContingencyOptions {
+            reuse_factorization: false,
+            ..fast
+        };
+        let rebuild = ContingencyOptions { reuse: false, ..fast };
+        let a = contingency(grid, &fast, &opts);
+        assert_close(&a, &contingency(grid, &rebuild, &opts));
+        let b = contingency(grid, &own, &opts);
+        assert_close(&a, &b);
+        assert_eq!(b.work.factorization_reused, 0);
+        // The same runs are reused; most need no factorization of their own.
+        assert_eq!((a.work.reused, a.work.rebuilt), (b.work.reused, b.work.rebuilt));
+        assert!(a.work.factorization_reused <= a.work.reused);
+        corrected += a.work.factorization_reused;
+    }
+    assert!(corrected > 100, "{corrected}");
 }

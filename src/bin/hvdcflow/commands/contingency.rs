@@ -26,11 +26,12 @@ pub fn run(a: &Contingency, sink: &Sink) -> Result<Outcome, Failure> {
     bar.finish_and_clear();
     let w = r.work;
     sink.info(&format!(
-        "{}: {} outages in {:.2} s: {} runs on the base case's problem (its symbolic analysis reused), {} answered by validation, {} rebuilt, {} the same as their outage's other run",
+        "{}: {} outages in {:.2} s: {} runs on the base case's problem (its symbolic analysis reused; {} of them solved with its factorization corrected for the line, none of their own), {} answered by validation, {} rebuilt, {} the same as their outage's other run",
         case_name(&a.case),
         r.cases.len(),
         clock.elapsed().as_secs_f64(),
         w.reused,
+        w.factorization_reused,
         w.invalid,
         w.rebuilt,
         w.shared
