@@ -64,6 +64,10 @@ pub fn run(a: &Solve, sink: &Sink) -> Result<Outcome, Failure> {
             if let Some(message) = error {
                 report(&format!("error: {message}"));
             }
+            // The process ends next: its memory goes back to the system whole, without a walk
+            // through every string of the grid and the report (a tenth of a large case's run).
+            std::mem::forget(pf);
+            std::mem::forget(grid);
             Ok(outcome)
         }
         Err(failure) => {
