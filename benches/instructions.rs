@@ -23,11 +23,13 @@
 //!   prepared solve of the same grid.
 //! - `read_2000_toml`: the 2,000-bus generated grid's TOML case text (as `to_toml` writes it, the
 //!   fast one-pass path) parsed and validated into a grid, what `hvdcflow solve` does first.
+//! - `n_minus_1_200`: the N-1 screen of every line of the 200-bus grid, on one thread.
 
 use std::hint::black_box;
 use std::path::Path;
 use std::process::Command;
 
+use hvdcflow::studies::{contingency, ContingencyOptions};
 use hvdcflow::{
     generate, parse_case, to_toml, GenerateOptions, Grid, Network, Problem, SolveOptions, SolverKind,
 };
@@ -38,7 +40,7 @@ const WORKLOAD: &str = "HVDCFLOW_INSTRUCTIONS_WORKLOAD";
 
 /// The workloads and their repetitions (enough for the count per repetition to be exact to well
 /// under 0.1 %).
-const WORKLOADS: [(&str, usize); 12] = [
+const WORKLOADS: [(&str, usize); 13] = [
     ("dcs3_prepared", 200),
     ("dcs3_one_shot", 100),
     ("meshed_200_prepared", 50),
@@ -51,6 +53,7 @@ const WORKLOADS: [(&str, usize); 12] = [
     ("meshed_10000_one_shot_solve", 2),
     ("meshed_10000_200_pfcs_one_shot_solve", 2),
     ("read_2000_toml", 4),
+    ("n_minus_1_200", 1),
 ];
 
 fn main() {
@@ -134,6 +137,7 @@ fn run(name: &str, reps: usize) {
         "meshed_10000_prepared" => prepared(&meshed(10_000, 0), &opts, reps),
         "meshed_10000_200_pfcs_prepared" => prepared(&meshed(10_000, 200), &opts, reps),
         "read_2000_toml" => read_toml(&to_toml(&meshed(2000, 0)), reps),
+        "n_minus_1_200" => n_minus_1(&meshed(200, 0), &opts, reps),
         other => match parse_meshed(other) {
             Some((buses, pfcs, kind)) => match kind {
                 "prepared" => prepared(&meshed(buses, pfcs), &opts, reps),
@@ -172,6 +176,18 @@ fn one_shot_solve(grid: &Grid, opts: &SolveOptions, reps: usize) {
         let problem = Problem::from_network(Network::from_grid(black_box(grid)));
         let mut ws = problem.workspace(SolverKind::Auto);
         black_box(problem.solve_in(&mut ws, opts).iterations);
+    }
+}
+
+/// The N-1 screen of every line, on one thread (so that the count does not depend on how
+/// rayon shares the outages): `contingency`.
+fn n_minus_1(grid: &Grid, opts: &SolveOptions, reps: usize) {
+    let screen = ContingencyOptions {
+        parallel: false,
+        ..ContingencyOptions::default()
+    };
+    for _ in 0..=reps {
+        black_box(contingency(black_box(grid), &screen, opts).cases.len());
     }
 }
 
