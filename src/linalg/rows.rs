@@ -105,7 +105,9 @@ impl RowUpdate {
         }
         // C = I + D·W, and the magnitude of the terms of each column (a pivot below round-off of
         // that is a singular M').
-        self.c = DenseLu::of_order(k);
+        if self.c.n() != k {
+            self.c = DenseLu::of_order(k);
+        }
         let mut scale = [0.0_f64; Self::MAX_ROWS];
         let cm = self.c.zeroed_matrix();
         for i in 0..k {
