@@ -184,7 +184,7 @@ pub fn simulate(
                             model.apply_local(grid, target, value, None, t)?;
                             record(&mut set_points, target, value);
                         }
-                        sim.log.push((t, format!("step: {}", describe(set))));
+                        sim.log.push((t, format!("step: {}", describe(grid, set))));
                     }
                     EventKind::Ramp { set, duration_s } => {
                         for &(target, value) in set {
@@ -192,14 +192,16 @@ pub fn simulate(
                             record(&mut set_points, target, value);
                         }
                         sim.log
-                            .push((t, format!("ramp over {duration_s} s: {}", describe(set))));
+                            .push((t, format!("ramp over {duration_s} s: {}", describe(grid, set))));
                     }
                     EventKind::Dispatch(set) => {
                         for &(target, value) in set {
                             record(&mut set_points, target, value);
                         }
-                        sim.log
-                            .push((t, format!("secondary layer: power flow {}", describe(set))));
+                        sim.log.push((
+                            t,
+                            format!("secondary layer: power flow{}", with_set_points(grid, set)),
+                        ));
                         push(&mut queue, t, Action::Run);
                     }
                     EventKind::Trip(l) => {
@@ -257,9 +259,19 @@ fn record(set_points: &mut Vec<(Target, f64)>, target: Target, value: f64) {
     set_points.push((target, value));
 }
 
-fn describe(set: &[(Target, f64)]) -> String {
+/// `" at <set-points>"`, or nothing when there are none.
+fn with_set_points(grid: &Grid, set: &[(Target, f64)]) -> String {
+    if set.is_empty() {
+        String::new()
+    } else {
+        format!(" at {}", describe(grid, set))
+    }
+}
+
+/// The set-points of an event as the scenario names them: `Bb-D1.p_pu = 1`.
+fn describe(grid: &Grid, set: &[(Target, f64)]) -> String {
     set.iter()
-        .map(|(t, v)| format!("{t:?} = {v}"))
+        .map(|(t, v)| format!("{} = {v}", t.column(grid)))
         .collect::<Vec<_>>()
         .join(", ")
 }

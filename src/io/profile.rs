@@ -160,6 +160,43 @@ impl Target {
         })
     }
 
+    /// The column's name, `<element id>.<field>` as a profile (or a scenario) writes it: the
+    /// inverse of the column parse, so that logs and messages name a set-point as the user gave it.
+    ///
+    /// ```
+    /// use hvdcflow::io::profile::{PowerUnit, Target};
+    /// let grid = hvdcflow::parse_case(include_str!("../../data/cigre_dcs3.toml"), "dcs3")?;
+    /// let bus = grid.bus_index("Bb-D1").unwrap();
+    /// assert_eq!(Target::BusP(bus, PowerUnit::Pu).column(&grid), "Bb-D1.p_pu");
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn column(&self, grid: &Grid) -> String {
+        let unit = |u: PowerUnit| match u {
+            PowerUnit::Mw => "mw",
+            PowerUnit::Pu => "pu",
+        };
+        let (id, field) = match *self {
+            Target::BusP(b, u) => (&grid.bus(b).id, format!("p_{}", unit(u))),
+            Target::SlackV(b) => (&grid.bus(b).id, "v_pu".to_string()),
+            Target::DroopP(b, u) => (&grid.bus(b).id, format!("p_set_{}", unit(u))),
+            Target::DroopV(b) => (&grid.bus(b).id, "v_set_pu".to_string()),
+            Target::PfcTarget(p, u) => (&grid.pfc(p).id, format!("p_target_{}", unit(u))),
+            Target::PfcCurrent(p) => (&grid.pfc(p).id, "i_target_ka".to_string()),
+            Target::PfcRatio(p) => (&grid.pfc(p).id, "n_h".to_string()),
+            Target::DcdcPower(d, u) => (&grid.dcdc(d).id, format!("p_{}", unit(u))),
+            Target::InService(e) => (
+                match e {
+                    ElementIx::Bus(b) => &grid.bus(b).id,
+                    ElementIx::Line(l) => &grid.line(l).id,
+                    ElementIx::Pfc(p) => &grid.pfc(p).id,
+                    ElementIx::Dcdc(d) => &grid.dcdc(d).id,
+                },
+                "in_service".to_string(),
+            ),
+        };
+        format!("{id}.{field}")
+    }
+
     /// The quantity the column sets, whatever its unit: two columns of one quantity are an error.
     pub(crate) fn quantity(&self) -> (u8, usize) {
         match *self {

@@ -70,10 +70,15 @@ fn simulate_writes_the_csv_and_the_plots() {
     let doc: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(doc["exit_status"], 0);
     assert_eq!(doc["t_s"].as_array().unwrap().len(), 31);
-    assert!(doc["events"][0]["event"]
-        .as_str()
-        .unwrap()
-        .contains("secondary layer"));
+    // Set-points named as the scenario names them.
+    assert_eq!(
+        doc["events"][0]["event"],
+        "secondary layer: power flow at SPDC-1.p_target_pu = 0.4"
+    );
+    assert_eq!(
+        doc["events"][1]["event"],
+        "secondary layer: references dispatched"
+    );
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_file(&scenario);
 }
