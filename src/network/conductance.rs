@@ -67,22 +67,25 @@ impl Conductance {
     /// current to the precision the voltage difference allows. Also returns, per bus,
     /// `Σ_{j≠i} g_ij (|V_i| + |V_j|)`, the size of the terms, for the round-off floor.
     pub fn current_into(&self, v: &[f64], current: &mut [f64], scale: &mut [f64]) {
-        let n = self.n().min(v.len()).min(current.len()).min(scale.len());
-        for i in 0..n {
-            let (start, d, end) = (self.row_ptr[i], self.diag[i], self.row_ptr[i + 1]);
-            let vi = v[i];
-            let (mut acc, mut size) = (self.shunt[i] * vi, 0.0);
-            let mut branch = |k: usize| {
-                let (gij, vj) = (self.val[k], v[self.col[k]]);
-                acc -= gij * (vi - vj);
-                size -= gij * (vi.abs() + vj.abs());
+        let rows = self.row_ptr.windows(2).zip(&self.diag).zip(&self.shunt);
+        let outs = current.iter_mut().zip(scale.iter_mut()).zip(v);
+        for (((ends, &d), &g_s), ((cur, size_out), &vi)) in rows.zip(outs) {
+            let (start, end) = (ends[0], ends[1]);
+            let (Some(cols), Some(vals)) = (self.col.get(start..end), self.val.get(start..end)) else {
+                continue;
             };
-            // The entries left of the diagonal, then right of it: column order, the diagonal
-            // skipped.
-            (start..d).for_each(&mut branch);
-            (d + 1..end).for_each(&mut branch);
-            current[i] = acc;
-            scale[i] = size;
+            let (mut acc, mut size) = (g_s * vi, 0.0);
+            let diag = d.wrapping_sub(start);
+            // Column order, the diagonal skipped.
+            for (k, (&j, &gij)) in cols.iter().zip(vals).enumerate() {
+                if k != diag {
+                    let vj = v[j];
+                    acc -= gij * (vi - vj);
+                    size -= gij * (vi.abs() + vj.abs());
+                }
+            }
+            *cur = acc;
+            *size_out = size;
         }
     }
 
