@@ -74,6 +74,10 @@ pub(crate) struct State {
     pub(crate) f: Vec<f64>,
     /// Round-off floor of each row.
     pub(crate) floor: Vec<f64>,
+    /// `V_b·I_b − P_b^sched(V_b)` of every bus (by [`System::evaluate`]).
+    pub(crate) p_net: Vec<f64>,
+    /// The size of its terms, `|V_b|·size_b + g_s,b·V_b² + |P_b^sched|`, for the round-off floor.
+    pub(crate) p_size: Vec<f64>,
 }
 
 /// What a residual evaluation found.
@@ -262,6 +266,8 @@ impl System {
         st.size = vec![0.0; n];
         st.f = vec![0.0; m];
         st.floor = vec![0.0; m];
+        st.p_net = vec![0.0; n];
+        st.p_size = vec![0.0; n];
     }
 
     /// Ratios and voltages of all elements at `x`, then `I = G·V` in branch form.
@@ -348,15 +354,22 @@ impl System {
             converged: true,
         };
         let mut nan = false;
+        // Every bus's net injection and the size of its terms, in one pass.
+        let per_bus = st.p_net.iter_mut().zip(st.p_size.iter_mut());
+        let inputs = st.v.iter().zip(&st.cur).zip(&st.size).zip(&net.buses).zip(net.g.shunts());
+        for ((p, ps), ((((&v, &cur), &size), bus), &g_s)) in per_bus.zip(inputs) {
+            let sched = bus.scheduled(v).0;
+            *p = v * cur - sched;
+            *ps = v.abs() * size + g_s * v * v + sched.abs();
+        }
+        let (p_net, p_size) = (&st.p_net, &st.p_size);
         for (r, eq) in self.layout.equations.iter().enumerate() {
             // Σ (V_b·I_b − P_b^sched) over some buses, and the size of its terms.
             let sum_over = |buses: &[BusIx]| {
                 let (mut f, mut scale) = (0.0, 0.0);
                 for &b in buses {
-                    let v = st.v[b.0];
-                    let sched = net.buses[b.0].scheduled(v).0;
-                    f += v * st.cur[b.0] - sched;
-                    scale += v.abs() * st.size[b.0] + net.g.shunt(b.0) * v * v + sched.abs();
+                    f += p_net[b.0];
+                    scale += p_size[b.0];
                 }
                 (f, scale)
             };

@@ -60,6 +60,11 @@ impl Conductance {
         self.shunt[i]
     }
 
+    /// The shunt conductance at every bus ([`Self::shunt`]), by bus.
+    pub(crate) fn shunts(&self) -> &[f64] {
+        &self.shunt
+    }
+
     /// `I_i = Σ_j G_ij V_j` in branch form, `Σ_{j≠i} g_ij (V_i − V_j) + g_s,i V_i`, for every bus.
     ///
     /// The two forms are equal in exact arithmetic; the branch form does not cancel
