@@ -119,6 +119,28 @@ struct BusColumns {
 /// [`BusColumns::voltage`] of a bus whose group root voltage is fixed.
 const NO_COLUMN: usize = usize::MAX;
 
+impl BusColumns {
+    /// True when `V_c` depends on some unknown (a term of `∂F/∂V_c` lands in the Jacobian).
+    fn any(&self) -> bool {
+        self.voltage != NO_COLUMN || self.ratios_start < self.ratios_end
+    }
+}
+
+/// A stored entry `G_bc` of bus `b`'s row whose column bus `c` depends on some unknown, with what
+/// [`System::assemble`] needs of it, looked up once: the entries whose `V_c` is fixed add no
+/// term and are left out.
+#[derive(Debug, Clone, Copy)]
+struct Entry {
+    /// Its position in G's value array ([`crate::network::Conductance::values`]).
+    k: usize,
+    /// The column bus `c`.
+    c: usize,
+    /// `c = b`.
+    diag: bool,
+    /// The unknowns `V_c` depends on.
+    cols: BusColumns,
+}
+
 /// The equations of one network: layout, Jacobian pattern and the position of every term in it.
 #[derive(Debug, Clone)]
 pub struct System {
@@ -133,6 +155,9 @@ pub struct System {
     dense_positions: Vec<u32>,
     /// The unknowns each bus voltage depends on, by bus (see [`BusColumns`]).
     bus_columns: Vec<BusColumns>,
+    /// The entries of G's row `b` that add Jacobian terms: `entries[entry_ptr[b]..entry_ptr[b + 1]]`.
+    entry_ptr: Vec<usize>,
+    entries: Vec<Entry>,
     /// The bound each unknown must stay above, by column: 0 for a voltage, −1 for a ratio
     /// (`1 + n > 0`).
     domain_floor: Vec<f64>,
@@ -174,7 +199,24 @@ impl System {
                     ratios_end: span.end,
                 }
             })
-            .collect();
+            .collect::<Vec<BusColumns>>();
+        let mut entry_ptr = Vec::with_capacity(n + 1);
+        let mut entries = Vec::new();
+        entry_ptr.push(0);
+        for b in 0..n {
+            let range = net.g.row_range(b);
+            for (k, &c) in range.clone().zip(&net.g.columns()[range]) {
+                if bus_columns[c].any() {
+                    entries.push(Entry {
+                        k,
+                        c,
+                        diag: c == b,
+                        cols: bus_columns[c],
+                    });
+                }
+            }
+            entry_ptr.push(entries.len());
+        }
         let domain_floor = layout
             .unknowns
             .iter()
@@ -185,6 +227,8 @@ impl System {
             .collect();
         let mut system = System {
             bus_columns,
+            entry_ptr,
+            entries,
             domain_floor,
             layout,
             pattern: CscPattern::default(),
@@ -456,17 +500,18 @@ impl System {
                         Equation::Control(_) => (&[][..], 0.0),
                     };
                     let alone = predict && members.len() == 1 && matches!(eq, Equation::Balance(_));
+                    let g = net.g.values();
                     for &b in members {
                         let vb = st.v[b.0];
-                        let (cols, vals, d) = net.g.row_and_diagonal(b.0);
                         let (sched, dsched) = net.buses[b.0].scheduled(vb);
                         let cur = if alone { sched / vb } else { st.cur[b.0] };
-                        for (k, (&c, &gbc)) in cols.iter().zip(vals).enumerate() {
-                            let mut a = vb * gbc;
-                            if k == d {
+                        // G's row b in column order, without the entries whose V_c is fixed.
+                        for e in &self.entries[self.entry_ptr[b.0]..self.entry_ptr[b.0 + 1]] {
+                            let mut a = vb * g[e.k];
+                            if e.diag {
                                 a += cur - dsched;
                             }
-                            self.voltage(st, sink, r, c, sign * a);
+                            self.voltage_of(st, sink, r, e.c, e.cols, sign * a);
                         }
                     }
                     if let Equation::Rating(p) = *eq {
@@ -498,9 +543,22 @@ impl System {
     /// voltage, `a · (±1) · V_c / (1 + n_e)` at each ratio on the path to `c`.
     #[inline(always)]
     fn voltage(&self, st: &State, sink: &mut impl FnMut(usize, usize, f64), r: usize, c: usize, a: f64) {
-        let Some(&cols) = self.bus_columns.get(c) else {
-            return;
-        };
+        if let Some(&cols) = self.bus_columns.get(c) {
+            self.voltage_of(st, sink, r, c, cols, a);
+        }
+    }
+
+    /// [`Self::voltage`] with the unknowns `V_c` depends on already looked up.
+    #[inline(always)]
+    fn voltage_of(
+        &self,
+        st: &State,
+        sink: &mut impl FnMut(usize, usize, f64),
+        r: usize,
+        c: usize,
+        cols: BusColumns,
+        a: f64,
+    ) {
         if cols.voltage != NO_COLUMN {
             sink(r, cols.voltage, a * st.m[c]);
         }

@@ -60,6 +60,21 @@ impl Conductance {
         self.shunt[i]
     }
 
+    /// The range of row `i`'s entries in [`Self::columns`] and [`Self::values`].
+    pub(crate) fn row_range(&self, i: usize) -> std::ops::Range<usize> {
+        self.row_ptr[i]..self.row_ptr[i + 1]
+    }
+
+    /// The column of every stored entry, row after row.
+    pub(crate) fn columns(&self) -> &[usize] {
+        &self.col
+    }
+
+    /// The value of every stored entry, row after row.
+    pub(crate) fn values(&self) -> &[f64] {
+        &self.val
+    }
+
     /// The shunt conductance at every bus ([`Self::shunt`]), by bus.
     pub(crate) fn shunts(&self) -> &[f64] {
         &self.shunt
