@@ -329,8 +329,14 @@ impl System {
             let v_root = g
                 .fixed_v_pu
                 .unwrap_or_else(|| g.voltage_unknown.map_or(1.0, |j| x[j]));
-            for &b in &self.layout.order[g.start..g.end] {
-                // Parents come first: V_b = V_parent · (1 + n)^(±1).
+            // The root first (m = 1, no parent), then the members, each after its parent.
+            let Some((&root, members)) = self.layout.order[g.start..g.end].split_first() else {
+                continue;
+            };
+            st.m[root.0] = 1.0;
+            st.v[root.0] = v_root;
+            for &b in members {
+                // V_b = V_parent · (1 + n)^(±1).
                 let m = match self.layout.parent[b.0] {
                     None => 1.0,
                     Some(t) => {
