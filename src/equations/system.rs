@@ -397,13 +397,10 @@ impl System {
     /// unit in the last place.
     pub(crate) fn evaluate(&self, net: &Network, st: &mut State, tol: f64) -> Residual {
         let eps2 = 2.0 * f64::EPSILON;
-        let mut res = Residual {
-            worst: 0.0,
-            worst_row: None,
-            merit: 0.0,
-            converged: true,
-        };
-        let mut nan = false;
+        let (mut merit, mut converged) = (0.0, true);
+        // The largest |F_r| and its first row (any |F_r| ≥ 0 beats the −1 of no row yet), and
+        // the last row whose F_r is NaN.
+        let (mut worst, mut worst_row, mut nan_row) = (-1.0_f64, None, None);
         // Every bus's net injection and the size of its terms, in one pass.
         let per_bus = st.p_net.iter_mut().zip(st.p_size.iter_mut());
         let inputs = st.v.iter().zip(&st.cur).zip(&st.size).zip(&net.buses).zip(net.g.shunts());
@@ -413,7 +410,8 @@ impl System {
             *ps = v.abs() * size + g_s * v * v + sched.abs();
         }
         let (p_net, p_size) = (&st.p_net, &st.p_size);
-        for (r, eq) in self.layout.equations.iter().enumerate() {
+        let outs = st.f.iter_mut().zip(st.floor.iter_mut());
+        for (r, (eq, (f_out, floor_out))) in self.layout.equations.iter().zip(outs).enumerate() {
             // Σ (V_b·I_b − P_b^sched) over some buses, and the size of its terms.
             let sum_over = |buses: &[BusIx]| {
                 let (mut f, mut scale) = (0.0, 0.0);
@@ -453,24 +451,33 @@ impl System {
                 }
             };
             let floor = eps2 * scale;
-            st.f[r] = f;
-            st.floor[r] = floor;
+            *f_out = f;
+            *floor_out = floor;
             let af = f.abs();
-            if f.is_nan() {
-                nan = true;
-                res.worst_row = Some(r);
-            } else if !nan && (af > res.worst || res.worst_row.is_none()) {
-                res.worst = af;
-                res.worst_row = Some(r);
+            if af > worst {
+                worst = af;
+                worst_row = Some(r);
+            } else if f.is_nan() {
+                nan_row = Some(r);
             }
-            res.merit += f * f;
-            res.converged &= af <= tol || (af <= floor && floor <= ROUNDOFF_FLOOR_MAX_PU);
+            merit += f * f;
+            // Without short-circuits: the three comparisons are cheaper than the branches.
+            converged &= (af <= tol) | ((af <= floor) & (floor <= ROUNDOFF_FLOOR_MAX_PU));
         }
-        if nan {
-            res.worst = f64::NAN;
-            res.converged = false;
+        match nan_row {
+            Some(r) => Residual {
+                worst: f64::NAN,
+                worst_row: Some(r),
+                merit,
+                converged: false,
+            },
+            None => Residual {
+                worst: if worst_row.is_some() { worst } else { 0.0 },
+                worst_row,
+                merit,
+                converged,
+            },
         }
-        res
     }
 
     /// Enumerates every term of the Jacobian at the state `st` as `(row, column, value)`, in a
