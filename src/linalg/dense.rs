@@ -157,7 +157,18 @@ fn factor_small<const N: usize>(a: &mut [f64], swaps: &mut [usize]) -> Result<()
     let noise = noise(N);
     let mut tiny = [0.0_f64; N];
     for (t, col) in tiny.iter_mut().zip(&m) {
-        *t = noise * col.iter().fold(0.0_f64, |big, x| big.max(x.abs()));
+        // The largest |entry| of the column, in two interleaved halves: `max` is exact and
+        // ignores NaN, so any order gives the same value as one pass.
+        let (mut even, mut odd) = (0.0_f64, 0.0_f64);
+        let mut pairs = col.chunks_exact(2);
+        for pair in &mut pairs {
+            even = even.max(pair[0].abs());
+            odd = odd.max(pair[1].abs());
+        }
+        for x in pairs.remainder() {
+            even = even.max(x.abs());
+        }
+        *t = noise * even.max(odd);
     }
     for k in 0..N {
         let (mut p, mut best) = (k, m[k][k].abs());
