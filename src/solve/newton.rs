@@ -326,9 +326,14 @@ impl Problem {
                     factored = true;
                     factorizations += 1;
                 }
-                let scaled = factorization.scaled();
-                for ((d, f), s) in dx.iter_mut().zip(&st.f).zip(row_scale.iter()) {
-                    *d = if scaled { -f * s } else { -f };
+                if factorization.scaled() {
+                    for ((d, f), s) in dx.iter_mut().zip(&st.f).zip(row_scale.iter()) {
+                        *d = -f * s;
+                    }
+                } else {
+                    for (d, f) in dx.iter_mut().zip(&st.f) {
+                        *d = -f;
+                    }
                 }
                 factorization.solver().solve_in_place(dx);
                 if let Some(column) = dx.iter().position(|d| !d.is_finite()) {
@@ -340,11 +345,17 @@ impl Problem {
                 }
                 // Backtracking on ‖F‖₂: full step first.
                 let mut alpha = 1.0;
+                let floor = self.system.domain_floor();
                 for _ in 0..=MAX_HALVINGS {
-                    for ((t, &xk), &d) in x_try.iter_mut().zip(x.iter()).zip(dx.iter()) {
+                    // The trial point, and whether every unknown is inside its domain (almost
+                    // always: the kinds are looked at only to report the first one outside).
+                    let mut inside = true;
+                    for (((t, &xk), &d), &lo) in x_try.iter_mut().zip(x.iter()).zip(dx.iter()).zip(floor) {
                         *t = xk + alpha * d;
+                        inside &= t.is_finite() & (*t > lo);
                     }
-                    match self.out_of_domain(x_try) {
+                    let outside = if inside { None } else { self.out_of_domain(x_try) };
+                    match outside {
                         Some(reason) => {
                             first_reason.get_or_insert(reason);
                         }
