@@ -403,7 +403,12 @@ impl System {
         let (mut worst, mut worst_row, mut nan_row) = (-1.0_f64, None, None);
         // Every bus's net injection and the size of its terms, in one pass.
         let per_bus = st.p_net.iter_mut().zip(st.p_size.iter_mut());
-        let inputs = st.v.iter().zip(&st.cur).zip(&st.size).zip(&net.buses).zip(net.g.shunts());
+        let inputs =
+            st.v.iter()
+                .zip(&st.cur)
+                .zip(&st.size)
+                .zip(&net.buses)
+                .zip(net.g.shunts());
         for ((p, ps), ((((&v, &cur), &size), bus), &g_s)) in per_bus.zip(inputs) {
             let sched = bus.scheduled(v).0;
             *p = v * cur - sched;
