@@ -74,10 +74,10 @@ pub(crate) struct State {
     pub(crate) f: Vec<f64>,
     /// Round-off floor of each row.
     pub(crate) floor: Vec<f64>,
-    /// `V_b·I_b − P_b^sched(V_b)` of every bus (by [`System::evaluate`]).
-    pub(crate) p_net: Vec<f64>,
-    /// The size of its terms, `|V_b|·size_b + g_s,b·V_b² + |P_b^sched|`, for the round-off floor.
-    pub(crate) p_size: Vec<f64>,
+    /// `V_b·I_b − P_b^sched(V_b)` of every bus and the size of its terms,
+    /// `|V_b|·size_b + g_s,b·V_b² + |P_b^sched|`, for the round-off floor (by
+    /// [`System::evaluate`]; one vector, one allocation).
+    pub(crate) p_net: Vec<(f64, f64)>,
 }
 
 /// What a residual evaluation found.
@@ -108,12 +108,16 @@ fn fingerprint(p: &CscPattern) -> u64 {
 
 /// The unknowns a bus voltage `V_c` depends on, looked up once per Jacobian term: the column of its
 /// group root's voltage ([`NO_COLUMN`] when the root is a slack), and the span of the ratio
-/// unknowns on its path in [`Layout::ratio_entries`].
+/// unknowns on its path in [`Layout::ratio_entries`]; with the span of its row's entries that
+/// add terms in [`System`]'s entry list (kept here rather than in a vector of its own: one
+/// allocation less per system).
 #[derive(Debug, Clone, Copy)]
 struct BusColumns {
     voltage: usize,
     ratios_start: usize,
     ratios_end: usize,
+    entries_start: usize,
+    entries_end: usize,
 }
 
 /// [`BusColumns::voltage`] of a bus whose group root voltage is fixed.
@@ -137,8 +141,6 @@ struct Entry {
     c: usize,
     /// `c = b`.
     diag: bool,
-    /// The unknowns `V_c` depends on.
-    cols: BusColumns,
 }
 
 /// The equations of one network: layout, Jacobian pattern and the position of every term in it.
@@ -155,8 +157,8 @@ pub struct System {
     dense_positions: Vec<u32>,
     /// The unknowns each bus voltage depends on, by bus (see [`BusColumns`]).
     bus_columns: Vec<BusColumns>,
-    /// The entries of G's row `b` that add Jacobian terms: `entries[entry_ptr[b]..entry_ptr[b + 1]]`.
-    entry_ptr: Vec<usize>,
+    /// The entries of G's rows that add Jacobian terms, row after row (row `b`'s at
+    /// [`BusColumns::entries_start`]`..`[`BusColumns::entries_end`] of bus `b`).
     entries: Vec<Entry>,
     /// The bound each unknown must stay above, by column: 0 for a voltage, −1 for a ratio
     /// (`1 + n > 0`).
@@ -188,7 +190,7 @@ impl System {
                 fill[b] += 1;
             }
         }
-        let bus_columns = (0..n)
+        let mut bus_columns = (0..n)
             .map(|b| {
                 let span = layout.ratio_span(BusIx(b));
                 BusColumns {
@@ -197,25 +199,21 @@ impl System {
                         .unwrap_or(NO_COLUMN),
                     ratios_start: span.start,
                     ratios_end: span.end,
+                    entries_start: 0,
+                    entries_end: 0,
                 }
             })
             .collect::<Vec<BusColumns>>();
-        let mut entry_ptr = Vec::with_capacity(n + 1);
         let mut entries = Vec::new();
-        entry_ptr.push(0);
         for b in 0..n {
+            bus_columns[b].entries_start = entries.len();
             let range = net.g.row_range(b);
             for (k, &c) in range.clone().zip(&net.g.columns()[range]) {
                 if bus_columns[c].any() {
-                    entries.push(Entry {
-                        k,
-                        c,
-                        diag: c == b,
-                        cols: bus_columns[c],
-                    });
+                    entries.push(Entry { k, c, diag: c == b });
                 }
             }
-            entry_ptr.push(entries.len());
+            bus_columns[b].entries_end = entries.len();
         }
         let domain_floor = layout
             .unknowns
@@ -227,7 +225,6 @@ impl System {
             .collect();
         let mut system = System {
             bus_columns,
-            entry_ptr,
             entries,
             domain_floor,
             layout,
@@ -310,8 +307,7 @@ impl System {
         st.size = vec![0.0; n];
         st.f = vec![0.0; m];
         st.floor = vec![0.0; m];
-        st.p_net = vec![0.0; n];
-        st.p_size = vec![0.0; n];
+        st.p_net = vec![(0.0, 0.0); n];
     }
 
     /// Ratios and voltages of all elements at `x`, then `I = G·V` in branch form.
@@ -402,27 +398,27 @@ impl System {
         // the last row whose F_r is NaN.
         let (mut worst, mut worst_row, mut nan_row) = (-1.0_f64, None, None);
         // Every bus's net injection and the size of its terms, in one pass.
-        let per_bus = st.p_net.iter_mut().zip(st.p_size.iter_mut());
+        let per_bus = st.p_net.iter_mut();
         let inputs =
             st.v.iter()
                 .zip(&st.cur)
                 .zip(&st.size)
                 .zip(&net.buses)
                 .zip(net.g.shunts());
-        for ((p, ps), ((((&v, &cur), &size), bus), &g_s)) in per_bus.zip(inputs) {
+        for (out, ((((&v, &cur), &size), bus), &g_s)) in per_bus.zip(inputs) {
             let sched = bus.scheduled(v).0;
-            *p = v * cur - sched;
-            *ps = v.abs() * size + g_s * v * v + sched.abs();
+            *out = (v * cur - sched, v.abs() * size + g_s * v * v + sched.abs());
         }
-        let (p_net, p_size) = (&st.p_net, &st.p_size);
+        let p_net = &st.p_net;
         let outs = st.f.iter_mut().zip(st.floor.iter_mut());
         for (r, (eq, (f_out, floor_out))) in self.layout.equations.iter().zip(outs).enumerate() {
             // Σ (V_b·I_b − P_b^sched) over some buses, and the size of its terms.
             let sum_over = |buses: &[BusIx]| {
                 let (mut f, mut scale) = (0.0, 0.0);
                 for &b in buses {
-                    f += p_net[b.0];
-                    scale += p_size[b.0];
+                    let (p, size) = p_net[b.0];
+                    f += p;
+                    scale += size;
                 }
                 (f, scale)
             };
@@ -524,12 +520,13 @@ impl System {
                         let (sched, dsched) = net.buses[b.0].scheduled(vb);
                         let cur = if alone { sched / vb } else { st.cur[b.0] };
                         // G's row b in column order, without the entries whose V_c is fixed.
-                        for e in &self.entries[self.entry_ptr[b.0]..self.entry_ptr[b.0 + 1]] {
+                        let span = self.bus_columns[b.0];
+                        for e in &self.entries[span.entries_start..span.entries_end] {
                             let mut a = vb * g[e.k];
                             if e.diag {
                                 a += cur - dsched;
                             }
-                            self.voltage_of(st, sink, r, e.c, e.cols, sign * a);
+                            self.voltage(st, sink, r, e.c, sign * a);
                         }
                     }
                     if let Equation::Rating(p) = *eq {
