@@ -74,6 +74,10 @@ pub(crate) struct State {
     pub(crate) f: Vec<f64>,
     /// Round-off floor of each row.
     pub(crate) floor: Vec<f64>,
+    /// `V_b·I_b − P_b^sched(V_b)` of every bus and the size of its terms,
+    /// `|V_b|·size_b + g_s,b·V_b² + |P_b^sched|`, for the round-off floor (by
+    /// [`System::evaluate`]; one vector, one allocation).
+    pub(crate) p_net: Vec<(f64, f64)>,
 }
 
 /// What a residual evaluation found.
@@ -104,16 +108,40 @@ fn fingerprint(p: &CscPattern) -> u64 {
 
 /// The unknowns a bus voltage `V_c` depends on, looked up once per Jacobian term: the column of its
 /// group root's voltage ([`NO_COLUMN`] when the root is a slack), and the span of the ratio
-/// unknowns on its path in [`Layout::ratio_entries`].
+/// unknowns on its path in [`Layout::ratio_entries`]; with the span of its row's entries that
+/// add terms in [`System`]'s entry list (kept here rather than in a vector of its own: one
+/// allocation less per system).
 #[derive(Debug, Clone, Copy)]
 struct BusColumns {
     voltage: usize,
     ratios_start: usize,
     ratios_end: usize,
+    entries_start: usize,
+    entries_end: usize,
 }
 
 /// [`BusColumns::voltage`] of a bus whose group root voltage is fixed.
 const NO_COLUMN: usize = usize::MAX;
+
+impl BusColumns {
+    /// True when `V_c` depends on some unknown (a term of `∂F/∂V_c` lands in the Jacobian).
+    fn any(&self) -> bool {
+        self.voltage != NO_COLUMN || self.ratios_start < self.ratios_end
+    }
+}
+
+/// A stored entry `G_bc` of bus `b`'s row whose column bus `c` depends on some unknown, with what
+/// [`System::assemble`] needs of it, looked up once: the entries whose `V_c` is fixed add no
+/// term and are left out.
+#[derive(Debug, Clone, Copy)]
+struct Entry {
+    /// Its position in G's value array ([`crate::network::Conductance::values`]).
+    k: usize,
+    /// The column bus `c`.
+    c: usize,
+    /// `c = b`.
+    diag: bool,
+}
 
 /// The equations of one network: layout, Jacobian pattern and the position of every term in it.
 #[derive(Debug, Clone)]
@@ -129,6 +157,9 @@ pub struct System {
     dense_positions: Vec<u32>,
     /// The unknowns each bus voltage depends on, by bus (see [`BusColumns`]).
     bus_columns: Vec<BusColumns>,
+    /// The entries of G's rows that add Jacobian terms, row after row (row `b`'s at
+    /// [`BusColumns::entries_start`]`..`[`BusColumns::entries_end`] of bus `b`).
+    entries: Vec<Entry>,
     /// The bound each unknown must stay above, by column: 0 for a voltage, −1 for a ratio
     /// (`1 + n > 0`).
     domain_floor: Vec<f64>,
@@ -159,7 +190,7 @@ impl System {
                 fill[b] += 1;
             }
         }
-        let bus_columns = (0..n)
+        let mut bus_columns = (0..n)
             .map(|b| {
                 let span = layout.ratio_span(BusIx(b));
                 BusColumns {
@@ -168,9 +199,22 @@ impl System {
                         .unwrap_or(NO_COLUMN),
                     ratios_start: span.start,
                     ratios_end: span.end,
+                    entries_start: 0,
+                    entries_end: 0,
                 }
             })
-            .collect();
+            .collect::<Vec<BusColumns>>();
+        let mut entries = Vec::new();
+        for b in 0..n {
+            bus_columns[b].entries_start = entries.len();
+            let range = net.g.row_range(b);
+            for (k, &c) in range.clone().zip(&net.g.columns()[range]) {
+                if bus_columns[c].any() {
+                    entries.push(Entry { k, c, diag: c == b });
+                }
+            }
+            bus_columns[b].entries_end = entries.len();
+        }
         let domain_floor = layout
             .unknowns
             .iter()
@@ -181,6 +225,7 @@ impl System {
             .collect();
         let mut system = System {
             bus_columns,
+            entries,
             domain_floor,
             layout,
             pattern: CscPattern::default(),
@@ -262,6 +307,7 @@ impl System {
         st.size = vec![0.0; n];
         st.f = vec![0.0; m];
         st.floor = vec![0.0; m];
+        st.p_net = vec![(0.0, 0.0); n];
     }
 
     /// Ratios and voltages of all elements at `x`, then `I = G·V` in branch form.
@@ -279,8 +325,14 @@ impl System {
             let v_root = g
                 .fixed_v_pu
                 .unwrap_or_else(|| g.voltage_unknown.map_or(1.0, |j| x[j]));
-            for &b in &self.layout.order[g.start..g.end] {
-                // Parents come first: V_b = V_parent · (1 + n)^(±1).
+            // The root first (m = 1, no parent), then the members, each after its parent.
+            let Some((&root, members)) = self.layout.order[g.start..g.end].split_first() else {
+                continue;
+            };
+            st.m[root.0] = 1.0;
+            st.v[root.0] = v_root;
+            for &b in members {
+                // V_b = V_parent · (1 + n)^(±1).
                 let m = match self.layout.parent[b.0] {
                     None => 1.0,
                     Some(t) => {
@@ -341,22 +393,32 @@ impl System {
     /// unit in the last place.
     pub(crate) fn evaluate(&self, net: &Network, st: &mut State, tol: f64) -> Residual {
         let eps2 = 2.0 * f64::EPSILON;
-        let mut res = Residual {
-            worst: 0.0,
-            worst_row: None,
-            merit: 0.0,
-            converged: true,
-        };
-        let mut nan = false;
-        for (r, eq) in self.layout.equations.iter().enumerate() {
+        let (mut merit, mut converged) = (0.0, true);
+        // The largest |F_r| and its first row (any |F_r| ≥ 0 beats the −1 of no row yet), and
+        // the last row whose F_r is NaN.
+        let (mut worst, mut worst_row, mut nan_row) = (-1.0_f64, None, None);
+        // Every bus's net injection and the size of its terms, in one pass.
+        let per_bus = st.p_net.iter_mut();
+        let inputs =
+            st.v.iter()
+                .zip(&st.cur)
+                .zip(&st.size)
+                .zip(&net.buses)
+                .zip(net.g.shunts());
+        for (out, ((((&v, &cur), &size), bus), &g_s)) in per_bus.zip(inputs) {
+            let sched = bus.scheduled(v).0;
+            *out = (v * cur - sched, v.abs() * size + g_s * v * v + sched.abs());
+        }
+        let p_net = &st.p_net;
+        let outs = st.f.iter_mut().zip(st.floor.iter_mut());
+        for (r, (eq, (f_out, floor_out))) in self.layout.equations.iter().zip(outs).enumerate() {
             // Σ (V_b·I_b − P_b^sched) over some buses, and the size of its terms.
             let sum_over = |buses: &[BusIx]| {
                 let (mut f, mut scale) = (0.0, 0.0);
                 for &b in buses {
-                    let v = st.v[b.0];
-                    let sched = net.buses[b.0].scheduled(v).0;
-                    f += v * st.cur[b.0] - sched;
-                    scale += v.abs() * st.size[b.0] + net.g.shunt(b.0) * v * v + sched.abs();
+                    let (p, size) = p_net[b.0];
+                    f += p;
+                    scale += size;
                 }
                 (f, scale)
             };
@@ -390,24 +452,33 @@ impl System {
                 }
             };
             let floor = eps2 * scale;
-            st.f[r] = f;
-            st.floor[r] = floor;
+            *f_out = f;
+            *floor_out = floor;
             let af = f.abs();
-            if f.is_nan() {
-                nan = true;
-                res.worst_row = Some(r);
-            } else if !nan && (af > res.worst || res.worst_row.is_none()) {
-                res.worst = af;
-                res.worst_row = Some(r);
+            if af > worst {
+                worst = af;
+                worst_row = Some(r);
+            } else if f.is_nan() {
+                nan_row = Some(r);
             }
-            res.merit += f * f;
-            res.converged &= af <= tol || (af <= floor && floor <= ROUNDOFF_FLOOR_MAX_PU);
+            merit += f * f;
+            // Without short-circuits: the three comparisons are cheaper than the branches.
+            converged &= (af <= tol) | ((af <= floor) & (floor <= ROUNDOFF_FLOOR_MAX_PU));
         }
-        if nan {
-            res.worst = f64::NAN;
-            res.converged = false;
+        match nan_row {
+            Some(r) => Residual {
+                worst: f64::NAN,
+                worst_row: Some(r),
+                merit,
+                converged: false,
+            },
+            None => Residual {
+                worst: if worst_row.is_some() { worst } else { 0.0 },
+                worst_row,
+                merit,
+                converged,
+            },
         }
-        res
     }
 
     /// Enumerates every term of the Jacobian at the state `st` as `(row, column, value)`, in a
@@ -443,17 +514,19 @@ impl System {
                         Equation::Control(_) => (&[][..], 0.0),
                     };
                     let alone = predict && members.len() == 1 && matches!(eq, Equation::Balance(_));
+                    let g = net.g.values();
                     for &b in members {
                         let vb = st.v[b.0];
-                        let (cols, vals, d) = net.g.row_and_diagonal(b.0);
                         let (sched, dsched) = net.buses[b.0].scheduled(vb);
                         let cur = if alone { sched / vb } else { st.cur[b.0] };
-                        for (k, (&c, &gbc)) in cols.iter().zip(vals).enumerate() {
-                            let mut a = vb * gbc;
-                            if k == d {
+                        // G's row b in column order, without the entries whose V_c is fixed.
+                        let span = self.bus_columns[b.0];
+                        for e in &self.entries[span.entries_start..span.entries_end] {
+                            let mut a = vb * g[e.k];
+                            if e.diag {
                                 a += cur - dsched;
                             }
-                            self.voltage(st, sink, r, c, sign * a);
+                            self.voltage(st, sink, r, e.c, sign * a);
                         }
                     }
                     if let Equation::Rating(p) = *eq {
@@ -485,9 +558,22 @@ impl System {
     /// voltage, `a · (±1) · V_c / (1 + n_e)` at each ratio on the path to `c`.
     #[inline(always)]
     fn voltage(&self, st: &State, sink: &mut impl FnMut(usize, usize, f64), r: usize, c: usize, a: f64) {
-        let Some(&cols) = self.bus_columns.get(c) else {
-            return;
-        };
+        if let Some(&cols) = self.bus_columns.get(c) {
+            self.voltage_of(st, sink, r, c, cols, a);
+        }
+    }
+
+    /// [`Self::voltage`] with the unknowns `V_c` depends on already looked up.
+    #[inline(always)]
+    fn voltage_of(
+        &self,
+        st: &State,
+        sink: &mut impl FnMut(usize, usize, f64),
+        r: usize,
+        c: usize,
+        cols: BusColumns,
+        a: f64,
+    ) {
         if cols.voltage != NO_COLUMN {
             sink(r, cols.voltage, a * st.m[c]);
         }
