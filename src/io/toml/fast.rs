@@ -47,9 +47,88 @@ enum Section {
 
 /// The records of `text` when it is in the subset this module reads and every record
 /// deserializes; `None` otherwise (the caller then reads it with the `toml` crate).
+///
+/// A large text is read in pieces on the threads of rayon's pool, each from a header at the
+/// start of a line (`\n[`) to the next piece's: every line is read alone and a header sets the
+/// section, so a piece reads exactly what the one pass reads of those lines, and the records are
+/// joined in the pieces' order. The text is in the subset only when every piece is, and holds
+/// one `[grid]` only.
 pub(crate) fn parse_records(text: &str) -> Option<CaseFile> {
-    let mut grid: Option<GridRecord> = None;
-    let (mut bus, mut line, mut pfc, mut dcdc) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let pieces = split_at_headers(text, rayon::current_num_threads());
+    let parsed: Vec<Option<Records>> = if pieces.len() == 1 {
+        vec![parse_piece(text)]
+    } else {
+        use rayon::prelude::*;
+        pieces.par_iter().map(|p| parse_piece(p)).collect()
+    };
+    let mut all = Records::default();
+    for piece in parsed {
+        let piece = piece?;
+        if piece.grid.is_some() {
+            if all.grid.is_some() {
+                return None;
+            }
+            all.grid = piece.grid;
+        }
+        if all.bus.is_empty() {
+            all.bus = piece.bus;
+        } else {
+            all.bus.extend(piece.bus);
+        }
+        if all.line.is_empty() {
+            all.line = piece.line;
+        } else {
+            all.line.extend(piece.line);
+        }
+        all.pfc.extend(piece.pfc);
+        all.dcdc.extend(piece.dcdc);
+    }
+    Some(CaseFile {
+        grid: all.grid?,
+        bus: all.bus,
+        line: all.line,
+        pfc: all.pfc,
+        dcdc: all.dcdc,
+        dynamics: None,
+    })
+}
+
+/// The smallest piece worth a thread of its own, bytes.
+const MIN_PIECE_BYTES: usize = 1 << 20;
+
+/// `text` cut into at most `n` pieces of at least [`MIN_PIECE_BYTES`], every piece after the
+/// first starting at a line that opens with `[`.
+fn split_at_headers(text: &str, n: usize) -> Vec<&str> {
+    let n = n.clamp(1, (text.len() / MIN_PIECE_BYTES).max(1));
+    let mut pieces = Vec::with_capacity(n);
+    let mut start = 0;
+    for k in 1..n {
+        let target = (text.len() * k / n).max(start);
+        // The next "\n[" at or after the target: the piece ends after the newline.
+        let Some(at) = text.as_bytes()[target..].windows(2).position(|w| w == b"\n[") else {
+            break;
+        };
+        let end = target + at + 1;
+        pieces.push(&text[start..end]);
+        start = end;
+    }
+    pieces.push(&text[start..]);
+    pieces
+}
+
+/// The records one piece holds.
+#[derive(Default)]
+struct Records {
+    grid: Option<GridRecord>,
+    bus: Vec<BusRecord>,
+    line: Vec<LineRecord>,
+    pfc: Vec<PfcRecord>,
+    dcdc: Vec<DcdcRecord>,
+}
+
+/// The records of one piece of the text (see [`parse_records`]).
+fn parse_piece(text: &str) -> Option<Records> {
+    let mut r = Records::default();
     let mut section = Section::Top;
     let mut entries: Vec<(&str, Scalar<'_>)> = Vec::with_capacity(16);
     let mut flush = |section: Section, entries: &mut Vec<(&str, Scalar<'_>)>| -> Option<()> {
@@ -57,11 +136,11 @@ pub(crate) fn parse_records(text: &str) -> Option<CaseFile> {
         match section {
             Section::Top if entries.is_empty() => {}
             Section::Top => return None,
-            Section::Grid => grid = Some(table.record()?),
-            Section::Bus => bus.push(table.record::<BusRecord>()?),
-            Section::Line => line.push(table.record::<LineRecord>()?),
-            Section::Pfc => pfc.push(table.record::<PfcRecord>()?),
-            Section::Dcdc => dcdc.push(table.record::<DcdcRecord>()?),
+            Section::Grid => r.grid = Some(table.record()?),
+            Section::Bus => r.bus.push(table.record::<BusRecord>()?),
+            Section::Line => r.line.push(table.record::<LineRecord>()?),
+            Section::Pfc => r.pfc.push(table.record::<PfcRecord>()?),
+            Section::Dcdc => r.dcdc.push(table.record::<DcdcRecord>()?),
         }
         entries.clear();
         Some(())
@@ -94,14 +173,7 @@ pub(crate) fn parse_records(text: &str) -> Option<CaseFile> {
         entries.push(key_value(t)?);
     }
     flush(section, &mut entries)?;
-    Some(CaseFile {
-        grid: grid?,
-        bus,
-        line,
-        pfc,
-        dcdc,
-        dynamics: None,
-    })
+    Some(r)
 }
 
 /// `s` without its leading spaces and tabs.
