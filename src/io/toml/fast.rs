@@ -54,7 +54,12 @@ enum Section {
 /// joined in the pieces' order. The text is in the subset only when every piece is, and holds
 /// one `[grid]` only.
 pub(crate) fn parse_records(text: &str) -> Option<CaseFile> {
-    let pieces = split_at_headers(text, rayon::current_num_threads());
+    parse_in_pieces(text, rayon::current_num_threads(), MIN_PIECE_BYTES)
+}
+
+/// [`parse_records`] in at most `n` pieces of at least `min_bytes`.
+fn parse_in_pieces(text: &str, n: usize, min_bytes: usize) -> Option<CaseFile> {
+    let pieces = split_at_headers(text, n, min_bytes);
     let parsed: Vec<Option<Records>> = if pieces.len() == 1 {
         vec![parse_piece(text)]
     } else {
@@ -96,10 +101,10 @@ pub(crate) fn parse_records(text: &str) -> Option<CaseFile> {
 /// The smallest piece worth a thread of its own, bytes.
 const MIN_PIECE_BYTES: usize = 1 << 20;
 
-/// `text` cut into at most `n` pieces of at least [`MIN_PIECE_BYTES`], every piece after the
-/// first starting at a line that opens with `[`.
-fn split_at_headers(text: &str, n: usize) -> Vec<&str> {
-    let n = n.clamp(1, (text.len() / MIN_PIECE_BYTES).max(1));
+/// `text` cut into at most `n` pieces of at least `min_bytes`, every piece after the first
+/// starting at a line that opens with `[`.
+fn split_at_headers(text: &str, n: usize, min_bytes: usize) -> Vec<&str> {
+    let n = n.clamp(1, (text.len() / min_bytes.max(1)).max(1));
     let mut pieces = Vec::with_capacity(n);
     let mut start = 0;
     for k in 1..n {
@@ -436,6 +441,44 @@ mod tests {
                 (path, text)
             })
             .collect()
+    }
+
+    /// Read in pieces (as a large file is, on several threads), a case gives the records of the
+    /// one pass, whatever the number of pieces; a second `[grid]` in a later piece, or a piece
+    /// outside the subset, sends the whole file to the `toml` crate.
+    #[test]
+    fn a_case_read_in_pieces_gives_the_records_of_one_pass() {
+        let generated =
+            crate::to_toml(&crate::generate(&crate::GenerateOptions::new(300, 2).with_pfcs(6)).unwrap());
+        let mut texts: Vec<String> = shipped_toml()
+            .into_iter()
+            .map(|(_, t)| t)
+            .filter(|t| !t.contains("\n[dynamics."))
+            .collect();
+        texts.push(generated.clone());
+        let (mut split, mut read) = (0, 0);
+        for text in &texts {
+            // Scenario files and cases outside the subset are not read fast in one piece either.
+            let Some(whole) = parse_in_pieces(text, 1, 1).map(|c| format!("{c:?}")) else {
+                continue;
+            };
+            read += 1;
+            let whole = Some(whole);
+            for n in [2, 3, 7, 50] {
+                split += usize::from(split_at_headers(text, n, 1).len() > 1);
+                let pieces = parse_in_pieces(text, n, 1).map(|c| format!("{c:?}"));
+                assert_eq!(pieces, whole, "{n} pieces");
+            }
+        }
+        assert!(split > 3 && read > 3, "{split} split, {read} read");
+        // Two [grid] tables far apart, and a line outside the subset near the end.
+        let twice = format!("{generated}\n[grid]\nname = \"again\"\n");
+        let odd = format!("{generated}\n[[bus]]\nid = \"x\\u0041\"\n");
+        for text in [twice, odd] {
+            for n in [1, 2, 5] {
+                assert_eq!(parse_in_pieces(&text, n, 1).map(|_| ()), None, "{n} pieces");
+            }
+        }
     }
 
     /// Every case shipped in `data/` reads fast, to the records the `toml` crate reads.
