@@ -4,6 +4,7 @@
 use serde::Serialize;
 
 use crate::error::SolveError;
+use crate::render::report::PowerFlowFields;
 use crate::solution::{PowerFlow, SolveFailure};
 use crate::units::Bases;
 
@@ -110,9 +111,9 @@ impl Serialize for UnitsDoc {
 }
 
 #[derive(Serialize)]
-struct SuccessDoc<'a> {
+struct SuccessDoc<'a, P: Serialize> {
     #[serde(flatten)]
-    pf: &'a PowerFlow,
+    pf: P,
     exit_status: u8,
     #[serde(skip_serializing_if = "Option::is_none")]
     error: Option<&'a str>,
@@ -183,13 +184,14 @@ pub fn render_json_document_with(
     pretty(&success_doc(pf, bases, exit_status, error))
 }
 
-/// The document of [`render_json_document_with`] and [`write_json_document_with`].
-fn success_doc<'a>(
-    pf: &'a PowerFlow,
+/// The document of [`render_json_document_with`] and [`write_json_document_with`], with the
+/// power flow's fields as `pf` serializes them.
+fn success_doc<'a, P: Serialize>(
+    pf: P,
     bases: &Bases,
     exit_status: u8,
     error: Option<&'a str>,
-) -> SuccessDoc<'a> {
+) -> SuccessDoc<'a, P> {
     SuccessDoc {
         pf,
         exit_status,
@@ -203,6 +205,11 @@ fn success_doc<'a>(
 /// document (no final newline), without holding it whole in memory: the command line streams a
 /// large grid's results this way. The serializer makes many small writes: give it a buffered
 /// `out` (a [`std::io::BufWriter`]) when it is a file or a stream; nothing is flushed here.
+///
+/// With at least [`PARALLEL_ROWS`] buses and lines and two threads available, the rows are
+/// rendered on two threads: this one streams the buses and the first lines into `out` while a
+/// second renders the other lines into a buffer, written after them (the skeleton of the
+/// document — every other field — is rendered with the two arrays empty and cut where they go).
 pub fn write_json_document_with(
     out: impl std::io::Write,
     pf: &PowerFlow,
@@ -210,8 +217,166 @@ pub fn write_json_document_with(
     exit_status: u8,
     error: Option<&str>,
 ) -> std::io::Result<()> {
-    serde_json::to_writer_pretty(out, &success_doc(pf, bases, exit_status, error))
-        .map_err(std::io::Error::from)
+    let two_threads = std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+    let parallel_rows = if two_threads { PARALLEL_ROWS } else { usize::MAX };
+    write_document(out, pf, bases, exit_status, error, parallel_rows)
+}
+
+/// [`write_json_document_with`], on two threads from `parallel_rows` buses and lines on.
+fn write_document(
+    mut out: impl std::io::Write,
+    pf: &PowerFlow,
+    bases: &Bases,
+    exit_status: u8,
+    error: Option<&str>,
+    parallel_rows: usize,
+) -> std::io::Result<()> {
+    if pf.buses.len() + pf.lines.len() < parallel_rows {
+        return serde_json::to_writer_pretty(out, &success_doc(pf, bases, exit_status, error))
+            .map_err(std::io::Error::from);
+    }
+    let none: [(); 0] = [];
+    let fields = PowerFlowFields {
+        pf,
+        buses: none,
+        lines: none,
+    };
+    let skeleton = pretty(&success_doc(fields, bases, exit_status, error));
+    let Some((head, rest)) = skeleton.split_once(BUSES_KEY) else {
+        return Err(std::io::Error::other("the document has no buses array"));
+    };
+    let Some((between, tail)) = rest.split_once(LINES_KEY) else {
+        return Err(std::io::Error::other("the document has no lines array"));
+    };
+    // The same number of rows on each thread (a bus row and a line row cost about the same).
+    let split = (pf.lines.len().saturating_sub(pf.buses.len()) / 2).min(pf.lines.len());
+    let (first_lines, other_lines) = pf.lines.split_at(split);
+    std::thread::scope(|scope| {
+        let worker = scope.spawn(|| {
+            let mut buf = Vec::new();
+            write_rows(&mut buf, other_lines, first_lines.is_empty()).map(|()| buf)
+        });
+        out.write_all(head.as_bytes())?;
+        out.write_all(b"\n  \"buses\": [")?;
+        write_rows(&mut out, &pf.buses, true)?;
+        out.write_all(if pf.buses.is_empty() { b"]" } else { b"\n  ]" })?;
+        out.write_all(between.as_bytes())?;
+        out.write_all(b"\n  \"lines\": [")?;
+        write_rows(&mut out, first_lines, true)?;
+        let rest = worker
+            .join()
+            .map_err(|_| std::io::Error::other("the JSON thread panicked"))??;
+        out.write_all(&rest)?;
+        out.write_all(if pf.lines.is_empty() { b"]" } else { b"\n  ]" })?;
+        out.write_all(tail.as_bytes())
+    })
+}
+
+/// The fewest buses and lines for which [`write_json_document_with`] renders on two threads.
+pub const PARALLEL_ROWS: usize = 20_000;
+
+/// Where the skeleton's empty `buses` and `lines` arrays stand (top-level keys: a string value
+/// cannot hold them, its quotes are escaped).
+const BUSES_KEY: &str = "\n  \"buses\": []";
+const LINES_KEY: &str = "\n  \"lines\": []";
+
+/// The elements of a top-level array as the pretty printer writes them (each on a new line,
+/// indented two levels, its fields three), `first` when none precedes them.
+fn write_rows<T: Serialize>(out: &mut impl std::io::Write, rows: &[T], first: bool) -> std::io::Result<()> {
+    for (k, row) in rows.iter().enumerate() {
+        out.write_all(if first && k == 0 { b"\n    " } else { b",\n    " })?;
+        let mut ser = serde_json::Serializer::with_formatter(&mut *out, Nested::at(2));
+        row.serialize(&mut ser).map_err(std::io::Error::from)?;
+    }
+    Ok(())
+}
+
+/// serde_json's pretty layout (two spaces a level) for a value that starts `depth` levels deep:
+/// what [`serde_json::ser::PrettyFormatter`] writes for it inside the whole document.
+struct Nested {
+    depth: usize,
+    has_value: bool,
+}
+
+impl Nested {
+    fn at(depth: usize) -> Nested {
+        Nested {
+            depth,
+            has_value: false,
+        }
+    }
+
+    fn newline_indent<W: ?Sized + std::io::Write>(&self, w: &mut W, comma: bool) -> std::io::Result<()> {
+        const SPACES: &[u8] = b"                                ";
+        w.write_all(if comma { b",\n" } else { b"\n" })?;
+        let mut n = 2 * self.depth;
+        while n > 0 {
+            let k = n.min(SPACES.len());
+            w.write_all(&SPACES[..k])?;
+            n -= k;
+        }
+        Ok(())
+    }
+}
+
+impl serde_json::ser::Formatter for Nested {
+    fn begin_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.depth += 1;
+        self.has_value = false;
+        w.write_all(b"[")
+    }
+
+    fn end_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.depth -= 1;
+        if self.has_value {
+            self.newline_indent(w, false)?;
+        }
+        w.write_all(b"]")
+    }
+
+    fn begin_array_value<W: ?Sized + std::io::Write>(
+        &mut self,
+        w: &mut W,
+        first: bool,
+    ) -> std::io::Result<()> {
+        self.newline_indent(w, !first)
+    }
+
+    fn end_array_value<W: ?Sized + std::io::Write>(&mut self, _w: &mut W) -> std::io::Result<()> {
+        self.has_value = true;
+        Ok(())
+    }
+
+    fn begin_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.depth += 1;
+        self.has_value = false;
+        w.write_all(b"{")
+    }
+
+    fn end_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.depth -= 1;
+        if self.has_value {
+            self.newline_indent(w, false)?;
+        }
+        w.write_all(b"}")
+    }
+
+    fn begin_object_key<W: ?Sized + std::io::Write>(
+        &mut self,
+        w: &mut W,
+        first: bool,
+    ) -> std::io::Result<()> {
+        self.newline_indent(w, !first)
+    }
+
+    fn begin_object_value<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        w.write_all(b": ")
+    }
+
+    fn end_object_value<W: ?Sized + std::io::Write>(&mut self, _w: &mut W) -> std::io::Result<()> {
+        self.has_value = true;
+        Ok(())
+    }
 }
 
 /// The JSON document of a failed solve (exit status 3): `"converged": false`, the `"error"`
@@ -278,4 +443,43 @@ pub fn with_exit_status_and_error(result: &impl Serialize, status: u8, error: Op
         }
     }
     serde_json::to_string_pretty(&v).unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{generate, parse_case, GenerateOptions, SolveOptions};
+
+    /// The document rendered on two threads is the one rendered on one, byte for byte: with more
+    /// lines than buses and fewer, with no line and with no bus.
+    #[test]
+    fn the_two_thread_document_is_the_one_thread_document() {
+        let dcs3 = parse_case(include_str!("../../data/cigre_dcs3.toml"), "dcs3").unwrap();
+        let meshed = generate(&GenerateOptions::new(200, 1).with_pfcs(4)).unwrap();
+        let mut cases = Vec::new();
+        for grid in [&dcs3, &meshed] {
+            let pf = grid.solve(&SolveOptions::default()).unwrap();
+            let mut no_lines = pf.clone();
+            no_lines.lines.clear();
+            let mut no_buses = pf.clone();
+            no_buses.buses.clear();
+            let mut few_lines = pf.clone();
+            few_lines.lines.truncate(3);
+            cases.extend([pf, no_lines, no_buses, few_lines]);
+        }
+        for pf in &cases {
+            for (status, error) in [(0, None), (4, Some("a \"quoted\" message"))] {
+                let one = render_json_document_with(pf, &dcs3.bases(), status, error);
+                let mut two = Vec::new();
+                write_document(&mut two, pf, &dcs3.bases(), status, error, 0).unwrap();
+                assert_eq!(
+                    String::from_utf8(two).unwrap(),
+                    one,
+                    "{} buses, {} lines",
+                    pf.buses.len(),
+                    pf.lines.len()
+                );
+            }
+        }
+    }
 }

@@ -188,22 +188,43 @@ serialize_by_columns!(
 
 impl Serialize for PowerFlow {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        PowerFlowFields {
+            pf: self,
+            buses: &self.buses,
+            lines: &self.lines,
+        }
+        .serialize(s)
+    }
+}
+
+/// The fields of a [`PowerFlow`] in the JSON's order, with the `buses` and `lines` arrays given
+/// apart: a large document writes its skeleton with them empty and renders them in parallel
+/// ([`crate::render::json::write_json_document_with`]).
+pub(crate) struct PowerFlowFields<'a, B, L> {
+    pub(crate) pf: &'a PowerFlow,
+    pub(crate) buses: B,
+    pub(crate) lines: L,
+}
+
+impl<B: Serialize, L: Serialize> Serialize for PowerFlowFields<'_, B, L> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let pf = self.pf;
         let mut st = s.serialize_struct("PowerFlow", 15)?;
-        st.serialize_field("case", &self.case)?;
-        st.serialize_field("converged", &self.converged)?;
-        st.serialize_field("iterations", &self.iterations)?;
-        st.serialize_field("max_mismatch_pu", &self.max_mismatch_pu)?;
-        st.serialize_field("mismatch_history_pu", &self.mismatch_history_pu)?;
+        st.serialize_field("case", &pf.case)?;
+        st.serialize_field("converged", &pf.converged)?;
+        st.serialize_field("iterations", &pf.iterations)?;
+        st.serialize_field("max_mismatch_pu", &pf.max_mismatch_pu)?;
+        st.serialize_field("mismatch_history_pu", &pf.mismatch_history_pu)?;
         st.serialize_field("buses", &self.buses)?;
         st.serialize_field("lines", &self.lines)?;
-        st.serialize_field("pfcs", &self.pfcs)?;
-        st.serialize_field("dcdcs", &self.dcdcs)?;
-        st.serialize_field("violations", &self.violations)?;
-        st.serialize_field("islands", &self.islands)?;
-        st.serialize_field("losses_pu", &self.losses_pu)?;
-        st.serialize_field("losses_mw", &self.losses_mw)?;
-        st.serialize_field("shunt_losses_pu", &self.shunt_losses_pu)?;
-        st.serialize_field("shunt_losses_mw", &self.shunt_losses_mw)?;
+        st.serialize_field("pfcs", &pf.pfcs)?;
+        st.serialize_field("dcdcs", &pf.dcdcs)?;
+        st.serialize_field("violations", &pf.violations)?;
+        st.serialize_field("islands", &pf.islands)?;
+        st.serialize_field("losses_pu", &pf.losses_pu)?;
+        st.serialize_field("losses_mw", &pf.losses_mw)?;
+        st.serialize_field("shunt_losses_pu", &pf.shunt_losses_pu)?;
+        st.serialize_field("shunt_losses_mw", &pf.shunt_losses_mw)?;
         st.end()
     }
 }
