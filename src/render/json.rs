@@ -206,10 +206,10 @@ fn success_doc<'a, P: Serialize>(
 /// large grid's results this way. The serializer makes many small writes: give it a buffered
 /// `out` (a [`std::io::BufWriter`]) when it is a file or a stream; nothing is flushed here.
 ///
-/// With at least [`PARALLEL_ROWS`] buses and lines and two threads available, the rows are
-/// rendered on two threads: this one streams the buses and the first lines into `out` while a
-/// second renders the other lines into a buffer, written after them (the skeleton of the
-/// document — every other field — is rendered with the two arrays empty and cut where they go).
+/// With at least [`PARALLEL_ROWS`] buses and lines and two threads available, the rows of the
+/// `buses` and `lines` arrays are rendered on two threads, in alternate chunks (see
+/// [`write_rows_on_two_threads`]; the skeleton of the document — every other field — is
+/// rendered with the two arrays empty and cut where they go).
 pub fn write_json_document_with(
     out: impl std::io::Write,
     pf: &PowerFlow,
@@ -219,7 +219,7 @@ pub fn write_json_document_with(
 ) -> std::io::Result<()> {
     let two_threads = std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
     let parallel_rows = if two_threads { PARALLEL_ROWS } else { usize::MAX };
-    write_document(out, pf, bases, exit_status, error, parallel_rows)
+    write_document(out, pf, bases, exit_status, error, parallel_rows, CHUNK_ROWS)
 }
 
 /// [`write_json_document_with`], on two threads from `parallel_rows` buses and lines on.
@@ -230,6 +230,7 @@ fn write_document(
     exit_status: u8,
     error: Option<&str>,
     parallel_rows: usize,
+    chunk_rows: usize,
 ) -> std::io::Result<()> {
     if pf.buses.len() + pf.lines.len() < parallel_rows {
         return serde_json::to_writer_pretty(out, &success_doc(pf, bases, exit_status, error))
@@ -248,27 +249,59 @@ fn write_document(
     let Some((between, tail)) = rest.split_once(LINES_KEY) else {
         return Err(std::io::Error::other("the document has no lines array"));
     };
-    // The same number of rows on each thread (a bus row and a line row cost about the same).
-    let split = (pf.lines.len().saturating_sub(pf.buses.len()) / 2).min(pf.lines.len());
-    let (first_lines, other_lines) = pf.lines.split_at(split);
+    out.write_all(head.as_bytes())?;
+    out.write_all(b"\n  \"buses\": [")?;
+    write_rows_on_two_threads(&mut out, &pf.buses, chunk_rows)?;
+    out.write_all(if pf.buses.is_empty() { b"]" } else { b"\n  ]" })?;
+    out.write_all(between.as_bytes())?;
+    out.write_all(b"\n  \"lines\": [")?;
+    write_rows_on_two_threads(&mut out, &pf.lines, chunk_rows)?;
+    out.write_all(if pf.lines.is_empty() { b"]" } else { b"\n  ]" })?;
+    out.write_all(tail.as_bytes())
+}
+
+/// Rows a thread renders at a time when [`write_json_document_with`] renders on two threads.
+const CHUNK_ROWS: usize = 2048;
+
+/// [`write_rows`] of all `rows` on two threads: in chunks of `chunk_rows`, the even ones
+/// streamed into `out` here, the odd ones rendered meanwhile by a second thread into one of two
+/// buffers that go back and forth, and written in their turn. At most two chunks are held.
+fn write_rows_on_two_threads<T: Serialize + Sync>(
+    out: &mut impl std::io::Write,
+    rows: &[T],
+    chunk_rows: usize,
+) -> std::io::Result<()> {
+    let chunks: Vec<&[T]> = rows.chunks(chunk_rows.max(1)).collect();
+    if chunks.len() < 2 {
+        return write_rows(out, rows, true);
+    }
+    let chunks = &chunks;
     std::thread::scope(|scope| {
-        let worker = scope.spawn(|| {
-            let mut buf = Vec::new();
-            write_rows(&mut buf, other_lines, first_lines.is_empty()).map(|()| buf)
+        let (done, rendered) = std::sync::mpsc::sync_channel::<std::io::Result<Vec<u8>>>(1);
+        let (give_back, returned) = std::sync::mpsc::channel::<Vec<u8>>();
+        scope.spawn(move || {
+            for chunk in chunks.iter().skip(1).step_by(2) {
+                let mut buf = returned.try_recv().unwrap_or_default();
+                buf.clear();
+                let result = write_rows(&mut buf, chunk, false).map(|()| buf);
+                if done.send(result).is_err() {
+                    // The writer stopped (an output error): nothing more is wanted.
+                    break;
+                }
+            }
         });
-        out.write_all(head.as_bytes())?;
-        out.write_all(b"\n  \"buses\": [")?;
-        write_rows(&mut out, &pf.buses, true)?;
-        out.write_all(if pf.buses.is_empty() { b"]" } else { b"\n  ]" })?;
-        out.write_all(between.as_bytes())?;
-        out.write_all(b"\n  \"lines\": [")?;
-        write_rows(&mut out, first_lines, true)?;
-        let rest = worker
-            .join()
-            .map_err(|_| std::io::Error::other("the JSON thread panicked"))??;
-        out.write_all(&rest)?;
-        out.write_all(if pf.lines.is_empty() { b"]" } else { b"\n  ]" })?;
-        out.write_all(tail.as_bytes())
+        for (k, chunk) in chunks.iter().enumerate() {
+            if k % 2 == 0 {
+                write_rows(out, chunk, k == 0)?;
+            } else {
+                let buf = rendered
+                    .recv()
+                    .map_err(|_| std::io::Error::other("the JSON thread stopped"))??;
+                out.write_all(&buf)?;
+                let _ = give_back.send(buf);
+            }
+        }
+        Ok(())
     })
 }
 
@@ -470,15 +503,17 @@ mod tests {
         for pf in &cases {
             for (status, error) in [(0, None), (4, Some("a \"quoted\" message"))] {
                 let one = render_json_document_with(pf, &dcs3.bases(), status, error);
-                let mut two = Vec::new();
-                write_document(&mut two, pf, &dcs3.bases(), status, error, 0).unwrap();
-                assert_eq!(
-                    String::from_utf8(two).unwrap(),
-                    one,
-                    "{} buses, {} lines",
-                    pf.buses.len(),
-                    pf.lines.len()
-                );
+                for chunk_rows in [1, 3, 7, CHUNK_ROWS] {
+                    let mut two = Vec::new();
+                    write_document(&mut two, pf, &dcs3.bases(), status, error, 0, chunk_rows).unwrap();
+                    assert_eq!(
+                        String::from_utf8(two).unwrap(),
+                        one,
+                        "{} buses, {} lines, chunks of {chunk_rows}",
+                        pf.buses.len(),
+                        pf.lines.len()
+                    );
+                }
             }
         }
     }
