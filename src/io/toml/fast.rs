@@ -54,7 +54,14 @@ enum Section {
 /// joined in the pieces' order. The text is in the subset only when every piece is, and holds
 /// one `[grid]` only.
 pub(crate) fn parse_records(text: &str) -> Option<CaseFile> {
-    parse_in_pieces(text, rayon::current_num_threads(), MIN_PIECE_BYTES)
+    // A small text is one piece, without asking rayon (whose pool would start its threads, and
+    // with them the allocator's slower path for every allocation after).
+    let threads = if text.len() < 2 * MIN_PIECE_BYTES {
+        1
+    } else {
+        rayon::current_num_threads()
+    };
+    parse_in_pieces(text, threads, MIN_PIECE_BYTES)
 }
 
 /// [`parse_records`] in at most `n` pieces of at least `min_bytes`.
