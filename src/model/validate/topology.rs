@@ -72,6 +72,21 @@ impl View<'_> {
         pfcs.chain(dcdcs).collect()
     }
 
+    /// The bridges of the islands' graph, `marked` counting buses: edges 0..L are the lines
+    /// (those out of the solve kept as edges that join nothing), then the converters `ties`
+    /// (never bridges to report, but they connect).
+    fn bridges(&self, ties: &[Tie<'_>], marked: impl Fn(usize) -> bool) -> Bridges {
+        let (p, r) = (self.p, self.r);
+        let ends: Vec<Option<(usize, usize)>> = (0..p.lines.len())
+            .map(|l| {
+                self.line_active(l)
+                    .then(|| (r.line_ends[l].0 .0, r.line_ends[l].1 .0))
+            })
+            .chain(ties.iter().map(|t| Some((t.input, t.output))))
+            .collect();
+        Bridges::new(&Adjacency::new(p.buses.len(), &ends), p.lines.len(), marked)
+    }
+
     fn sets_voltage(&self, b: usize) -> bool {
         !matches!(self.p.buses[b].kind, BusKind::P { .. })
     }
@@ -182,14 +197,7 @@ impl LineOutShortcut {
         let full_check = if ties.iter().any(|t| !t.known) {
             vec![true; p.lines.len()]
         } else {
-            let ends: Vec<Option<(usize, usize)>> = (0..p.lines.len())
-                .map(|l| {
-                    v.line_active(l)
-                        .then(|| (r.line_ends[l].0 .0, r.line_ends[l].1 .0))
-                })
-                .chain(ties.iter().map(|t| Some((t.input, t.output))))
-                .collect();
-            let bridges = Bridges::new(&Adjacency::new(p.buses.len(), &ends), p.lines.len(), |_| false);
+            let bridges = v.bridges(&ties, |_| false);
             (0..p.lines.len()).map(|l| bridges.split(l).is_some()).collect()
         };
         LineOutShortcut { full_check }
@@ -298,20 +306,7 @@ fn controllable(v: &View<'_>, ties: &[Tie<'_>], islands: &mut UnionFind) -> Resu
             });
         }
         // If the line is a bridge, is one side without a voltage-setting bus?
-        let bridges = bridges.get_or_insert_with(|| {
-            // Edges: lines 0..L, then the converters (never bridges to report, but they connect).
-            // Elements out of the solve are kept as edges that join nothing.
-            let ends: Vec<Option<(usize, usize)>> = (0..p.lines.len())
-                .map(|l| {
-                    v.line_active(l)
-                        .then(|| (r.line_ends[l].0 .0, r.line_ends[l].1 .0))
-                })
-                .chain(ties.iter().map(|t| Some((t.input, t.output))))
-                .collect();
-            Bridges::new(&Adjacency::new(p.buses.len(), &ends), p.lines.len(), |b| {
-                v.sets_voltage(b)
-            })
-        });
+        let bridges = bridges.get_or_insert_with(|| v.bridges(ties, |b| v.sets_voltage(b)));
         let Some((child, below)) = bridges.split(li.0) else {
             continue;
         };
