@@ -332,6 +332,29 @@ fn reused_runs_are_the_rebuilt_runs_bit_for_bit() {
     );
 }
 
+/// Across generated grids of several sizes, seeds and PFC counts (the blocked runs and the
+/// controlling ones; islands, splits and fallbacks among them), the screen on the corrected base
+/// factorization is the screen where each run factors its own Jacobian, to the tolerance.
+#[test]
+fn the_corrected_factorization_agrees_across_generated_grids() {
+    let opts = SolveOptions::default();
+    let mut corrected = 0;
+    for seed in 1..=8u64 {
+        let buses = 30 + 17 * seed as usize;
+        let pfcs = (seed % 3) as usize;
+        let grid = generate(&GenerateOptions::new(buses, seed).with_pfcs(pfcs)).unwrap();
+        let fast = ContingencyOptions::default();
+        let own = ContingencyOptions {
+            reuse_factorization: false,
+            ..fast
+        };
+        let a = contingency(&grid, &fast, &opts);
+        assert_close(&a, &contingency(&grid, &own, &opts));
+        corrected += a.work.factorization_reused;
+    }
+    assert!(corrected > 1000, "{corrected}");
+}
+
 #[test]
 fn the_base_factorization_corrected_for_each_line_gives_the_rebuilt_runs_to_the_tolerance() {
     let opts = SolveOptions::default();
