@@ -195,15 +195,21 @@ mod tests {
             .collect()
     }
 
+    /// [`matrix`], its values, and their LDLᵀ.
+    fn factored(rng: &mut SplitMix64, n: usize) -> (CscPattern, DMatrix<f64>, Vec<f64>, SparseLdlt) {
+        let (p, _, a) = matrix(rng, n);
+        let v = values(&p, &a);
+        let mut base = SparseLdlt::default();
+        base.analyze(&p).unwrap();
+        base.factor(&p, &v).unwrap();
+        (p, a, v, base)
+    }
+
     #[test]
     fn a_row_change_is_solved_as_by_its_own_factorization() {
         let mut rng = SplitMix64::new(11);
         let n = 40;
-        let (p, _, a) = matrix(&mut rng, n);
-        let base_values = values(&p, &a);
-        let mut base = SparseLdlt::default();
-        base.analyze(&p).unwrap();
-        base.factor(&p, &base_values).unwrap();
+        let (p, a, base_values, mut base) = factored(&mut rng, n);
         let mut update = RowUpdate::default();
         for (rows, expect) in [
             (vec![], true),
@@ -245,11 +251,7 @@ mod tests {
     fn a_change_that_makes_the_matrix_singular_is_refused() {
         let mut rng = SplitMix64::new(3);
         let n = 12;
-        let (p, _, a) = matrix(&mut rng, n);
-        let base_values = values(&p, &a);
-        let mut base = SparseLdlt::default();
-        base.analyze(&p).unwrap();
-        base.factor(&p, &base_values).unwrap();
+        let (p, a, base_values, mut base) = factored(&mut rng, n);
         // Row 4 zeroed: M' is singular, and so is C.
         let mut b = a.clone();
         for c in 0..n {
