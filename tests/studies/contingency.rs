@@ -333,15 +333,16 @@ fn reused_runs_are_the_rebuilt_runs_bit_for_bit() {
 }
 
 /// Across generated grids of several sizes, seeds and PFC counts (the blocked runs and the
-/// controlling ones; islands, splits and fallbacks among them), the screen on the corrected base
+/// controlling ones; islands, splits and fallbacks among them; each factorization kind), the screen on the corrected base
 /// factorization is the screen where each run factors its own Jacobian, to the tolerance.
 #[test]
 fn the_corrected_factorization_agrees_across_generated_grids() {
     let opts = SolveOptions::default();
     let mut corrected = 0;
-    for seed in 1..=8u64 {
+    // Seeds 1-8: the symmetric LDLᵀ and the bordered one; seed 9, with 12 PFCs: the sparse LU.
+    for seed in 1..=9u64 {
         let buses = 30 + 17 * seed as usize;
-        let pfcs = (seed % 3) as usize;
+        let pfcs = if seed == 9 { 12 } else { (seed % 3) as usize };
         let grid = generate(&GenerateOptions::new(buses, seed).with_pfcs(pfcs)).unwrap();
         let fast = ContingencyOptions::default();
         let own = ContingencyOptions {
@@ -351,6 +352,12 @@ fn the_corrected_factorization_agrees_across_generated_grids() {
         let a = contingency(&grid, &fast, &opts);
         assert_close(&a, &contingency(&grid, &own, &opts));
         corrected += a.work.factorization_reused;
+        if seed == 9 {
+            let problem = hvdcflow::Problem::from_network(hvdcflow::Network::from_grid(&grid));
+            let ws = problem.workspace(hvdcflow::SolverKind::Auto);
+            assert!(ws.is_sparse() && !ws.is_symmetric() && !ws.is_bordered());
+            assert!(a.work.factorization_reused > 0, "{:?}", a.work);
+        }
     }
     assert!(corrected > 1000, "{corrected}");
 }
