@@ -243,21 +243,35 @@ fn write_document(
         lines: none,
     };
     let skeleton = pretty(&success_doc(fields, bases, exit_status, error));
-    let Some((head, rest)) = skeleton.split_once(BUSES_KEY) else {
-        return Err(std::io::Error::other("the document has no buses array"));
+    // The empty arrays stand as top-level keys (a string value cannot hold them: its quotes are
+    // escaped).
+    let cut = |text: &str, key: &str| -> std::io::Result<(usize, usize)> {
+        let empty = format!("\n  \"{key}\": []");
+        let at = text
+            .find(&empty)
+            .ok_or_else(|| std::io::Error::other(format!("the document has no {key} array")))?;
+        Ok((at, at + empty.len()))
     };
-    let Some((between, tail)) = rest.split_once(LINES_KEY) else {
-        return Err(std::io::Error::other("the document has no lines array"));
-    };
-    out.write_all(head.as_bytes())?;
-    out.write_all(b"\n  \"buses\": [")?;
-    write_rows_on_two_threads(&mut out, &pf.buses, chunk_rows)?;
-    out.write_all(if pf.buses.is_empty() { b"]" } else { b"\n  ]" })?;
-    out.write_all(between.as_bytes())?;
-    out.write_all(b"\n  \"lines\": [")?;
-    write_rows_on_two_threads(&mut out, &pf.lines, chunk_rows)?;
-    out.write_all(if pf.lines.is_empty() { b"]" } else { b"\n  ]" })?;
-    out.write_all(tail.as_bytes())
+    let (b0, b1) = cut(&skeleton, "buses")?;
+    let (l0, l1) = cut(&skeleton[b1..], "lines")?;
+    let skeleton = skeleton.as_bytes();
+    out.write_all(&skeleton[..b0])?;
+    write_array(&mut out, "buses", &pf.buses, chunk_rows)?;
+    out.write_all(&skeleton[b1..b1 + l0])?;
+    write_array(&mut out, "lines", &pf.lines, chunk_rows)?;
+    out.write_all(&skeleton[b1 + l1..])
+}
+
+/// The top-level array `key` of `rows` as the pretty printer writes it, on two threads.
+fn write_array<T: Serialize + Sync>(
+    out: &mut impl std::io::Write,
+    key: &str,
+    rows: &[T],
+    chunk_rows: usize,
+) -> std::io::Result<()> {
+    write!(out, "\n  \"{key}\": [")?;
+    write_rows_on_two_threads(out, rows, chunk_rows)?;
+    out.write_all(if rows.is_empty() { b"]" } else { b"\n  ]" })
 }
 
 /// Rows a thread renders at a time when [`write_json_document_with`] renders on two threads.
@@ -308,11 +322,6 @@ fn write_rows_on_two_threads<T: Serialize + Sync>(
 /// The fewest buses and lines for which [`write_json_document_with`] renders on two threads.
 pub const PARALLEL_ROWS: usize = 20_000;
 
-/// Where the skeleton's empty `buses` and `lines` arrays stand (top-level keys: a string value
-/// cannot hold them, its quotes are escaped).
-const BUSES_KEY: &str = "\n  \"buses\": []";
-const LINES_KEY: &str = "\n  \"lines\": []";
-
 /// The elements of a top-level array as the pretty printer writes them (each on a new line,
 /// indented two levels, its fields three), `first` when none precedes them.
 fn write_rows<T: Serialize>(out: &mut impl std::io::Write, rows: &[T], first: bool) -> std::io::Result<()> {
@@ -339,6 +348,22 @@ impl Nested {
         }
     }
 
+    /// An array or object opens one level deeper.
+    fn open<W: ?Sized + std::io::Write>(&mut self, w: &mut W, bracket: &[u8]) -> std::io::Result<()> {
+        self.depth += 1;
+        self.has_value = false;
+        w.write_all(bracket)
+    }
+
+    /// ... and closes on a line of its own at its depth, unless it is empty.
+    fn close<W: ?Sized + std::io::Write>(&mut self, w: &mut W, bracket: &[u8]) -> std::io::Result<()> {
+        self.depth -= 1;
+        if self.has_value {
+            self.newline_indent(w, false)?;
+        }
+        w.write_all(bracket)
+    }
+
     fn newline_indent<W: ?Sized + std::io::Write>(&self, w: &mut W, comma: bool) -> std::io::Result<()> {
         const SPACES: &[u8] = b"                                ";
         w.write_all(if comma { b",\n" } else { b"\n" })?;
@@ -354,17 +379,11 @@ impl Nested {
 
 impl serde_json::ser::Formatter for Nested {
     fn begin_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        self.depth += 1;
-        self.has_value = false;
-        w.write_all(b"[")
+        self.open(w, b"[")
     }
 
     fn end_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        self.depth -= 1;
-        if self.has_value {
-            self.newline_indent(w, false)?;
-        }
-        w.write_all(b"]")
+        self.close(w, b"]")
     }
 
     fn begin_array_value<W: ?Sized + std::io::Write>(
@@ -381,17 +400,11 @@ impl serde_json::ser::Formatter for Nested {
     }
 
     fn begin_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        self.depth += 1;
-        self.has_value = false;
-        w.write_all(b"{")
+        self.open(w, b"{")
     }
 
     fn end_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        self.depth -= 1;
-        if self.has_value {
-            self.newline_indent(w, false)?;
-        }
-        w.write_all(b"}")
+        self.close(w, b"}")
     }
 
     fn begin_object_key<W: ?Sized + std::io::Write>(

@@ -155,6 +155,18 @@ enum FactorizationKind {
 }
 
 impl Factorization {
+    /// A new factorization of `kind`, not yet analyzed.
+    fn new(kind: FactorizationKind) -> Factorization {
+        match kind {
+            FactorizationKind::Dense => Factorization::Dense(DenseLu::default()),
+            FactorizationKind::Symmetric => Factorization::Symmetric(Box::default()),
+            FactorizationKind::Bordered(border) => {
+                Factorization::Bordered(Box::new(BorderedLdlt::new(border)))
+            }
+            FactorizationKind::Sparse => Factorization::Sparse(Box::default()),
+        }
+    }
+
     fn kind(&self) -> FactorizationKind {
         match self {
             Factorization::Dense(_) => FactorizationKind::Dense,
@@ -214,14 +226,7 @@ impl Problem {
             dx: vec![0.0; m],
             x: vec![0.0; m],
             x_try: vec![0.0; m],
-            factorization: match self.factorization_kind(kind) {
-                FactorizationKind::Dense => Factorization::Dense(DenseLu::default()),
-                FactorizationKind::Symmetric => Factorization::Symmetric(Box::default()),
-                FactorizationKind::Bordered(border) => {
-                    Factorization::Bordered(Box::new(BorderedLdlt::new(border)))
-                }
-                FactorizationKind::Sparse => Factorization::Sparse(Box::default()),
-            },
+            factorization: Factorization::new(self.factorization_kind(kind)),
             row_scale: vec![1.0; m],
             analyzed: None,
             reference: None,
@@ -261,13 +266,17 @@ impl Problem {
         Ok(&ws.outcome)
     }
 
+    /// True when `ws` has this problem's sizes (else it is a workspace of another problem).
+    fn fits(&self, ws: &Workspace) -> bool {
+        ws.state.v.len() == self.net.n_bus()
+            && ws.state.n.len() == self.net.n_converters()
+            && ws.values.len() == self.system.pattern().nnz()
+            && ws.dx.len() == self.dim()
+    }
+
     /// The Newton loop on `ws.x`, with one restart from moved ratios after a singular start.
     fn run(&self, ws: &mut Workspace, options: &SolveOptions) {
-        if ws.state.v.len() != self.net.n_bus()
-            || ws.state.n.len() != self.net.n_converters()
-            || ws.values.len() != self.system.pattern().nnz()
-            || ws.dx.len() != self.dim()
-        {
+        if !self.fits(ws) {
             // A workspace of another problem: a fresh one, keeping the start given.
             let x = std::mem::take(&mut ws.x);
             *ws = self.workspace(options.solver);
@@ -564,7 +573,7 @@ impl Problem {
     /// analysis of the workspace is reused. Errors give the column without a pivot.
     pub fn factor_at(&self, ws: &mut Workspace, x: &[f64]) -> Result<(), usize> {
         self.check_dim(x).map_err(|_| 0usize)?;
-        if ws.state.v.len() != self.net.n_bus() || ws.values.len() != self.system.pattern().nnz() {
+        if !self.fits(ws) {
             *ws = self.workspace(SolverKind::Auto);
         }
         if ws.analyzed != Some(self.system.pattern_id()) {
@@ -600,18 +609,15 @@ impl Problem {
         if self.dim() <= DENSE_MAX_UNKNOWNS {
             return Ok(());
         }
-        if ws.state.v.len() != self.net.n_bus() || ws.values.len() != self.system.pattern().nnz() {
+        if !self.fits(ws) {
             *ws = self.workspace(SolverKind::Auto);
         }
         let pattern = self.system.pattern();
-        let mut factorization = match ws.factorization.kind() {
-            FactorizationKind::Dense => return Ok(()),
-            FactorizationKind::Sparse => Factorization::Sparse(Box::default()),
-            FactorizationKind::Symmetric => Factorization::Symmetric(Box::default()),
-            FactorizationKind::Bordered(border) => {
-                Factorization::Bordered(Box::new(BorderedLdlt::new(border)))
-            }
-        };
+        let kind = ws.factorization.kind();
+        if kind == FactorizationKind::Dense {
+            return Ok(());
+        }
+        let mut factorization = Factorization::new(kind);
         if factorization.solver().analyze(pattern).is_err() {
             return Err(0);
         }

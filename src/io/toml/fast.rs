@@ -82,18 +82,10 @@ fn parse_in_pieces(text: &str, n: usize, min_bytes: usize) -> Option<CaseFile> {
             }
             all.grid = piece.grid;
         }
-        if all.bus.is_empty() {
-            all.bus = piece.bus;
-        } else {
-            all.bus.extend(piece.bus);
-        }
-        if all.line.is_empty() {
-            all.line = piece.line;
-        } else {
-            all.line.extend(piece.line);
-        }
-        all.pfc.extend(piece.pfc);
-        all.dcdc.extend(piece.dcdc);
+        join(&mut all.bus, piece.bus);
+        join(&mut all.line, piece.line);
+        join(&mut all.pfc, piece.pfc);
+        join(&mut all.dcdc, piece.dcdc);
     }
     Some(CaseFile {
         grid: all.grid?,
@@ -103,6 +95,15 @@ fn parse_in_pieces(text: &str, n: usize, min_bytes: usize) -> Option<CaseFile> {
         dcdc: all.dcdc,
         dynamics: None,
     })
+}
+
+/// `piece`'s records after `all`'s (the first piece's taken as they are, without a copy).
+fn join<T>(all: &mut Vec<T>, piece: Vec<T>) {
+    if all.is_empty() {
+        *all = piece;
+    } else {
+        all.extend(piece);
+    }
 }
 
 /// The smallest piece worth a thread of its own, bytes.
