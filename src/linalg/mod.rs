@@ -13,17 +13,19 @@
 //!   [`LinearSolver::solve_many_in_place`] and [`LinearSolver::solve_transpose_many_in_place`]
 //!   solve several right-hand sides at once (the sparse factorizations in one blocked pass).
 //!
-//! Four factorizations sit behind it, one module each: [`DenseLu`] ([`dense`]), partial pivoting
+//! Five factorizations sit behind it, one module each: [`DenseLu`] ([`dense`]), partial pivoting
 //! on a dense copy, fastest for small systems; [`SparseLu`] ([`lu`]), faer's sparse LU (COLAMD
 //! ordering, simplicial or supernodal by faer's own flop estimate, partial pivoting);
-//! [`SparseLdlt`] ([`ldlt`]), faer's LDLᵀ for symmetric matrices; and [`BorderedLdlt`]
+//! [`SparseLdlt`] ([`ldlt`]), faer's LDLᵀ for symmetric matrices; [`BorderedLdlt`]
 //! ([`bordered`]), the LDLᵀ of a symmetric block with a small unsymmetric border as a dense Schur
-//! complement. The sparse costs grow with the factor's nonzeros. The pattern is [`CscPattern`]
+//! complement; and [`EliminatedLdlt`] ([`eliminated`]), a diagonal border whose columns are
+//! proportional to its rows eliminated locally, and the LDLᵀ of the symmetric rest. The sparse costs grow with the factor's nonzeros. The pattern is [`CscPattern`]
 //! ([`pattern`]). [`RowUpdate`] ([`rows`]) corrects a factorization for a matrix that differs
 //! from the factored one in a few rows (Woodbury's identity).
 
 pub mod bordered;
 pub mod dense;
+pub mod eliminated;
 pub mod ldlt;
 pub mod lu;
 pub mod pattern;
@@ -31,6 +33,7 @@ pub mod rows;
 
 pub use bordered::BorderedLdlt;
 pub use dense::DenseLu;
+pub use eliminated::EliminatedLdlt;
 pub use ldlt::SparseLdlt;
 pub use lu::SparseLu;
 pub use pattern::CscPattern;
@@ -87,6 +90,22 @@ mod tests {
     fn dense_pattern(a: &DMatrix<f64>) -> (CscPattern, Vec<f64>) {
         let n = a.nrows();
         let pairs: Vec<(usize, usize)> = (0..n).flat_map(|c| (0..n).map(move |r| (r, c))).collect();
+        let (p, slot) = CscPattern::from_pairs(n, &pairs);
+        let mut v = vec![0.0; p.nnz()];
+        for (k, &(r, c)) in pairs.iter().enumerate() {
+            v[slot[k]] += a[(r, c)];
+        }
+        (p, v)
+    }
+
+    /// The pattern of a matrix's nonzero entries and its diagonal, with the values in pattern
+    /// order.
+    fn sparse_pattern(a: &DMatrix<f64>) -> (CscPattern, Vec<f64>) {
+        let n = a.nrows();
+        let pairs: Vec<(usize, usize)> = (0..n)
+            .flat_map(|c| (0..n).map(move |r| (r, c)))
+            .filter(|&(r, c)| r == c || a[(r, c)] != 0.0)
+            .collect();
         let (p, slot) = CscPattern::from_pairs(n, &pairs);
         let mut v = vec![0.0; p.nnz()];
         for (k, &(r, c)) in pairs.iter().enumerate() {
@@ -261,6 +280,111 @@ mod tests {
         assert!(x.iter().all(|v| v.is_nan()), "no solve without a factorization");
         // A border as large as the matrix is refused.
         assert!(BorderedLdlt::new(3).analyze(&p).is_err());
+    }
+
+    /// A random matrix with a symmetric positive definite leading block and a diagonal border
+    /// whose every column is `λ_e` times its row, `λ_e/d_e < 0` so that the Schur complement
+    /// stays positive definite; `skew` adds `skew` to one entry of the last border column.
+    fn eliminable_matrix(rng: &mut SplitMix64, n: usize, r: usize, skew: f64) -> DMatrix<f64> {
+        let s = n - r;
+        let b0 = DMatrix::from_fn(s, s, |_, _| rng.uniform(-1.0, 1.0));
+        let mut m = DMatrix::zeros(n, n);
+        m.view_mut((0, 0), (s, s))
+            .copy_from(&(&b0 * b0.transpose() + DMatrix::identity(s, s) * (s as f64)));
+        for e in 0..r {
+            let d = rng.uniform(0.5, 2.0) * if e % 2 == 0 { 1.0 } else { -1.0 };
+            let lambda = -d.signum() * rng.uniform(0.2, 3.0);
+            m[(s + e, s + e)] = d;
+            // A support of two or three indices of the leading block.
+            for _ in 0..3 {
+                let i = (rng.uniform(0.0, 1.0) * s as f64) as usize % s;
+                let c = rng.uniform(-1.0, 1.0);
+                m[(s + e, i)] = c;
+                m[(i, s + e)] = lambda * c;
+            }
+        }
+        if skew != 0.0 {
+            let i = (0..s).find(|&i| m[(i, n - 1)] != 0.0).unwrap();
+            m[(i, n - 1)] += skew;
+        }
+        m
+    }
+
+    #[test]
+    fn eliminated_ldlt_agrees_with_the_dense_lu_both_ways() {
+        let mut rng = SplitMix64::new(13);
+        for (n, r) in [(2usize, 1usize), (6, 2), (17, 3), (40, 12)] {
+            let a = eliminable_matrix(&mut rng, n, r, 0.0);
+            let (p, v) = sparse_pattern(&a);
+            let k = 3;
+            let rhs: Vec<f64> = (0..n * k).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let mut dense = DenseLu::default();
+            dense.analyze(&p).unwrap();
+            dense.factor(&p, &v).unwrap();
+            let mut eliminated = EliminatedLdlt::new(r);
+            eliminated.analyze(&p).unwrap();
+            eliminated.factor(&p, &v).unwrap();
+            for transpose in [false, true] {
+                let (mut x, mut y, mut many) = (rhs.clone(), rhs.clone(), rhs.clone());
+                if transpose {
+                    dense.solve_transpose_many_in_place(&mut x, k);
+                    y.chunks_exact_mut(n)
+                        .for_each(|c| eliminated.solve_transpose_in_place(c));
+                    eliminated.solve_transpose_many_in_place(&mut many, k);
+                } else {
+                    dense.solve_many_in_place(&mut x, k);
+                    y.chunks_exact_mut(n).for_each(|c| eliminated.solve_in_place(c));
+                    eliminated.solve_many_in_place(&mut many, k);
+                }
+                let m = if transpose { a.transpose() } else { a.clone() };
+                for (col, b) in y.chunks_exact(n).zip(rhs.chunks_exact(n)) {
+                    let residual = &m * nalgebra::DVector::from_column_slice(col)
+                        - nalgebra::DVector::from_column_slice(b);
+                    assert!(
+                        residual.amax() < 1e-12,
+                        "n = {n}, r = {r}: residual {}",
+                        residual.amax()
+                    );
+                }
+                for ((x, y), z) in x.iter().zip(&y).zip(&many) {
+                    approx::assert_relative_eq!(x, y, max_relative = 1e-10, epsilon = 1e-12);
+                    approx::assert_abs_diff_eq!(y, z, epsilon = 1e-13);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn eliminated_ldlt_refuses_what_it_cannot_eliminate() {
+        let mut rng = SplitMix64::new(17);
+        // A border column that is not a multiple of its row: refused at the factorization,
+        // naming the border index, and no solve without a factorization.
+        let a = eliminable_matrix(&mut rng, 9, 2, 0.5);
+        let (p, v) = sparse_pattern(&a);
+        let mut eliminated = EliminatedLdlt::new(2);
+        eliminated.analyze(&p).unwrap();
+        assert_eq!(eliminated.factor(&p, &v), Err(SingularPivot { index: 8 }));
+        let mut x = vec![1.0; 9];
+        eliminated.solve_in_place(&mut x);
+        assert!(x.iter().all(|v| v.is_nan()), "no solve without a factorization");
+        // A proportional border still factors after the refusal.
+        let a = eliminable_matrix(&mut rng, 9, 2, 0.0);
+        let (p, v) = sparse_pattern(&a);
+        eliminated.analyze(&p).unwrap();
+        assert_eq!(eliminated.factor(&p, &v), Ok(()));
+        // A zero diagonal entry of the border.
+        let mut z = a.clone();
+        z[(7, 7)] = 0.0;
+        let (pz, vz) = sparse_pattern(&z);
+        assert_eq!(eliminated.factor(&pz, &vz), Err(SingularPivot { index: 7 }));
+        // The full pattern couples the two border rows: D is not diagonal.
+        let (full, _) = dense_pattern(&a);
+        assert_eq!(
+            EliminatedLdlt::new(2).analyze(&full),
+            Err(SingularPivot { index: 7 })
+        );
+        assert!(EliminatedLdlt::new(0).analyze(&p).is_err());
+        assert!(EliminatedLdlt::new(9).analyze(&p).is_err());
     }
 
     #[test]

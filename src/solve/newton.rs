@@ -24,7 +24,10 @@
 
 use crate::equations::system::State;
 use crate::equations::{Equation, System, Unknown, ROUNDOFF_FLOOR_MAX_PU};
-use crate::linalg::{BorderedLdlt, DenseLu, LinearSolver, RowUpdate, SparseLdlt, SparseLu};
+use crate::linalg::{
+    BorderedLdlt, CscPattern, DenseLu, EliminatedLdlt, LinearSolver, RowUpdate, SparseLdlt, SparseLu,
+};
+use crate::network::{PuBus, PuPfcControl};
 use crate::solve::options::{SolveOptions, SolverKind, DENSE_MAX_UNKNOWNS};
 use crate::solve::outcome::{Divergence, Outcome, Termination};
 use crate::solve::problem::{DimensionMismatch, Problem};
@@ -50,6 +53,9 @@ enum Factorization {
     /// The row-scaled Jacobian with a few ratio unknowns: LDLᵀ of its symmetric balance block and
     /// a dense LU of the Schur complement of the control rows and ratio columns.
     Bordered(Box<BorderedLdlt>),
+    /// The row-scaled Jacobian with PFCs in series with their controlled lines: each ratio
+    /// unknown and its control row eliminated locally, and LDLᵀ of the symmetric rest.
+    Eliminated(Box<EliminatedLdlt>),
 }
 
 impl Factorization {
@@ -59,13 +65,33 @@ impl Factorization {
             Factorization::Sparse(s) => s.as_mut(),
             Factorization::Symmetric(s) => s.as_mut(),
             Factorization::Bordered(s) => s.as_mut(),
+            Factorization::Eliminated(s) => s.as_mut(),
         }
     }
 
     /// True when the factored matrix is the row-scaled Jacobian `diag(1/V_root)·J` (the balance
     /// rows scaled, so that their voltage block is symmetric).
     fn scaled(&self) -> bool {
-        matches!(self, Factorization::Symmetric(_) | Factorization::Bordered(_))
+        matches!(
+            self,
+            Factorization::Symmetric(_) | Factorization::Bordered(_) | Factorization::Eliminated(_)
+        )
+    }
+
+    /// The symbolic analysis of `pattern`. A pattern the factorization cannot take (structurally
+    /// singular, or a border the eliminated LDLᵀ cannot eliminate) switches it: the eliminated
+    /// LDLᵀ to the sparse LU, any other to the dense LU, which reports the column.
+    fn analyze(&mut self, pattern: &CscPattern) {
+        if self.solver().analyze(pattern).is_err() {
+            *self = match self {
+                Factorization::Eliminated(_) => Factorization::Sparse(Box::default()),
+                _ => Factorization::Dense(DenseLu::default()),
+            };
+            if self.solver().analyze(pattern).is_err() {
+                *self = Factorization::Dense(DenseLu::default());
+                let _ = self.solver().analyze(pattern);
+            }
+        }
     }
 }
 
@@ -142,6 +168,12 @@ impl Workspace {
     pub fn is_bordered(&self) -> bool {
         matches!(self.factorization, Factorization::Bordered(_))
     }
+
+    /// True when the eliminated LDLᵀ is in use: the ratio unknowns of PFCs in series with their
+    /// controlled lines eliminated locally, and LDLᵀ of the symmetric rest.
+    pub fn is_eliminated(&self) -> bool {
+        matches!(self.factorization, Factorization::Eliminated(_))
+    }
 }
 
 /// The factorization a new workspace uses, as [`Problem::workspace`] chooses it.
@@ -152,6 +184,8 @@ enum FactorizationKind {
     Symmetric,
     /// With the border's order.
     Bordered(usize),
+    /// With the border's order.
+    Eliminated(usize),
 }
 
 impl Factorization {
@@ -163,6 +197,9 @@ impl Factorization {
             FactorizationKind::Bordered(border) => {
                 Factorization::Bordered(Box::new(BorderedLdlt::new(border)))
             }
+            FactorizationKind::Eliminated(border) => {
+                Factorization::Eliminated(Box::new(EliminatedLdlt::new(border)))
+            }
             FactorizationKind::Sparse => Factorization::Sparse(Box::default()),
         }
     }
@@ -173,6 +210,7 @@ impl Factorization {
             Factorization::Sparse(_) => FactorizationKind::Sparse,
             Factorization::Symmetric(_) => FactorizationKind::Symmetric,
             Factorization::Bordered(b) => FactorizationKind::Bordered(b.border()),
+            Factorization::Eliminated(b) => FactorizationKind::Eliminated(b.border()),
         }
     }
 }
@@ -189,9 +227,10 @@ impl Workspace {
 
 impl Problem {
     /// The factorization a new workspace for `kind` uses: dense up to the threshold; above it
-    /// the symmetric LDLᵀ without ratio unknowns, the bordered LDLᵀ with a few (the ratio
-    /// unknowns are laid out after the voltages, each with its control row at the same index, so
-    /// the last rows and columns are the border), the sparse LU otherwise.
+    /// the symmetric LDLᵀ without ratio unknowns; with them (laid out after the voltages, each
+    /// with its control row at the same index, so the last rows and columns are the border) the
+    /// eliminated LDLᵀ when every one is a PFC in series with its line
+    /// ([`Self::border_eliminable`]), else the bordered LDLᵀ with a few, the sparse LU otherwise.
     fn factorization_kind(&self, kind: SolverKind) -> FactorizationKind {
         let sparse = match kind {
             SolverKind::Auto => self.dim() > DENSE_MAX_UNKNOWNS,
@@ -208,11 +247,37 @@ impl Problem {
             FactorizationKind::Dense
         } else if border == 0 {
             FactorizationKind::Symmetric
+        } else if last_are_ratios && self.border_eliminable(m - border) {
+            FactorizationKind::Eliminated(border)
         } else if last_are_ratios && BorderedLdlt::worthwhile(m, border) {
             FactorizationKind::Bordered(border)
         } else {
             FactorizationKind::Sparse
         }
+    }
+
+    /// True when every row from `first` on is the control row of a PFC in power mode whose output
+    /// bus is a junction in series with the controlled line: a bus of fixed power whose only line
+    /// is that line, its power measured there. Then each ratio column and control row can be
+    /// eliminated locally and what is left is symmetric ([`EliminatedLdlt`], whose module
+    /// documentation derives it); the factorization still checks it numerically and falls back
+    /// to the LU when it does not hold.
+    fn border_eliminable(&self, first: usize) -> bool {
+        let layout = self.system.layout();
+        layout.equations[first..].iter().all(|eq| match *eq {
+            Equation::Control(p) => {
+                let pfc = &self.net.pfcs[p.0];
+                match pfc.control {
+                    PuPfcControl::Power { line, at, .. } => {
+                        at == pfc.output
+                            && matches!(self.net.buses[at.0], PuBus::P { .. })
+                            && self.lines_at(at) == [line]
+                    }
+                    _ => false,
+                }
+            }
+            _ => false,
+        })
     }
 
     /// A workspace for this problem, with the factorization `kind` resolves to.
@@ -283,12 +348,7 @@ impl Problem {
             ws.x = x;
         }
         if ws.analyzed != Some(self.system.pattern_id()) {
-            let pattern = self.system.pattern();
-            if ws.factorization.solver().analyze(pattern).is_err() {
-                // A structurally singular pattern: let the factorization report the column.
-                ws.factorization = Factorization::Dense(DenseLu::default());
-                let _ = ws.factorization.solver().analyze(pattern);
-            }
+            ws.factorization.analyze(self.system.pattern());
             ws.analyzed = Some(self.system.pattern_id());
         }
         self.newton(ws, options);
@@ -577,10 +637,7 @@ impl Problem {
             *ws = self.workspace(SolverKind::Auto);
         }
         if ws.analyzed != Some(self.system.pattern_id()) {
-            if ws.factorization.solver().analyze(self.system.pattern()).is_err() {
-                ws.factorization = Factorization::Dense(DenseLu::default());
-                let _ = ws.factorization.solver().analyze(self.system.pattern());
-            }
+            ws.factorization.analyze(self.system.pattern());
             ws.analyzed = Some(self.system.pattern_id());
         }
         let Workspace {

@@ -95,6 +95,32 @@ pub fn reversed(grid: &Grid) -> Grid {
     .expect("reversed grid is valid")
 }
 
+/// The grid with every power-mode PFC measuring its line at the far end (the target negated, so
+/// that it asks about the same flow the other way): the PFC is then not a junction in series with
+/// its line as generated grids place it, and the solver cannot eliminate its ratio (the bordered
+/// LDLᵀ with a few PFCs, the sparse LU with more).
+pub fn measured_at_far_end(grid: &Grid) -> Grid {
+    grid.edit(|g| {
+        for p in &mut g.pfcs {
+            let (Some(c), PfcMode::Power { p_target_mw }) = (p.control.as_mut(), &mut p.mode) else {
+                continue;
+            };
+            let line = g
+                .lines
+                .iter()
+                .find(|l| l.id == c.line)
+                .expect("the controlled line");
+            c.at = if line.from == c.at {
+                line.to.clone()
+            } else {
+                line.from.clone()
+            };
+            *p_target_mw = -*p_target_mw;
+        }
+    })
+    .expect("the grid measured at the far end is valid")
+}
+
 /// Solves with default options and checks the invariants.
 pub fn solve_checked(grid: &Grid) -> PowerFlow {
     let pf = grid.solve(&SolveOptions::default()).expect("solves");

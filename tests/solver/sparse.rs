@@ -45,36 +45,45 @@ fn assert_same_voltages(g: &Grid, tol: f64) {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 48, failure_persistence: None, ..ProptestConfig::default() })]
 
-    /// Randomly generated overlay grids of 3–150 buses with 0–3 power-mode PFCs: the dense LU
-    /// (Newton) and the sparse path (LDLᵀ or LU with chord steps) agree to 1e-12 pu.
+    /// Randomly generated overlay grids of 3–150 buses with 0–3 power-mode PFCs, measured at
+    /// their junction (the eliminated LDLᵀ) or at the line's far end (the bordered one): the
+    /// dense LU (Newton) and the sparse path (chord steps) agree to 1e-12 pu.
     #[test]
-    fn dense_and_sparse_agree_on_generated_grids(n in 3usize..150, seed in 0u64..1_000_000, pfcs in 0usize..4) {
+    fn dense_and_sparse_agree_on_generated_grids(
+        n in 3usize..150,
+        seed in 0u64..1_000_000,
+        pfcs in 0usize..4,
+        far in any::<bool>(),
+    ) {
         let pfcs = pfcs.min(n / 10);
         let g = generate(&GenerateOptions::new(n, seed).with_pfcs(pfcs)).unwrap();
+        let g = if far { measured_at_far_end(&g) } else { g };
         assert_same_voltages(&g, 1e-12);
     }
 }
 
 #[test]
-fn the_symmetric_path_is_used_without_ratio_unknowns_and_the_bordered_one_with_few() {
+fn the_factorization_follows_the_ratio_unknowns() {
+    let workspace = |g: &Grid, kind| Problem::from_network(Network::from_grid(g)).workspace(kind);
     let g = generate(&GenerateOptions::new(300, 3)).unwrap();
-    let problem = Problem::from_network(Network::from_grid(&g));
-    let ws = problem.workspace(SolverKind::Sparse);
+    let ws = workspace(&g, SolverKind::Sparse);
     assert!(ws.is_sparse() && ws.is_symmetric());
-    let with_pfcs = generate(&GenerateOptions::new(300, 3).with_pfcs(4)).unwrap();
-    let problem = Problem::from_network(Network::from_grid(&with_pfcs));
-    let ws = problem.workspace(SolverKind::Sparse);
-    // A few ratio unknowns: the LDLᵀ of the balance block with a dense Schur border.
-    assert!(ws.is_sparse() && !ws.is_symmetric() && ws.is_bordered());
-    // Many: the general sparse LU.
-    let many = generate(&GenerateOptions::new(300, 3).with_pfcs(12)).unwrap();
-    let many_problem = Problem::from_network(Network::from_grid(&many));
-    let ws = many_problem.workspace(SolverKind::Sparse);
-    assert!(ws.is_sparse() && !ws.is_symmetric() && !ws.is_bordered());
+    // PFCs in series with their lines, as generated, a few or many: each ratio eliminated
+    // locally, the LDLᵀ of the rest.
+    for pfcs in [4, 12] {
+        let with_pfcs = generate(&GenerateOptions::new(300, 3).with_pfcs(pfcs)).unwrap();
+        let ws = workspace(&with_pfcs, SolverKind::Sparse);
+        assert!(ws.is_sparse() && !ws.is_symmetric() && ws.is_eliminated() && !ws.is_bordered());
+        // Measured at the far end they are not eliminable: a few ratio unknowns take the LDLᵀ of
+        // the balance block with a dense Schur border, many the general sparse LU.
+        let far = measured_at_far_end(&with_pfcs);
+        let ws = workspace(&far, SolverKind::Sparse);
+        assert!(ws.is_sparse() && !ws.is_symmetric() && !ws.is_eliminated());
+        assert_eq!(ws.is_bordered(), pfcs == 4, "{pfcs} PFCs");
+    }
     // Auto picks the dense LU for DCS3's 7 unknowns and a sparse one above the threshold.
-    let dcs3_problem = Problem::from_network(Network::from_grid(&dcs3()));
-    assert!(!dcs3_problem.workspace(SolverKind::Auto).is_sparse());
-    assert!(problem.workspace(SolverKind::Auto).is_sparse());
+    assert!(!workspace(&dcs3(), SolverKind::Auto).is_sparse());
+    assert!(workspace(&g, SolverKind::Auto).is_sparse());
 }
 
 #[test]

@@ -12,7 +12,7 @@ use serde_json::Value;
 
 use crate::common::cli::run_lossy;
 use crate::common::temp::Temp;
-use crate::common::{b4_with_pfc, dcs3};
+use crate::common::{b4_with_pfc, dcs3, measured_at_far_end};
 
 fn b4() -> Grid {
     load_case("data/cigre_b4.toml").unwrap()
@@ -339,11 +339,18 @@ fn reused_runs_are_the_rebuilt_runs_bit_for_bit() {
 fn the_corrected_factorization_agrees_across_generated_grids() {
     let opts = SolveOptions::default();
     let mut corrected = 0;
-    // Seeds 1-8: the symmetric LDLᵀ and the bordered one; seed 9, with 12 PFCs: the sparse LU.
-    for seed in 1..=9u64 {
+    // Seeds 1-8: the symmetric LDLᵀ, the eliminated one (PFCs in series with their lines) and
+    // the bordered one (odd seeds measure at the far end); seed 9, with 12 PFCs measured at the
+    // far end: the sparse LU; seed 10, with 12 in series: the eliminated LDLᵀ.
+    for seed in 1..=10u64 {
         let buses = 30 + 17 * seed as usize;
-        let pfcs = if seed == 9 { 12 } else { (seed % 3) as usize };
+        let pfcs = if seed >= 9 { 12 } else { (seed % 3) as usize };
         let grid = generate(&GenerateOptions::new(buses, seed).with_pfcs(pfcs)).unwrap();
+        let grid = if seed % 2 == 1 {
+            measured_at_far_end(&grid)
+        } else {
+            grid
+        };
         let fast = ContingencyOptions::default();
         let own = ContingencyOptions {
             reuse_factorization: false,
@@ -352,10 +359,14 @@ fn the_corrected_factorization_agrees_across_generated_grids() {
         let a = contingency(&grid, &fast, &opts);
         assert_close(&a, &contingency(&grid, &own, &opts));
         corrected += a.work.factorization_reused;
-        if seed == 9 {
-            let problem = hvdcflow::Problem::from_network(hvdcflow::Network::from_grid(&grid));
-            let ws = problem.workspace(hvdcflow::SolverKind::Auto);
-            assert!(ws.is_sparse() && !ws.is_symmetric() && !ws.is_bordered());
+        let problem = hvdcflow::Problem::from_network(hvdcflow::Network::from_grid(&grid));
+        let ws = problem.workspace(hvdcflow::SolverKind::Auto);
+        if pfcs > 0 {
+            assert_eq!(ws.is_eliminated(), seed % 2 == 0, "seed {seed}");
+            assert_eq!(ws.is_bordered(), seed % 2 == 1 && pfcs < 12, "seed {seed}");
+        }
+        if seed >= 9 {
+            assert!(ws.is_sparse() && !ws.is_symmetric());
             assert!(a.work.factorization_reused > 0, "{:?}", a.work);
         }
     }
