@@ -19,50 +19,59 @@ impl CscPattern {
     }
 
     /// The pattern of the given `(row, column)` pairs (duplicates merged), and for each pair its
-    /// position in the value array. Every index must be below `n`. O(pairs + n): a stable
-    /// counting sort by row, then by column (a radix sort on `(column, row)`), done once per
-    /// layout.
+    /// position in the value array. Every index must be below `n`. O(pairs + n), done once per
+    /// layout: the pairs taken in row order (a stable counting sort by row first, skipped when
+    /// they already come row by row, as [`crate::equations::System`] enumerates them), each
+    /// column's rows then arrive ascending, so that one pass counts the distinct rows of every
+    /// column and a second places them, a duplicate landing on the slot of the row before it.
     pub fn from_pairs(n: usize, pairs: &[(usize, usize)]) -> (CscPattern, Vec<usize>) {
-        let mut start = vec![0usize; n + 1];
-        let mut by_row = vec![0usize; pairs.len()];
-        for &(r, _) in pairs {
-            start[r + 1] += 1;
-        }
-        for k in 0..n {
-            start[k + 1] += start[k];
-        }
-        for (k, &(r, _)) in pairs.iter().enumerate() {
-            by_row[start[r]] = k;
-            start[r] += 1;
-        }
-        start.iter_mut().for_each(|x| *x = 0);
-        for &(_, c) in pairs {
-            start[c + 1] += 1;
-        }
-        for k in 0..n {
-            start[k + 1] += start[k];
-        }
-        let mut order = vec![0usize; pairs.len()];
-        for &k in &by_row {
-            let c = pairs[k].1;
-            order[start[c]] = k;
-            start[c] += 1;
-        }
-        let mut col_ptr = vec![0usize; n + 1];
-        let mut row_idx = Vec::with_capacity(pairs.len());
-        let mut slot = vec![0usize; pairs.len()];
-        let mut last: Option<(usize, usize)> = None;
-        for &k in &order {
-            let (r, c) = pairs[k];
-            if last != Some((r, c)) {
-                row_idx.push(r);
-                col_ptr[c + 1] += 1;
-                last = Some((r, c));
+        let in_row_order = pairs.windows(2).all(|w| w[0].0 <= w[1].0);
+        let by_row: Vec<usize> = if in_row_order {
+            Vec::new()
+        } else {
+            let mut start = vec![0usize; n + 1];
+            for &(r, _) in pairs {
+                start[r + 1] += 1;
             }
-            slot[k] = row_idx.len() - 1;
+            for k in 0..n {
+                start[k + 1] += start[k];
+            }
+            let mut by_row = vec![0usize; pairs.len()];
+            for (k, &(r, _)) in pairs.iter().enumerate() {
+                by_row[start[r]] = k;
+                start[r] += 1;
+            }
+            by_row
+        };
+        // The pair indices in row order.
+        let order = |i: usize| if in_row_order { i } else { by_row[i] };
+        // The last row seen in each column (usize::MAX: none yet).
+        let mut last = vec![usize::MAX; n];
+        let mut col_ptr = vec![0usize; n + 1];
+        for i in 0..pairs.len() {
+            let (r, c) = pairs[order(i)];
+            if last[c] != r {
+                last[c] = r;
+                col_ptr[c + 1] += 1;
+            }
         }
         for c in 0..n {
             col_ptr[c + 1] += col_ptr[c];
+        }
+        last.fill(usize::MAX);
+        // The next free position of each column.
+        let mut fill = col_ptr[..n].to_vec();
+        let mut row_idx = vec![0usize; col_ptr[n]];
+        let mut slot = vec![0usize; pairs.len()];
+        for i in 0..pairs.len() {
+            let k = order(i);
+            let (r, c) = pairs[k];
+            if last[c] != r {
+                last[c] = r;
+                row_idx[fill[c]] = r;
+                fill[c] += 1;
+            }
+            slot[k] = fill[c] - 1;
         }
         (CscPattern { n, col_ptr, row_idx }, slot)
     }
@@ -76,14 +85,18 @@ mod tests {
     #[test]
     fn from_pairs_sorts_merges_and_places_every_pair() {
         let mut rng = SplitMix64::new(3);
-        for n in [1usize, 2, 7, 40] {
-            let pairs: Vec<(usize, usize)> = (0..5 * n)
+        for (n, row_order) in [1usize, 2, 7, 40].into_iter().flat_map(|n| [(n, false), (n, true)]) {
+            let mut pairs: Vec<(usize, usize)> = (0..5 * n)
                 .map(|_| {
                     let r = (rng.uniform(0.0, n as f64) as usize).min(n - 1);
                     let c = (rng.uniform(0.0, n as f64) as usize).min(n - 1);
                     (r, c)
                 })
                 .collect();
+            if row_order {
+                // The pairs row by row (columns in any order), as the system enumerates them.
+                pairs.sort_by_key(|&(r, _)| r);
+            }
             let (p, slot) = CscPattern::from_pairs(n, &pairs);
             // The reference: the sorted set of distinct (column, row).
             let mut expect: Vec<(usize, usize)> = pairs.iter().map(|&(r, c)| (c, r)).collect();
