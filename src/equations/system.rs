@@ -166,6 +166,10 @@ pub struct System {
     /// Lines at each bus: `line_at[line_ptr[b]..line_ptr[b + 1]]`.
     line_ptr: Vec<usize>,
     line_at: Vec<LineIx>,
+    /// By bus, the power `V_b·I_b` it sends into the network at the solution when a set-point
+    /// fixes it (NaN otherwise): `−P*` at the measuring end of a PFC in power mode whose only
+    /// line is the controlled one. The anticipating Jacobian uses it (see [`Self::assemble`]).
+    known_power_pu: Vec<f64>,
 }
 
 impl System {
@@ -223,10 +227,24 @@ impl System {
                 Unknown::Ratio(_) => -1.0,
             })
             .collect();
+        let mut known_power_pu = vec![f64::NAN; n];
+        for eq in &layout.equations {
+            if let Equation::Control(p) = *eq {
+                if let PuPfcControl::Power {
+                    line, at, target_pu, ..
+                } = net.pfcs[p.0].control
+                {
+                    if line_at[line_ptr[at.0]..line_ptr[at.0 + 1]] == [line] {
+                        known_power_pu[at.0] = -target_pu;
+                    }
+                }
+            }
+        }
         let mut system = System {
             bus_columns,
             entries,
             domain_floor,
+            known_power_pu,
             layout,
             pattern: CscPattern::default(),
             slots: Vec::new(),
@@ -487,7 +505,10 @@ impl System {
     /// With `predict`, the current `I_b` in the diagonal term of a bus that is a group of its own
     /// is replaced by `P_b^sched(V_b) / V_b`, its value at the solution: the Jacobian then
     /// anticipates the operating point, which makes a factorization made at the flat start
-    /// (where every `I_b` is 0) good for the chord steps that follow.
+    /// (where every `I_b` is 0) good for the chord steps that follow. In a group whose members
+    /// but one send a power fixed by a set-point (a PFC's junction, `V_j·I_j = −P*`), those
+    /// members get `I_j = −P*/V_j` and the remaining one what closes the group's balance
+    /// (eq. 17, the PFC lossless): `I_x = (Σ_g P_b^sched − Σ_j V_j·I_j) / V_x`.
     pub(crate) fn assemble(
         &self,
         net: &Network,
@@ -513,12 +534,27 @@ impl System {
                         }
                         Equation::Control(_) => (&[][..], 0.0),
                     };
-                    let alone = predict && members.len() == 1 && matches!(eq, Equation::Balance(_));
+                    // The power the one member without a fixed power sends at the solution.
+                    let free_power = if predict && matches!(eq, Equation::Balance(_)) {
+                        self.free_power(net, st, members)
+                    } else {
+                        None
+                    };
                     let g = net.g.values();
                     for &b in members {
                         let vb = st.v[b.0];
-                        let (sched, dsched) = net.buses[b.0].scheduled(vb);
-                        let cur = if alone { sched / vb } else { st.cur[b.0] };
+                        let dsched = net.buses[b.0].scheduled(vb).1;
+                        let cur = match free_power {
+                            Some(free) => {
+                                let known = self.known_power_pu[b.0];
+                                if known.is_nan() {
+                                    free / vb
+                                } else {
+                                    known / vb
+                                }
+                            }
+                            None => st.cur[b.0],
+                        };
                         // G's row b in column order, without the entries whose V_c is fixed.
                         let span = self.bus_columns[b.0];
                         for e in &self.entries[span.entries_start..span.entries_end] {
@@ -546,12 +582,37 @@ impl System {
                 Equation::Control(p) => {
                     let (line, a, o, _, current) = Self::control(net, p);
                     let l = &net.lines[line.0];
-                    let (da, dc) = l.controlled_gradient(st.v[a.0], st.v[o.0], current);
+                    let (va, vo) = (st.v[a.0], st.v[o.0]);
+                    let (mut da, dc) = l.controlled_gradient(va, vo, current);
+                    let known = self.known_power_pu[a.0];
+                    if predict && !current && !known.is_nan() {
+                        // `∂F/∂V_a = −(I_a + V_a·(g + g_sh/2))` with the line's current at `a`
+                        // anticipated as in the junction's balance, `I_a = −P*/V_a`.
+                        let i_now = (va - vo) * l.g_series_pu + 0.5 * va * l.g_shunt_pu;
+                        da += i_now - known / va;
+                    }
                     self.voltage(st, sink, r, a.0, da);
                     self.voltage(st, sink, r, o.0, dc);
                 }
             }
         }
+    }
+
+    /// `Σ_g P_b^sched(V_b) − Σ_j P_j` over a group's members, `P_j` the members' fixed powers,
+    /// when exactly one member has no fixed power (see [`Self::assemble`]).
+    fn free_power(&self, net: &Network, st: &State, members: &[BusIx]) -> Option<f64> {
+        let mut free = 0usize;
+        let mut power = 0.0;
+        for &b in members {
+            power += net.buses[b.0].scheduled(st.v[b.0]).0;
+            let known = self.known_power_pu[b.0];
+            if known.is_nan() {
+                free += 1;
+            } else {
+                power -= known;
+            }
+        }
+        (free == 1).then_some(power)
     }
 
     /// `∂F_r/∂V_c = a`, spread over the unknowns `V_c` depends on: `a · m_c` at the group root's

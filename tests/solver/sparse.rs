@@ -86,6 +86,37 @@ fn the_factorization_follows_the_ratio_unknowns() {
     assert!(workspace(&g, SolverKind::Auto).is_sparse());
 }
 
+/// The first factorization anticipates the PFCs' set-points (a junction sends `−P*` into its
+/// line, the input bus what closes its group's balance), so a grid with n/50 PFCs takes the
+/// chord steps of the same grid without them: one factorization, and at most one step more.
+/// Without the anticipation the 200-bus grid took 6 steps against 5 and the 1,000- and
+/// 10,000-bus grids two factorizations.
+#[test]
+fn pfc_grids_take_the_steps_of_plain_ones() {
+    for (n, seed) in [(200, 1), (200, 2), (1000, 1), (1000, 3), (3000, 1)] {
+        let solve = |pfcs: usize| {
+            let g = generate(&GenerateOptions::new(n, seed).with_pfcs(pfcs)).unwrap();
+            let problem = Problem::from_network(Network::from_grid(&g));
+            let mut ws = problem.workspace(SolverKind::Sparse);
+            let out = problem.solve_in(&mut ws, &opts(SolverKind::Sparse));
+            assert!(out.converged(), "{n} buses, {pfcs} PFCs: {:?}", out.termination);
+            (out.iterations, out.factorizations, ws.is_eliminated())
+        };
+        let (plain_iterations, plain_factorizations, _) = solve(0);
+        let (iterations, factorizations, eliminated) = solve(n / 50);
+        assert!(eliminated, "{n} buses");
+        assert_eq!(
+            (plain_factorizations, factorizations),
+            (1, 1),
+            "{n} buses, seed {seed}"
+        );
+        assert!(
+            iterations <= plain_iterations + 1,
+            "{n} buses, seed {seed}: {iterations} steps against {plain_iterations}"
+        );
+    }
+}
+
 #[test]
 fn the_jacobian_pattern_grows_with_the_lines_not_n_squared() {
     for n in [1000, 4000] {
