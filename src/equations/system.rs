@@ -534,8 +534,11 @@ impl System {
                         }
                         Equation::Control(_) => (&[][..], 0.0),
                     };
-                    // The power the one member without a fixed power sends at the solution.
-                    let free_power = if predict && matches!(eq, Equation::Balance(_)) {
+                    // The power the one member without a fixed power sends at the solution (a
+                    // group of one: its own scheduled power, taken in the loop).
+                    let balance = predict && matches!(eq, Equation::Balance(_));
+                    let alone = balance && members.len() == 1;
+                    let free_power = if balance && !alone {
                         self.free_power(net, st, members)
                     } else {
                         None
@@ -543,17 +546,18 @@ impl System {
                     let g = net.g.values();
                     for &b in members {
                         let vb = st.v[b.0];
-                        let dsched = net.buses[b.0].scheduled(vb).1;
-                        let cur = match free_power {
-                            Some(free) => {
-                                let known = self.known_power_pu[b.0];
-                                if known.is_nan() {
-                                    free / vb
-                                } else {
-                                    known / vb
-                                }
+                        let (sched, dsched) = net.buses[b.0].scheduled(vb);
+                        let cur = if alone {
+                            sched / vb
+                        } else if let Some(free) = free_power {
+                            let known = self.known_power_pu[b.0];
+                            if known.is_nan() {
+                                free / vb
+                            } else {
+                                known / vb
                             }
-                            None => st.cur[b.0],
+                        } else {
+                            st.cur[b.0]
                         };
                         // G's row b in column order, without the entries whose V_c is fixed.
                         let span = self.bus_columns[b.0];

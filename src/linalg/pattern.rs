@@ -85,7 +85,10 @@ mod tests {
     #[test]
     fn from_pairs_sorts_merges_and_places_every_pair() {
         let mut rng = SplitMix64::new(3);
-        for (n, row_order) in [1usize, 2, 7, 40].into_iter().flat_map(|n| [(n, false), (n, true)]) {
+        for (n, row_order) in [1usize, 2, 7, 40]
+            .into_iter()
+            .flat_map(|n| [(n, false), (n, true)])
+        {
             let mut pairs: Vec<(usize, usize)> = (0..5 * n)
                 .map(|_| {
                     let r = (rng.uniform(0.0, n as f64) as usize).min(n - 1);
