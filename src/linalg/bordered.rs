@@ -83,14 +83,20 @@ impl BorderedLdlt {
     }
 }
 
+/// The order `s = n − r` of the leading block of a matrix of order `n` with a border of `r`; an
+/// error (index 0) for an empty border or one that leaves no leading block.
+pub(super) fn leading_order(n: usize, r: usize) -> Result<usize, SingularPivot> {
+    if r == 0 || r >= n {
+        return Err(SingularPivot { index: 0 });
+    }
+    Ok(n - r)
+}
+
 impl LinearSolver for BorderedLdlt {
     fn analyze(&mut self, pattern: &CscPattern) -> Result<(), SingularPivot> {
         let n = pattern.n;
         let r = self.border;
-        if r == 0 || r >= n {
-            return Err(SingularPivot { index: 0 });
-        }
-        let s = n - r;
+        let s = leading_order(n, r)?;
         self.s = s;
         self.factored = false;
         self.b_entries.clear();

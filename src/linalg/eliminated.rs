@@ -162,10 +162,7 @@ impl LinearSolver for EliminatedLdlt {
     fn analyze(&mut self, pattern: &CscPattern) -> Result<(), SingularPivot> {
         let n = pattern.n;
         let r = self.border;
-        if r == 0 || r >= n {
-            return Err(SingularPivot { index: 0 });
-        }
-        let s = n - r;
+        let s = super::bordered::leading_order(n, r)?;
         self.s = s;
         self.factored = false;
         let mut a_pairs = Vec::new();

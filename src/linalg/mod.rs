@@ -86,10 +86,14 @@ mod tests {
     use crate::generate::SplitMix64;
     use nalgebra::DMatrix;
 
-    /// The full pattern of a dense matrix, with its values in pattern order.
-    fn dense_pattern(a: &DMatrix<f64>) -> (CscPattern, Vec<f64>) {
+    /// The pattern of the entries of a dense matrix that `keep` selects, with the values in
+    /// pattern order.
+    fn pattern_of(a: &DMatrix<f64>, keep: impl Fn(usize, usize) -> bool) -> (CscPattern, Vec<f64>) {
         let n = a.nrows();
-        let pairs: Vec<(usize, usize)> = (0..n).flat_map(|c| (0..n).map(move |r| (r, c))).collect();
+        let pairs: Vec<(usize, usize)> = (0..n)
+            .flat_map(|c| (0..n).map(move |r| (r, c)))
+            .filter(|&(r, c)| keep(r, c))
+            .collect();
         let (p, slot) = CscPattern::from_pairs(n, &pairs);
         let mut v = vec![0.0; p.nnz()];
         for (k, &(r, c)) in pairs.iter().enumerate() {
@@ -98,20 +102,21 @@ mod tests {
         (p, v)
     }
 
-    /// The pattern of a matrix's nonzero entries and its diagonal, with the values in pattern
-    /// order.
+    /// The full pattern of a dense matrix, with its values in pattern order.
+    fn dense_pattern(a: &DMatrix<f64>) -> (CscPattern, Vec<f64>) {
+        pattern_of(a, |_, _| true)
+    }
+
+    /// The pattern of a matrix's nonzero entries and its diagonal.
     fn sparse_pattern(a: &DMatrix<f64>) -> (CscPattern, Vec<f64>) {
-        let n = a.nrows();
-        let pairs: Vec<(usize, usize)> = (0..n)
-            .flat_map(|c| (0..n).map(move |r| (r, c)))
-            .filter(|&(r, c)| r == c || a[(r, c)] != 0.0)
-            .collect();
-        let (p, slot) = CscPattern::from_pairs(n, &pairs);
-        let mut v = vec![0.0; p.nnz()];
-        for (k, &(r, c)) in pairs.iter().enumerate() {
-            v[slot[k]] += a[(r, c)];
-        }
-        (p, v)
+        pattern_of(a, |r, c| r == c || a[(r, c)] != 0.0)
+    }
+
+    /// `s` analyzed for `p` and factored with `v`.
+    fn factored<S: LinearSolver>(mut s: S, p: &CscPattern, v: &[f64]) -> S {
+        s.analyze(p).unwrap();
+        s.factor(p, v).unwrap();
+        s
     }
 
     fn solve_with(s: &mut dyn LinearSolver, a: &DMatrix<f64>, b: &[f64]) -> Result<Vec<f64>, SingularPivot> {
@@ -237,12 +242,8 @@ mod tests {
             let a = bordered_matrix(&mut rng, n, r);
             let (p, v) = dense_pattern(&a);
             let b: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
-            let mut dense = DenseLu::default();
-            dense.analyze(&p).unwrap();
-            dense.factor(&p, &v).unwrap();
-            let mut bordered = BorderedLdlt::new(r);
-            bordered.analyze(&p).unwrap();
-            bordered.factor(&p, &v).unwrap();
+            let mut dense = factored(DenseLu::default(), &p, &v);
+            let mut bordered = factored(BorderedLdlt::new(r), &p, &v);
             for transpose in [false, true] {
                 let (mut x, mut y) = (b.clone(), b.clone());
                 if transpose {
@@ -318,12 +319,8 @@ mod tests {
             let (p, v) = sparse_pattern(&a);
             let k = 3;
             let rhs: Vec<f64> = (0..n * k).map(|_| rng.uniform(-1.0, 1.0)).collect();
-            let mut dense = DenseLu::default();
-            dense.analyze(&p).unwrap();
-            dense.factor(&p, &v).unwrap();
-            let mut eliminated = EliminatedLdlt::new(r);
-            eliminated.analyze(&p).unwrap();
-            eliminated.factor(&p, &v).unwrap();
+            let mut dense = factored(DenseLu::default(), &p, &v);
+            let mut eliminated = factored(EliminatedLdlt::new(r), &p, &v);
             for transpose in [false, true] {
                 let (mut x, mut y, mut many) = (rhs.clone(), rhs.clone(), rhs.clone());
                 if transpose {
