@@ -143,6 +143,9 @@ struct Entry {
     diag: bool,
 }
 
+/// No PFC fixes the bus's power (see [`System::fixed_by`]).
+const NO_PFC: u32 = u32::MAX;
+
 /// The equations of one network: layout, Jacobian pattern and the position of every term in it.
 #[derive(Debug, Clone)]
 pub struct System {
@@ -166,10 +169,12 @@ pub struct System {
     /// Lines at each bus: `line_at[line_ptr[b]..line_ptr[b + 1]]`.
     line_ptr: Vec<usize>,
     line_at: Vec<LineIx>,
-    /// By bus, the power `V_b·I_b` it sends into the network at the solution when a set-point
-    /// fixes it (NaN otherwise): `−P*` at the measuring end of a PFC in power mode whose only
-    /// line is the controlled one. The anticipating Jacobian uses it (see [`Self::assemble`]).
-    known_power_pu: Vec<f64>,
+    /// By bus, the PFC whose set-point fixes the power `V_b·I_b` the bus sends into the network
+    /// at the solution (`NO_PFC` otherwise): the measuring end of a PFC in power mode whose only
+    /// line is the controlled one sends `−P*`. The anticipating Jacobian uses it (see
+    /// [`Self::assemble`]); the target is read from the network each time, so that a prepared
+    /// problem's new set-points are anticipated too.
+    fixed_by: Vec<u32>,
 }
 
 impl System {
@@ -227,15 +232,12 @@ impl System {
                 Unknown::Ratio(_) => -1.0,
             })
             .collect();
-        let mut known_power_pu = vec![f64::NAN; n];
+        let mut fixed_by = vec![NO_PFC; n];
         for eq in &layout.equations {
             if let Equation::Control(p) = *eq {
-                if let PuPfcControl::Power {
-                    line, at, target_pu, ..
-                } = net.pfcs[p.0].control
-                {
+                if let PuPfcControl::Power { line, at, .. } = net.pfcs[p.0].control {
                     if line_at[line_ptr[at.0]..line_ptr[at.0 + 1]] == [line] {
-                        known_power_pu[at.0] = -target_pu;
+                        fixed_by[at.0] = u32::try_from(p.0).unwrap_or(NO_PFC);
                     }
                 }
             }
@@ -244,7 +246,7 @@ impl System {
             bus_columns,
             entries,
             domain_floor,
-            known_power_pu,
+            fixed_by,
             layout,
             pattern: CscPattern::default(),
             slots: Vec::new(),
@@ -550,7 +552,7 @@ impl System {
                         let cur = if alone {
                             sched / vb
                         } else if let Some(free) = free_power {
-                            let known = self.known_power_pu[b.0];
+                            let known = self.known_power(net, b);
                             if known.is_nan() {
                                 free / vb
                             } else {
@@ -588,7 +590,7 @@ impl System {
                     let l = &net.lines[line.0];
                     let (va, vo) = (st.v[a.0], st.v[o.0]);
                     let (mut da, dc) = l.controlled_gradient(va, vo, current);
-                    let known = self.known_power_pu[a.0];
+                    let known = self.known_power(net, a);
                     if predict && !current && !known.is_nan() {
                         // `∂F/∂V_a = −(I_a + V_a·(g + g_sh/2))` with the line's current at `a`
                         // anticipated as in the junction's balance, `I_a = −P*/V_a`.
@@ -602,6 +604,19 @@ impl System {
         }
     }
 
+    /// The power bus `b` sends into the network at the solution when a PFC's set-point fixes it
+    /// (see [`System::fixed_by`]), NaN otherwise.
+    #[inline]
+    fn known_power(&self, net: &Network, b: BusIx) -> f64 {
+        match self.fixed_by.get(b.0).and_then(|&p| net.pfcs.get(p as usize)) {
+            Some(pfc) => match pfc.control {
+                PuPfcControl::Power { target_pu, .. } => -target_pu,
+                _ => f64::NAN,
+            },
+            None => f64::NAN,
+        }
+    }
+
     /// `Σ_g P_b^sched(V_b) − Σ_j P_j` over a group's members, `P_j` the members' fixed powers,
     /// when exactly one member has no fixed power (see [`Self::assemble`]).
     fn free_power(&self, net: &Network, st: &State, members: &[BusIx]) -> Option<f64> {
@@ -609,7 +624,7 @@ impl System {
         let mut power = 0.0;
         for &b in members {
             power += net.buses[b.0].scheduled(st.v[b.0]).0;
-            let known = self.known_power_pu[b.0];
+            let known = self.known_power(net, b);
             if known.is_nan() {
                 free += 1;
             } else {

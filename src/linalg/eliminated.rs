@@ -71,6 +71,8 @@ pub struct EliminatedLdlt {
     c_pos: Vec<usize>,
     /// Position in the full values of `d_e`.
     d_pos: Vec<usize>,
+    /// Entries of the analyzed pattern.
+    nnz: usize,
     /// `fill[fill_ptr[e]..fill_ptr[e + 1]]`: `(i, k, position in k_values)` of the lower
     /// entries of `supp(c_e) × supp(c_e)`, `i` and `k` offsets into the support.
     fill_ptr: Vec<usize>,
@@ -162,9 +164,12 @@ impl LinearSolver for EliminatedLdlt {
     fn analyze(&mut self, pattern: &CscPattern) -> Result<(), SingularPivot> {
         let n = pattern.n;
         let r = self.border;
+        self.factored = false;
+        // Until the analysis succeeds, `factor` refuses.
+        self.d_pos.clear();
+        self.nnz = 0;
         let s = super::bordered::leading_order(n, r)?;
         self.s = s;
-        self.factored = false;
         let mut a_pairs = Vec::new();
         let mut a_pos = Vec::new();
         // (e, index, position) of the entries of B and of C.
@@ -265,6 +270,7 @@ impl LinearSolver for EliminatedLdlt {
         self.k_values = vec![0.0; k_pattern.nnz()];
         self.k_pattern = k_pattern;
         self.d_pos = d_pos;
+        self.nnz = pattern.nnz();
         self.b = vec![0.0; self.support.len()];
         self.c = vec![0.0; self.support.len()];
         self.d = vec![0.0; r];
@@ -274,6 +280,10 @@ impl LinearSolver for EliminatedLdlt {
     fn factor(&mut self, _pattern: &CscPattern, values: &[f64]) -> Result<(), SingularPivot> {
         self.factored = false;
         let s = self.s;
+        // Not analyzed (or analyzed for a larger pattern): nothing to factor.
+        if s == 0 || self.d_pos.len() != self.border || values.len() < self.nnz {
+            return Err(SingularPivot { index: 0 });
+        }
         self.k_values.iter_mut().for_each(|x| *x = 0.0);
         for &(from, to) in &self.a_take {
             self.k_values[to] += values[from];
@@ -301,6 +311,8 @@ impl LinearSolver for EliminatedLdlt {
                     }
                 },
             );
+            // (max ignores NaN: a non-finite entry is refused on its own.)
+            let finite = b.iter().chain(c).all(|x| x.is_finite());
             let proportional = b_max == 0.0
                 || (c_max > 0.0 && {
                     let lambda = b[t_max] / c[t_max];
@@ -308,7 +320,7 @@ impl LinearSolver for EliminatedLdlt {
                         .zip(c)
                         .all(|(&bv, &cv)| (bv - lambda * cv).abs() <= PROPORTIONAL_TOLERANCE * b_max)
                 });
-            if !(d.is_finite() && d != 0.0 && proportional) {
+            if !(finite && d.is_finite() && d != 0.0 && proportional) {
                 return Err(SingularPivot { index: s + e });
             }
             self.d[e] = d;

@@ -380,6 +380,16 @@ mod tests {
             EliminatedLdlt::new(2).analyze(&full),
             Err(SingularPivot { index: 7 })
         );
+        // A factorization without a successful analysis is refused, not a panic.
+        let mut unanalyzed = EliminatedLdlt::new(2);
+        assert!(unanalyzed.factor(&p, &v).is_err());
+        assert!(unanalyzed.analyze(&full).is_err());
+        assert!(unanalyzed.factor(&p, &v).is_err());
+        // A NaN in a border column is refused.
+        let mut nan = v.clone();
+        let b_slot = p.col_ptr[8]; // the first entry of the last border column
+        nan[b_slot] = f64::NAN;
+        assert!(eliminated.factor(&p, &nan).is_err());
         assert!(EliminatedLdlt::new(0).analyze(&p).is_err());
         assert!(EliminatedLdlt::new(9).analyze(&p).is_err());
     }

@@ -27,6 +27,7 @@ use crate::equations::{Equation, System, Unknown, ROUNDOFF_FLOOR_MAX_PU};
 use crate::linalg::{
     BorderedLdlt, CscPattern, DenseLu, EliminatedLdlt, LinearSolver, RowUpdate, SparseLdlt, SparseLu,
 };
+use crate::model::ids::Converter;
 use crate::network::{PuBus, PuPfcControl};
 use crate::solve::options::{SolveOptions, SolverKind, DENSE_MAX_UNKNOWNS};
 use crate::solve::outcome::{Divergence, Outcome, Termination};
@@ -268,10 +269,15 @@ impl Problem {
             Equation::Control(p) => {
                 let pfc = &self.net.pfcs[p.0];
                 match pfc.control {
+                    // The output hangs on the input through this PFC (`V_j = V_x·(1 + n)`):
+                    // were the junction its group's root, `V_x = V_j/(1 + n)` would put the
+                    // ratio column in the input's rows as well.
                     PuPfcControl::Power { line, at, .. } => {
                         at == pfc.output
                             && matches!(self.net.buses[at.0], PuBus::P { .. })
                             && self.lines_at(at) == [line]
+                            && layout.parent[at.0]
+                                .is_some_and(|tie| tie.converter == Converter::Pfc(p) && tie.exponent > 0.0)
                     }
                     _ => false,
                 }
@@ -806,7 +812,8 @@ impl Workspace {
         let scaled = self.factorization.scaled();
         self.factorization.solver().solve_transpose_in_place(b);
         if scaled {
-            // Jᵀ = S·diag(1/s) (S symmetric): J⁻ᵀb = s∘(S⁻¹b).
+            // S = diag(s)·J, so Jᵀ = Sᵀ·diag(s)⁻¹ and J⁻ᵀb = s∘(S⁻ᵀb) (S symmetric on the
+            // plain path, not on the bordered and eliminated ones: hence the transpose solve).
             b.iter_mut().zip(&self.row_scale).for_each(|(x, s)| *x *= s);
         }
     }

@@ -170,6 +170,55 @@ fn a_prepared_problem_takes_new_set_points_and_reuses_its_factorization_structur
     assert_eq!(warm.termination, Termination::Converged);
 }
 
+/// The anticipating first Jacobian reads the PFCs' targets from the problem: a prepared
+/// problem whose targets changed takes the steps of a problem built for the new targets.
+#[test]
+fn new_pfc_targets_are_anticipated_as_in_a_fresh_problem() {
+    for (n, seed) in [(1000, 1), (1000, 3), (400, 11)] {
+        let grid = generate(&GenerateOptions::new(n, seed).with_pfcs(n / 50)).unwrap();
+        let mut problem = Problem::from_network(Network::from_grid(&grid));
+        let mut ws = problem.workspace(SolverKind::Sparse);
+        let options = opts(SolverKind::Sparse);
+        assert!(problem.solve_in(&mut ws, &options).converged());
+        for e in 0..problem.network().pfcs.len() {
+            if let hvdcflow::network::PuPfcControl::Power { target_pu, .. } =
+                problem.network().pfcs[e].control
+            {
+                problem.set_pfc_target(PfcIx(e), -target_pu).unwrap();
+            }
+        }
+        let out = problem.solve_in(&mut ws, &options).clone();
+        let fresh = Problem::from_network(problem.network().clone()).solve(&options);
+        assert!(out.converged() && fresh.converged(), "{n} buses, seed {seed}");
+        assert_eq!(
+            (out.iterations, out.factorizations),
+            (fresh.iterations, fresh.factorizations),
+            "{n} buses, seed {seed}"
+        );
+    }
+}
+
+/// A junction listed before its input is its group's root (`V_x = V_j/(1 + n)`): its ratio
+/// column is then not proportional to its control row, so the ratio is not eliminated (the
+/// bordered LDLᵀ takes it) and the solution is the dense path's.
+#[test]
+fn a_junction_that_roots_its_group_takes_the_bordered_path() {
+    let grid = generate(&GenerateOptions::new(300, 3).with_pfcs(4)).unwrap();
+    let outputs: Vec<String> = grid.pfcs().iter().map(|p| p.output.clone()).collect();
+    let reordered = grid
+        .edit(|g| {
+            let (mut first, rest): (Vec<_>, Vec<_>) =
+                g.buses.drain(..).partition(|b| outputs.contains(&b.id));
+            first.extend(rest);
+            g.buses = first;
+        })
+        .unwrap();
+    let problem = Problem::from_network(Network::from_grid(&reordered));
+    let ws = problem.workspace(SolverKind::Sparse);
+    assert!(!ws.is_eliminated() && ws.is_bordered());
+    assert_same_voltages(&reordered, 1e-10);
+}
+
 #[test]
 fn a_10000_bus_generated_grid_solves_in_the_suite() {
     let grid = generate(&GenerateOptions::new(10_000, 1).with_pfcs(200)).unwrap();
