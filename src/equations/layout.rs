@@ -8,7 +8,8 @@
 //! ```
 //!
 //! Buses tied by converters (PFCs and DC/DC converters, [`Converter`]) form a *group* (a tree; loops are rejected by validation). One bus of each
-//! group is its *root*: the slack bus if the group has one, otherwise its first bus. Every member's
+//! group is its *root*: the slack bus if the group has one, otherwise its first bus that is no PFC's
+//! output (its first bus when every one is). Every member's
 //! voltage follows from the root's voltage and the ratios on the path between them, and is computed
 //! from its parent's in breadth-first order (linear time, whatever the depth of the tree):
 //!
@@ -187,10 +188,19 @@ impl Layout {
                 }
                 k += 1;
             }
+            // The slack; else the first member that is no PFC's output, so that a PFC's output
+            // hangs on its input (`V_k = (1 + n_H)·V_i`, as in eq. 2), which the solver's
+            // elimination of series PFCs needs; else the first member.
+            let pfc_output = |b: usize| {
+                neighbours(b)
+                    .iter()
+                    .any(|&(_, e, step)| step < 0.0 && matches!(ports[e].0, Converter::Pfc(_)))
+            };
             let root = members
                 .iter()
                 .copied()
                 .find(|&b| net.buses[b].slack_voltage().is_some())
+                .or_else(|| members.iter().copied().filter(|&b| !pfc_output(b)).min())
                 .unwrap_or(start);
             // Second pass: breadth-first from the root, recording each bus's tie to its parent.
             let begin = order.len();

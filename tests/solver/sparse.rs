@@ -198,11 +198,13 @@ fn new_pfc_targets_are_anticipated_as_in_a_fresh_problem() {
     }
 }
 
-/// A junction listed before its input is its group's root (`V_x = V_j/(1 + n)`): its ratio
-/// column is then not proportional to its control row, so the ratio is not eliminated (the
-/// bordered LDLᵀ takes it) and the solution is the dense path's.
+/// A junction listed before its input in the case: the group is still rooted at the input
+/// (`V_j = V_x·(1 + n)`; rooted at the junction, `V_x = V_j/(1 + n)` would put the ratio column in
+/// the input's rows, not proportional to the control row, and the workspace would fall back to the
+/// LU at its first factorization). The ratios stay eliminated through the solve, and the solution
+/// is the dense path's.
 #[test]
-fn a_junction_that_roots_its_group_takes_the_bordered_path() {
+fn a_junction_listed_before_its_input_is_still_eliminated() {
     let grid = generate(&GenerateOptions::new(300, 3).with_pfcs(4)).unwrap();
     let outputs: Vec<String> = grid.pfcs().iter().map(|p| p.output.clone()).collect();
     let reordered = grid
@@ -214,8 +216,10 @@ fn a_junction_that_roots_its_group_takes_the_bordered_path() {
         })
         .unwrap();
     let problem = Problem::from_network(Network::from_grid(&reordered));
-    let ws = problem.workspace(SolverKind::Sparse);
-    assert!(!ws.is_eliminated() && ws.is_bordered());
+    let mut ws = problem.workspace(SolverKind::Sparse);
+    assert!(ws.is_eliminated());
+    assert!(problem.solve_in(&mut ws, &opts(SolverKind::Sparse)).converged());
+    assert!(ws.is_eliminated(), "no fallback to the LU");
     assert_same_voltages(&reordered, 1e-10);
 }
 
