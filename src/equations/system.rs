@@ -143,7 +143,7 @@ struct Entry {
     diag: bool,
 }
 
-/// No PFC fixes the bus's power (see [`System::fixed_by`]).
+/// No PFC fixes the bus's power (see `System::fixed_by`).
 const NO_PFC: u32 = u32::MAX;
 
 /// The equations of one network: layout, Jacobian pattern and the position of every term in it.
@@ -232,21 +232,11 @@ impl System {
                 Unknown::Ratio(_) => -1.0,
             })
             .collect();
-        let mut fixed_by = vec![NO_PFC; n];
-        for eq in &layout.equations {
-            if let Equation::Control(p) = *eq {
-                if let PuPfcControl::Power { line, at, .. } = net.pfcs[p.0].control {
-                    if line_at[line_ptr[at.0]..line_ptr[at.0 + 1]] == [line] {
-                        fixed_by[at.0] = u32::try_from(p.0).unwrap_or(NO_PFC);
-                    }
-                }
-            }
-        }
         let mut system = System {
             bus_columns,
             entries,
             domain_floor,
-            fixed_by,
+            fixed_by: Vec::new(),
             layout,
             pattern: CscPattern::default(),
             slots: Vec::new(),
@@ -255,6 +245,17 @@ impl System {
             line_ptr,
             line_at,
         };
+        let mut fixed_by = vec![NO_PFC; n];
+        for eq in &system.layout.equations {
+            if let Equation::Control(p) = *eq {
+                if let PuPfcControl::Power { line, at, .. } = net.pfcs[p.0].control {
+                    if system.lines_at(at) == [line] {
+                        fixed_by[at.0] = u32::try_from(p.0).unwrap_or(NO_PFC);
+                    }
+                }
+            }
+        }
+        system.fixed_by = fixed_by;
         // The pattern: enumerate the terms once (their order and positions do not depend on the
         // values, so any state will do).
         let mut st = State::default();
@@ -592,10 +593,10 @@ impl System {
                     let (mut da, dc) = l.controlled_gradient(va, vo, current);
                     let known = self.known_power(net, a);
                     if predict && !current && !known.is_nan() {
-                        // `∂F/∂V_a = −(I_a + V_a·(g + g_sh/2))` with the line's current at `a`
-                        // anticipated as in the junction's balance, `I_a = −P*/V_a`.
-                        let i_now = (va - vo) * l.g_series_pu + 0.5 * va * l.g_shunt_pu;
-                        da += i_now - known / va;
+                        // `∂F/∂V_a = −(I_a + V_a·(g + g_sh/2))` with the line's current at `a`,
+                        // `I_a = P_into/V_a`, anticipated as in the junction's balance,
+                        // `I_a = −P*/V_a`.
+                        da += (l.p_into(va, vo) - known) / va;
                     }
                     self.voltage(st, sink, r, a.0, da);
                     self.voltage(st, sink, r, o.0, dc);
@@ -604,11 +605,20 @@ impl System {
         }
     }
 
+    /// The PFC in power mode measured at bus `b` whose controlled line is `b`'s only line: its
+    /// set-point fixes the power `b` sends into the network at the solution.
+    pub(crate) fn fixed_by(&self, b: BusIx) -> Option<PfcIx> {
+        match self.fixed_by.get(b.0) {
+            Some(&p) if p != NO_PFC => Some(PfcIx(p as usize)),
+            _ => None,
+        }
+    }
+
     /// The power bus `b` sends into the network at the solution when a PFC's set-point fixes it
-    /// (see [`System::fixed_by`]), NaN otherwise.
+    /// (see [`Self::fixed_by`]), NaN otherwise.
     #[inline]
     fn known_power(&self, net: &Network, b: BusIx) -> f64 {
-        match self.fixed_by.get(b.0).and_then(|&p| net.pfcs.get(p as usize)) {
+        match self.fixed_by(b).and_then(|p| net.pfcs.get(p.0)) {
             Some(pfc) => match pfc.control {
                 PuPfcControl::Power { target_pu, .. } => -target_pu,
                 _ => f64::NAN,

@@ -28,7 +28,7 @@ use crate::linalg::{
     BorderedLdlt, CscPattern, DenseLu, EliminatedLdlt, LinearSolver, RowUpdate, SparseLdlt, SparseLu,
 };
 use crate::model::ids::Converter;
-use crate::network::{PuBus, PuPfcControl};
+use crate::network::PuBus;
 use crate::solve::options::{SolveOptions, SolverKind, DENSE_MAX_UNKNOWNS};
 use crate::solve::outcome::{Divergence, Outcome, Termination};
 use crate::solve::problem::{DimensionMismatch, Problem};
@@ -267,20 +267,15 @@ impl Problem {
         let layout = self.system.layout();
         layout.equations[first..].iter().all(|eq| match *eq {
             Equation::Control(p) => {
-                let pfc = &self.net.pfcs[p.0];
-                match pfc.control {
-                    // The output hangs on the input through this PFC (`V_j = V_x·(1 + n)`):
-                    // were the junction its group's root, `V_x = V_j/(1 + n)` would put the
-                    // ratio column in the input's rows as well.
-                    PuPfcControl::Power { line, at, .. } => {
-                        at == pfc.output
-                            && matches!(self.net.buses[at.0], PuBus::P { .. })
-                            && self.lines_at(at) == [line]
-                            && layout.parent[at.0]
-                                .is_some_and(|tie| tie.converter == Converter::Pfc(p) && tie.exponent > 0.0)
-                    }
-                    _ => false,
-                }
+                // Measured at its output, a bus whose only line is the controlled one, and
+                // hanging on the input through this PFC (`V_j = V_x·(1 + n)`): were the junction
+                // its group's root, `V_x = V_j/(1 + n)` would put the ratio column in the
+                // input's rows as well.
+                let at = self.net.pfcs[p.0].output;
+                self.system.fixed_by(at) == Some(p)
+                    && matches!(self.net.buses[at.0], PuBus::P { .. })
+                    && layout.parent[at.0]
+                        .is_some_and(|tie| tie.converter == Converter::Pfc(p) && tie.exponent > 0.0)
             }
             _ => false,
         })
@@ -758,7 +753,8 @@ impl Problem {
     /// pivoting, the values are unscaled and the workspace switches to the sparse LU for good.
     /// The bordered path scales the same rows (its border, the control rows, keeps scale 1) and
     /// falls back the same way when the balance block or the Schur complement has no usable
-    /// pivot, so that a singular Jacobian is reported by the LU as on the general path.
+    /// pivot, so that a singular Jacobian is reported by the LU as on the general path; the
+    /// eliminated path too, and when a border column is not proportional to its row.
     /// Errors give the column without a pivot.
     fn factor_values(
         &self,
