@@ -93,7 +93,7 @@ pub struct SmallSignal {
 /// The frequency range of the margin scan, rad/s.
 pub const OMEGA_RANGE_RAD_S: (f64, f64) = (1e-2, 1e5);
 
-/// The measurement filters of [`LoopReport::filter_damping`], s.
+/// The measurement filters of [`LoopReport::filter_sweep`], s.
 pub const FILTERS_S: [f64; 8] = [1e-5, 2.5e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2];
 
 fn lti_err(e: crate::lti::LtiError) -> DynamicsError {

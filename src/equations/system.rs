@@ -40,7 +40,7 @@
 //! ([`CscPattern`]) and the position of every term in its value array are computed once per
 //! system; each refill is O(nnz). Nothing is stored n × n. Up to `DENSE_POSITIONS_MAX` (12)
 //! unknowns the position of every term in a dense matrix is kept as well, and the dense path writes
-//! the Jacobian there directly ([`System::jacobian_dense`]).
+//! the Jacobian there directly (`System::jacobian_dense`).
 
 use crate::equations::layout::{Equation, Layout, Unknown};
 use crate::linalg::CscPattern;

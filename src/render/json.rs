@@ -208,7 +208,7 @@ fn success_doc<'a, P: Serialize>(
 ///
 /// With at least [`PARALLEL_ROWS`] buses and lines and two threads available, the rows of the
 /// `buses` and `lines` arrays are rendered on two threads, in alternate chunks (see
-/// [`write_rows_on_two_threads`]; the skeleton of the document — every other field — is
+/// `write_rows_on_two_threads`; the skeleton of the document — every other field — is
 /// rendered with the two arrays empty and cut where they go).
 pub fn write_json_document_with(
     out: impl std::io::Write,
