@@ -10,7 +10,11 @@
 //!   symmetric start can be exactly singular).
 //! - **Steps**: each step solves `J · Δx = −F` (eq. 12) and sets `x ← x + α·Δx` (eq. 11). On the
 //!   sparse path the step is a chord step while the last factorization still contracts the
-//!   mismatch tenfold per step; it refactors otherwise.
+//!   mismatch tenfold per step; it refactors otherwise. The first factorization there anticipates
+//!   the solution ([`System::assemble`]'s `predict`); when no step along its direction reduces the
+//!   mismatch (a set-point far out of reach makes the anticipated currents meaningless), the
+//!   exact Jacobian at the same point is factored and tried instead, so that the run fails, or is
+//!   held at a limit, as a Newton run would.
 //! - **Damping**: a step that leaves the domain (`V ≤ 0`, `1 + n ≤ 0`, non-finite) or does not reduce
 //!   `‖F‖₂` is halved, up to 12 times (backtracking line search on the mismatch).
 //! - **Convergence**: every equation's `|F_r|` below [`SolveOptions::tolerance_pu`], or below its
@@ -424,6 +428,8 @@ impl Problem {
                 chord && factored && last_ratio <= CHORD_CONTRACTION && remaining <= 2.0 + CHORD_FACTOR_STEPS;
             let mut accepted = None;
             let mut first_reason = None;
+            // The present factorization anticipates the solution (the first one of the run).
+            let mut anticipated = false;
             let singular = loop {
                 if !stale {
                     // The first factorization of a chord run anticipates the solution; it may be
@@ -444,6 +450,7 @@ impl Problem {
                         factorizations += 1;
                     }
                     factored = true;
+                    anticipated = predict;
                 }
                 if corrected || factorization.scaled() {
                     for ((d, f), s) in dx.iter_mut().zip(&st.f).zip(row_scale.iter()) {
@@ -497,8 +504,11 @@ impl Problem {
                     }
                     alpha *= 0.5;
                 }
-                if accepted.is_none() && stale {
+                // A stale or anticipated direction that no step along reduces the mismatch is
+                // not given up on: the exact Jacobian at x is factored and tried instead.
+                if accepted.is_none() && (stale || anticipated) {
                     stale = false;
+                    anticipated = false;
                     first_reason = None;
                     self.system.state(&self.net, x, st);
                     self.system.evaluate(&self.net, st, tol);

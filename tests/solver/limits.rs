@@ -83,6 +83,31 @@ fn a_pfc_beyond_its_rating_is_held_at_the_rating() {
 }
 
 #[test]
+fn a_target_far_out_of_reach_is_held_on_the_sparse_path_too() {
+    // 1000 pu through PFC1 of a generated 200-bus grid (the sparse path): the first factorization
+    // anticipates the set-point, and from a target that far no step along its direction reduces
+    // the mismatch. Was "Newton-Raphson diverged at iteration 1" in both modes; now the exact
+    // Jacobian is tried next, as on the dense path, and the PFC is held at n_h_min.
+    let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(200, 1).with_pfcs(4)).unwrap();
+    let g = g.with_override(&"PFC1=p_pu:1000".parse().unwrap()).unwrap();
+    let pf = solve_checked(&g);
+    let p = pf.pfc("PFC1").unwrap();
+    assert_eq!((p.target_met, p.at_limit), (Some(false), Some(Limit::NhMin)));
+    assert!((p.n_h + 0.25).abs() < 1e-15, "{}", p.n_h);
+    match g.solve(&STRICT) {
+        Err(SolveError::TargetOutOfReach {
+            pfc,
+            reachable: Some((n, _)),
+            ..
+        }) => {
+            assert_eq!(&*pfc, "PFC1");
+            assert!((n + 0.25).abs() < 1e-15, "{n}");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
 fn a_pfc_in_current_mode_holds_the_line_current() {
     // 0.3 kA per circuit into Bb-B4s (Table III's 0.5 pu is 0.3128 kA).
     let text = dcs3_text();
