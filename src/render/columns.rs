@@ -3,6 +3,8 @@
 //! reads the value from a row. The text table ([`text_rows`]), the CSV ([`csv_rows`]) and the JSON
 //! ([`JsonRow`]) are rendered from the same list, so a header cannot drift from its rows.
 
+use std::io::Write;
+
 use serde::ser::SerializeMap;
 use serde::Serialize;
 
@@ -210,5 +212,60 @@ impl<R> Serialize for JsonRow<'_, R> {
             map.serialize_entry(c.key, &(c.value)(self.row))?;
         }
         map.end()
+    }
+}
+
+/// A row type and the columns its JSON object is made of (through [`JsonRow`]).
+pub trait Tabled: Sized + 'static {
+    /// The columns, in order.
+    fn columns() -> &'static [Column<Self>];
+}
+
+/// Writes rows as the JSON objects [`JsonRow`] serializes, laid out as serde_json's pretty
+/// printer lays out an object `depth` levels deep (its fields one level deeper), without the
+/// serializer's per-key machinery: what goes before each value (separator, indent, key) is
+/// rendered once, each value goes through serde_json (the same numbers, `null`s and escapes).
+/// The same bytes as the serializer, as `the_two_thread_document_is_the_one_thread_document`
+/// checks.
+pub struct JsonObjects<'a, R> {
+    /// The keyed columns and the bytes before each one's value.
+    fields: Vec<(&'a Column<R>, Vec<u8>)>,
+    /// The bytes after the last value.
+    end: Vec<u8>,
+}
+
+impl<'a, R> JsonObjects<'a, R> {
+    /// The writer of objects of `columns` (those with a key) at `depth`.
+    pub fn new(columns: &'a [Column<R>], depth: usize) -> Self {
+        let indent = |d: usize| " ".repeat(2 * d);
+        let mut fields = Vec::new();
+        for c in columns.iter().filter(|c| !c.key.is_empty()) {
+            let mut before = if fields.is_empty() {
+                b"{\n".to_vec()
+            } else {
+                b",\n".to_vec()
+            };
+            before.extend_from_slice(indent(depth + 1).as_bytes());
+            // serde_json's escapes of the key (a static identifier: none, in practice).
+            before.extend_from_slice(serde_json::to_string(c.key).unwrap_or_default().as_bytes());
+            before.extend_from_slice(b": ");
+            fields.push((c, before));
+        }
+        let end = if fields.is_empty() {
+            b"{}".to_vec()
+        } else {
+            format!("\n{}}}", indent(depth)).into_bytes()
+        };
+        JsonObjects { fields, end }
+    }
+
+    /// Writes `row`'s object.
+    pub fn write(&self, out: &mut impl Write, row: &R) -> std::io::Result<()> {
+        for (c, before) in &self.fields {
+            out.write_all(before)?;
+            let mut ser = serde_json::Serializer::new(&mut *out);
+            (c.value)(row).serialize(&mut ser).map_err(std::io::Error::from)?;
+        }
+        out.write_all(&self.end)
     }
 }

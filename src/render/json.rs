@@ -4,6 +4,7 @@
 use serde::Serialize;
 
 use crate::error::SolveError;
+use crate::render::columns::{JsonObjects, Tabled};
 use crate::render::report::PowerFlowFields;
 use crate::solution::{PowerFlow, SolveFailure};
 use crate::units::Bases;
@@ -263,7 +264,7 @@ fn write_document(
 }
 
 /// The top-level array `key` of `rows` as the pretty printer writes it, on two threads.
-fn write_array<T: Serialize + Sync>(
+fn write_array<T: Tabled + Sync>(
     out: &mut impl std::io::Write,
     key: &str,
     rows: &[T],
@@ -280,7 +281,7 @@ const CHUNK_ROWS: usize = 2048;
 /// [`write_rows`] of all `rows` on two threads: in chunks of `chunk_rows`, the even ones
 /// streamed into `out` here, the odd ones rendered meanwhile by a second thread into one of two
 /// buffers that go back and forth, and written in their turn. At most two chunks are held.
-fn write_rows_on_two_threads<T: Serialize + Sync>(
+fn write_rows_on_two_threads<T: Tabled + Sync>(
     out: &mut impl std::io::Write,
     rows: &[T],
     chunk_rows: usize,
@@ -324,105 +325,13 @@ pub const PARALLEL_ROWS: usize = 20_000;
 
 /// The elements of a top-level array as the pretty printer writes them (each on a new line,
 /// indented two levels, its fields three), `first` when none precedes them.
-fn write_rows<T: Serialize>(out: &mut impl std::io::Write, rows: &[T], first: bool) -> std::io::Result<()> {
+fn write_rows<T: Tabled>(out: &mut impl std::io::Write, rows: &[T], first: bool) -> std::io::Result<()> {
+    let objects = JsonObjects::new(T::columns(), 2);
     for (k, row) in rows.iter().enumerate() {
         out.write_all(if first && k == 0 { b"\n    " } else { b",\n    " })?;
-        let mut ser = serde_json::Serializer::with_formatter(&mut *out, Nested::at(2));
-        row.serialize(&mut ser).map_err(std::io::Error::from)?;
+        objects.write(out, row)?;
     }
     Ok(())
-}
-
-/// serde_json's pretty layout (two spaces a level) for a value that starts `depth` levels deep:
-/// what [`serde_json::ser::PrettyFormatter`] writes for it inside the whole document.
-struct Nested {
-    depth: usize,
-    has_value: bool,
-}
-
-impl Nested {
-    fn at(depth: usize) -> Nested {
-        Nested {
-            depth,
-            has_value: false,
-        }
-    }
-
-    /// An array or object opens one level deeper.
-    fn open<W: ?Sized + std::io::Write>(&mut self, w: &mut W, bracket: &[u8]) -> std::io::Result<()> {
-        self.depth += 1;
-        self.has_value = false;
-        w.write_all(bracket)
-    }
-
-    /// ... and closes on a line of its own at its depth, unless it is empty.
-    fn close<W: ?Sized + std::io::Write>(&mut self, w: &mut W, bracket: &[u8]) -> std::io::Result<()> {
-        self.depth -= 1;
-        if self.has_value {
-            self.newline_indent(w, false)?;
-        }
-        w.write_all(bracket)
-    }
-
-    fn newline_indent<W: ?Sized + std::io::Write>(&self, w: &mut W, comma: bool) -> std::io::Result<()> {
-        const SPACES: &[u8] = b"                                ";
-        w.write_all(if comma { b",\n" } else { b"\n" })?;
-        let mut n = 2 * self.depth;
-        while n > 0 {
-            let k = n.min(SPACES.len());
-            w.write_all(&SPACES[..k])?;
-            n -= k;
-        }
-        Ok(())
-    }
-}
-
-impl serde_json::ser::Formatter for Nested {
-    fn begin_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        self.open(w, b"[")
-    }
-
-    fn end_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        self.close(w, b"]")
-    }
-
-    fn begin_array_value<W: ?Sized + std::io::Write>(
-        &mut self,
-        w: &mut W,
-        first: bool,
-    ) -> std::io::Result<()> {
-        self.newline_indent(w, !first)
-    }
-
-    fn end_array_value<W: ?Sized + std::io::Write>(&mut self, _w: &mut W) -> std::io::Result<()> {
-        self.has_value = true;
-        Ok(())
-    }
-
-    fn begin_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        self.open(w, b"{")
-    }
-
-    fn end_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        self.close(w, b"}")
-    }
-
-    fn begin_object_key<W: ?Sized + std::io::Write>(
-        &mut self,
-        w: &mut W,
-        first: bool,
-    ) -> std::io::Result<()> {
-        self.newline_indent(w, !first)
-    }
-
-    fn begin_object_value<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        w.write_all(b": ")
-    }
-
-    fn end_object_value<W: ?Sized + std::io::Write>(&mut self, _w: &mut W) -> std::io::Result<()> {
-        self.has_value = true;
-        Ok(())
-    }
 }
 
 /// The JSON document of a failed solve (exit status 3): `"converged": false`, the `"error"`
@@ -511,7 +420,19 @@ mod tests {
             no_buses.buses.clear();
             let mut few_lines = pf.clone();
             few_lines.lines.truncate(3);
-            cases.extend([pf, no_lines, no_buses, few_lines]);
+            // Ids to escape, numbers JSON has no literal for, absent values, whole numbers.
+            let mut odd = pf.clone();
+            odd.buses[0].id = "a \"quoted\"\tbus\\ \u{1} é".into();
+            odd.buses[0].v_pu = f64::NAN;
+            odd.buses[0].p_mw = f64::NEG_INFINITY;
+            odd.buses[0].p_pu = 1.0;
+            odd.buses[0].island = None;
+            odd.buses[0].in_service = false;
+            odd.lines[0].from = "\n".into();
+            odd.lines[0].loading_percent = None;
+            odd.lines[0].i_ka = -0.0;
+            odd.lines[0].p_from_pu = 1e300;
+            cases.extend([pf, no_lines, no_buses, few_lines, odd]);
         }
         for pf in &cases {
             for (status, error) in [(0, None), (4, Some("a \"quoted\" message"))] {

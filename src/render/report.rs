@@ -4,7 +4,7 @@
 use serde::ser::SerializeStruct;
 use serde::Serialize;
 
-use crate::render::columns::{Column, JsonRow, Value};
+use crate::render::columns::{Column, JsonRow, Tabled, Value};
 use crate::solution::{BusResult, DcdcResult, IslandResult, LineResult, PfcResult, PowerFlow, Violation};
 
 /// `buses.csv` and the buses text table (where a bus out of service shows `out` as its type and
@@ -172,6 +172,11 @@ macro_rules! serialize_by_columns {
         $(impl Serialize for $ty {
             fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
                 JsonRow { columns: &$cols, row: self }.serialize(s)
+            }
+        }
+        impl Tabled for $ty {
+            fn columns() -> &'static [Column<Self>] {
+                &$cols
             }
         })*
     };
