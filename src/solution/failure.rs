@@ -143,8 +143,11 @@ pub fn stop_error(grid: &Grid, problem: &Problem, stopped: &Stopped) -> SolveErr
             reachable,
         } => {
             let mut error = match out.termination {
-                // A converged state whose converter breaks a limit: reported at that converter.
-                Termination::Converged => out_of_reach(grid, problem, out, *converter),
+                // A converged state whose converter breaks a limit, or a run that failed at a
+                // target beyond every state its limits allow: reported at that converter.
+                Termination::Converged | Termination::Diverged { .. } | Termination::MaxIterations => {
+                    out_of_reach(grid, problem, out, *converter)
+                }
                 _ => solve_error(grid, problem, out),
             }
             .unwrap_or(SolveError::NotConverged {

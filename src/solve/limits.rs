@@ -32,7 +32,7 @@
 //! on the target's side and what the controlled quantity is there.
 
 use crate::equations::laws::converter_power;
-use crate::equations::Injections;
+use crate::equations::{Equation, Injections};
 use crate::model::ids::{Converter, PfcIx};
 use crate::model::Limit;
 use crate::network::{Hold, Network, PuDcdcControl, PuPfcControl, Tying};
@@ -147,6 +147,18 @@ pub fn solve_limited(
             Some(pfc) => Converter::Pfc(pfc),
         },
         Termination::TargetOutOfReach { converter } => converter,
+        Termination::Diverged { .. } | Termination::MaxIterations => {
+            match stalled_beyond_reach(base, first, options) {
+                Some(converter) => converter,
+                None => {
+                    return Err(Box::new(Stopped {
+                        held: None,
+                        outcome: first.clone(),
+                        reason: StopReason::Newton,
+                    }))
+                }
+            }
+        }
         _ => {
             return Err(Box::new(Stopped {
                 held: None,
@@ -156,6 +168,31 @@ pub fn solve_limited(
         }
     };
     hold_limits(base, first.clone(), offender, options)
+}
+
+/// The converter whose target row the failed run `out` stalled at (its largest mismatch), when
+/// that target lies beyond every state the converter's limits allow: outside the span of what it
+/// controls at the ends of its allowed range, solved from the flat start (the controlled quantity
+/// being monotonic in the ratio, those ends bound what is reachable). A target far out of reach
+/// can make the iterate fail — a voltage driven negative, no descent — before its ratio leaves
+/// the range, which is how [`Termination::TargetOutOfReach`] tells it otherwise; the driver then
+/// holds (or, strictly, reports) the converter as for that termination. `None` when the run
+/// stalled elsewhere, no end solves, or the target is within reach (the run failed for another
+/// reason, and that failure stands).
+fn stalled_beyond_reach(base: &Problem, out: &Outcome, options: &SolveOptions) -> Option<Converter> {
+    let converter = match base.layout().equations.get(out.worst_row?)? {
+        Equation::Control(p) => Converter::Pfc(*p),
+        Equation::Throughput(d) => Converter::Dcdc(*d),
+        _ => return None,
+    };
+    let net = base.network();
+    let t = target(net, converter)?;
+    let ends = candidates(net, converter, None, options);
+    let lo = ends.iter().map(|e| e.achieved).fold(f64::INFINITY, f64::min);
+    let hi = ends.iter().map(|e| e.achieved).fold(f64::NEG_INFINITY, f64::max);
+    // Beyond the span by more than the solver's tolerance (an empty span: no end solved).
+    let margin = options.tolerance_pu.max(1e-9 * t.abs());
+    (lo <= hi && (t < lo - margin || t > hi + margin)).then_some(converter)
 }
 
 /// The first rated PFC, not held at its rating, whose converter handles more than its rating at
@@ -522,5 +559,49 @@ fn strict(
             limit,
             reachable,
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::ids::PfcIx;
+    use crate::{parse_case, Network};
+
+    /// A run stopped at SPDC-1's target row is put down to the target only when the target lies
+    /// beyond what the ends of its range carry: DCS3's 0.5 pu is within them (the failure stands),
+    /// 50 pu is not (SPDC-1 is to be held), and a run stopped at a balance row is never.
+    #[test]
+    fn a_failed_run_is_put_down_to_its_target_only_beyond_reach() {
+        let grid = parse_case(include_str!("../../data/cigre_dcs3.toml"), "dcs3").unwrap();
+        let mut problem = Problem::from_network(Network::from_grid(&grid));
+        let one = SolveOptions {
+            max_iterations: 1,
+            ..SolveOptions::default()
+        };
+        let mut out = problem.solve(&one);
+        assert_eq!(out.termination, Termination::MaxIterations);
+        let control = problem
+            .layout()
+            .equations
+            .iter()
+            .position(|e| matches!(e, Equation::Control(_)))
+            .unwrap();
+        let balance = problem
+            .layout()
+            .equations
+            .iter()
+            .position(|e| matches!(e, Equation::Balance(_)))
+            .unwrap();
+        let options = SolveOptions::default();
+        out.worst_row = Some(control);
+        assert_eq!(stalled_beyond_reach(&problem, &out, &options), None);
+        problem.set_pfc_target(PfcIx(0), 50.0).unwrap();
+        assert_eq!(
+            stalled_beyond_reach(&problem, &out, &options),
+            Some(Converter::Pfc(PfcIx(0)))
+        );
+        out.worst_row = Some(balance);
+        assert_eq!(stalled_beyond_reach(&problem, &out, &options), None);
     }
 }

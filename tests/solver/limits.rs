@@ -108,6 +108,35 @@ fn a_target_far_out_of_reach_is_held_on_the_sparse_path_too() {
 }
 
 #[test]
+fn a_target_whose_run_fails_before_its_ratio_leaves_the_range_is_held_too() {
+    // 50 pu through PFC3 of the generated 200-bus grid: Newton drives bus B1's voltage negative
+    // at iteration 3 while n_h is still inside ±0.25, so the run never ended "out of reach" and
+    // both modes reported the divergence. The limit driver now solves the ends of the PFC's
+    // range when a run fails at its target row, finds the target beyond them, and holds it.
+    let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(200, 1).with_pfcs(4)).unwrap();
+    let g = g.with_override(&"PFC3=p_pu:50".parse().unwrap()).unwrap();
+    let pf = solve_checked(&g);
+    let p = pf.pfc("PFC3").unwrap();
+    assert_eq!((p.target_met, p.at_limit), (Some(false), Some(Limit::NhMin)));
+    assert!((p.n_h + 0.25).abs() < 1e-15, "{}", p.n_h);
+    let carried = p.p_line_pu.unwrap();
+    assert!(carried > 1.0 && carried < 50.0, "{carried}");
+    match g.solve(&STRICT) {
+        Err(SolveError::TargetOutOfReach {
+            pfc,
+            limit,
+            reachable: Some((n, p_pu)),
+            ..
+        }) => {
+            assert_eq!((&*pfc, limit), ("PFC3", Limit::NhMin));
+            assert!((n + 0.25).abs() < 1e-15, "{n}");
+            assert!((p_pu - carried).abs() < 1e-9, "{p_pu} vs {carried}");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
 fn a_pfc_in_current_mode_holds_the_line_current() {
     // 0.3 kA per circuit into Bb-B4s (Table III's 0.5 pu is 0.3128 kA).
     let text = dcs3_text();
