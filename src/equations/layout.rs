@@ -161,12 +161,13 @@ impl Layout {
         }
         let neighbours = |b: usize| &adj[ptr[b]..ptr[b + 1]];
         let mut ratio_unknown = vec![None; ports.len()];
-        let mut unknowns = Vec::new();
-        let mut equations = Vec::new();
+        // At most one unknown and one equation per group and per converter.
+        let mut unknowns = Vec::with_capacity(n + ports.len());
+        let mut equations = Vec::with_capacity(n + ports.len());
         let mut group_of = vec![usize::MAX; n];
         let mut parent = vec![None; n];
         let mut order = Vec::with_capacity(n);
-        let mut groups = Vec::new();
+        let mut groups = Vec::with_capacity(n);
         // First pass: the members of each group (any order), to find its root.
         let mut members = Vec::new();
         for start in 0..n {
@@ -174,6 +175,21 @@ impl Layout {
                 continue;
             }
             let gi = groups.len();
+            if neighbours(start).is_empty() {
+                // A bus no converter ties: a group of its own, its root.
+                group_of[start] = gi;
+                order.push(BusIx(start));
+                Self::push_group(
+                    net,
+                    start,
+                    order.len() - 1,
+                    order.len(),
+                    &mut groups,
+                    &mut unknowns,
+                    &mut equations,
+                );
+                continue;
+            }
             members.clear();
             members.push(start);
             group_of[start] = gi;
@@ -221,21 +237,15 @@ impl Layout {
                 }
                 k += 1;
             }
-            let fixed_v_pu = net.buses[root].slack_voltage();
-            let voltage_unknown = if fixed_v_pu.is_none() {
-                unknowns.push(Unknown::Voltage(BusIx(root)));
-                equations.push(Equation::Balance(gi));
-                Some(unknowns.len() - 1)
-            } else {
-                None
-            };
-            groups.push(Group {
-                root: BusIx(root),
-                start: begin,
-                end: order.len(),
-                fixed_v_pu,
-                voltage_unknown,
-            });
+            Self::push_group(
+                net,
+                root,
+                begin,
+                order.len(),
+                &mut groups,
+                &mut unknowns,
+                &mut equations,
+            );
         }
         let rated = |p: PfcIx| matches!(net.pfcs[p.0].held, Some(crate::network::Hold::Rating { .. }));
         for (e, &(c, _, _, t)) in ports.iter().enumerate() {
@@ -294,36 +304,12 @@ impl Layout {
                 }
             }
         }
-        // Ratio unknowns on each bus's path: its parent's, plus its own tie if that is one. Buses
-        // are visited parents first, and the lists are stored in that order.
-        let mut ratio_start = vec![0usize; n];
-        let mut ratio_len = vec![0usize; n];
-        let mut ratios = Vec::new();
-        for &b in &order {
-            let start = ratios.len();
-            if let Some(t) = parent[b.0] {
-                let (ps, pl) = (ratio_start[t.parent.0], ratio_len[t.parent.0]);
-                ratios.extend_from_within(ps..ps + pl);
-                if let Some(column) = ratio_unknown[t.slot] {
-                    ratios.push(RatioOnPath {
-                        slot: t.slot,
-                        column,
-                        exponent: t.exponent,
-                    });
-                }
-            }
-            ratio_start[b.0] = start;
-            ratio_len[b.0] = ratios.len() - start;
-        }
-        // Re-index by bus so that `ratio_ptr` is monotone.
-        let mut ratio_ptr = vec![0usize; n + 1];
-        for b in 0..n {
-            ratio_ptr[b + 1] = ratio_ptr[b] + ratio_len[b];
-        }
-        let mut by_bus = Vec::with_capacity(ratios.len());
-        for b in 0..n {
-            by_bus.extend_from_slice(&ratios[ratio_start[b]..ratio_start[b] + ratio_len[b]]);
-        }
+        let (ratio_ptr, by_bus) = if ratio_unknown.iter().all(Option::is_none) {
+            // No ratio unknowns: every path is empty.
+            (vec![0usize; n + 1], Vec::new())
+        } else {
+            Self::ratios_on_paths(n, &order, &parent, &ratio_unknown)
+        };
         Layout {
             groups,
             order,
@@ -339,6 +325,74 @@ impl Layout {
             pfc_beyond,
             pfc_beyond_sign,
         }
+    }
+
+    /// The ratio unknowns on each bus's path, bus after bus, and where each bus's list starts: its
+    /// parent's, plus its own tie if that is one. Buses are visited parents first (in `order`),
+    /// and the lists are stored in that order, then re-indexed by bus so that the starts are
+    /// monotone.
+    fn ratios_on_paths(
+        n: usize,
+        order: &[BusIx],
+        parent: &[Option<Tie>],
+        ratio_unknown: &[Option<usize>],
+    ) -> (Vec<usize>, Vec<RatioOnPath>) {
+        let mut ratio_start = vec![0usize; n];
+        let mut ratio_len = vec![0usize; n];
+        let mut ratios = Vec::new();
+        for &b in order {
+            let start = ratios.len();
+            if let Some(t) = parent[b.0] {
+                let (ps, pl) = (ratio_start[t.parent.0], ratio_len[t.parent.0]);
+                ratios.extend_from_within(ps..ps + pl);
+                if let Some(column) = ratio_unknown[t.slot] {
+                    ratios.push(RatioOnPath {
+                        slot: t.slot,
+                        column,
+                        exponent: t.exponent,
+                    });
+                }
+            }
+            ratio_start[b.0] = start;
+            ratio_len[b.0] = ratios.len() - start;
+        }
+        let mut ratio_ptr = vec![0usize; n + 1];
+        for b in 0..n {
+            ratio_ptr[b + 1] = ratio_ptr[b] + ratio_len[b];
+        }
+        let mut by_bus = Vec::with_capacity(ratios.len());
+        for b in 0..n {
+            by_bus.extend_from_slice(&ratios[ratio_start[b]..ratio_start[b] + ratio_len[b]]);
+        }
+        (ratio_ptr, by_bus)
+    }
+
+    /// Appends the group rooted at `root` whose members are `order[start..end]`, with its root
+    /// voltage's unknown and balance equation when the root is no slack.
+    fn push_group(
+        net: &Network,
+        root: usize,
+        start: usize,
+        end: usize,
+        groups: &mut Vec<Group>,
+        unknowns: &mut Vec<Unknown>,
+        equations: &mut Vec<Equation>,
+    ) {
+        let fixed_v_pu = net.buses[root].slack_voltage();
+        let voltage_unknown = if fixed_v_pu.is_none() {
+            unknowns.push(Unknown::Voltage(BusIx(root)));
+            equations.push(Equation::Balance(groups.len()));
+            Some(unknowns.len() - 1)
+        } else {
+            None
+        };
+        groups.push(Group {
+            root: BusIx(root),
+            start,
+            end,
+            fixed_v_pu,
+            voltage_unknown,
+        });
     }
 
     /// Number of unknowns (= equations).

@@ -213,7 +213,7 @@ impl System {
                 }
             })
             .collect::<Vec<BusColumns>>();
-        let mut entries = Vec::new();
+        let mut entries = Vec::with_capacity(net.g.nnz());
         for b in 0..n {
             bus_columns[b].entries_start = entries.len();
             let range = net.g.row_range(b);
@@ -257,20 +257,12 @@ impl System {
         }
         system.fixed_by = fixed_by;
         // The pattern: enumerate the terms once (their order and positions do not depend on the
-        // values, so any state will do).
+        // values, so any state will do: the one `alloc_state` leaves, every ratio 0 and every
+        // voltage 1 pu, without deriving it from an unknown vector). Every entry of G that adds
+        // terms adds one per unknown its column bus depends on, and a control row four.
         let mut st = State::default();
         system.alloc_state(net, &mut st);
-        let x0: Vec<f64> = system
-            .layout
-            .unknowns
-            .iter()
-            .map(|u| match u {
-                Unknown::Voltage(_) => 1.0,
-                Unknown::Ratio(_) => 0.0,
-            })
-            .collect();
-        system.state(net, &x0, &mut st);
-        let mut pairs = Vec::new();
+        let mut pairs = Vec::with_capacity(system.entries.len() + 4 * system.layout.ratio_unknown.len());
         system.assemble(net, &st, false, &mut |r, c, _| pairs.push((r, c)));
         let (pattern, slots) = CscPattern::from_pairs(system.dim(), &pairs);
         system.pattern_id = fingerprint(&pattern);

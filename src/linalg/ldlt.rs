@@ -2,10 +2,12 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::{LdltError, LdltRegularization};
+use faer::perm::PermRef;
+use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, LdltRef, SymbolicCholesky, SymmetricOrdering,
 };
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par, Side};
 
 use super::{CscPattern, LinearSolver, SingularPivot};
@@ -17,8 +19,9 @@ use super::{CscPattern, LinearSolver, SingularPivot};
 #[derive(Default)]
 pub struct SparseLdlt {
     n: usize,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
+    /// The lower triangle's pattern, checked once when analyzed (each factorization then takes
+    /// a view of it without checking it again).
+    lower_pattern: Option<SymbolicSparseColMat<usize>>,
     /// Position in the full pattern's values of each lower-triangle entry.
     take: Vec<usize>,
     lower: Vec<f64>,
@@ -34,7 +37,7 @@ impl std::fmt::Debug for SparseLdlt {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("SparseLdlt")
             .field("n", &self.n)
-            .field("nnz_lower", &self.row_idx.len())
+            .field("nnz_lower", &self.take.len())
             .field("nnz_factor", &self.l_values.len())
             .field("factored", &self.factored)
             .finish()
@@ -46,24 +49,58 @@ impl LinearSolver for SparseLdlt {
         let n = pattern.n;
         self.n = n;
         self.factored = false;
-        self.col_ptr.clear();
-        self.row_idx.clear();
+        self.symbolic = None;
+        self.mem_many = None;
+        // The lower triangle (the previous analysis's vectors reused).
+        let (mut col_ptr, mut row_idx) = match self.lower_pattern.take() {
+            Some(p) => {
+                let (_, _, col_ptr, _, row_idx) = p.into_parts();
+                (col_ptr, row_idx)
+            }
+            None => (Vec::new(), Vec::new()),
+        };
+        col_ptr.clear();
+        row_idx.clear();
         self.take.clear();
-        self.col_ptr.push(0);
+        col_ptr.reserve(n + 1);
+        row_idx.reserve(pattern.nnz());
+        self.take.reserve(pattern.nnz());
+        col_ptr.push(0);
         for c in 0..n {
-            for k in pattern.col_ptr[c]..pattern.col_ptr[c + 1] {
-                if pattern.row_idx[k] >= c {
-                    self.row_idx.push(pattern.row_idx[k]);
+            let range = pattern.col_ptr[c]..pattern.col_ptr[c + 1];
+            for (k, &r) in range.clone().zip(&pattern.row_idx[range]) {
+                if r >= c {
+                    row_idx.push(r);
                     self.take.push(k);
                 }
             }
-            self.col_ptr.push(self.row_idx.len());
+            col_ptr.push(row_idx.len());
         }
-        self.lower = vec![0.0; self.take.len()];
-        let a = SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx);
-        let symbolic =
-            factorize_symbolic_cholesky(a, Side::Lower, SymmetricOrdering::Amd, Default::default())
-                .map_err(|_| SingularPivot { index: 0 })?;
+        let nnz_lower = row_idx.len();
+        self.lower = vec![0.0; nnz_lower];
+        let lower = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+        // AMD on the lower triangle, which is sorted: `amd::order` orders the pattern of
+        // `A + Aᵀ` as given, without `amd::order_maybe_unsorted`'s sorting copy (the ordering
+        // faer's `SymmetricOrdering::Amd` computes through it, of the upper triangle).
+        let mut perm = vec![0usize; n];
+        let mut perm_inv = vec![0usize; n];
+        let mut amd_mem = MemBuffer::new(amd::order_scratch::<usize>(n, nnz_lower));
+        amd::order(
+            &mut perm,
+            &mut perm_inv,
+            lower.as_ref(),
+            amd::Control::default(),
+            MemStack::new(&mut amd_mem),
+        )
+        .map_err(|_| SingularPivot { index: 0 })?;
+        let symbolic = factorize_symbolic_cholesky(
+            lower.as_ref(),
+            Side::Lower,
+            SymmetricOrdering::Custom(PermRef::new_checked(&perm, &perm_inv, n)),
+            Default::default(),
+        )
+        .map_err(|_| SingularPivot { index: 0 })?;
+        self.lower_pattern = Some(lower);
         self.l_values = vec![0.0; symbolic.len_val()];
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
@@ -76,15 +113,17 @@ impl LinearSolver for SparseLdlt {
 
     fn factor(&mut self, _pattern: &CscPattern, values: &[f64]) -> Result<(), SingularPivot> {
         self.factored = false;
-        let (Some(symbolic), Some(mem)) = (self.symbolic.as_ref(), self.mem.as_mut()) else {
+        let (Some(symbolic), Some(mem), Some(lower)) = (
+            self.symbolic.as_ref(),
+            self.mem.as_mut(),
+            self.lower_pattern.as_ref(),
+        ) else {
             return Err(SingularPivot { index: 0 });
         };
         for (x, &k) in self.lower.iter_mut().zip(&self.take) {
             *x = values[k];
         }
-        let n = self.n;
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx);
-        let a = SparseColMatRef::new(sym, &self.lower);
+        let a = SparseColMatRef::new(lower.as_ref(), &self.lower);
         symbolic
             .factorize_numeric_ldlt(
                 &mut self.l_values,

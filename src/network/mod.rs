@@ -348,9 +348,11 @@ impl Network {
                 }
             })
             .collect();
+        let line_on: Vec<bool> = grid.line_ixs().map(|k| grid.line_active(k)).collect();
         let lines: Vec<PuLine> = grid
             .line_ixs()
-            .map(|k| PuLine::of(grid, k, grid.line_active(k)))
+            .zip(&line_on)
+            .map(|(k, &on)| PuLine::of(grid, k, on))
             .collect();
         let g = conductance_matrix(grid.buses().len(), &lines);
         let mut net = Network {
@@ -362,7 +364,7 @@ impl Network {
             g,
             v_base_kv,
             bus_on: grid.buses().iter().map(|b| b.in_service).collect(),
-            line_on: grid.line_ixs().map(|k| grid.line_active(k)).collect(),
+            line_on,
         };
         for k in grid.pfc_ixs() {
             let p = grid.pfc(k);
