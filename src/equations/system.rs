@@ -95,15 +95,11 @@ pub(crate) struct Residual {
 
 /// FNV-1a over the pattern's dimensions and indices.
 fn fingerprint(p: &CscPattern) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for x in std::iter::once(p.n)
-        .chain(p.col_ptr.iter().copied())
-        .chain(p.row_idx.iter().copied())
-    {
-        h ^= x as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
+    let step = |h: u64, x: usize| (h ^ x as u64).wrapping_mul(0x0000_0100_0000_01b3);
+    let h = step(0xcbf2_9ce4_8422_2325, p.n);
+    // The same sequence as one chained iterator, in two plain loops (cheaper).
+    let h = p.col_ptr.iter().fold(h, |h, &x| step(h, x));
+    p.row_idx.iter().fold(h, |h, &x| step(h, x))
 }
 
 /// The unknowns a bus voltage `V_c` depends on, looked up once per Jacobian term: the column of its
@@ -257,11 +253,19 @@ impl System {
         }
         system.fixed_by = fixed_by;
         // The pattern: enumerate the terms once (their order and positions do not depend on the
-        // values, so any state will do: the one `alloc_state` leaves, every ratio 0 and every
-        // voltage 1 pu, without deriving it from an unknown vector). Every entry of G that adds
-        // terms adds one per unknown its column bus depends on, and a control row four.
-        let mut st = State::default();
-        system.alloc_state(net, &mut st);
+        // values, so any state will do: every ratio 0 and every voltage 1 pu, as `alloc_state`
+        // leaves them, without deriving it from an unknown vector; `assemble` reads the ratios,
+        // voltages and currents only). Every entry of G that adds terms adds one per unknown its
+        // column bus depends on, and a control row four.
+        let (buses, converters) = (net.n_bus(), net.n_converters());
+        let st = State {
+            n: vec![0.0; converters],
+            t: vec![1.0; converters],
+            m: vec![1.0; buses],
+            v: vec![1.0; buses],
+            cur: vec![0.0; buses],
+            ..State::default()
+        };
         let mut pairs = Vec::with_capacity(system.entries.len() + 4 * system.layout.ratio_unknown.len());
         system.assemble(net, &st, false, &mut |r, c, _| pairs.push((r, c)));
         let (pattern, slots) = CscPattern::from_pairs(system.dim(), &pairs);

@@ -25,31 +25,41 @@ impl CscPattern {
     /// column's rows then arrive ascending, so that one pass counts the distinct rows of every
     /// column and a second places them, a duplicate landing on the slot of the row before it.
     pub fn from_pairs(n: usize, pairs: &[(usize, usize)]) -> (CscPattern, Vec<usize>) {
-        let in_row_order = pairs.windows(2).all(|w| w[0].0 <= w[1].0);
-        let by_row: Vec<usize> = if in_row_order {
-            Vec::new()
-        } else {
-            let mut start = vec![0usize; n + 1];
-            for &(r, _) in pairs {
-                start[r + 1] += 1;
-            }
-            for k in 0..n {
-                start[k + 1] += start[k];
-            }
-            let mut by_row = vec![0usize; pairs.len()];
-            for (k, &(r, _)) in pairs.iter().enumerate() {
-                by_row[start[r]] = k;
-                start[r] += 1;
-            }
-            by_row
-        };
-        // The pair indices in row order.
-        let order = |i: usize| if in_row_order { i } else { by_row[i] };
+        if pairs.windows(2).all(|w| w[0].0 <= w[1].0) {
+            return Self::from_pairs_in_row_order(n, pairs, 0..pairs.len());
+        }
+        let mut start = vec![0usize; n + 1];
+        for &(r, _) in pairs {
+            start[r + 1] += 1;
+        }
+        for k in 0..n {
+            start[k + 1] += start[k];
+        }
+        let mut by_row = vec![0usize; pairs.len()];
+        for (k, &(r, _)) in pairs.iter().enumerate() {
+            by_row[start[r]] = k;
+            start[r] += 1;
+        }
+        let (pattern, in_order) = Self::from_pairs_in_row_order(n, pairs, by_row.iter().copied());
+        let mut slot = vec![0usize; pairs.len()];
+        for (&k, &s) in by_row.iter().zip(&in_order) {
+            slot[k] = s;
+        }
+        (pattern, slot)
+    }
+
+    /// [`Self::from_pairs`] with `order`, the pair indices in row order (taken twice); the slots
+    /// come in that order.
+    fn from_pairs_in_row_order(
+        n: usize,
+        pairs: &[(usize, usize)],
+        order: impl Iterator<Item = usize> + Clone,
+    ) -> (CscPattern, Vec<usize>) {
         // The last row seen in each column (usize::MAX: none yet).
         let mut last = vec![usize::MAX; n];
         let mut col_ptr = vec![0usize; n + 1];
-        for i in 0..pairs.len() {
-            let (r, c) = pairs[order(i)];
+        for k in order.clone() {
+            let (r, c) = pairs[k];
             if last[c] != r {
                 last[c] = r;
                 col_ptr[c + 1] += 1;
@@ -62,16 +72,16 @@ impl CscPattern {
         // The next free position of each column.
         let mut fill = col_ptr[..n].to_vec();
         let mut row_idx = vec![0usize; col_ptr[n]];
-        let mut slot = vec![0usize; pairs.len()];
-        for i in 0..pairs.len() {
-            let k = order(i);
+        // Pushed, not zeroed and then written.
+        let mut slot = Vec::with_capacity(pairs.len());
+        for k in order {
             let (r, c) = pairs[k];
             if last[c] != r {
                 last[c] = r;
                 row_idx[fill[c]] = r;
                 fill[c] += 1;
             }
-            slot[k] = fill[c] - 1;
+            slot.push(fill[c] - 1);
         }
         (CscPattern { n, col_ptr, row_idx }, slot)
     }

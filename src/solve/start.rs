@@ -25,34 +25,38 @@ pub(crate) fn start_voltages(net: &Network, layout: &Layout) -> Vec<f64> {
             islands.union(i.0, o.0);
         }
     }
-    // Per island: the first slack's voltage, or the sum and count of droop set-points.
-    let mut slack: Vec<Option<f64>> = vec![None; n];
-    let mut droop = vec![(0.0, 0usize); n];
-    // Per island, for the deadband start: Σ P_sched at V_set, Σ deadband, Σ 1/k, droops with a band.
-    let mut sched = vec![0.0; n];
-    let mut band = vec![(0.0, 0.0, 0usize); n];
+    // Per island, numbered in order of its first bus (most grids have one): the first slack's
+    // voltage, the sum and count of droop set-points and, for the deadband start, Σ P_sched at
+    // V_set, Σ deadband, Σ 1/k and the droops with a band.
+    let mut number = vec![usize::MAX; n];
+    let mut per_island: Vec<Island> = Vec::new();
     for (b, bus) in net.buses.iter().enumerate() {
         let r = islands.find(b);
+        if number[r] == usize::MAX {
+            number[r] = per_island.len();
+            per_island.push(Island::default());
+        }
+        let island = &mut per_island[number[r]];
         match *bus {
             // A bus out of service is a slack at 0 pu on its own: not a set-point.
             PuBus::Slack { v_pu } if v_pu > 0.0 => {
-                slack[r].get_or_insert(v_pu);
+                island.slack.get_or_insert(v_pu);
             }
             PuBus::Slack { .. } => {}
-            PuBus::P { p_pu } => sched[r] += p_pu,
+            PuBus::P { p_pu } => island.sched += p_pu,
             PuBus::Droop {
                 v_set_pu,
                 p_set_pu,
                 k_pu,
                 deadband_pu,
             } => {
-                droop[r].0 += v_set_pu;
-                droop[r].1 += 1;
-                sched[r] += p_set_pu;
+                island.droop.0 += v_set_pu;
+                island.droop.1 += 1;
+                island.sched += p_set_pu;
                 if deadband_pu > 0.0 {
-                    band[r].0 += deadband_pu;
-                    band[r].1 += 1.0 / k_pu;
-                    band[r].2 += 1;
+                    island.band.0 += deadband_pu;
+                    island.band.1 += 1.0 / k_pu;
+                    island.band.2 += 1;
                 }
             }
         }
@@ -61,17 +65,18 @@ pub(crate) fn start_voltages(net: &Network, layout: &Layout) -> Vec<f64> {
         .groups
         .iter()
         .map(|g| {
-            let r = islands.find(g.root.0);
-            let (sum, count) = droop[r];
-            match (slack[r], count) {
+            let island = &per_island[number[islands.find(g.root.0)]];
+            let (sum, count) = island.droop;
+            let (sched, band) = (island.sched, island.band);
+            match (island.slack, count) {
                 (Some(v), _) => v,
                 (None, 0) => 1.0,
-                (None, c) if band[r].2 == c => {
+                (None, c) if band.2 == c => {
                     // Every reference has a deadband: start on the droops' active side.
-                    let (v_set, db) = (sum / c as f64, band[r].0 / c as f64);
-                    let k_eff = 1.0 / band[r].1;
-                    let shift = (k_eff * sched[r].abs()).max(1e-3);
-                    let v = if sched[r] <= 0.0 {
+                    let (v_set, db) = (sum / c as f64, band.0 / c as f64);
+                    let k_eff = 1.0 / band.1;
+                    let shift = (k_eff * sched.abs()).max(1e-3);
+                    let v = if sched <= 0.0 {
                         v_set - db - shift
                     } else {
                         v_set + db + shift
@@ -82,4 +87,17 @@ pub(crate) fn start_voltages(net: &Network, layout: &Layout) -> Vec<f64> {
             }
         })
         .collect()
+}
+
+/// What the start of one island adds up.
+#[derive(Debug, Clone, Copy, Default)]
+struct Island {
+    /// The first slack's voltage.
+    slack: Option<f64>,
+    /// Σ v_set and the number of droop buses.
+    droop: (f64, usize),
+    /// Σ P_sched at V_set.
+    sched: f64,
+    /// Σ deadband, Σ 1/k and the number of droops with a band.
+    band: (f64, f64, usize),
 }
