@@ -252,11 +252,25 @@ impl System {
             }
         }
         system.fixed_by = fixed_by;
-        // The pattern: enumerate the terms once (their order and positions do not depend on the
-        // values, so any state will do: every ratio 0 and every voltage 1 pu, as `alloc_state`
-        // leaves them, without deriving it from an unknown vector; `assemble` reads the ratios,
-        // voltages and currents only). Every entry of G that adds terms adds one per unknown its
-        // column bus depends on, and a control row four.
+        let (pattern, slots) = system
+            .single_bus_pattern()
+            .unwrap_or_else(|| system.enumerated_pattern(net));
+        system.pattern_id = fingerprint(&pattern);
+        if system.dim() <= DENSE_POSITIONS_MAX {
+            system.dense_positions = dense_positions(&pattern, &slots);
+        }
+        system.pattern = pattern;
+        system.slots = slots;
+        system
+    }
+
+    /// The Jacobian's pattern and the slot of every term of [`Self::assemble`], in its order,
+    /// from the terms themselves: they are enumerated once (their order and positions do not
+    /// depend on the values, so any state will do: every ratio 0 and every voltage 1 pu, as
+    /// `alloc_state` leaves them, without deriving it from an unknown vector; `assemble` reads
+    /// the ratios, voltages and currents only) and [`CscPattern::from_pairs`] sorts and merges
+    /// them.
+    fn enumerated_pattern(&self, net: &Network) -> (CscPattern, Vec<usize>) {
         let (buses, converters) = (net.n_bus(), net.n_converters());
         let st = State {
             n: vec![0.0; converters],
@@ -266,16 +280,70 @@ impl System {
             cur: vec![0.0; buses],
             ..State::default()
         };
-        let mut pairs = Vec::with_capacity(system.entries.len() + 4 * system.layout.ratio_unknown.len());
-        system.assemble(net, &st, false, &mut |r, c, _| pairs.push((r, c)));
-        let (pattern, slots) = CscPattern::from_pairs(system.dim(), &pairs);
-        system.pattern_id = fingerprint(&pattern);
-        if system.dim() <= DENSE_POSITIONS_MAX {
-            system.dense_positions = dense_positions(&pattern, &slots);
+        // Every entry of G that adds terms adds one per unknown its column bus depends on, and a
+        // control row four.
+        let mut pairs = Vec::with_capacity(self.entries.len() + 4 * self.layout.ratio_unknown.len());
+        self.assemble(net, &st, false, &mut |r, c, _| pairs.push((r, c)));
+        CscPattern::from_pairs(self.dim(), &pairs)
+    }
+
+    /// [`Self::enumerated_pattern`] without enumerating the terms, when every group is a single
+    /// bus (no converter ties two buses, so every unknown is a voltage and every equation a
+    /// balance): row and column `j` are then the balance and the voltage of the same bus, and
+    /// [`Self::assemble`]'s terms are, row by row, one per entry of `entries` at the column of
+    /// its bus's voltage — the rows of G without the fixed voltages, a symmetric pattern, its own
+    /// transpose. Each term's slot is its position in the transpose. `None` (the caller
+    /// enumerates) for any other system, or when the rows found are not ascending or not
+    /// symmetric (a network whose G was changed by hand).
+    fn single_bus_pattern(&self) -> Option<(CscPattern, Vec<usize>)> {
+        let layout = &self.layout;
+        if layout.groups.len() != layout.order.len() || layout.ratio_unknown.iter().any(Option::is_some) {
+            return None;
         }
-        system.pattern = pattern;
-        system.slots = slots;
-        system
+        let m = self.dim();
+        // Row r's columns (ascending, no duplicates), rows in order: the rows of the pattern
+        // read as compressed rows.
+        let mut ptr = Vec::with_capacity(m + 1);
+        let mut idx = Vec::with_capacity(self.entries.len());
+        ptr.push(0);
+        for eq in &layout.equations {
+            let Equation::Balance(g) = *eq else {
+                return None;
+            };
+            let span = *self.bus_columns.get(layout.groups.get(g)?.root.0)?;
+            let start = idx.len();
+            for e in self.entries.get(span.entries_start..span.entries_end)? {
+                let j = self.bus_columns.get(e.c)?.voltage;
+                if j >= m || (idx.len() > start && idx.last() >= Some(&j)) {
+                    return None;
+                }
+                idx.push(j);
+            }
+            ptr.push(idx.len());
+        }
+        // The term (r, j), taken row by row, is the next row of column j: that must be r (the
+        // rows of column j are the columns of row j). All terms matched, every column is used
+        // up, and the compressed rows are the compressed columns.
+        let mut fill = ptr[..m].to_vec();
+        let mut slots = Vec::with_capacity(idx.len());
+        for r in 0..m {
+            for &j in &idx[ptr[r]..ptr[r + 1]] {
+                let s = fill[j];
+                if s >= ptr[j + 1] || idx[s] != r {
+                    return None;
+                }
+                fill[j] = s + 1;
+                slots.push(s);
+            }
+        }
+        Some((
+            CscPattern {
+                n: m,
+                col_ptr: ptr,
+                row_idx: idx,
+            },
+            slots,
+        ))
     }
 
     /// The layout (unknowns, equations, groups).
@@ -735,6 +803,38 @@ mod tests {
         include_str!("../../tests/cases/reversed_orientation.toml"),
         include_str!("../../tests/cases/two_pfcs.toml"),
     ];
+
+    /// Without converter groups the pattern read off G's rows is the enumerated one, slot for
+    /// slot; with them there is none, and the enumeration is used.
+    #[test]
+    fn single_bus_pattern_is_the_enumerated_pattern() {
+        let mut grids: Vec<crate::Grid> = CASES
+            .iter()
+            .map(|text| crate::parse_case(text, "case").expect("shipped case"))
+            .collect();
+        for (buses, pfcs) in [(30, 0), (200, 0), (200, 4)] {
+            let options = crate::GenerateOptions::new(buses, 1).with_pfcs(pfcs);
+            grids.push(crate::generate(&options).expect("generated grid"));
+        }
+        let mut single = 0;
+        for grid in &grids {
+            let net = Network::from_grid(grid);
+            let sys = System::new(&net);
+            let enumerated = sys.enumerated_pattern(&net);
+            assert_eq!((sys.pattern.clone(), sys.slots.clone()), enumerated);
+            let singletons = sys.layout.groups.len() == sys.layout.order.len();
+            match sys.single_bus_pattern() {
+                Some(found) => {
+                    assert!(singletons);
+                    assert_eq!(found, enumerated);
+                    single += 1;
+                }
+                None => assert!(!singletons),
+            }
+        }
+        // The generated grids without PFCs (every shipped case has converters).
+        assert_eq!(single, 2, "grids without converter groups");
+    }
 
     /// The dense fill is the compressed fill scattered, to the bit, with and without the
     /// prediction, at a state away from the flat start.
