@@ -38,7 +38,7 @@ use crate::model::Limit;
 use crate::network::{Hold, Network, PuDcdcControl, PuPfcControl, Tying};
 use crate::solve::newton::Workspace;
 use crate::solve::options::SolveOptions;
-use crate::solve::outcome::{Outcome, Termination};
+use crate::solve::outcome::{Divergence, Outcome, Termination};
 use crate::solve::problem::Problem;
 
 /// Where a solve starts.
@@ -170,29 +170,76 @@ pub fn solve_limited(
     hold_limits(base, first.clone(), offender, options)
 }
 
-/// The converter whose target row the failed run `out` stalled at (its largest mismatch), when
-/// that target lies beyond every state the converter's limits allow: outside the span of what it
-/// controls at the ends of its allowed range, solved from the flat start (the controlled quantity
-/// being monotonic in the ratio, those ends bound what is reachable). A target far out of reach
-/// can make the iterate fail — a voltage driven negative, no descent — before its ratio leaves
-/// the range, which is how [`Termination::TargetOutOfReach`] tells it otherwise; the driver then
-/// holds (or, strictly, reports) the converter as for that termination. `None` when the run
-/// stalled elsewhere, no end solves, or the target is within reach (the run failed for another
-/// reason, and that failure stands).
+/// How many converters [`stalled_beyond_reach`] examines for their ratio's nearness to a limit
+/// alone (two solves each, on a failed run).
+const NEAR_LIMIT_SUSPECTS: usize = 4;
+
+/// The converter whose target the failed run `out` stalled at, when that target lies beyond
+/// every state the converter's limits allow: outside the span of what it controls at the ends of
+/// its allowed range, solved from the flat start (the controlled quantity being monotonic in the
+/// ratio, those ends bound what is reachable). The run stalled at a converter when its last
+/// rejected step drove the converter's ratio out of its domain (`1 + n ≤ 0`), or when its largest
+/// mismatch is the converter's target row or the balance of a group the converter ties (where
+/// the power a far target pulls through it lands), or, failing those, when the run left its
+/// ratio in the outer quarter of its range (at most [`NEAR_LIMIT_SUSPECTS`] of these, nearest a
+/// limit first: each costs two solves); of several, the first beyond reach. A target
+/// far out of reach can make the iterate fail — a voltage driven negative, no descent — before
+/// its ratio leaves the range, which is how [`Termination::TargetOutOfReach`] tells it otherwise;
+/// the driver then holds (or, strictly, reports) the converter as for that termination. `None`
+/// when the run stalled elsewhere, no end solves, or every such target is within reach (the run
+/// failed for another reason, and that failure stands).
 fn stalled_beyond_reach(base: &Problem, out: &Outcome, options: &SolveOptions) -> Option<Converter> {
-    let converter = match base.layout().equations.get(out.worst_row?)? {
-        Equation::Control(p) => Converter::Pfc(*p),
-        Equation::Throughput(d) => Converter::Dcdc(*d),
-        _ => return None,
+    let layout = base.layout();
+    let mut suspects: Vec<Converter> = match out.termination {
+        Termination::Diverged {
+            reason: Divergence::Ratio { converter, .. },
+        } => vec![converter],
+        _ => Vec::new(),
     };
+    match out.worst_row.and_then(|row| layout.equations.get(row)) {
+        Some(Equation::Control(p)) => suspects.push(Converter::Pfc(*p)),
+        Some(Equation::Throughput(d)) => suspects.push(Converter::Dcdc(*d)),
+        Some(Equation::Balance(g)) => {
+            let group = layout.groups.get(*g);
+            let members = group
+                .and_then(|g| layout.order.get(g.start..g.end))
+                .unwrap_or_default();
+            suspects.extend(
+                members
+                    .iter()
+                    .filter_map(|b| layout.parent.get(b.0).copied().flatten())
+                    .map(|tie| tie.converter),
+            );
+        }
+        Some(Equation::Rating(_)) | None => {}
+    }
+    // Then the converters with a target whose ratio the run left in the outer quarter of its
+    // range (a far target pulls it there), nearest a limit first, a few at most.
     let net = base.network();
-    let t = target(net, converter)?;
-    let ends = candidates(net, converter, None, options);
-    let lo = ends.iter().map(|e| e.achieved).fold(f64::INFINITY, f64::min);
-    let hi = ends.iter().map(|e| e.achieved).fold(f64::NEG_INFINITY, f64::max);
-    // Beyond the span by more than the solver's tolerance (an empty span: no end solved).
-    let margin = options.tolerance_pu.max(1e-9 * t.abs());
-    (lo <= hi && (t < lo - margin || t > hi + margin)).then_some(converter)
+    let mut near_limit: Vec<(f64, Converter)> = net
+        .converters()
+        .map(|(c, ..)| c)
+        .filter(|c| !suspects.contains(c) && target(net, *c).is_some())
+        .filter_map(|c| {
+            let (lo, hi) = net.converter_range(c);
+            let n = out.ratio(c);
+            let room = (n - lo).min(hi - n) / (hi - lo);
+            (lo.is_finite() && hi.is_finite() && hi > lo && room < 0.25).then_some((room, c))
+        })
+        .collect();
+    near_limit.sort_by(|a, b| a.0.total_cmp(&b.0));
+    suspects.extend(near_limit.iter().take(NEAR_LIMIT_SUSPECTS).map(|&(_, c)| c));
+    suspects.into_iter().find(|&converter| {
+        let Some(t) = target(net, converter) else {
+            return false;
+        };
+        let ends = candidates(net, converter, None, options);
+        let lo = ends.iter().map(|e| e.achieved).fold(f64::INFINITY, f64::min);
+        let hi = ends.iter().map(|e| e.achieved).fold(f64::NEG_INFINITY, f64::max);
+        // Beyond the span by more than the solver's tolerance (an empty span: no end solved).
+        let margin = options.tolerance_pu.max(1e-9 * t.abs());
+        lo <= hi && (t < lo - margin || t > hi + margin)
+    })
 }
 
 /// The first rated PFC, not held at its rating, whose converter handles more than its rating at
@@ -570,7 +617,8 @@ mod tests {
 
     /// A run stopped at SPDC-1's target row is put down to the target only when the target lies
     /// beyond what the ends of its range carry: DCS3's 0.5 pu is within them (the failure stands),
-    /// 50 pu is not (SPDC-1 is to be held), and a run stopped at a balance row is never.
+    /// 50 pu is not (SPDC-1 is to be held); so is one stopped at the balance of the buses SPDC-1
+    /// ties, and never one stopped at the balance of a bus no converter ties.
     #[test]
     fn a_failed_run_is_put_down_to_its_target_only_beyond_reach() {
         let grid = parse_case(include_str!("../../data/cigre_dcs3.toml"), "dcs3").unwrap();
@@ -587,21 +635,25 @@ mod tests {
             .iter()
             .position(|e| matches!(e, Equation::Control(_)))
             .unwrap();
-        let balance = problem
-            .layout()
-            .equations
-            .iter()
-            .position(|e| matches!(e, Equation::Balance(_)))
-            .unwrap();
+        // The balance rows of a bus no converter ties, and of the group SPDC-1 ties.
+        let layout = problem.layout();
+        let balance = |tied: bool| {
+            layout.equations.iter().position(|e| {
+                matches!(e, Equation::Balance(g) if (layout.groups[*g].end - layout.groups[*g].start > 1) == tied)
+            })
+        };
+        let (single, tied) = (balance(false).unwrap(), balance(true).unwrap());
         let options = SolveOptions::default();
-        out.worst_row = Some(control);
-        assert_eq!(stalled_beyond_reach(&problem, &out, &options), None);
+        let mut blamed = |problem: &Problem, row: usize| {
+            out.worst_row = Some(row);
+            stalled_beyond_reach(problem, &out, &options)
+        };
+        assert_eq!(blamed(&problem, control), None);
+        assert_eq!(blamed(&problem, tied), None);
         problem.set_pfc_target(PfcIx(0), 50.0).unwrap();
-        assert_eq!(
-            stalled_beyond_reach(&problem, &out, &options),
-            Some(Converter::Pfc(PfcIx(0)))
-        );
-        out.worst_row = Some(balance);
-        assert_eq!(stalled_beyond_reach(&problem, &out, &options), None);
+        let spdc1 = Some(Converter::Pfc(PfcIx(0)));
+        assert_eq!(blamed(&problem, control), spdc1);
+        assert_eq!(blamed(&problem, tied), spdc1);
+        assert_eq!(blamed(&problem, single), None);
     }
 }

@@ -137,6 +137,50 @@ fn a_target_whose_run_fails_before_its_ratio_leaves_the_range_is_held_too() {
 }
 
 #[test]
+fn targets_whose_runs_fail_elsewhere_are_held_too() {
+    // The property test below found three more ways a far target's run fails inside the range:
+    // stalled at the balance of the PFC's own junction and input (1), the step driving n_h below
+    // -1 while the worst row is a distant bus (2), and stalled at a distant bus with the ratio
+    // near its limit (3). Each ended "diverged" (exit 3) on both paths; each is held now.
+    for (buses, seed, pfcs, id, target, limit, n_h) in [
+        (213, 821_328, 1, "PFC1", 408.2387454642412, Limit::NhMin, -0.25),
+        (135, 17_952, 1, "PFC1", -227.1925383765857, Limit::NhMax, 0.25),
+        (217, 268_722, 2, "PFC2", -39.181688906061225, Limit::NhMax, 0.25),
+    ] {
+        let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(buses, seed).with_pfcs(pfcs)).unwrap();
+        let g = g
+            .with_override(&format!("{id}=p_pu:{target}").parse().unwrap())
+            .unwrap();
+        for solver in [hvdcflow::SolverKind::Dense, hvdcflow::SolverKind::Sparse] {
+            let opts = SolveOptions {
+                solver,
+                ..SolveOptions::default()
+            };
+            let pf = g
+                .solve(&opts)
+                .unwrap_or_else(|e| panic!("{buses} buses, {solver:?}: {e}"));
+            check_invariants(&g, &pf);
+            let p = pf.pfc(id).unwrap();
+            assert_eq!(
+                (p.target_met, p.at_limit),
+                (Some(false), Some(limit)),
+                "{buses} buses"
+            );
+            assert!((p.n_h - n_h).abs() < 1e-15, "{}", p.n_h);
+            match g.solve(&SolveOptions {
+                strict_limits: true,
+                ..opts
+            }) {
+                Err(SolveError::TargetOutOfReach { pfc, limit: l, .. }) => {
+                    assert_eq!((&*pfc, l), (id, limit), "{buses} buses")
+                }
+                other => panic!("{buses} buses, {solver:?}: {other:?}"),
+            }
+        }
+    }
+}
+
+#[test]
 fn a_pfc_in_current_mode_holds_the_line_current() {
     // 0.3 kA per circuit into Bb-B4s (Table III's 0.5 pu is 0.3128 kA).
     let text = dcs3_text();
@@ -219,4 +263,62 @@ fn fail_on_violation_has_its_own_exit_status() {
         "--fail-on-violation",
     ]);
     assert_eq!(clean.status.code(), Some(0));
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 64, failure_persistence: None, ..Default::default() })]
+
+    /// Any power target, however far out of reach, through any PFC of a generated grid, on either
+    /// path: the default solve meets every target or holds its PFC at a limit, within every n_H
+    /// range, and the strict one reports a held PFC as out of reach; it fails only where the
+    /// grid has no power flow at an end of the PFC's range. (The class of the two tests above,
+    /// found by a sweep of fixed targets.)
+    #[test]
+    fn any_power_target_is_met_or_held_within_the_ratio_range(
+        n in 30usize..300,
+        seed in 0u64..1_000_000,
+        pfcs in 1usize..5,
+        which in 0usize..4,
+        log_target in 0.0f64..3.0,
+        negative in proptest::bool::ANY,
+        sparse in proptest::bool::ANY,
+    ) {
+        let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(n, seed).with_pfcs(pfcs)).unwrap();
+        proptest::prop_assume!(!g.pfcs().is_empty());
+        let pfc = g.pfcs()[which % g.pfcs().len()].clone();
+        let id = pfc.id.clone();
+        let target = if negative { -1.0 } else { 1.0 } * 10f64.powf(log_target);
+        let g = g.with_override(&format!("{id}=p_pu:{target}").parse().unwrap()).unwrap();
+        let solver = if sparse { hvdcflow::SolverKind::Sparse } else { hvdcflow::SolverKind::Dense };
+        let opts = SolveOptions { solver, ..SolveOptions::default() };
+        let pf = match g.solve(&opts) {
+            Ok(pf) => pf,
+            Err(e) => {
+                // A failure stands only where the grid has no power flow at an end of the PFC's
+                // range (its n_H limits allow a collapse: the target is beyond reach, but no
+                // state at the limit exists to hold).
+                let (lo, hi) = (pfc.n_h_min.unwrap_or(-pfc.n_h_max), pfc.n_h_max);
+                let at = |n: f64| g.with_override(&format!("{id}=n_h:{n}").parse().unwrap()).unwrap().solve(&opts);
+                proptest::prop_assert!(at(lo).is_err() || at(hi).is_err(), "{id}={target} pu: {e:?}");
+                return Ok(());
+            }
+        };
+        check_invariants(&g, &pf);
+        for (p, limits) in pf.pfcs.iter().zip(g.pfcs()) {
+            let (lo, hi) = (limits.n_h_min.unwrap_or(-limits.n_h_max), limits.n_h_max);
+            proptest::prop_assert!(p.n_h >= lo - 1e-12 && p.n_h <= hi + 1e-12, "{}: n_h {}", p.id, p.n_h);
+            proptest::prop_assert_eq!(p.target_met == Some(false), p.at_limit.is_some(), "{}", p.id);
+        }
+        // Strictly, one of the PFCs held (holding one far target can leave another's out of
+        // reach too) is reported, or the same solution stands.
+        let held: Vec<&str> = pf.pfcs.iter().filter(|p| p.at_limit.is_some()).map(|p| p.id.as_str()).collect();
+        let strict = g.solve(&SolveOptions { strict_limits: true, ..opts });
+        match &strict {
+            Ok(_) => proptest::prop_assert!(held.is_empty(), "strict solved, held {held:?}"),
+            Err(SolveError::TargetOutOfReach { pfc, .. }) => {
+                proptest::prop_assert!(held.contains(&&**pfc), "strict names {pfc}, held {held:?}");
+            }
+            Err(e) => proptest::prop_assert!(false, "{id}={target} pu: strict {e:?}, held {held:?}"),
+        }
+    }
 }
