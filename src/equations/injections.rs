@@ -21,7 +21,6 @@ use crate::network::{Network, Tying};
 pub struct Injections {
     /// `I_b = (G·V)_b`, branch form.
     pub current: Vec<f64>,
-    size: Vec<f64>,
     /// `P_calc,b = V_b · I_b`, what each bus pushes into its lines, pu.
     pub p_calc: Vec<f64>,
     /// `P_ext,b`, the net injection into the grid (+ = generation), pu.
@@ -41,11 +40,9 @@ impl Injections {
     /// Recomputes the injections at `v` into the same buffers.
     pub fn compute(&mut self, net: &Network, layout: &Layout, v: &[f64]) {
         let n = net.n_bus();
-        for buf in [&mut self.current, &mut self.size] {
-            buf.clear();
-            buf.resize(n, 0.0);
-        }
-        net.g.current_into(v, &mut self.current, &mut self.size);
+        self.current.clear();
+        self.current.resize(n, 0.0);
+        net.g.current_into(v, &mut self.current);
         self.p_calc.clear();
         self.p_calc.extend((0..n).map(|i| v[i] * self.current[i]));
         self.p_ext.clear();

@@ -93,6 +93,14 @@ pub(crate) struct Residual {
     pub(crate) converged: bool,
 }
 
+/// [`System::residual`]'s modes: convergence on the tolerance alone, with bounds of the
+/// round-off floors, with the floors themselves.
+const TOL_ONLY: u8 = 0;
+/// See [`TOL_ONLY`].
+const FLOOR_BOUNDS: u8 = 1;
+/// See [`TOL_ONLY`].
+const FLOORS: u8 = 2;
+
 /// FNV-1a over the pattern's dimensions and indices.
 fn fingerprint(p: &CscPattern) -> u64 {
     let step = |h: u64, x: usize| (h ^ x as u64).wrapping_mul(0x0000_0100_0000_01b3);
@@ -433,7 +441,7 @@ impl System {
                 st.v[b.0] = v_root * m;
             }
         }
-        net.g.current_into(&st.v, &mut st.cur, &mut st.size);
+        net.g.current_into(&st.v, &mut st.cur);
     }
 
     /// The power set-point of a DC/DC converter in power mode, pu.
@@ -469,30 +477,84 @@ impl System {
         (side, net.pfcs[p.0].rating_pu.unwrap_or(0.0))
     }
 
-    /// Residual and round-off floor of every row into `st.f`, `st.floor`. Requires `state`.
+    /// Residual of every row into `st.f`, and whether it has converged. Requires `state`.
     ///
     /// Row `r` is converged when `|F_r| ≤ tol`, or when `|F_r| ≤ floor_r ≤ 1e-8` pu, with
     /// `floor_r = 2ε · Σ|terms|`: `Σ_b (|V_b|·Σ_j g_bj(|V_b| + |V_j|) + g_s,b·V_b² + |P_b^sched|)`
     /// for a balance, `|V_a|·(|V_a| + |V_o|)·g + g_sh·V_a²/2 + |P*|` for a control row. The branch
     /// form of the current makes that the real resolution: each voltage difference is exact to one
-    /// unit in the last place.
+    /// unit in the last place. The floors are computed (into `st.floor`, by [`Self::floors`])
+    /// only when they can decide: when every row is within `tol`, or some row is beyond `tol` and
+    /// beyond 1e-8 pu or a bound of its floor (from `Σ_j g_bj(|V_b| + |V_j|) ≤ (|V_b| + max|V|)·
+    /// Σ_j g_bj`, O(N) instead of O(nnz)), the verdict is the same whatever the floors are, and
+    /// `st.floor` is left as it was.
     pub(crate) fn evaluate(&self, net: &Network, st: &mut State, tol: f64) -> Residual {
+        // On `tol` and 1e-8 pu alone, then on the bounds, then on the floors.
+        let (r, undecided) = self.residual::<TOL_ONLY>(net, st, tol);
+        if !undecided {
+            return r;
+        }
+        let (r, undecided) = self.residual::<FLOOR_BOUNDS>(net, st, tol);
+        if !undecided {
+            return r;
+        }
+        self.floors(net, st, tol)
+    }
+
+    /// [`Self::evaluate`] with the round-off floor of every row computed into `st.floor` (the
+    /// size of each bus's terms into `st.size` first).
+    pub(crate) fn floors(&self, net: &Network, st: &mut State, tol: f64) -> Residual {
+        net.g.sizes_into(&st.v, &mut st.size);
+        self.residual::<FLOORS>(net, st, tol).0
+    }
+
+    /// The rows' residuals and, in mode [`FLOORS`], their round-off floors (which `st.size` must
+    /// hold the sizes for); in the other modes convergence is judged on `tol` alone, and the
+    /// flag returned says whether the floors could change that verdict: some row beyond `tol`,
+    /// and none beyond both `tol` and 1e-8 pu ([`TOL_ONLY`]) or, in [`FLOOR_BOUNDS`], beyond
+    /// both `tol` and either 1e-8 pu or the bound of its floor.
+    fn residual<const MODE: u8>(&self, net: &Network, st: &mut State, tol: f64) -> (Residual, bool) {
         let eps2 = 2.0 * f64::EPSILON;
         let (mut merit, mut converged) = (0.0, true);
+        // Without floors: whether some row is beyond tol, and whether one is unconverged
+        // whatever its floor.
+        let (mut above_tol, mut unconverged) = (false, false);
         // The largest |F_r| and its first row (any |F_r| ≥ 0 beats the −1 of no row yet), and
         // the last row whose F_r is NaN.
         let (mut worst, mut worst_row, mut nan_row) = (-1.0_f64, None, None);
-        // Every bus's net injection and the size of its terms, in one pass.
+        // Every bus's net injection and the size of its terms, in one pass: exact in `FLOORS`,
+        // with the bound `|V_b|·(|V_b| + max|V|)·Σ_j g_bj` of the lines' part in `FLOOR_BOUNDS`,
+        // none in `TOL_ONLY`.
         let per_bus = st.p_net.iter_mut();
-        let inputs =
-            st.v.iter()
-                .zip(&st.cur)
-                .zip(&st.size)
-                .zip(&net.buses)
-                .zip(net.g.shunts());
-        for (out, ((((&v, &cur), &size), bus), &g_s)) in per_bus.zip(inputs) {
-            let sched = bus.scheduled(v).0;
-            *out = (v * cur - sched, v.abs() * size + g_s * v * v + sched.abs());
+        if MODE == FLOORS {
+            let inputs =
+                st.v.iter()
+                    .zip(&st.cur)
+                    .zip(&st.size)
+                    .zip(&net.buses)
+                    .zip(net.g.shunts());
+            for (out, ((((&v, &cur), &size), bus), &g_s)) in per_bus.zip(inputs) {
+                let sched = bus.scheduled(v).0;
+                *out = (v * cur - sched, v.abs() * size + g_s * v * v + sched.abs());
+            }
+        } else if MODE == FLOOR_BOUNDS {
+            let v_max = st.v.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            let inputs =
+                st.v.iter()
+                    .zip(&st.cur)
+                    .zip(net.g.line_conductance_sums())
+                    .zip(&net.buses)
+                    .zip(net.g.shunts());
+            for (out, ((((&v, &cur), g_lines), bus), &g_s)) in per_bus.zip(inputs) {
+                let sched = bus.scheduled(v).0;
+                let bound = v.abs() * (v.abs() + v_max) * g_lines.max(0.0);
+                *out = (v * cur - sched, bound + g_s * v * v + sched.abs());
+            }
+        } else {
+            let inputs = st.v.iter().zip(&st.cur).zip(&net.buses);
+            for (out, ((&v, &cur), bus)) in per_bus.zip(inputs) {
+                *out = (v * cur - bus.scheduled(v).0, 0.0);
+            }
         }
         let p_net = &st.p_net;
         let outs = st.f.iter_mut().zip(st.floor.iter_mut());
@@ -536,9 +598,7 @@ impl System {
                     )
                 }
             };
-            let floor = eps2 * scale;
             *f_out = f;
-            *floor_out = floor;
             let af = f.abs();
             if af > worst {
                 worst = af;
@@ -547,10 +607,31 @@ impl System {
                 nan_row = Some(r);
             }
             merit += f * f;
-            // Without short-circuits: the three comparisons are cheaper than the branches.
-            converged &= (af <= tol) | ((af <= floor) & (floor <= ROUNDOFF_FLOOR_MAX_PU));
+            // Without short-circuits: the comparisons are cheaper than the branches.
+            if MODE == FLOORS {
+                let floor = eps2 * scale;
+                *floor_out = floor;
+                converged &= (af <= tol) | ((af <= floor) & (floor <= ROUNDOFF_FLOOR_MAX_PU));
+            } else {
+                // A bound of the floor (twice the bound of the terms: rounding in the bound
+                // itself cannot bring it below the floor). A row beyond tol and beyond the bound
+                // or 1e-8 pu is unconverged whatever its floor; one within both, undecided.
+                let _ = floor_out;
+                let beyond = af > tol;
+                above_tol |= beyond;
+                let past_floor = if MODE == FLOOR_BOUNDS {
+                    af > 2.0 * eps2 * scale
+                } else {
+                    false
+                };
+                unconverged |= beyond & (past_floor | (af > ROUNDOFF_FLOOR_MAX_PU));
+            }
         }
-        match nan_row {
+        if MODE != FLOORS {
+            converged = !above_tol;
+        }
+        let undecided = MODE != FLOORS && nan_row.is_none() && above_tol && !unconverged;
+        let residual = match nan_row {
             Some(r) => Residual {
                 worst: f64::NAN,
                 worst_row: Some(r),
@@ -563,7 +644,8 @@ impl System {
                 merit,
                 converged,
             },
-        }
+        };
+        (residual, undecided)
     }
 
     /// Enumerates every term of the Jacobian at the state `st` as `(row, column, value)`, in a
@@ -803,6 +885,61 @@ mod tests {
         include_str!("../../tests/cases/reversed_orientation.toml"),
         include_str!("../../tests/cases/two_pfcs.toml"),
     ];
+
+    /// The residual's verdict judged lazily (on the tolerance, then on bounds of the round-off
+    /// floors, then on the floors) is the one judged on the floors, at the solution and at
+    /// states perturbed by 1e-13 to 1e-3 pu, at tolerances from 1e-14 to 1e-3 pu: on the shipped
+    /// cases, generated grids, and DCS3 with a line of 2e-7 Ω per km (a floor of about 1e-9 pu,
+    /// which decides convergence between the tolerance and 1e-8 pu).
+    #[test]
+    fn the_lazy_verdict_is_the_verdict_on_the_floors() {
+        let mut grids: Vec<crate::Grid> = CASES
+            .iter()
+            .map(|text| crate::parse_case(text, "case").expect("shipped case"))
+            .collect();
+        let stiff = CASES[0].replacen("r_ohm_per_km = 0.0095", "r_ohm_per_km = 2e-7", 1);
+        grids.push(crate::parse_case(&stiff, "stiff").expect("valid case"));
+        for (buses, pfcs) in [(30, 0), (200, 4)] {
+            let options = crate::GenerateOptions::new(buses, 1).with_pfcs(pfcs);
+            grids.push(crate::generate(&options).expect("generated grid"));
+        }
+        let (mut decided_by_floor, mut checked) = (0, 0);
+        for grid in &grids {
+            let problem = crate::Problem::from_network(Network::from_grid(grid));
+            let solved = problem.solve(&crate::SolveOptions {
+                tolerance_pu: 1e-12,
+                ..crate::SolveOptions::default()
+            });
+            let (sys, net) = (problem.system(), problem.network());
+            for delta in [
+                0.0, 1e-13, 1e-12, 1e-11, 1e-10, 3e-10, 1e-9, 3e-9, 1e-8, 1e-6, 1e-3,
+            ] {
+                // Alternate signs, so that the mismatches do not cancel.
+                let x: Vec<f64> = solved
+                    .x
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &x)| x + if k % 2 == 0 { delta } else { -delta })
+                    .collect();
+                for tol in [1e-14, 1e-12, 1e-10, 1e-9, 1e-8, 1e-3] {
+                    let (mut lazy, mut exact) = (problem.state_at(&x), problem.state_at(&x));
+                    let a = sys.evaluate(net, &mut lazy, tol);
+                    let b = sys.floors(net, &mut exact, tol);
+                    let same = (a.worst.to_bits(), a.worst_row, a.merit.to_bits(), a.converged);
+                    let want = (b.worst.to_bits(), b.worst_row, b.merit.to_bits(), b.converged);
+                    assert_eq!(same, want, "{}: delta {delta}, tol {tol}", grid.name());
+                    assert_eq!(lazy.f, exact.f);
+                    let by_tol = exact.f.iter().all(|f| f.abs() <= tol);
+                    decided_by_floor += usize::from(b.converged && !by_tol);
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, grids.len() * 66);
+        // The stiff case converges on its floor at some of these points (the test would not
+        // see a wrong floor verdict otherwise).
+        assert!(decided_by_floor > 0, "no verdict depended on a floor");
+    }
 
     /// Without converter groups the pattern read off G's rows is the enumerated one, slot for
     /// slot; with them there is none, and the enumeration is used.

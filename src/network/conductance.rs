@@ -75,6 +75,15 @@ impl Conductance {
         &self.val
     }
 
+    /// `Σ_{j≠i} g_ij = G_ii − g_s,i` of every bus (the series conductances of its lines), by bus,
+    /// to rounding.
+    pub(crate) fn line_conductance_sums(&self) -> impl Iterator<Item = f64> + '_ {
+        self.diag
+            .iter()
+            .zip(&self.shunt)
+            .map(|(&d, &g_s)| self.val[d] - g_s)
+    }
+
     /// The shunt conductance at every bus ([`Self::shunt`]), by bus.
     pub(crate) fn shunts(&self) -> &[f64] {
         &self.shunt
@@ -84,28 +93,43 @@ impl Conductance {
     ///
     /// The two forms are equal in exact arithmetic; the branch form does not cancel
     /// `G_ii V_i` against `Σ G_ij V_j`, so that a line of tiny resistance (huge `g`) carries its
-    /// current to the precision the voltage difference allows. Also returns, per bus,
-    /// `Σ_{j≠i} g_ij (|V_i| + |V_j|)`, the size of the terms, for the round-off floor.
-    pub fn current_into(&self, v: &[f64], current: &mut [f64], scale: &mut [f64]) {
-        let rows = self.row_ptr.windows(2).zip(&self.diag).zip(&self.shunt);
-        let outs = current.iter_mut().zip(scale.iter_mut()).zip(v);
-        for (((ends, &d), &g_s), ((cur, size_out), &vi)) in rows.zip(outs) {
+    /// current to the precision the voltage difference allows. [`Self::sizes_into`] gives the
+    /// size of its terms.
+    pub fn current_into(&self, v: &[f64], current: &mut [f64]) {
+        let rows = self.row_ptr.windows(2).zip(&self.shunt);
+        for ((ends, &g_s), (cur, &vi)) in rows.zip(current.iter_mut().zip(v)) {
+            let (Some(cols), Some(vals)) = (self.col.get(ends[0]..ends[1]), self.val.get(ends[0]..ends[1]))
+            else {
+                continue;
+            };
+            // Column order. The diagonal's term is g_ii·(V_i − V_i) = 0 exactly for a finite
+            // V_i, so it is not skipped (no branch per entry; the sum is the same to the bit).
+            let mut acc = g_s * vi;
+            for (&j, &gij) in cols.iter().zip(vals) {
+                acc -= gij * (vi - v[j]);
+            }
+            *cur = acc;
+        }
+    }
+
+    /// Per bus, `Σ_{j≠i} g_ij (|V_i| + |V_j|)`: the size of the terms of
+    /// [`Self::current_into`]'s sums, for the round-off floor (computed only where the floor can
+    /// decide convergence or name an ill-conditioned row).
+    pub fn sizes_into(&self, v: &[f64], size: &mut [f64]) {
+        let rows = self.row_ptr.windows(2).zip(&self.diag);
+        for ((ends, &d), (size_out, &vi)) in rows.zip(size.iter_mut().zip(v)) {
             let (start, end) = (ends[0], ends[1]);
             let (Some(cols), Some(vals)) = (self.col.get(start..end), self.val.get(start..end)) else {
                 continue;
             };
-            let (mut acc, mut size) = (g_s * vi, 0.0);
             let diag = d.wrapping_sub(start);
-            // Column order, the diagonal skipped.
+            let mut total = 0.0;
             for (k, (&j, &gij)) in cols.iter().zip(vals).enumerate() {
                 if k != diag {
-                    let vj = v[j];
-                    acc -= gij * (vi - vj);
-                    size -= gij * (vi.abs() + vj.abs());
+                    total -= gij * (vi.abs() + v[j].abs());
                 }
             }
-            *cur = acc;
-            *size_out = size;
+            *size_out = total;
         }
     }
 

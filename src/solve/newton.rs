@@ -556,7 +556,9 @@ impl Problem {
 
     /// When the worst unconverged row's floor is above [`ROUNDOFF_FLOOR_MAX_PU`] (and the
     /// tolerance), the failure is one of precision: name the row and its stiffest line.
-    fn ill_conditioned(&self, st: &State, tol: f64) -> Option<Termination> {
+    fn ill_conditioned(&self, st: &mut State, tol: f64) -> Option<Termination> {
+        // The round-off floors, which the residual computes only where they decide.
+        self.system.floors(&self.net, st, tol);
         let (mut best, mut row) = (0.0, None);
         for r in 0..self.dim() {
             let (f, floor) = (st.f[r].abs(), st.floor[r]);
