@@ -170,76 +170,127 @@ pub fn solve_limited(
     hold_limits(base, first.clone(), offender, options)
 }
 
-/// How many converters [`stalled_beyond_reach`] examines for their ratio's nearness to a limit
-/// alone (two solves each, on a failed run).
+/// How many converters [`suspects`] adds for their ratio's nearness to a limit alone (two
+/// solves each, on a failed run, at the top level only).
 const NEAR_LIMIT_SUSPECTS: usize = 4;
 
-/// The converter whose target the failed run `out` stalled at, when that target lies beyond
-/// every state the converter's limits allow: outside the span of what it controls at the ends of
-/// its allowed range, solved from the flat start (the controlled quantity being monotonic in the
-/// ratio, those ends bound what is reachable). The run stalled at a converter when its last
-/// rejected step drove the converter's ratio out of its domain (`1 + n ≤ 0`), or when its largest
-/// mismatch is the converter's target row or the balance of a group the converter ties (where
-/// the power a far target pulls through it lands), or, failing those, when the run left its
-/// ratio in the outer quarter of its range (at most [`NEAR_LIMIT_SUSPECTS`] of these, nearest a
-/// limit first: each costs two solves); of several, the first beyond reach. A target
-/// far out of reach can make the iterate fail — a voltage driven negative, no descent — before
-/// its ratio leaves the range, which is how [`Termination::TargetOutOfReach`] tells it otherwise;
-/// the driver then holds (or, strictly, reports) the converter as for that termination. `None`
-/// when the run stalled elsewhere, no end solves, or every such target is within reach (the run
-/// failed for another reason, and that failure stands).
+/// How deep the reachability checks nest: a check solves the ends of a converter's range, and an
+/// end that fails at another converter's target may be put down to that one in turn (two targets
+/// beyond reach at once), whose ends are solved one level deeper.
+const MAX_DEPTH: usize = 2;
+
+/// The converter a failed run `out` of `base` is put down to, when its target lies beyond every
+/// state the converter's limits allow: outside the span of what it controls at the ends of its
+/// allowed range, solved from the flat start (the controlled quantity being monotonic in the
+/// ratio, those ends bound what is reachable). A target far out of reach can make the iterate
+/// fail — a voltage driven negative, a step taking `1 + n` below zero, no descent — before its
+/// ratio leaves the range, which is how [`Termination::TargetOutOfReach`] tells it otherwise;
+/// the driver then holds (or, strictly, reports) the converter as for that termination. The
+/// converters tried are those of [`suspects`]. `None` when none of them is beyond reach (the run
+/// failed for another reason, and that failure stands) or no end of theirs solves.
 fn stalled_beyond_reach(base: &Problem, out: &Outcome, options: &SolveOptions) -> Option<Converter> {
-    let layout = base.layout();
-    let mut suspects: Vec<Converter> = match out.termination {
-        Termination::Diverged {
-            reason: Divergence::Ratio { converter, .. },
-        } => vec![converter],
-        _ => Vec::new(),
+    beyond_reach(base, out, None, options, 0).map(|(c, _)| c)
+}
+
+/// The converters a failed run `out` of `problem` may be put down to, most likely first, each
+/// once: the one whose ratio the rejected step drove out of its domain (`1 + n ≤ 0`); the one
+/// whose target row the run stalled at (its largest mismatch), or those tying the group whose
+/// balance it stalled at (where the power a far target pulls through them lands); the one whose
+/// target row has the largest mismatch at the flat start (a target far beyond reach dominates
+/// the start's residual, while the run can end stalled at a balance its steps disturbed); and,
+/// at the top level (`depth` 0), those whose ratio the run left in the outer quarter of its
+/// range, nearest a limit first, at most [`NEAR_LIMIT_SUSPECTS`].
+fn suspects(problem: &Problem, out: &Outcome, depth: usize) -> Vec<Converter> {
+    let layout = problem.layout();
+    let equations = &layout.equations;
+    let converter = |row: usize| match equations.get(row)? {
+        Equation::Control(p) => Some(Converter::Pfc(*p)),
+        Equation::Throughput(d) => Some(Converter::Dcdc(*d)),
+        _ => None,
     };
-    match out.worst_row.and_then(|row| layout.equations.get(row)) {
-        Some(Equation::Control(p)) => suspects.push(Converter::Pfc(*p)),
-        Some(Equation::Throughput(d)) => suspects.push(Converter::Dcdc(*d)),
-        Some(Equation::Balance(g)) => {
+    let mut suspects: Vec<Converter> = Vec::new();
+    let add = |c: Converter, suspects: &mut Vec<Converter>| {
+        if !suspects.contains(&c) {
+            suspects.push(c);
+        }
+    };
+    if let Termination::Diverged {
+        reason: Divergence::Ratio { converter, .. },
+    } = out.termination
+    {
+        add(converter, &mut suspects);
+    }
+    match out.worst_row.and_then(|row| equations.get(row).map(|e| (row, e))) {
+        Some((_, Equation::Balance(g))) => {
             let group = layout.groups.get(*g);
             let members = group
                 .and_then(|g| layout.order.get(g.start..g.end))
                 .unwrap_or_default();
-            suspects.extend(
-                members
-                    .iter()
-                    .filter_map(|b| layout.parent.get(b.0).copied().flatten())
-                    .map(|tie| tie.converter),
-            );
+            for tie in members
+                .iter()
+                .filter_map(|b| layout.parent.get(b.0).copied().flatten())
+            {
+                add(tie.converter, &mut suspects);
+            }
         }
-        Some(Equation::Rating(_)) | None => {}
+        Some((row, _)) => {
+            if let Some(c) = converter(row) {
+                add(c, &mut suspects);
+            }
+        }
+        None => {}
     }
-    // Then the converters with a target whose ratio the run left in the outer quarter of its
-    // range (a far target pulls it there), nearest a limit first, a few at most.
-    let net = base.network();
-    let mut near_limit: Vec<(f64, Converter)> = net
-        .converters()
-        .map(|(c, ..)| c)
-        .filter(|c| !suspects.contains(c) && target(net, *c).is_some())
-        .filter_map(|c| {
-            let (lo, hi) = net.converter_range(c);
-            let n = out.ratio(c);
-            let room = (n - lo).min(hi - n) / (hi - lo);
-            (lo.is_finite() && hi.is_finite() && hi > lo && room < 0.25).then_some((room, c))
+    if let Ok(f) = problem.residual(&problem.initial_guess()) {
+        let at_start = (0..f.len())
+            .filter(|&r| converter(r).is_some())
+            .max_by(|&a, &b| f[a].abs().total_cmp(&f[b].abs()))
+            .and_then(converter);
+        if let Some(c) = at_start {
+            add(c, &mut suspects);
+        }
+    }
+    if depth == 0 {
+        let net = problem.network();
+        let mut near_limit: Vec<(f64, Converter)> = net
+            .converters()
+            .map(|(c, ..)| c)
+            .filter(|c| !suspects.contains(c) && target(net, *c).is_some())
+            .filter_map(|c| {
+                let (lo, hi) = net.converter_range(c);
+                let n = out.ratio(c);
+                let room = (n - lo).min(hi - n) / (hi - lo);
+                (lo.is_finite() && hi.is_finite() && hi > lo && room < 0.25).then_some((room, c))
+            })
+            .collect();
+        near_limit.sort_by(|a, b| a.0.total_cmp(&b.0));
+        suspects.extend(near_limit.iter().take(NEAR_LIMIT_SUSPECTS).map(|&(_, c)| c));
+    }
+    suspects
+}
+
+/// The first of the [`suspects`] of the failed run `out` of `problem`, other than `except`, whose
+/// target lies outside the span of what it controls at the ends of its allowed range (by more than
+/// the solver's tolerance), with those ends; `depth` is the nesting of the check ([`MAX_DEPTH`]).
+fn beyond_reach(
+    problem: &Problem,
+    out: &Outcome,
+    except: Option<Converter>,
+    options: &SolveOptions,
+    depth: usize,
+) -> Option<(Converter, Vec<End>)> {
+    let net = problem.network();
+    suspects(problem, out, depth)
+        .into_iter()
+        .filter(|&c| Some(c) != except)
+        .find_map(|c| {
+            let t = target(net, c)?;
+            let ends = candidates(net, c, None, options, depth);
+            let lo = ends.iter().map(|e| e.achieved).fold(f64::INFINITY, f64::min);
+            let hi = ends.iter().map(|e| e.achieved).fold(f64::NEG_INFINITY, f64::max);
+            // Beyond the span by more than the solver's tolerance (an empty span: no end solved).
+            let margin = options.tolerance_pu.max(1e-9 * t.abs());
+            (lo <= hi && (t < lo - margin || t > hi + margin)).then_some((c, ends))
         })
-        .collect();
-    near_limit.sort_by(|a, b| a.0.total_cmp(&b.0));
-    suspects.extend(near_limit.iter().take(NEAR_LIMIT_SUSPECTS).map(|&(_, c)| c));
-    suspects.into_iter().find(|&converter| {
-        let Some(t) = target(net, converter) else {
-            return false;
-        };
-        let ends = candidates(net, converter, None, options);
-        let lo = ends.iter().map(|e| e.achieved).fold(f64::INFINITY, f64::min);
-        let hi = ends.iter().map(|e| e.achieved).fold(f64::NEG_INFINITY, f64::max);
-        // Beyond the span by more than the solver's tolerance (an empty span: no end solved).
-        let margin = options.tolerance_pu.max(1e-9 * t.abs());
-        lo <= hi && (t < lo - margin || t > hi + margin)
-    })
 }
 
 /// The first rated PFC, not held at its rating, whose converter handles more than its rating at
@@ -276,28 +327,47 @@ struct End {
 
 /// Solves `net` from the flat start; another converter than `c` that its limits stop is held at
 /// the limit its iterate left by, and the solve repeated (at most once per converter), so that
-/// the ends of `c`'s range can be told while others bind too. The main loop re-decides those.
-fn solve_with(net: Network, c: Converter, options: &SolveOptions) -> (Problem, Outcome) {
+/// the ends of `c`'s range can be told while others bind too. A run that fails instead is put
+/// down to another converter beyond reach as in [`stalled_beyond_reach`] (nested at most
+/// [`MAX_DEPTH`] deep), which is then held at the end of its range nearest its target. The main
+/// loop re-decides those.
+fn solve_with(net: Network, c: Converter, options: &SolveOptions, depth: usize) -> (Problem, Outcome) {
     let mut problem = Problem::from_network(net);
     let mut outcome = problem.solve(options);
     for _ in 0..problem.network().n_converters() {
-        let Termination::TargetOutOfReach { converter } = outcome.termination else {
-            break;
-        };
-        if converter == c {
-            break;
+        match outcome.termination {
+            Termination::TargetOutOfReach { converter } if converter != c => {
+                let n = outcome.ratio(converter);
+                let (lo, hi) = problem.network().converter_range(converter);
+                let (limit, bound) = match (converter, n > hi) {
+                    (Converter::Pfc(_), true) => (Limit::NhMax, hi),
+                    (Converter::Pfc(_), false) => (Limit::NhMin, lo),
+                    (Converter::Dcdc(_), true) => (Limit::RatioMax, hi),
+                    (Converter::Dcdc(_), false) => (Limit::RatioMin, lo),
+                };
+                let net = with_hold(problem.network(), converter, Hold::Ratio { limit, n: bound });
+                problem = Problem::from_network(net);
+                outcome = problem.solve(options);
+            }
+            Termination::Diverged { .. } | Termination::MaxIterations if depth < MAX_DEPTH => {
+                let Some((other, ends)) = beyond_reach(&problem, &outcome, Some(c), options, depth + 1)
+                else {
+                    break;
+                };
+                let Some(t) = target(problem.network(), other) else {
+                    break;
+                };
+                let Some(end) = ends
+                    .into_iter()
+                    .min_by(|a, b| (a.achieved - t).abs().total_cmp(&(b.achieved - t).abs()))
+                else {
+                    break;
+                };
+                problem = end.problem;
+                outcome = end.outcome;
+            }
+            _ => break,
         }
-        let n = outcome.ratio(converter);
-        let (lo, hi) = problem.network().converter_range(converter);
-        let (limit, bound) = match (converter, n > hi) {
-            (Converter::Pfc(_), true) => (Limit::NhMax, hi),
-            (Converter::Pfc(_), false) => (Limit::NhMin, lo),
-            (Converter::Dcdc(_), true) => (Limit::RatioMax, hi),
-            (Converter::Dcdc(_), false) => (Limit::RatioMin, lo),
-        };
-        let net = with_hold(problem.network(), converter, Hold::Ratio { limit, n: bound });
-        problem = Problem::from_network(net);
-        outcome = problem.solve(options);
     }
     (problem, outcome)
 }
@@ -368,7 +438,13 @@ fn through(problem: &Problem, out: &Outcome, c: Converter) -> f64 {
 /// model of `P_through(n)` through solved samples (`n = 0`, the ratio limits and, when known, the
 /// unconstrained `n*`), then each is solved exactly with the rating row, started at the predicted
 /// root. Every candidate is solved from the flat start; one that does not solve is left out.
-fn candidates(net: &Network, c: Converter, n_star: Option<(f64, f64)>, options: &SolveOptions) -> Vec<End> {
+fn candidates(
+    net: &Network,
+    c: Converter,
+    n_star: Option<(f64, f64)>,
+    options: &SolveOptions,
+    depth: usize,
+) -> Vec<End> {
     let (lo, hi) = net.converter_range(c);
     let limits = match c {
         Converter::Pfc(_) => [(Limit::NhMin, lo), (Limit::NhMax, hi)],
@@ -387,7 +463,7 @@ fn candidates(net: &Network, c: Converter, n_star: Option<(f64, f64)>, options: 
             continue;
         }
         let hold = Hold::Ratio { limit, n: bound };
-        let (problem, outcome) = solve_with(with_hold(net, c, hold), c, options);
+        let (problem, outcome) = solve_with(with_hold(net, c, hold), c, options, depth);
         if !outcome.converged() {
             continue;
         }
@@ -411,7 +487,7 @@ fn candidates(net: &Network, c: Converter, n_star: Option<(f64, f64)>, options: 
             limit: Limit::NhMax,
             n: 0.0,
         };
-        let (problem, outcome) = solve_with(with_hold(net, c, hold), c, options);
+        let (problem, outcome) = solve_with(with_hold(net, c, hold), c, options, depth);
         if outcome.converged() {
             samples.push((0.0, through(&problem, &outcome, c)));
         }
@@ -422,7 +498,7 @@ fn candidates(net: &Network, c: Converter, n_star: Option<(f64, f64)>, options: 
         let p_model = model(&samples, n_p);
         let side = (n_p / (1.0 + n_p) * p_model).signum();
         let hold = Hold::Rating { side, initial: n_p };
-        let (problem, outcome) = solve_with(with_hold(net, c, hold), c, options);
+        let (problem, outcome) = solve_with(with_hold(net, c, hold), c, options, depth);
         let n = outcome.n_h[p.0];
         if outcome.converged() && (lo..=hi).contains(&n) {
             out.push(End {
@@ -490,7 +566,7 @@ fn rating_roots(samples: &[(f64, f64)], rating: f64, lo: f64, hi: f64) -> Vec<f6
 /// Of the candidate held states of `c`, the one whose controlled quantity is nearest its target.
 fn nearest(net: &Network, c: Converter, n_star: Option<(f64, f64)>, options: &SolveOptions) -> Option<End> {
     let t = target(net, c)?;
-    candidates(net, c, n_star, options)
+    candidates(net, c, n_star, options, 0)
         .into_iter()
         .min_by(|a, b| (a.achieved - t).abs().total_cmp(&(b.achieved - t).abs()))
 }
@@ -617,8 +693,9 @@ mod tests {
 
     /// A run stopped at SPDC-1's target row is put down to the target only when the target lies
     /// beyond what the ends of its range carry: DCS3's 0.5 pu is within them (the failure stands),
-    /// 50 pu is not (SPDC-1 is to be held); so is one stopped at the balance of the buses SPDC-1
-    /// ties, and never one stopped at the balance of a bus no converter ties.
+    /// 50 pu is not (SPDC-1 is to be held), whether the run stopped at that row, at the balance
+    /// of the buses SPDC-1 ties, or at the balance of a bus no converter ties (SPDC-1's target
+    /// row being the worst at the flat start).
     #[test]
     fn a_failed_run_is_put_down_to_its_target_only_beyond_reach() {
         let grid = parse_case(include_str!("../../data/cigre_dcs3.toml"), "dcs3").unwrap();
@@ -654,6 +731,8 @@ mod tests {
         let spdc1 = Some(Converter::Pfc(PfcIx(0)));
         assert_eq!(blamed(&problem, control), spdc1);
         assert_eq!(blamed(&problem, tied), spdc1);
+        assert_eq!(blamed(&problem, single), spdc1);
+        problem.set_pfc_target(PfcIx(0), 0.5).unwrap();
         assert_eq!(blamed(&problem, single), None);
     }
 }

@@ -181,6 +181,65 @@ fn targets_whose_runs_fail_elsewhere_are_held_too() {
 }
 
 #[test]
+fn a_target_whose_run_stalls_at_a_power_balance_is_held_too() {
+    // -25 pu through PFC15 of the generated 1000-bus grid (n_h_max carries -23.9 pu): the run
+    // stalls at the power balance of bus B41 while another PFC's ratio leaves 1 + n > 0, so the
+    // stalled row names no converter and the run ended "diverged" (-24 and -30 pu were held).
+    // The driver now also suspects the converter whose target row is worst at the flat start.
+    let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(1000, 3).with_pfcs(20)).unwrap();
+    let g = g.with_override(&"PFC15=p_pu:-25".parse().unwrap()).unwrap();
+    let pf = solve_checked(&g);
+    let p = pf.pfc("PFC15").unwrap();
+    assert_eq!((p.target_met, p.at_limit), (Some(false), Some(Limit::NhMax)));
+    assert!((p.n_h - 0.25).abs() < 1e-15, "{}", p.n_h);
+    let carried = p.p_line_pu.unwrap();
+    assert!(carried > -25.0 && carried < -20.0, "{carried}");
+    match g.solve(&STRICT) {
+        Err(SolveError::TargetOutOfReach { pfc, limit, .. }) => {
+            assert_eq!((&*pfc, limit), ("PFC15", Limit::NhMax));
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn two_targets_beyond_reach_at_once_are_both_held() {
+    // The generated 200-bus grid (seed 1) with every PFC at -20 pu solves with every target met;
+    // with line L196 out, PFC2 and PFC3 are both beyond reach. The ends of PFC2's range were
+    // solved with PFC3 still controlling, and those runs diverged at PFC3's target row (not "out
+    // of reach"), so no end counted and the case failed: "no state meets its limits", though
+    // -19.5 pu (where PFC3 was the first offender) held both. Same with L183 out ("diverged").
+    let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(200, 1).with_pfcs(4)).unwrap();
+    let mut g = g;
+    for k in 1..=4 {
+        g = g
+            .with_override(&format!("PFC{k}=p_pu:-20").parse().unwrap())
+            .unwrap();
+    }
+    for (line, n2) in [("L196", 0.25), ("L183", 0.25)] {
+        let out = g
+            .edit(|parts| {
+                let l = parts.lines.iter_mut().find(|l| l.id.as_str() == line).unwrap();
+                l.in_service = false;
+            })
+            .unwrap();
+        let pf = solve_checked(&out);
+        for (id, n) in [("PFC2", n2), ("PFC3", 0.25)] {
+            let p = pf.pfc(id).unwrap();
+            assert_eq!(
+                (p.target_met, p.at_limit),
+                (Some(false), Some(Limit::NhMax)),
+                "{line} {id}"
+            );
+            assert!((p.n_h - n).abs() < 1e-15, "{line} {id} {}", p.n_h);
+        }
+        for id in ["PFC1", "PFC4"] {
+            assert_eq!(pf.pfc(id).unwrap().target_met, Some(true), "{line} {id}");
+        }
+    }
+}
+
+#[test]
 fn a_pfc_in_current_mode_holds_the_line_current() {
     // 0.3 kA per circuit into Bb-B4s (Table III's 0.5 pu is 0.3128 kA).
     let text = dcs3_text();
