@@ -137,25 +137,23 @@ pub fn solve_limited(
     }
     let first = ws.outcome();
     let offender = match first.termination {
-        Termination::Converged => match over_rating(base, first) {
-            None => {
-                return Ok(Limited {
-                    held: None,
-                    outcome: first.clone(),
-                })
-            }
-            Some(pfc) => Converter::Pfc(pfc),
-        },
+        Termination::Converged => return from_converged(base, first, options),
         Termination::TargetOutOfReach { converter } => converter,
         Termination::Diverged { .. } | Termination::MaxIterations => {
             match stalled_beyond_reach(base, first, options) {
                 Some(converter) => converter,
                 None => {
+                    let failed = first.clone();
+                    // Fixed ratios stepped in from zero; when that solves, the driver goes on
+                    // from its state as from a first run that converged.
+                    if stepped_in(base, ws, options) {
+                        return from_converged(base, ws.outcome(), options);
+                    }
                     return Err(Box::new(Stopped {
                         held: None,
-                        outcome: first.clone(),
+                        outcome: failed,
                         reason: StopReason::Newton,
-                    }))
+                    }));
                 }
             }
         }
@@ -168,6 +166,59 @@ pub fn solve_limited(
         }
     };
     hold_limits(base, first.clone(), offender, options)
+}
+
+/// The driver from a converged first run `first` of `base`: done, or a PFC above its rating held.
+fn from_converged(base: &Problem, first: &Outcome, options: &SolveOptions) -> Result<Limited, Box<Stopped>> {
+    match over_rating(base, first) {
+        None => Ok(Limited {
+            held: None,
+            outcome: first.clone(),
+        }),
+        Some(pfc) => hold_limits(base, first.clone(), Converter::Pfc(pfc), options),
+    }
+}
+
+/// The fractions of the fixed ratios that [`stepped_in`] solves in turn before the whole.
+const STEPS_IN: [f64; 4] = [0.0, 0.25, 0.5, 0.75];
+
+/// Solves `base` with its PFCs of fixed ratio stepped in from zero, each step started from the
+/// last one's solution ([`STEPS_IN`], then the fixed ratios themselves), leaving the last run's
+/// outcome in `ws`: true when every step converged. A large fixed `n_H` can leave the flat
+/// start outside Newton's region of convergence although the grid has a power flow there (a
+/// warm-started sweep finds it): 200 buses, seed 1, PFC2 fixed at −0.2 diverged from the flat
+/// start while −0.19 and −0.22 solved. False at once when no PFC has a fixed non-zero ratio.
+fn stepped_in(base: &Problem, ws: &mut Workspace, options: &SolveOptions) -> bool {
+    let fixed: Vec<(PfcIx, f64)> = (base.network().pfcs.iter().enumerate())
+        .filter_map(|(k, p)| match p.control {
+            PuPfcControl::Fixed { n_h } if n_h != 0.0 && p.tying() != Tying::Out => Some((PfcIx(k), n_h)),
+            _ => None,
+        })
+        .collect();
+    if fixed.is_empty() {
+        return false;
+    }
+    let mut step = base.clone();
+    let mut x: Option<Vec<f64>> = None;
+    for s in STEPS_IN {
+        for &(p, n_h) in &fixed {
+            if step.set_pfc_ratio(p, s * n_h).is_err() {
+                return false;
+            }
+        }
+        let out = match &x {
+            None => step.solve_in(ws, options),
+            Some(x0) => match step.solve_from_in(ws, x0, options) {
+                Ok(out) => out,
+                Err(_) => return false,
+            },
+        };
+        if !out.converged() {
+            return false;
+        }
+        x = Some(out.x.clone());
+    }
+    x.is_some_and(|x0| base.solve_from_in(ws, &x0, options).is_ok_and(Outcome::converged))
 }
 
 /// How many converters [`suspects`] adds for their ratio's nearness to a limit alone (two

@@ -426,3 +426,53 @@ fn a_bus_without_lines_in_a_pfc_group() {
         assert!((pf.bus("J").unwrap().v_pu - 1.01 * pf.bus("A").unwrap().v_pu).abs() < 1e-15);
     }
 }
+
+#[test]
+fn a_large_fixed_ratio_is_stepped_in_when_the_flat_start_fails() {
+    // Found by a sweep: these fixed ratios diverged from the flat start (a voltage driven
+    // negative) while the neighbouring ratios solved and a warm-started sweep found the state.
+    // The solve layer now steps the fixed ratios in from zero (0, 1/4, 1/2, 3/4, then the whole)
+    // when the first run fails; both paths agree on the state it finds.
+    for (buses, seed, pfcs, id, n_h) in [(200, 1, 4, "PFC2", -0.2), (1000, 3, 20, "PFC8", -0.1)] {
+        let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(buses, seed).with_pfcs(pfcs)).unwrap();
+        let g = g
+            .with_override(&format!("{id}=n_h:{n_h}").parse().unwrap())
+            .unwrap();
+        let at = |solver| {
+            g.solve(&SolveOptions {
+                solver,
+                tolerance_pu: 1e-12,
+                ..SolveOptions::default()
+            })
+            .unwrap_or_else(|e| panic!("{buses} buses, {solver:?}: {e}"))
+        };
+        let (dense, sparse) = (at(SolverKind::Dense), at(SolverKind::Sparse));
+        check_invariants(&g, &dense);
+        assert_eq!(dense.pfc(id).unwrap().n_h, n_h);
+        for (a, b) in dense.buses.iter().zip(&sparse.buses) {
+            assert!(
+                (a.v_pu - b.v_pu).abs() < 1e-9,
+                "{}: {} vs {}",
+                a.id,
+                a.v_pu,
+                b.v_pu
+            );
+        }
+        // The state is the one a neighbouring ratio's solution leads to (the same branch).
+        let near = g
+            .with_override(&format!("{id}=n_h:{}", 0.95 * n_h).parse().unwrap())
+            .unwrap()
+            .solve(&SolveOptions::default())
+            .expect("the neighbouring ratio solves from the flat start");
+        let moved = dense
+            .buses
+            .iter()
+            .zip(&near.buses)
+            .map(|(a, b)| (a.v_pu - b.v_pu).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            moved < 0.05,
+            "{buses} buses: {moved} pu from the neighbouring ratio's state"
+        );
+    }
+}
