@@ -886,6 +886,19 @@ mod tests {
         include_str!("../../tests/cases/two_pfcs.toml"),
     ];
 
+    /// The [`CASES`], then generated grids of `(buses, pfcs)` (seed 1).
+    fn cases_and_generated(generated: &[(usize, usize)]) -> Vec<crate::Grid> {
+        let mut grids: Vec<crate::Grid> = CASES
+            .iter()
+            .map(|text| crate::parse_case(text, "case").expect("shipped case"))
+            .collect();
+        for &(buses, pfcs) in generated {
+            let options = crate::GenerateOptions::new(buses, 1).with_pfcs(pfcs);
+            grids.push(crate::generate(&options).expect("generated grid"));
+        }
+        grids
+    }
+
     /// The residual's verdict judged lazily (on the tolerance, then on bounds of the round-off
     /// floors, then on the floors) is the one judged on the floors, at the solution and at
     /// states perturbed by 1e-13 to 1e-3 pu, at tolerances from 1e-14 to 1e-3 pu: on the shipped
@@ -893,16 +906,9 @@ mod tests {
     /// which decides convergence between the tolerance and 1e-8 pu).
     #[test]
     fn the_lazy_verdict_is_the_verdict_on_the_floors() {
-        let mut grids: Vec<crate::Grid> = CASES
-            .iter()
-            .map(|text| crate::parse_case(text, "case").expect("shipped case"))
-            .collect();
+        let mut grids = cases_and_generated(&[(30, 0), (200, 4)]);
         let stiff = CASES[0].replacen("r_ohm_per_km = 0.0095", "r_ohm_per_km = 2e-7", 1);
         grids.push(crate::parse_case(&stiff, "stiff").expect("valid case"));
-        for (buses, pfcs) in [(30, 0), (200, 4)] {
-            let options = crate::GenerateOptions::new(buses, 1).with_pfcs(pfcs);
-            grids.push(crate::generate(&options).expect("generated grid"));
-        }
         let (mut decided_by_floor, mut checked) = (0, 0);
         for grid in &grids {
             let problem = crate::Problem::from_network(Network::from_grid(grid));
@@ -945,14 +951,7 @@ mod tests {
     /// slot; with them there is none, and the enumeration is used.
     #[test]
     fn single_bus_pattern_is_the_enumerated_pattern() {
-        let mut grids: Vec<crate::Grid> = CASES
-            .iter()
-            .map(|text| crate::parse_case(text, "case").expect("shipped case"))
-            .collect();
-        for (buses, pfcs) in [(30, 0), (200, 0), (200, 4)] {
-            let options = crate::GenerateOptions::new(buses, 1).with_pfcs(pfcs);
-            grids.push(crate::generate(&options).expect("generated grid"));
-        }
+        let grids = cases_and_generated(&[(30, 0), (200, 0), (200, 4)]);
         let mut single = 0;
         for grid in &grids {
             let net = Network::from_grid(grid);

@@ -11,7 +11,7 @@
 //! - **Steps**: each step solves `J · Δx = −F` (eq. 12) and sets `x ← x + α·Δx` (eq. 11). On the
 //!   sparse path the step is a chord step while the last factorization still contracts the
 //!   mismatch tenfold per step; it refactors otherwise. The first factorization there anticipates
-//!   the solution ([`System::assemble`]'s `predict`); when no step along its direction reduces the
+//!   the solution (`System::assemble` with `predict`); when no step along its direction reduces the
 //!   mismatch (a set-point far out of reach makes the anticipated currents meaningless), the
 //!   exact Jacobian at the same point is factored and tried instead, so that the run fails, or is
 //!   held at a limit, as a Newton run would.

@@ -128,6 +128,17 @@ pub fn solve_checked(grid: &Grid) -> PowerFlow {
     pf
 }
 
+/// The largest difference between the bus voltages of two power flows of the same grid, pu
+/// (bus by bus, in order).
+pub fn max_voltage_difference(a: &PowerFlow, b: &PowerFlow) -> f64 {
+    assert_eq!(a.buses.len(), b.buses.len(), "power flows of different grids");
+    a.buses
+        .iter()
+        .zip(&b.buses)
+        .map(|(x, y)| (x.v_pu - y.v_pu).abs())
+        .fold(0.0, f64::max)
+}
+
 /// Tolerance of the invariants, pu power: the solver stops below 1e-10 pu mismatch per equation,
 /// so sums over a few dozen elements stay below 1e-9.
 pub const INVARIANT_TOL: f64 = 1e-9;

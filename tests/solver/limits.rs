@@ -82,29 +82,52 @@ fn a_pfc_beyond_its_rating_is_held_at_the_rating() {
     assert_eq!((p.target_met, p.at_limit), (Some(true), None));
 }
 
+/// The generated grid `generate buses --seed seed --pfcs pfcs` with PFC `id` at `p_pu`.
+fn generated_with_target(buses: usize, seed: u64, pfcs: usize, id: &str, p_pu: f64) -> Grid {
+    let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(buses, seed).with_pfcs(pfcs)).unwrap();
+    g.with_override(&format!("{id}=p_pu:{p_pu}").parse().unwrap())
+        .unwrap()
+}
+
+/// Asserts that PFC `id` of `pf` is held at `limit`, `n_H = n_h`, its target not met; returns
+/// what its line carries, pu.
+fn assert_held(pf: &hvdcflow::PowerFlow, id: &str, limit: Limit, n_h: f64) -> f64 {
+    let p = pf.pfc(id).unwrap();
+    assert_eq!((p.target_met, p.at_limit), (Some(false), Some(limit)), "{id}");
+    assert!((p.n_h - n_h).abs() < 1e-15, "{id}: n_h {}", p.n_h);
+    p.p_line_pu.unwrap()
+}
+
+/// Solves `g` with strict limits and asserts that PFC `id` is reported out of reach at `limit`;
+/// returns the reachable `(n_H, controlled quantity)` the error gives.
+fn strict_reach(g: &Grid, opts: SolveOptions, id: &str, limit: Limit) -> Option<(f64, f64)> {
+    match g.solve(&SolveOptions {
+        strict_limits: true,
+        ..opts
+    }) {
+        Err(SolveError::TargetOutOfReach {
+            pfc,
+            limit: l,
+            reachable,
+            ..
+        }) => {
+            assert_eq!((&*pfc, l), (id, limit));
+            reachable
+        }
+        other => panic!("{id}: {other:?}"),
+    }
+}
+
 #[test]
 fn a_target_far_out_of_reach_is_held_on_the_sparse_path_too() {
     // 1000 pu through PFC1 of a generated 200-bus grid (the sparse path): the first factorization
     // anticipates the set-point, and from a target that far no step along its direction reduces
     // the mismatch. Was "Newton-Raphson diverged at iteration 1" in both modes; now the exact
     // Jacobian is tried next, as on the dense path, and the PFC is held at n_h_min.
-    let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(200, 1).with_pfcs(4)).unwrap();
-    let g = g.with_override(&"PFC1=p_pu:1000".parse().unwrap()).unwrap();
-    let pf = solve_checked(&g);
-    let p = pf.pfc("PFC1").unwrap();
-    assert_eq!((p.target_met, p.at_limit), (Some(false), Some(Limit::NhMin)));
-    assert!((p.n_h + 0.25).abs() < 1e-15, "{}", p.n_h);
-    match g.solve(&STRICT) {
-        Err(SolveError::TargetOutOfReach {
-            pfc,
-            reachable: Some((n, _)),
-            ..
-        }) => {
-            assert_eq!(&*pfc, "PFC1");
-            assert!((n + 0.25).abs() < 1e-15, "{n}");
-        }
-        other => panic!("{other:?}"),
-    }
+    let g = generated_with_target(200, 1, 4, "PFC1", 1000.0);
+    assert_held(&solve_checked(&g), "PFC1", Limit::NhMin, -0.25);
+    let (n, _) = strict_reach(&g, STRICT, "PFC1", Limit::NhMin).unwrap();
+    assert!((n + 0.25).abs() < 1e-15, "{n}");
 }
 
 #[test]
@@ -113,27 +136,12 @@ fn a_target_whose_run_fails_before_its_ratio_leaves_the_range_is_held_too() {
     // at iteration 3 while n_h is still inside ±0.25, so the run never ended "out of reach" and
     // both modes reported the divergence. The limit driver now solves the ends of the PFC's
     // range when a run fails at its target row, finds the target beyond them, and holds it.
-    let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(200, 1).with_pfcs(4)).unwrap();
-    let g = g.with_override(&"PFC3=p_pu:50".parse().unwrap()).unwrap();
-    let pf = solve_checked(&g);
-    let p = pf.pfc("PFC3").unwrap();
-    assert_eq!((p.target_met, p.at_limit), (Some(false), Some(Limit::NhMin)));
-    assert!((p.n_h + 0.25).abs() < 1e-15, "{}", p.n_h);
-    let carried = p.p_line_pu.unwrap();
+    let g = generated_with_target(200, 1, 4, "PFC3", 50.0);
+    let carried = assert_held(&solve_checked(&g), "PFC3", Limit::NhMin, -0.25);
     assert!(carried > 1.0 && carried < 50.0, "{carried}");
-    match g.solve(&STRICT) {
-        Err(SolveError::TargetOutOfReach {
-            pfc,
-            limit,
-            reachable: Some((n, p_pu)),
-            ..
-        }) => {
-            assert_eq!((&*pfc, limit), ("PFC3", Limit::NhMin));
-            assert!((n + 0.25).abs() < 1e-15, "{n}");
-            assert!((p_pu - carried).abs() < 1e-9, "{p_pu} vs {carried}");
-        }
-        other => panic!("{other:?}"),
-    }
+    let (n, p_pu) = strict_reach(&g, STRICT, "PFC3", Limit::NhMin).unwrap();
+    assert!((n + 0.25).abs() < 1e-15, "{n}");
+    assert!((p_pu - carried).abs() < 1e-9, "{p_pu} vs {carried}");
 }
 
 #[test]
@@ -147,10 +155,7 @@ fn targets_whose_runs_fail_elsewhere_are_held_too() {
         (135, 17_952, 1, "PFC1", -227.1925383765857, Limit::NhMax, 0.25),
         (217, 268_722, 2, "PFC2", -39.181688906061225, Limit::NhMax, 0.25),
     ] {
-        let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(buses, seed).with_pfcs(pfcs)).unwrap();
-        let g = g
-            .with_override(&format!("{id}=p_pu:{target}").parse().unwrap())
-            .unwrap();
+        let g = generated_with_target(buses, seed, pfcs, id, target);
         for solver in [hvdcflow::SolverKind::Dense, hvdcflow::SolverKind::Sparse] {
             let opts = SolveOptions {
                 solver,
@@ -160,22 +165,8 @@ fn targets_whose_runs_fail_elsewhere_are_held_too() {
                 .solve(&opts)
                 .unwrap_or_else(|e| panic!("{buses} buses, {solver:?}: {e}"));
             check_invariants(&g, &pf);
-            let p = pf.pfc(id).unwrap();
-            assert_eq!(
-                (p.target_met, p.at_limit),
-                (Some(false), Some(limit)),
-                "{buses} buses"
-            );
-            assert!((p.n_h - n_h).abs() < 1e-15, "{}", p.n_h);
-            match g.solve(&SolveOptions {
-                strict_limits: true,
-                ..opts
-            }) {
-                Err(SolveError::TargetOutOfReach { pfc, limit: l, .. }) => {
-                    assert_eq!((&*pfc, l), (id, limit), "{buses} buses")
-                }
-                other => panic!("{buses} buses, {solver:?}: {other:?}"),
-            }
+            assert_held(&pf, id, limit, n_h);
+            strict_reach(&g, opts, id, limit);
         }
     }
 }
@@ -186,20 +177,10 @@ fn a_target_whose_run_stalls_at_a_power_balance_is_held_too() {
     // stalls at the power balance of bus B41 while another PFC's ratio leaves 1 + n > 0, so the
     // stalled row names no converter and the run ended "diverged" (-24 and -30 pu were held).
     // The driver now also suspects the converter whose target row is worst at the flat start.
-    let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(1000, 3).with_pfcs(20)).unwrap();
-    let g = g.with_override(&"PFC15=p_pu:-25".parse().unwrap()).unwrap();
-    let pf = solve_checked(&g);
-    let p = pf.pfc("PFC15").unwrap();
-    assert_eq!((p.target_met, p.at_limit), (Some(false), Some(Limit::NhMax)));
-    assert!((p.n_h - 0.25).abs() < 1e-15, "{}", p.n_h);
-    let carried = p.p_line_pu.unwrap();
+    let g = generated_with_target(1000, 3, 20, "PFC15", -25.0);
+    let carried = assert_held(&solve_checked(&g), "PFC15", Limit::NhMax, 0.25);
     assert!(carried > -25.0 && carried < -20.0, "{carried}");
-    match g.solve(&STRICT) {
-        Err(SolveError::TargetOutOfReach { pfc, limit, .. }) => {
-            assert_eq!((&*pfc, limit), ("PFC15", Limit::NhMax));
-        }
-        other => panic!("{other:?}"),
-    }
+    strict_reach(&g, STRICT, "PFC15", Limit::NhMax);
 }
 
 #[test]
@@ -209,14 +190,13 @@ fn two_targets_beyond_reach_at_once_are_both_held() {
     // solved with PFC3 still controlling, and those runs diverged at PFC3's target row (not "out
     // of reach"), so no end counted and the case failed: "no state meets its limits", though
     // -19.5 pu (where PFC3 was the first offender) held both. Same with L183 out ("diverged").
-    let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(200, 1).with_pfcs(4)).unwrap();
-    let mut g = g;
-    for k in 1..=4 {
+    let mut g = generated_with_target(200, 1, 4, "PFC1", -20.0);
+    for k in 2..=4 {
         g = g
             .with_override(&format!("PFC{k}=p_pu:-20").parse().unwrap())
             .unwrap();
     }
-    for (line, n2) in [("L196", 0.25), ("L183", 0.25)] {
+    for line in ["L196", "L183"] {
         let out = g
             .edit(|parts| {
                 let l = parts.lines.iter_mut().find(|l| l.id.as_str() == line).unwrap();
@@ -224,14 +204,8 @@ fn two_targets_beyond_reach_at_once_are_both_held() {
             })
             .unwrap();
         let pf = solve_checked(&out);
-        for (id, n) in [("PFC2", n2), ("PFC3", 0.25)] {
-            let p = pf.pfc(id).unwrap();
-            assert_eq!(
-                (p.target_met, p.at_limit),
-                (Some(false), Some(Limit::NhMax)),
-                "{line} {id}"
-            );
-            assert!((p.n_h - n).abs() < 1e-15, "{line} {id} {}", p.n_h);
+        for id in ["PFC2", "PFC3"] {
+            assert_held(&pf, id, Limit::NhMax, 0.25);
         }
         for id in ["PFC1", "PFC4"] {
             assert_eq!(pf.pfc(id).unwrap().target_met, Some(true), "{line} {id}");

@@ -449,27 +449,15 @@ fn a_large_fixed_ratio_is_stepped_in_when_the_flat_start_fails() {
         let (dense, sparse) = (at(SolverKind::Dense), at(SolverKind::Sparse));
         check_invariants(&g, &dense);
         assert_eq!(dense.pfc(id).unwrap().n_h, n_h);
-        for (a, b) in dense.buses.iter().zip(&sparse.buses) {
-            assert!(
-                (a.v_pu - b.v_pu).abs() < 1e-9,
-                "{}: {} vs {}",
-                a.id,
-                a.v_pu,
-                b.v_pu
-            );
-        }
+        let apart = max_voltage_difference(&dense, &sparse);
+        assert!(apart < 1e-9, "{buses} buses: dense and sparse {apart} pu apart");
         // The state is the one a neighbouring ratio's solution leads to (the same branch).
         let near = g
             .with_override(&format!("{id}=n_h:{}", 0.95 * n_h).parse().unwrap())
             .unwrap()
             .solve(&SolveOptions::default())
             .expect("the neighbouring ratio solves from the flat start");
-        let moved = dense
-            .buses
-            .iter()
-            .zip(&near.buses)
-            .map(|(a, b)| (a.v_pu - b.v_pu).abs())
-            .fold(0.0, f64::max);
+        let moved = max_voltage_difference(&dense, &near);
         assert!(
             moved < 0.05,
             "{buses} buses: {moved} pu from the neighbouring ratio's state"
