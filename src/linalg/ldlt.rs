@@ -5,7 +5,7 @@ use faer::linalg::cholesky::ldlt::factor::{LdltError, LdltRegularization};
 use faer::perm::PermRef;
 use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, LdltRef, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky, LdltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par, Side};
@@ -30,7 +30,59 @@ pub struct SparseLdlt {
     mem: Option<MemBuffer>,
     /// Scratch of multi-column solves, and the number of columns it was sized for.
     mem_many: Option<(MemBuffer, usize)>,
+    /// A simplicial factor's structure for the one-column solve: `L`'s column pointers and row
+    /// indices (each column's diagonal first, where the factorization keeps `D`), the fill-reducing
+    /// permutation and its inverse, and the permuted right-hand side; empty for a supernodal one.
+    simplicial: Simplicial,
     factored: bool,
+}
+
+/// See [`SparseLdlt::simplicial`].
+#[derive(Debug, Default)]
+struct Simplicial {
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    fwd: Vec<usize>,
+    inv: Vec<usize>,
+    work: Vec<f64>,
+}
+
+impl Simplicial {
+    /// `x ← A⁻¹ x` with `A = Pᵀ L D Lᵀ P` from `L` and `D` in `values`, in faer's order of
+    /// operations (so the result is its simplicial solve's, bit for bit): `y = P x`; `L y' = y`
+    /// column by column; `Lᵀ z = D⁻¹ y'` from the last column, each column's products summed from
+    /// its last entry; `x = Pᵀ z`. O(n + nnz(L)), no allocation.
+    fn solve(&mut self, values: &[f64], x: &mut [f64]) {
+        let Simplicial {
+            col_ptr,
+            row_idx,
+            fwd,
+            inv,
+            work,
+        } = self;
+        for (w, &f) in work.iter_mut().zip(fwd.iter()) {
+            *w = x[f];
+        }
+        for j in 0..work.len() {
+            let (start, end) = (col_ptr[j], col_ptr[j + 1]);
+            let xj = work[j];
+            // The diagonal (D) first, then the column's entries below it.
+            for (&i, &l) in row_idx[start + 1..end].iter().zip(&values[start + 1..end]) {
+                work[i] -= l * xj;
+            }
+        }
+        for j in (0..work.len()).rev() {
+            let (start, end) = (col_ptr[j], col_ptr[j + 1]);
+            let mut acc = 0.0;
+            for (&i, &l) in row_idx[start + 1..end].iter().zip(&values[start + 1..end]).rev() {
+                acc += l * work[i];
+            }
+            work[j] = work[j] * values[start].recip() - acc;
+        }
+        for (xi, &v) in x.iter_mut().zip(inv.iter()) {
+            *xi = work[v];
+        }
+    }
 }
 
 impl std::fmt::Debug for SparseLdlt {
@@ -102,6 +154,33 @@ impl LinearSolver for SparseLdlt {
         .map_err(|_| SingularPivot { index: 0 })?;
         self.lower_pattern = Some(lower);
         self.l_values = vec![0.0; symbolic.len_val()];
+        let simplicial = &mut self.simplicial;
+        for v in [
+            &mut simplicial.col_ptr,
+            &mut simplicial.row_idx,
+            &mut simplicial.fwd,
+            &mut simplicial.inv,
+        ] {
+            v.clear();
+        }
+        simplicial.work.clear();
+        if let SymbolicCholeskyRaw::Simplicial(l) = symbolic.raw() {
+            let factor = l.factor();
+            simplicial.col_ptr.extend_from_slice(factor.col_ptr());
+            simplicial.row_idx.extend_from_slice(factor.row_idx());
+            match symbolic.perm() {
+                Some(p) => {
+                    let (fwd, inv) = p.arrays();
+                    simplicial.fwd.extend_from_slice(fwd);
+                    simplicial.inv.extend_from_slice(inv);
+                }
+                None => {
+                    simplicial.fwd.extend(0..n);
+                    simplicial.inv.extend(0..n);
+                }
+            }
+            simplicial.work.resize(n, 0.0);
+        }
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
@@ -151,6 +230,12 @@ impl LinearSolver for SparseLdlt {
             b.iter_mut().for_each(|x| *x = f64::NAN);
             return;
         };
+        // A simplicial factor of this size: the plain loops (faer's solve for any number of
+        // columns costs several times as much per entry for one).
+        if self.simplicial.work.len() == b.len() && self.simplicial.col_ptr.len() == b.len() + 1 {
+            self.simplicial.solve(&self.l_values, b);
+            return;
+        }
         let ldlt = LdltRef::new(symbolic, &self.l_values);
         let n = b.len();
         let rhs = MatMut::from_column_major_slice_mut(b, n, 1);

@@ -185,6 +185,58 @@ mod tests {
         }
     }
 
+    /// The one-column LDLᵀ solve (its own loops over a simplicial factor) is faer's solve bit
+    /// for bit (`solve_many_in_place` with one column goes through faer), on sparse symmetric
+    /// positive definite matrices (a weighted 2-D mesh with random chords, AMD-ordered, fill)
+    /// and on a dense one.
+    #[test]
+    fn the_one_column_ldlt_solve_is_faers_to_the_bit() {
+        let mut rng = SplitMix64::new(11);
+        for side in [1usize, 4, 9, 15] {
+            let n = side * side;
+            let mut a = DMatrix::<f64>::zeros(n, n);
+            let tie = |a: &mut DMatrix<f64>, i: usize, j: usize, g: f64| {
+                a[(i, i)] += g;
+                a[(j, j)] += g;
+                a[(i, j)] -= g;
+                a[(j, i)] -= g;
+            };
+            for i in 0..n {
+                if i % side + 1 < side {
+                    tie(&mut a, i, i + 1, rng.uniform(0.5, 2.0));
+                }
+                if i + side < n {
+                    tie(&mut a, i, i + side, rng.uniform(0.5, 2.0));
+                }
+                let j = rng.below(n);
+                if j != i {
+                    tie(&mut a, i, j, rng.uniform(0.1, 1.0));
+                }
+                a[(i, i)] += 0.01;
+            }
+            let b0 = DMatrix::from_fn(5, 5, |_, _| rng.uniform(-1.0, 1.0));
+            let dense = &b0 * b0.transpose() + DMatrix::identity(5, 5) * 5.0;
+            for m in [a, dense] {
+                let (p, v) = sparse_pattern(&m);
+                let mut s = factored(SparseLdlt::default(), &p, &v);
+                let b: Vec<f64> = (0..m.nrows()).map(|_| rng.uniform(-1.0, 1.0)).collect();
+                let (mut one, mut many) = (b.clone(), b.clone());
+                s.solve_in_place(&mut one);
+                s.solve_many_in_place(&mut many, 1);
+                let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&one), bits(&many), "n = {}", m.nrows());
+                let residual = &m * nalgebra::DVector::from_column_slice(&one)
+                    - nalgebra::DVector::from_column_slice(&b);
+                assert!(
+                    residual.amax() < 1e-10,
+                    "n = {}: residual {}",
+                    m.nrows(),
+                    residual.amax()
+                );
+            }
+        }
+    }
+
     #[test]
     fn several_right_hand_sides_at_once_agree_with_one_at_a_time() {
         let mut rng = SplitMix64::new(5);
