@@ -405,13 +405,7 @@ fn solve_with(net: Network, c: Converter, options: &SolveOptions, depth: usize) 
                 else {
                     break;
                 };
-                let Some(t) = target(problem.network(), other) else {
-                    break;
-                };
-                let Some(end) = ends
-                    .into_iter()
-                    .min_by(|a, b| (a.achieved - t).abs().total_cmp(&(b.achieved - t).abs()))
-                else {
+                let Some(end) = target(problem.network(), other).and_then(|t| nearest_of(ends, t)) else {
                     break;
                 };
                 problem = end.problem;
@@ -617,8 +611,12 @@ fn rating_roots(samples: &[(f64, f64)], rating: f64, lo: f64, hi: f64) -> Vec<f6
 /// Of the candidate held states of `c`, the one whose controlled quantity is nearest its target.
 fn nearest(net: &Network, c: Converter, n_star: Option<(f64, f64)>, options: &SolveOptions) -> Option<End> {
     let t = target(net, c)?;
-    candidates(net, c, n_star, options, 0)
-        .into_iter()
+    nearest_of(candidates(net, c, n_star, options, 0), t)
+}
+
+/// Of `ends`, the one whose controlled quantity is nearest the target `t`.
+fn nearest_of(ends: Vec<End>, t: f64) -> Option<End> {
+    ends.into_iter()
         .min_by(|a, b| (a.achieved - t).abs().total_cmp(&(b.achieved - t).abs()))
 }
 
