@@ -175,6 +175,7 @@ fn column<const N: usize>(a: &[f64], c: usize) -> Option<&[f64; N]> {
 
 /// The factorization of [`DenseLu::factor_any`] for order `N`, in a stack copy of the matrix: the
 /// same operations in the same order.
+#[allow(clippy::needless_range_loop)] // Index loops over fixed bounds: no bounds checks.
 fn factor_small<const N: usize>(a: &mut [f64], swaps: &mut [usize]) -> Result<(), SingularPivot> {
     let mut m = [[0.0_f64; N]; N];
     for (c, col) in m.iter_mut().enumerate() {
@@ -200,8 +201,8 @@ fn factor_small<const N: usize>(a: &mut [f64], swaps: &mut [usize]) -> Result<()
     }
     for k in 0..N {
         let (mut p, mut best) = (k, m[k][k].abs());
-        for (r, x) in m[k].iter().enumerate().skip(k + 1) {
-            let v = x.abs();
+        for r in k + 1..N {
+            let v = m[k][r].abs();
             if v > best {
                 best = v;
                 p = r;
@@ -219,15 +220,21 @@ fn factor_small<const N: usize>(a: &mut [f64], swaps: &mut [usize]) -> Result<()
             }
         }
         let inv = 1.0 / m[k][k];
-        for x in &mut m[k][k + 1..] {
-            *x *= inv;
+        // The multipliers, as a whole column with zeros at rows 0..=k: the update below then
+        // runs over the whole column (a fixed length the compiler unrolls and vectorises), and
+        // rows 0..=k get `x − 0·u = x`. (To the bit: those rows hold U, whose entries are never
+        // −0 — the matrix is a sum onto +0 and a difference is −0 only of −0 — and the update of
+        // a +0 or non-zero x by ±0 leaves it as it was.)
+        let mut l = [0.0_f64; N];
+        for r in k + 1..N {
+            m[k][r] *= inv;
+            l[r] = m[k][r];
         }
-        let l = m[k];
-        for col in m[k + 1..].iter_mut() {
-            let u = col[k];
+        for c in k + 1..N {
+            let u = m[c][k];
             if u != 0.0 {
-                for (x, &lr) in col[k + 1..].iter_mut().zip(&l[k + 1..]) {
-                    *x -= lr * u;
+                for r in 0..N {
+                    m[c][r] -= l[r] * u;
                 }
             }
         }
@@ -290,7 +297,8 @@ impl LinearSolver for DenseLu {
         for c in 0..n {
             let range = pattern.col_ptr[c]..pattern.col_ptr[c + 1];
             for (&r, &x) in pattern.row_idx[range.clone()].iter().zip(&values[range]) {
-                a[c * n + r] = x;
+                // Added onto +0, as the Jacobian is filled: no entry is −0 (see factor_small).
+                a[c * n + r] += x;
             }
         }
         self.factor_filled()
