@@ -227,8 +227,9 @@ fn factor_small<const N: usize>(a: &mut [f64], swaps: &mut [usize]) -> Result<()
         // a +0 or non-zero x by ±0 leaves it as it was.)
         let mut l = [0.0_f64; N];
         for r in k + 1..N {
-            m[k][r] *= inv;
-            l[r] = m[k][r];
+            let x = m[k][r] * inv;
+            m[k][r] = x;
+            l[r] = x;
         }
         for c in k + 1..N {
             let u = m[c][k];
