@@ -159,11 +159,7 @@ fn parse_piece(text: &str) -> Option<Records> {
         Some(())
     };
     let mut seen_grid = false;
-    for raw in text.split_inclusive('\n') {
-        let l = raw
-            .strip_suffix("\r\n")
-            .or_else(|| raw.strip_suffix('\n'))
-            .unwrap_or(raw);
+    for l in lines(text) {
         let t = skip_ws(l);
         if t.is_empty() {
             continue;
@@ -187,6 +183,50 @@ fn parse_piece(text: &str) -> Option<Records> {
     }
     flush(section, &mut entries)?;
     Some(r)
+}
+
+/// The lines of `text`, each without its end (LF, or CRLF; a CR not followed by LF stays), as
+/// `text.split_inclusive('\n')` with the ends stripped. A plain byte scan for the LF: the lines
+/// of a case are short (about 14 bytes), too short for the standard library's `memchr`, whose
+/// setup cost more per line than the scan (a quarter of the fast path's instructions).
+fn lines(text: &str) -> impl Iterator<Item = &str> {
+    let mut rest = text;
+    std::iter::from_fn(move || {
+        if rest.is_empty() {
+            return None;
+        }
+        match find_lf(rest.as_bytes()) {
+            Some(i) => {
+                // `i` is an LF, a one-byte character: both slices are on character boundaries.
+                let (line, next) = (&rest[..i], &rest[i + 1..]);
+                rest = next;
+                Some(line.strip_suffix('\r').unwrap_or(line))
+            }
+            None => Some(std::mem::take(&mut rest)),
+        }
+    })
+}
+
+/// The position of the first LF in `b`, eight bytes at a time: a byte of `w ^ 0x0a…0a` is zero
+/// where `w` holds an LF, and `(x − 0x01…01) & !x & 0x80…80` flags the zero bytes of `x`, the
+/// lowest flag exactly (a borrow can only flag bytes above a zero one).
+fn find_lf(b: &[u8]) -> Option<usize> {
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    const HIGHS: u64 = 0x8080_8080_8080_8080;
+    let mut words = b.chunks_exact(8);
+    let mut at = 0;
+    for chunk in &mut words {
+        let Ok(bytes) = <[u8; 8]>::try_from(chunk) else {
+            break;
+        };
+        let x = u64::from_le_bytes(bytes) ^ (ONES * u64::from(b'\n'));
+        let flags = x.wrapping_sub(ONES) & !x & HIGHS;
+        if flags != 0 {
+            return Some(at + (flags.trailing_zeros() / 8) as usize);
+        }
+        at += 8;
+    }
+    words.remainder().iter().position(|&c| c == b'\n').map(|p| at + p)
 }
 
 /// `s` without its leading spaces and tabs.
@@ -429,6 +469,37 @@ impl<'de> Deserializer<'de> for Value<'de> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `lines` splits as `split_inclusive('\n')` with LF and CRLF ends stripped, and `find_lf`
+    /// finds the first LF, at every position within and across the eight-byte words: on random
+    /// texts of LF, CR, spaces, letters and a multi-byte character.
+    #[test]
+    fn lines_are_split_inclusive_without_their_ends() {
+        let mut rng = crate::generate::SplitMix64::new(5);
+        let alphabet = ["\n", "\r", " ", "a", "b", "é", "\r\n", "#"];
+        for len in 0..200 {
+            let text: String = (0..len)
+                .map(|_| alphabet[(rng.uniform(0.0, 1.0) * alphabet.len() as f64) as usize % alphabet.len()])
+                .collect();
+            let expected: Vec<&str> = text
+                .split_inclusive('\n')
+                .map(|raw| {
+                    raw.strip_suffix("\r\n")
+                        .or_else(|| raw.strip_suffix('\n'))
+                        .unwrap_or(raw)
+                })
+                .collect();
+            assert_eq!(lines(&text).collect::<Vec<_>>(), expected, "{text:?}");
+            for start in 0..text.len() {
+                let b = &text.as_bytes()[start..];
+                assert_eq!(
+                    find_lf(b),
+                    b.iter().position(|&c| c == b'\n'),
+                    "{text:?} from {start}"
+                );
+            }
+        }
+    }
 
     /// The records of the `toml` crate, for comparison (`Debug` prints floats exactly).
     fn slow(text: &str) -> Option<String> {
