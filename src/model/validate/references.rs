@@ -11,7 +11,12 @@ use crate::model::ids::{BusIx, IdMap, LineIx};
 
 /// An empty or blank id, or one with a control character (or a line or paragraph separator).
 pub(super) fn check_id(kind: ElementKind, position: usize, id: &str) -> Result<(), ValidationError> {
-    if id.trim().is_empty() {
+    // Most ids are printable ASCII: not blank when one byte is not a space, and no control
+    // character (the checks below, without decoding characters).
+    let printable = id.bytes().all(|b| (b' '..=b'~').contains(&b));
+    if printable && id.bytes().any(|b| b != b' ') {
+        Ok(())
+    } else if id.trim().is_empty() {
         Err(ValidationError::EmptyId {
             kind,
             position: position + 1,
@@ -58,14 +63,17 @@ pub(super) fn register<I: Copy + Eq + Hash>(
     id: &str,
     ix: I,
 ) -> Result<(), ValidationError> {
-    if lookup.contains_key(id) {
-        return Err(ValidationError::DuplicateId {
+    // One hash and one probe: the key is inserted, or found taken.
+    match lookup.entry(id.to_string()) {
+        std::collections::hash_map::Entry::Occupied(_) => Err(ValidationError::DuplicateId {
             kind,
             id: id.to_string(),
-        });
+        }),
+        std::collections::hash_map::Entry::Vacant(slot) => {
+            slot.insert(ix);
+            Ok(())
+        }
     }
-    lookup.insert(id.to_string(), ix);
-    Ok(())
 }
 
 /// The bus a field names.
