@@ -604,6 +604,24 @@ pub enum SolveError {
         /// Its limits, as written in the case.
         limits: String,
     },
+    /// The Newton run failed and the set-points are beyond the grid's loadability: scaled
+    /// together from zero (every injection, droop `p_set` and converter target), the power flow
+    /// is lost before the full set-points, in a voltage collapse.
+    #[error("no power flow solution: the set-points are beyond the grid's loadability: scaled together from zero (every injection, droop p_set and PFC/DC-DC target), the power flow solves up to {} % of them and is then lost in a voltage collapse (bus \"{}\" at {} pu there); Newton-Raphson from the flat start: {}", num(*percent), esc(bus), num(*v_pu), esc(newton))]
+    BeyondLoadability {
+        /// The largest fraction of the set-points that solves, percent (to 0.1 %).
+        percent: f64,
+        /// The bus of lowest voltage there.
+        bus: String,
+        /// Its voltage there, pu (to 4 decimals).
+        v_pu: f64,
+        /// Iterations of the failed Newton run.
+        iterations: usize,
+        /// Its largest mismatch, pu.
+        max_mismatch_pu: f64,
+        /// How the Newton run failed (its own message).
+        newton: String,
+    },
     /// The iteration cannot certify an equation because a line's resistance is too small for
     /// double precision next to the grid's other lines.
     #[error("{element}: r_pu = {} is too small to resolve in double precision against the grid's other lines (the power balance at its buses cannot be checked better than {floor_pu:.1e} pu; largest mismatch {max_mismatch_pu:.3e} pu after {iterations} iterations); merge its buses", num(*r_pu))]

@@ -47,6 +47,11 @@ pub fn render_failure_json(case: &str, err: &SolveError) -> String {
             iterations,
             max_mismatch_pu,
             ..
+        }
+        | SolveError::BeyondLoadability {
+            iterations,
+            max_mismatch_pu,
+            ..
         } => (Some(*iterations), Some(*max_mismatch_pu)),
         SolveError::NonFiniteResult { .. }
         | SolveError::RatingExceeded { .. }

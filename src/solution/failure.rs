@@ -175,6 +175,20 @@ pub fn stop_error(grid: &Grid, problem: &Problem, stopped: &Stopped) -> SolveErr
             }
             error
         }
+        StopReason::BeyondLoadability { fraction, bus, v_pu } => {
+            let newton = solve_error(grid, problem, out).unwrap_or(SolveError::NotConverged {
+                iterations: out.iterations,
+                max_mismatch_pu: out.max_mismatch_pu(),
+            });
+            SolveError::BeyondLoadability {
+                percent: (fraction * 1000.0).floor() / 10.0,
+                bus: grid.bus(*bus).id.clone(),
+                v_pu: (v_pu * 1e4).round() / 1e4,
+                iterations: out.iterations,
+                max_mismatch_pu: out.max_mismatch_pu(),
+                newton: newton.to_string(),
+            }
+        }
         StopReason::CannotHold { converter } => {
             let num = crate::error::num;
             let (element, limits) = match *converter {

@@ -33,9 +33,9 @@
 
 use crate::equations::laws::converter_power;
 use crate::equations::{Equation, Injections};
-use crate::model::ids::{Converter, PfcIx};
+use crate::model::ids::{BusIx, Converter, DcdcIx, PfcIx};
 use crate::model::Limit;
-use crate::network::{Hold, Network, PuDcdcControl, PuPfcControl, Tying};
+use crate::network::{Hold, Network, PuBus, PuDcdcControl, PuPfcControl, Tying};
 use crate::solve::newton::Workspace;
 use crate::solve::options::SolveOptions;
 use crate::solve::outcome::{Divergence, Outcome, Termination};
@@ -96,6 +96,17 @@ pub enum StopReason {
         /// The converter.
         converter: Converter,
     },
+    /// The Newton run failed, and the set-points lie beyond the grid's loadability: scaling every
+    /// injection, droop `P_set` and converter target together from zero ([`loadability`]), the
+    /// solution is lost before the full set-points. [`Stopped::outcome`] is the failed run.
+    BeyondLoadability {
+        /// The largest fraction of the set-points that solved.
+        fraction: f64,
+        /// The in-service bus of lowest voltage there (where the voltage collapses).
+        bus: BusIx,
+        /// Its voltage there, pu.
+        v_pu: f64,
+    },
 }
 
 /// A failed solve: the problem and the outcome it stopped at, and why.
@@ -149,10 +160,19 @@ pub fn solve_limited(
                     if stepped_in(base, ws, options) {
                         return from_converged(base, ws.outcome(), options);
                     }
+                    // The set-points scaled in from zero: a solution the flat start missed is
+                    // found, or the fraction where the solution is lost is reported.
+                    let reason = match loadability(base, ws, options) {
+                        Loadability::Solved => return from_converged(base, ws.outcome(), options),
+                        Loadability::Lost { fraction, bus, v_pu } => {
+                            StopReason::BeyondLoadability { fraction, bus, v_pu }
+                        }
+                        Loadability::Unknown => StopReason::Newton,
+                    };
                     return Err(Box::new(Stopped {
                         held: None,
                         outcome: failed,
-                        reason: StopReason::Newton,
+                        reason,
                     }));
                 }
             }
@@ -219,6 +239,139 @@ fn stepped_in(base: &Problem, ws: &mut Workspace, options: &SolveOptions) -> boo
         x = Some(out.x.clone());
     }
     x.is_some_and(|x0| base.solve_from_in(ws, &x0, options).is_ok_and(Outcome::converged))
+}
+
+/// What [`loadability`] found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Loadability {
+    /// The full set-points solved (the outcome is in the workspace).
+    Solved,
+    /// The solution is lost beyond `fraction` of the set-points; `bus` is the lowest there.
+    Lost { fraction: f64, bus: BusIx, v_pu: f64 },
+    /// The continuation could not tell: the unloaded grid does not solve, or a converter's target
+    /// left its reach on the way (the limit driver's business, not the grid's loadability).
+    Unknown,
+}
+
+/// The first continuation step of [`loadability`], and its smallest: the fraction is located to
+/// within this (0.1 % of the set-points).
+const LOAD_STEP_FIRST: f64 = 0.25;
+/// See [`LOAD_STEP_FIRST`].
+const LOAD_STEP_MIN: f64 = 1e-3;
+/// At most this many Newton runs in [`loadability`] (it takes 10–40 on the failures it was
+/// written for).
+const LOAD_RUNS_MAX: usize = 200;
+
+/// `base` with every P bus's injection, every droop bus's `P_set` and every PFC's and power-mode
+/// DC/DC converter's target multiplied by `lambda` (slack voltages, droop `V_set`, fixed ratios
+/// kept), on the same structure.
+fn scaled(base: &Problem, lambda: f64) -> Option<Problem> {
+    let mut p = base.clone();
+    let net = base.network();
+    for (k, bus) in net.buses.iter().enumerate() {
+        let setting = match *bus {
+            PuBus::P { p_pu } => PuBus::P { p_pu: lambda * p_pu },
+            PuBus::Droop {
+                v_set_pu,
+                p_set_pu,
+                k_pu,
+                deadband_pu,
+            } => PuBus::Droop {
+                v_set_pu,
+                p_set_pu: lambda * p_set_pu,
+                k_pu,
+                deadband_pu,
+            },
+            PuBus::Slack { .. } => continue,
+        };
+        p.set_bus(BusIx(k), setting).ok()?;
+    }
+    for (k, pfc) in net.pfcs.iter().enumerate() {
+        if let Some(t) = target(net, Converter::Pfc(PfcIx(k))) {
+            if pfc.tying() != Tying::Out {
+                p.set_pfc_target(PfcIx(k), lambda * t).ok()?;
+            }
+        }
+    }
+    for (k, d) in net.dcdcs.iter().enumerate() {
+        if let PuDcdcControl::Power {
+            target_pu, p_set_mw, ..
+        } = d.control
+        {
+            p.set_dcdc_target(DcdcIx(k), lambda * target_pu, lambda * p_set_mw)
+                .ok()?;
+        }
+    }
+    Some(p)
+}
+
+/// Continuation in the loading of `base` whose Newton run from the flat start failed: the
+/// set-points ([`scaled`]) from zero to the full ones, each step warm-started from the last
+/// solution, the step halved where a run fails, down to [`LOAD_STEP_MIN`]. A DC grid's power flow
+/// with constant-power injections has a nose: beyond some fraction of the set-points no solution
+/// exists, the voltages collapsing towards it (the lowest bus near half its source's voltage) as
+/// the Jacobian turns singular. Reaching the full set-points solves `base` itself from the last
+/// step (its outcome left in `ws`). Generated grids with a converter bus, or the slack, out
+/// (200 buses, seeds 4 and 6; 1000 buses, seed 0), and their random ±50 % loadings, failed
+/// "diverged" where an independent continuation found the nose at 35–99.7 % of the set-points.
+fn loadability(base: &Problem, ws: &mut Workspace, options: &SolveOptions) -> Loadability {
+    let Some(unloaded) = scaled(base, 0.0) else {
+        return Loadability::Unknown;
+    };
+    let out = unloaded.solve_in(ws, options);
+    if !out.converged() {
+        return Loadability::Unknown;
+    }
+    let mut x = out.x.clone();
+    let (mut lambda, mut step) = (0.0_f64, LOAD_STEP_FIRST);
+    for _ in 0..LOAD_RUNS_MAX {
+        if step < LOAD_STEP_MIN {
+            break;
+        }
+        let next = (lambda + step).min(1.0);
+        let Some(problem) = scaled(base, next) else {
+            return Loadability::Unknown;
+        };
+        let out = match problem.solve_from_in(ws, &x, options) {
+            Ok(out) => out,
+            Err(_) => return Loadability::Unknown,
+        };
+        match out.termination {
+            Termination::Converged => {
+                x.clone_from(&out.x);
+                lambda = next;
+                if lambda >= 1.0 {
+                    let solved = base.solve_from_in(ws, &x, options).is_ok_and(Outcome::converged);
+                    return if solved {
+                        Loadability::Solved
+                    } else {
+                        Loadability::Unknown
+                    };
+                }
+                step = (2.0 * step).min(LOAD_STEP_FIRST);
+            }
+            Termination::TargetOutOfReach { .. } => return Loadability::Unknown,
+            _ => step *= 0.5,
+        }
+    }
+    if lambda <= 0.0 {
+        return Loadability::Unknown;
+    }
+    // The lowest in-service bus at the last state that solved (the voltages follow from the
+    // unknowns alone, whatever the set-points).
+    let v = base.state_at(&x).v;
+    let on = &base.network().bus_on;
+    match (0..v.len())
+        .filter(|&b| on.get(b).copied().unwrap_or(false))
+        .min_by(|&a, &b| v[a].total_cmp(&v[b]))
+    {
+        Some(b) => Loadability::Lost {
+            fraction: lambda,
+            bus: BusIx(b),
+            v_pu: v[b],
+        },
+        None => Loadability::Unknown,
+    }
 }
 
 /// How many converters [`suspects`] adds for their ratio's nearness to a limit alone (two

@@ -355,3 +355,56 @@ proptest::proptest! {
         }
     }
 }
+
+/// The generated 200-bus grid (seed 4) with `pfcs` PFCs and converter bus B51 (+1191.2 MW) out:
+/// the contingency screen's failing outage.
+fn without_b51(pfcs: usize, scale: f64) -> Grid {
+    let g = hvdcflow::generate(&hvdcflow::GenerateOptions::new(200, 4).with_pfcs(pfcs)).unwrap();
+    g.edit(|g| {
+        for b in g.buses.iter_mut() {
+            if b.id == "B51" {
+                b.in_service = false;
+            }
+            match &mut b.kind {
+                hvdcflow::BusKind::P { p_mw } => *p_mw *= scale,
+                hvdcflow::BusKind::Droop { p_set_mw, .. } => *p_set_mw *= scale,
+                hvdcflow::BusKind::Slack { .. } => {}
+            }
+        }
+    })
+    .unwrap()
+}
+
+#[test]
+fn set_points_beyond_the_loadability_say_so_with_the_fraction_and_the_bus() {
+    // B51 out, the rest of the grid cannot carry the set-points: an independent continuation
+    // (numpy, scaling every injection and droop P_set from zero) finds the nose at 93.64 % of
+    // them with bus B68 at 0.44 pu, the Jacobian singular there (σ_min 4.6e-5), and no solution
+    // beyond it. The error said "Newton-Raphson diverged ... voltage of bus B1 became -7.2".
+    for pfcs in [0, 4] {
+        match without_b51(pfcs, 1.0).solve(&SolveOptions::default()) {
+            Err(SolveError::BeyondLoadability {
+                percent, bus, v_pu, ..
+            }) => {
+                assert!((93.0..=93.7).contains(&percent), "{pfcs} PFCs: {percent} %");
+                assert_eq!(bus, "B68");
+                assert!((0.43..0.5).contains(&v_pu), "{v_pu}");
+            }
+            other => panic!("{pfcs} PFCs: {other:?}"),
+        }
+    }
+    let msg = without_b51(0, 1.0)
+        .solve(&SolveOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.starts_with("no power flow solution: the set-points are beyond the grid's loadability")
+            && msg.contains("solves up to 93.5 % of them")
+            && msg.contains("bus \"B68\""),
+        "{msg}"
+    );
+    // Below the nose the same grid solves (the fraction is a real bound, not a solver artefact).
+    let pf = solve_checked(&without_b51(4, 0.93));
+    let b68 = pf.buses.iter().find(|b| b.id == "B68").unwrap();
+    assert!(b68.v_pu < 0.7, "{}", b68.v_pu);
+}

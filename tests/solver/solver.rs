@@ -58,18 +58,34 @@ fn iteration_limit_keeps_the_last_state() {
 }
 
 #[test]
-fn a_load_beyond_the_transfer_limit_diverges() {
-    // One 100 km line of 2.28 Ω loop resistance can deliver at most V²/(4r) ≈ 70 000 MW; ask 1e6 MW.
+fn a_load_beyond_the_transfer_limit_is_beyond_the_loadability() {
+    // One 100 km line of 2.28 Ω loop resistance can deliver at most V²/(4r) ≈ 70 175 MW (at
+    // V_L = 0.5 pu); ask 1e6 MW. Newton diverges (bus L's voltage driven negative); the scaled
+    // set-points solve up to the nose at 7.02 % of them and no further, which the error says.
     let grid = GridBuilder::new("overload", 500.0, 800.0, Configuration::Bipolar)
         .slack("S", 1.0)
         .p_bus("L", -1e6)
         .line_per_km("S-L", "S", "L", 0.0114, 100.0, 1)
         .build()
         .unwrap();
+    let nose = 1.0 / (4.0 * (2.0 * 0.0114 * 100.0 / 1280.0)) * 500.0 / 1e6 * 100.0;
     match grid.solve(&SolveOptions::default()) {
-        Err(SolveError::Diverged { reason, .. }) => assert!(reason.contains("bus \"L\""), "{reason}"),
-        Err(SolveError::NotConverged { .. }) => {}
-        other => panic!("expected divergence, got {other:?}"),
+        Err(SolveError::BeyondLoadability {
+            percent,
+            bus,
+            v_pu,
+            newton,
+            ..
+        }) => {
+            assert!(
+                percent <= nose && percent > nose - 0.5,
+                "{percent} % vs the nose {nose} %"
+            );
+            assert_eq!(bus, "L");
+            assert!(v_pu > 0.5 && v_pu < 0.65, "{v_pu}");
+            assert!(newton.contains("bus \"L\""), "{newton}");
+        }
+        other => panic!("expected the loadability error, got {other:?}"),
     }
 }
 

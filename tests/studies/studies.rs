@@ -866,10 +866,12 @@ fn one_case_state_gives_one_reason_in_solve_sweep_and_timeseries() {
     assert_eq!(csv_cells(&out)[1].last().unwrap(), &reason, "timeseries");
     assert!(err.contains(&reason), "{err}");
     // A state where Newton itself diverges (SPDC-1 fixed at n_H = 0): the message `solve` gives,
-    // with where it stalled, also in the sweep.
+    // the set-points beyond the loadability and the bus where the voltage collapses, also in the
+    // sweep.
     let reason = solve_reason(case.path(), &["--pfc", "SPDC-1=n_h:0"]);
     assert!(
-        reason.contains("stalled at the power balance at bus \"Bb-B1\""),
+        reason.contains("beyond the grid's loadability")
+            && reason.contains("voltage collapse (bus \"Bb-B1\""),
         "{reason}"
     );
     let (code, out, _) = sweep_cli(&[
@@ -895,7 +897,7 @@ fn one_case_state_gives_one_reason_in_solve_sweep_and_timeseries() {
         text.replacen("mode = \"power\"", "in_service = false\nmode = \"power\"", 1),
     );
     let reason = solve_reason(off.path(), &[]);
-    assert!(reason.contains("stalled at"), "{reason}");
+    assert!(reason.contains("beyond the grid's loadability"), "{reason}");
     let profile = Temp::with(
         "absurd-off.csv",
         "step,Bb-B1.p_mw,SPDC-1.in_service\n0,-300000,0\n",
