@@ -263,8 +263,24 @@ impl<'a, R> JsonObjects<'a, R> {
     pub fn write(&self, out: &mut impl Write, row: &R) -> std::io::Result<()> {
         for (c, before) in &self.fields {
             out.write_all(before)?;
+            let value = (c.value)(row);
+            let text = match &value {
+                Value::Text(t) => Some(*t),
+                Value::Owned(t) => Some(t.as_str()),
+                _ => None,
+            };
+            if let Some(t) = text {
+                // A string serde_json writes as it is (no `"`, `\\` or control character: the
+                // only bytes it escapes) is written here, between quotes: the same bytes.
+                if t.bytes().all(|b| b >= b' ' && b != b'"' && b != b'\\') {
+                    out.write_all(b"\"")?;
+                    out.write_all(t.as_bytes())?;
+                    out.write_all(b"\"")?;
+                    continue;
+                }
+            }
             let mut ser = serde_json::Serializer::new(&mut *out);
-            (c.value)(row).serialize(&mut ser).map_err(std::io::Error::from)?;
+            value.serialize(&mut ser).map_err(std::io::Error::from)?;
         }
         out.write_all(&self.end)
     }
