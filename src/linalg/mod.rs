@@ -16,7 +16,7 @@
 //! Five factorizations sit behind it, one module each: [`DenseLu`] ([`dense`]), partial pivoting
 //! on a dense copy, fastest for small systems; [`SparseLu`] ([`lu`]), faer's sparse LU (COLAMD
 //! ordering, simplicial or supernodal by faer's own flop estimate, partial pivoting);
-//! [`SparseLdlt`] ([`ldlt`]), faer's LDLᵀ for symmetric matrices; [`BorderedLdlt`]
+//! [`SparseLdlt`] ([`ldlt`]), LDLᵀ for symmetric matrices (faer's AMD ordering, then a simplicial factorization of its own that is faer's to the bit, or faer's supernodal one); [`BorderedLdlt`]
 //! ([`bordered`]), the LDLᵀ of a symmetric block with a small unsymmetric border as a dense Schur
 //! complement; and [`EliminatedLdlt`] ([`eliminated`]), a diagonal border whose columns are
 //! proportional to its rows eliminated locally, and the LDLᵀ of the symmetric rest. The sparse costs grow with the factor's nonzeros. The pattern is [`CscPattern`]
@@ -185,12 +185,13 @@ mod tests {
         }
     }
 
-    /// The one-column LDLᵀ solve (its own loops over a simplicial factor) is faer's solve bit
-    /// for bit (`solve_many_in_place` with one column goes through faer), on sparse symmetric
-    /// positive definite matrices (a weighted 2-D mesh with random chords, AMD-ordered, fill)
-    /// and on a dense one.
+    /// The one-column LDLᵀ solve and the solve of one column through `solve_many_in_place` agree
+    /// bit for bit and solve the system, on sparse symmetric positive definite matrices (a
+    /// weighted 2-D mesh with random chords, AMD-ordered, fill) and on a dense one. (That the
+    /// factor and the solves are faer's to the bit is tested in [`ldlt`]'s tests, against faer's
+    /// own factorization.)
     #[test]
-    fn the_one_column_ldlt_solve_is_faers_to_the_bit() {
+    fn the_one_column_ldlt_solve_is_the_many_column_one_to_the_bit() {
         let mut rng = SplitMix64::new(11);
         for side in [1usize, 4, 9, 15] {
             let n = side * side;
