@@ -91,6 +91,9 @@ struct Simplicial {
     inv: Vec<usize>,
     /// The permuted right-hand side of a solve.
     work: Vec<f64>,
+    /// The permuted right-hand sides of a solve of up to [`BLOCK`] columns, interleaved (row `i`
+    /// of column `c` at `i · B + c`); allocated by the first solve of several columns.
+    work_many: Vec<f64>,
     /// The numeric factorization's accumulator (`x` above), zero between rows.
     x: Vec<f64>,
 }
@@ -115,6 +118,10 @@ fn lower_triangle(pattern: &CscPattern) -> (Vec<usize>, Vec<usize>, Vec<usize>) 
     }
     (col_ptr, row_idx, take)
 }
+
+/// The columns a multi-column solve takes at once (as faer's simplicial solve does): the factor's
+/// indices and values are read once per block.
+const BLOCK: usize = 4;
 
 /// No parent in the elimination tree, no mark.
 const NONE: usize = usize::MAX;
@@ -230,6 +237,7 @@ impl Simplicial {
             fwd,
             inv,
             work: vec![0.0; n],
+            work_many: Vec::new(),
             x: vec![0.0; n],
         };
         (n_div as f64 + n_mult as f64) / l_nnz as f64
@@ -314,6 +322,58 @@ impl Simplicial {
         }
         for (xi, &v) in x.iter_mut().zip(inv.iter()) {
             *xi = work[v];
+        }
+    }
+
+    /// [`Self::solve`] of the `B ≤ BLOCK` columns of `b` (column-major, `n` rows each) at once,
+    /// each column's operations in [`Self::solve`]'s order (so each column's result is the one
+    /// column solve's, bit for bit, as faer's blocked solve's is).
+    fn solve_block<const B: usize>(&mut self, values: &[f64], b: &mut [f64]) {
+        let Simplicial {
+            col_ptr,
+            row_idx,
+            fwd,
+            inv,
+            work_many,
+            ..
+        } = self;
+        let n = fwd.len();
+        if work_many.len() < B * n {
+            work_many.resize(BLOCK * n, 0.0);
+        }
+        let w = &mut work_many[..B * n];
+        for (row, &f) in w.chunks_exact_mut(B).zip(fwd.iter()) {
+            for (c, x) in row.iter_mut().enumerate() {
+                *x = b[c * n + f];
+            }
+        }
+        for j in 0..n {
+            let (start, end) = (col_ptr[j], col_ptr[j + 1]);
+            let mut xj = [0.0; B];
+            xj.copy_from_slice(&w[j * B..j * B + B]);
+            for (&i, &l) in row_idx[start + 1..end].iter().zip(&values[start + 1..end]) {
+                for (x, &y) in w[i * B..i * B + B].iter_mut().zip(&xj) {
+                    *x -= l * y;
+                }
+            }
+        }
+        for j in (0..n).rev() {
+            let (start, end) = (col_ptr[j], col_ptr[j + 1]);
+            let mut acc = [0.0; B];
+            for (&i, &l) in row_idx[start + 1..end].iter().zip(&values[start + 1..end]).rev() {
+                for (a, &y) in acc.iter_mut().zip(&w[i * B..i * B + B]) {
+                    *a += l * y;
+                }
+            }
+            let d = values[start].recip();
+            for (x, &a) in w[j * B..j * B + B].iter_mut().zip(&acc) {
+                *x = *x * d - a;
+            }
+        }
+        for (i, &v) in inv.iter().enumerate() {
+            for (c, &x) in w[v * B..v * B + B].iter().enumerate() {
+                b[c * n + i] = x;
+            }
         }
     }
 }
@@ -483,11 +543,19 @@ impl LinearSolver for SparseLdlt {
         }
         match self.supernodal.as_mut() {
             Some(s) => s.solve(&self.l_values, b, k),
-            // Column by column: faer's simplicial solve of several columns does each column's
-            // operations in the one-column order, so the result is the same to the bit.
+            None if k == 1 => self.simplicial.solve(&self.l_values, b),
+            // Blocks of up to four columns, as faer's simplicial solve takes them; each column's
+            // operations are in the one-column order either way, so the result is the same to
+            // the bit.
             None => {
-                for col in b.chunks_exact_mut(self.n.max(1)).take(k) {
-                    self.simplicial.solve(&self.l_values, col);
+                for cols in b[..k * self.n].chunks_mut(BLOCK * self.n.max(1)) {
+                    let l = &self.l_values;
+                    match cols.len() / self.n.max(1) {
+                        4 => self.simplicial.solve_block::<4>(l, cols),
+                        3 => self.simplicial.solve_block::<3>(l, cols),
+                        2 => self.simplicial.solve_block::<2>(l, cols),
+                        _ => self.simplicial.solve(l, cols),
+                    }
                 }
             }
         }
@@ -656,10 +724,18 @@ mod tests {
             // (faer's supernodal solve of two columns rounds differently from its one-column
             // solve; the simplicial one does not.)
             if simplicial {
-                let mut two = [b.clone(), b.clone()].concat();
-                s.solve_many_in_place(&mut two, 2);
-                assert_eq!(bits(&two[..p.n]), bits(&x), "n = {}", p.n);
-                assert_eq!(bits(&two[p.n..]), bits(&x), "n = {}", p.n);
+                // 1 to 9 different columns (blocks of 4, 3, 2 and 1), each as its one-column
+                // solve (faer's, above).
+                for k in 1..=9 {
+                    let rhs: Vec<f64> = (0..k * p.n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+                    let mut many = rhs.clone();
+                    s.solve_many_in_place(&mut many, k);
+                    for (col, got) in rhs.chunks_exact(p.n.max(1)).zip(many.chunks_exact(p.n.max(1))) {
+                        let mut one = col.to_vec();
+                        s.solve_in_place(&mut one);
+                        assert_eq!(bits(got), bits(&one), "n = {}, {k} columns", p.n);
+                    }
+                }
             }
             counts.push((p.n, simplicial));
         }
