@@ -825,9 +825,21 @@ impl System {
     }
 
     /// Refills `values` (pattern order) with the Jacobian at `st`: O(terms).
+    ///
+    /// When every slot takes exactly one term (no two terms share an entry: as many terms as
+    /// entries, e.g. any grid without converters), each entry is written once as `0 + a`, the
+    /// sum the zeroed entry would get, without zeroing the values first.
     pub(crate) fn jacobian_values(&self, net: &Network, st: &State, predict: bool, values: &mut [f64]) {
-        values.fill(0.0);
         let mut terms = self.slots.iter();
+        if self.slots.len() == self.pattern.nnz() && values.len() == self.slots.len() {
+            self.assemble(net, st, predict, &mut |_, _, a| {
+                if let Some(v) = terms.next().and_then(|&s| values.get_mut(s)) {
+                    *v = 0.0 + a;
+                }
+            });
+            return;
+        }
+        values.fill(0.0);
         self.assemble(net, st, predict, &mut |_, _, a| {
             if let Some(v) = terms.next().and_then(|&s| values.get_mut(s)) {
                 *v += a;
