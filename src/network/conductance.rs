@@ -175,13 +175,14 @@ pub fn conductance_matrix(n_bus: usize, lines: &[PuLine]) -> Conductance {
         row_ptr.push(row_ptr.last().copied().unwrap_or(0) + c);
     }
     let total = row_ptr[n_bus];
-    let mut entries: Vec<(usize, f64)> = vec![(0, 0.0); total];
-    let mut fill: Vec<usize> = row_ptr[..n_bus].to_vec();
-    let mut shunt = vec![0.0; n_bus];
-    for (i, slot) in fill.iter_mut().enumerate() {
-        entries[*slot] = (i, 0.0);
-        *slot += 1;
+    // Row after row, pushed (not zeroed and then written): the diagonal, then one place per line
+    // end, filled below in line order (`fill`: the next free place of each row).
+    let mut entries: Vec<(usize, f64)> = Vec::with_capacity(total);
+    for (i, &c) in count.iter().enumerate() {
+        entries.extend(std::iter::repeat_n((i, 0.0), c));
     }
+    let mut fill: Vec<usize> = row_ptr[..n_bus].iter().map(|&p| p + 1).collect();
+    let mut shunt = vec![0.0; n_bus];
     for l in lines {
         let (f, t) = (l.from.0, l.to.0);
         let half = 0.5 * l.g_shunt_pu;
