@@ -9,7 +9,7 @@
 //!     └ C  D ┘      S = D − C·A⁻¹·B   (the Schur complement of A, r × r, dense)
 //! ```
 //!
-//! and factored as `A = L·D·Lᵀ` (faer's sparse LDLᵀ, [`SparseLdlt`]), `W = A⁻¹·B` (r solves in
+//! and factored as `A = L·D·Lᵀ` (sparse LDLᵀ, [`SparseLdlt`]), `W = A⁻¹·B` (r solves in
 //! one blocked pass, kept), and `S = P·L·U` ([`DenseLu`]). Then
 //!
 //! ```text

@@ -8,7 +8,8 @@ pub enum SolverKind {
     Auto,
     /// Dense LU with partial pivoting (O(m²) memory, O(m³) time).
     Dense,
-    /// faer's sparse LDLᵀ or LU with a fill-reducing ordering, analyzed once per problem.
+    /// Sparse LDLᵀ ([`crate::linalg::SparseLdlt`]) or faer's sparse LU, with faer's
+    /// fill-reducing orderings, analyzed once per problem.
     Sparse,
 }
 
