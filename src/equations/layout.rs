@@ -140,26 +140,34 @@ impl Layout {
     pub fn new(net: &Network) -> Layout {
         let n = net.n_bus();
         let ports: Vec<(Converter, BusIx, BusIx, Tying)> = net.converters().collect();
-        // Adjacency through converters in compressed form: (neighbour, slot, exponent stepping to it).
-        let mut deg = vec![0usize; n + 1];
+        // Adjacency through converters in compressed form: (neighbour, slot, exponent stepping to it);
+        // none at all (`ptr` left empty) when no converter ties two buses.
         let tied = |t: &Tying| *t != Tying::Out;
-        for (_, i, o, _) in ports.iter().filter(|p| tied(&p.3)) {
-            deg[i.0] += 1;
-            deg[o.0] += 1;
+        let mut ptr = Vec::new();
+        let mut adj = Vec::new();
+        if ports.iter().any(|p| tied(&p.3)) {
+            let mut deg = vec![0usize; n + 1];
+            for (_, i, o, _) in ports.iter().filter(|p| tied(&p.3)) {
+                deg[i.0] += 1;
+                deg[o.0] += 1;
+            }
+            ptr = vec![0usize; n + 1];
+            for b in 0..n {
+                ptr[b + 1] = ptr[b] + deg[b];
+            }
+            let mut fill = ptr.clone();
+            adj = vec![(0usize, 0usize, 0.0f64); ptr[n]];
+            for (e, (_, i, o, _)) in ports.iter().enumerate().filter(|(_, p)| tied(&p.3)) {
+                adj[fill[i.0]] = (o.0, e, 1.0);
+                fill[i.0] += 1;
+                adj[fill[o.0]] = (i.0, e, -1.0);
+                fill[o.0] += 1;
+            }
         }
-        let mut ptr = vec![0usize; n + 1];
-        for b in 0..n {
-            ptr[b + 1] = ptr[b] + deg[b];
-        }
-        let mut fill = ptr.clone();
-        let mut adj = vec![(0usize, 0usize, 0.0f64); ptr[n]];
-        for (e, (_, i, o, _)) in ports.iter().enumerate().filter(|(_, p)| tied(&p.3)) {
-            adj[fill[i.0]] = (o.0, e, 1.0);
-            fill[i.0] += 1;
-            adj[fill[o.0]] = (i.0, e, -1.0);
-            fill[o.0] += 1;
-        }
-        let neighbours = |b: usize| &adj[ptr[b]..ptr[b + 1]];
+        let neighbours = |b: usize| match ptr.get(b..b + 2) {
+            Some(&[start, end]) => &adj[start..end],
+            _ => &[][..],
+        };
         let mut ratio_unknown = vec![None; ports.len()];
         // At most one unknown and one equation per group and per converter.
         let mut unknowns = Vec::with_capacity(n + ports.len());
