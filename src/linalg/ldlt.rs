@@ -590,24 +590,11 @@ mod tests {
                 }
             }
         } else {
-            let tie = |a: &mut [f64], i: usize, j: usize, g: f64| {
-                a[i * n + i] += g;
-                a[j * n + j] += g;
-                a[i * n + j] -= g;
-                a[j * n + i] -= g;
-            };
+            let mesh = crate::linalg::test_mesh(side, rng);
             for i in 0..n {
-                if i % side + 1 < side {
-                    tie(&mut a, i, i + 1, rng.uniform(0.5, 2.0));
+                for j in 0..n {
+                    a[i * n + j] = mesh[(i, j)];
                 }
-                if i + side < n {
-                    tie(&mut a, i, i + side, rng.uniform(0.5, 2.0));
-                }
-                let j = rng.below(n);
-                if j != i {
-                    tie(&mut a, i, j, rng.uniform(0.1, 1.0));
-                }
-                a[i * n + i] += 0.01;
             }
         }
         let mut p = CscPattern {

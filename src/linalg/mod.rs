@@ -80,6 +80,35 @@ pub trait LinearSolver {
     }
 }
 
+/// For the solvers' tests: a weighted 2-D mesh of `side × side` nodes, each tied to its right and
+/// lower neighbours (conductances 0.5–2) and to one random node (0.1–1), with a shunt of 0.01 at
+/// every node: a symmetric positive definite matrix, with fill under AMD.
+#[cfg(test)]
+pub(crate) fn test_mesh(side: usize, rng: &mut crate::generate::SplitMix64) -> nalgebra::DMatrix<f64> {
+    let n = side * side;
+    let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
+    let tie = |a: &mut nalgebra::DMatrix<f64>, i: usize, j: usize, g: f64| {
+        a[(i, i)] += g;
+        a[(j, j)] += g;
+        a[(i, j)] -= g;
+        a[(j, i)] -= g;
+    };
+    for i in 0..n {
+        if i % side + 1 < side {
+            tie(&mut a, i, i + 1, rng.uniform(0.5, 2.0));
+        }
+        if i + side < n {
+            tie(&mut a, i, i + side, rng.uniform(0.5, 2.0));
+        }
+        let j = rng.below(n);
+        if j != i {
+            tie(&mut a, i, j, rng.uniform(0.1, 1.0));
+        }
+        a[(i, i)] += 0.01;
+    }
+    a
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -194,27 +223,7 @@ mod tests {
     fn the_one_column_ldlt_solve_is_the_many_column_one_to_the_bit() {
         let mut rng = SplitMix64::new(11);
         for side in [1usize, 4, 9, 15] {
-            let n = side * side;
-            let mut a = DMatrix::<f64>::zeros(n, n);
-            let tie = |a: &mut DMatrix<f64>, i: usize, j: usize, g: f64| {
-                a[(i, i)] += g;
-                a[(j, j)] += g;
-                a[(i, j)] -= g;
-                a[(j, i)] -= g;
-            };
-            for i in 0..n {
-                if i % side + 1 < side {
-                    tie(&mut a, i, i + 1, rng.uniform(0.5, 2.0));
-                }
-                if i + side < n {
-                    tie(&mut a, i, i + side, rng.uniform(0.5, 2.0));
-                }
-                let j = rng.below(n);
-                if j != i {
-                    tie(&mut a, i, j, rng.uniform(0.1, 1.0));
-                }
-                a[(i, i)] += 0.01;
-            }
+            let a = test_mesh(side, &mut rng);
             let b0 = DMatrix::from_fn(5, 5, |_, _| rng.uniform(-1.0, 1.0));
             let dense = &b0 * b0.transpose() + DMatrix::identity(5, 5) * 5.0;
             for m in [a, dense] {

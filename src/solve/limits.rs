@@ -97,7 +97,7 @@ pub enum StopReason {
         converter: Converter,
     },
     /// The Newton run failed, and the set-points lie beyond the grid's loadability: scaling every
-    /// injection, droop `P_set` and converter target together from zero ([`loadability`]), the
+    /// injection, droop `P_set` and converter target together from zero (a continuation in the loading), the
     /// solution is lost before the full set-points. [`Stopped::outcome`] is the failed run.
     BeyondLoadability {
         /// The largest fraction of the set-points that solved.
