@@ -231,6 +231,7 @@ fn solve_kind(e: &RsSolveError) -> &'static str {
         RsSolveError::NonFiniteResult { .. } => "non_finite_result",
         RsSolveError::DcdcOutOfReach { .. } => "dcdc_out_of_reach",
         RsSolveError::RatingExceeded { .. } => "rating_exceeded",
+        RsSolveError::BeyondLoadability { .. } => "beyond_loadability",
         _ => "other",
     }
 }

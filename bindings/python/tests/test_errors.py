@@ -144,3 +144,15 @@ def test_set_point_errors(dcs3):
 def test_bad_generate():
     with pytest.raises(ValueError):
         hvdcflow.generate(1)
+
+
+def test_set_points_beyond_the_loadability(data):
+    # Bb-B1 draws 300 GW and SPDC-1 is fixed at n_H = 0: no power flow exists; scaled from zero,
+    # the loads solve up to a fraction of the set-points, and the error says so (as `solve` does).
+    text = (data / "cigre_dcs3.toml").read_text().replace("p_mw = -250.0", "p_mw = -300000", 1)
+    grid = hvdcflow.parse_case(text, "absurd.toml").with_pfc("SPDC-1", n_h=0.0)
+    with pytest.raises(hvdcflow.SolveError) as e:
+        grid.solve()
+    assert e.value.kind == "beyond_loadability"
+    assert not isinstance(e.value, hvdcflow.NotConvergedError)
+    assert "beyond the grid's loadability" in str(e.value) and "Bb-B1" in str(e.value)

@@ -40,7 +40,8 @@ class SolveError(HvdcflowError):
 
     kind: str
     """'not_converged', 'diverged', 'singular_jacobian', 'target_out_of_reach', 'cannot_hold',
-    'ill_conditioned', 'non_finite_result', 'dcdc_out_of_reach', 'rating_exceeded'."""
+    'ill_conditioned', 'non_finite_result', 'dcdc_out_of_reach', 'rating_exceeded',
+    'beyond_loadability'."""
     iterations: Optional[int]
     mismatch_history_pu: List[float]
     """Largest mismatch at each iterate, pu, from the initial guess."""
