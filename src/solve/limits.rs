@@ -262,11 +262,11 @@ const LOAD_STEP_MIN: f64 = 1e-3;
 /// written for).
 const LOAD_RUNS_MAX: usize = 200;
 
-/// `base` with every P bus's injection, every droop bus's `P_set` and every PFC's and power-mode
-/// DC/DC converter's target multiplied by `lambda` (slack voltages, droop `V_set`, fixed ratios
-/// kept), on the same structure.
-fn scaled(base: &Problem, lambda: f64) -> Option<Problem> {
-    let mut p = base.clone();
+/// Sets `p` (a copy of `base`) to `base` with every P bus's injection, every droop bus's `P_set`
+/// and every PFC's and power-mode DC/DC converter's target multiplied by `lambda` (slack
+/// voltages, droop `V_set`, fixed ratios kept), on the same structure: O(elements), the values
+/// taken from `base`, so that the steps of a continuation share one copy.
+fn scale(p: &mut Problem, base: &Problem, lambda: f64) -> Option<()> {
     let net = base.network();
     for (k, bus) in net.buses.iter().enumerate() {
         let setting = match *bus {
@@ -302,11 +302,11 @@ fn scaled(base: &Problem, lambda: f64) -> Option<Problem> {
                 .ok()?;
         }
     }
-    Some(p)
+    Some(())
 }
 
 /// Continuation in the loading of `base` whose Newton run from the flat start failed: the
-/// set-points ([`scaled`]) from zero to the full ones, each step warm-started from the last
+/// set-points ([`scale`]) from zero to the full ones, each step warm-started from the last
 /// solution, the step halved where a run fails, down to [`LOAD_STEP_MIN`]. A DC grid's power flow
 /// with constant-power injections has a nose: beyond some fraction of the set-points no solution
 /// exists, the voltages collapsing towards it (the lowest bus near half its source's voltage) as
@@ -315,10 +315,11 @@ fn scaled(base: &Problem, lambda: f64) -> Option<Problem> {
 /// (200 buses, seeds 4 and 6; 1000 buses, seed 0), and their random ±50 % loadings, failed
 /// "diverged" where an independent continuation found the nose at 35–99.7 % of the set-points.
 fn loadability(base: &Problem, ws: &mut Workspace, options: &SolveOptions) -> Loadability {
-    let Some(unloaded) = scaled(base, 0.0) else {
+    let mut problem = base.clone();
+    if scale(&mut problem, base, 0.0).is_none() {
         return Loadability::Unknown;
-    };
-    let out = unloaded.solve_in(ws, options);
+    }
+    let out = problem.solve_in(ws, options);
     if !out.converged() {
         return Loadability::Unknown;
     }
@@ -329,9 +330,9 @@ fn loadability(base: &Problem, ws: &mut Workspace, options: &SolveOptions) -> Lo
             break;
         }
         let next = (lambda + step).min(1.0);
-        let Some(problem) = scaled(base, next) else {
+        if scale(&mut problem, base, next).is_none() {
             return Loadability::Unknown;
-        };
+        }
         let out = match problem.solve_from_in(ws, &x, options) {
             Ok(out) => out,
             Err(_) => return Loadability::Unknown,
