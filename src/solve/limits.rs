@@ -427,11 +427,9 @@ fn suspects(problem: &Problem, out: &Outcome, depth: usize) -> Vec<Converter> {
     }
     match out.worst_row.and_then(|row| equations.get(row).map(|e| (row, e))) {
         Some((_, Equation::Balance(g))) => {
-            let group = layout.groups.get(*g);
-            let members = group
-                .and_then(|g| layout.order.get(g.start..g.end))
-                .unwrap_or_default();
-            for tie in members
+            // A balance row's group exists: the layout made the row of it.
+            for tie in layout
+                .members(*g)
                 .iter()
                 .filter_map(|b| layout.parent.get(b.0).copied().flatten())
             {
