@@ -66,7 +66,7 @@
 
 use serde::Serialize;
 
-use crate::error::ValidationError;
+use crate::error::{SolveError, ValidationError};
 use crate::graph::{Adjacency, Bridges};
 use crate::model::ids::LineIx;
 use crate::model::{BusKind, DcdcMode, Grid, GridParts, PfcMode};
@@ -175,19 +175,24 @@ pub enum RunOutcome {
     NoVoltageReference,
     /// The case with the outage is invalid for another reason.
     Invalid,
-    /// The power flow failed.
+    /// The power flow has no solution: the set-points lie beyond the grid's loadability with the
+    /// outage (a continuation in the loading found its limit below them; the error says how far
+    /// the loads could go and which bus collapses first).
+    BeyondLoadability,
+    /// The power flow failed for another reason (the error says why).
     Failed,
 }
 
 impl RunOutcome {
     /// The words used in outputs: `converged`, `islanded without slack`, `no voltage reference`,
-    /// `invalid`, `failed`.
+    /// `invalid`, `beyond loadability`, `failed`.
     pub fn keyword(self) -> &'static str {
         match self {
             RunOutcome::Converged => "converged",
             RunOutcome::IslandedWithoutSlack => "islanded without slack",
             RunOutcome::NoVoltageReference => "no voltage reference",
             RunOutcome::Invalid => "invalid",
+            RunOutcome::BeyondLoadability => "beyond loadability",
             RunOutcome::Failed => "failed",
         }
     }
@@ -440,6 +445,9 @@ fn run(
             Some(pf)
         }
         Err(f) => {
+            if matches!(f.error, SolveError::BeyondLoadability { .. }) {
+                result.outcome = RunOutcome::BeyondLoadability;
+            }
             result.error = Some(f.message);
             None
         }

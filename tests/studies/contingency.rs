@@ -401,3 +401,37 @@ fn the_base_factorization_corrected_for_each_line_gives_the_rebuilt_runs_to_the_
     }
     assert!(corrected > 100, "{corrected}");
 }
+
+#[test]
+fn an_outage_beyond_the_loadability_has_its_own_outcome() {
+    // The generated 200-bus grid (seed 4) without converter bus B51 cannot carry its set-points
+    // (tests/solver/limits.rs: an independent continuation finds the nose at 93.64 % of them);
+    // the run says so in its outcome, not as `failed`, and the error gives the fraction.
+    let grid = generate(&GenerateOptions::new(200, 4)).unwrap();
+    let outage = Outage::Bus("B51".into());
+    let (run, pf) = contingency_run(
+        &grid,
+        &outage,
+        true,
+        &ContingencyOptions::default(),
+        &SolveOptions::default(),
+    );
+    assert!(pf.is_none() && !run.converged);
+    assert_eq!(run.outcome, RunOutcome::BeyondLoadability);
+    assert_eq!(run.outcome.keyword(), "beyond loadability");
+    let error = run.error.unwrap();
+    assert!(
+        error.starts_with("no power flow solution: the set-points are beyond the grid's loadability")
+            && error.contains("solves up to 93.5 %"),
+        "{error}"
+    );
+    // Another outage of the same grid still converges.
+    let (run, _) = contingency_run(
+        &grid,
+        &Outage::Line(grid.lines()[0].id.clone()),
+        true,
+        &ContingencyOptions::default(),
+        &SolveOptions::default(),
+    );
+    assert_eq!(run.outcome, RunOutcome::Converged);
+}

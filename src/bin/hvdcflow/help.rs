@@ -100,8 +100,10 @@ pub const CONTINGENCY: &str = "\
 Each outage is solved twice: every PFC blocked, and the PFCs in their modes. Outcomes: converged,
 islanded without slack (an island with no slack or droop bus: the message names its buses),
 no voltage reference (a section joined to the rest only through power-mode converters, without a
-slack or droop bus, and no fallback applies), invalid (another validation error), failed (the
-solve failed; the message says why).
+slack or droop bus, and no fallback applies), invalid (another validation error), beyond
+loadability (no power flow solution: the loads exceed what the grid with the outage can carry; the
+message says up to what fraction it solves and which bus collapses), failed (the solve failed for
+another reason; the message says why).
 
 Fallbacks (reported per run, in the fallbacks column/field):
   PFC      a power- or current-mode PFC whose controlled line is out, or whose control the outage

@@ -231,7 +231,10 @@ fn find_lf(b: &[u8]) -> Option<usize> {
 
 /// `s` without its leading spaces and tabs.
 fn skip_ws(s: &str) -> &str {
-    s.trim_start_matches([' ', '\t'])
+    // A byte scan: `trim_start_matches` with a character pattern decodes UTF-8 on every call,
+    // four calls per line. Spaces and tabs are ASCII, so `n` is on a character boundary.
+    let n = s.bytes().take_while(|&b| b == b' ' || b == b'\t').count();
+    &s[n..]
 }
 
 /// A comment's text holds no control character but tab.
