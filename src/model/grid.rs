@@ -10,7 +10,7 @@
 use crate::error::ValidationError;
 use crate::model::dynamics::Dynamics;
 use crate::model::elements::{Bus, Dcdc, Line, Pfc, PfcMode, DEFAULT_V_LIMITS_PU};
-use crate::model::ids::{BusIx, DcdcIx, IdMap, LineIx, PfcIx};
+use crate::model::ids::{BusIx, DcdcIx, IdIndex, LineIx, PfcIx};
 use crate::model::overrides::{PfcOverride, PfcSetting};
 use crate::model::validate;
 use crate::units::Bases;
@@ -59,10 +59,10 @@ impl GridParts {
 /// What validation resolved: id look-ups and every reference as a typed index.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub(crate) struct Resolved {
-    pub(crate) bus_lookup: IdMap<BusIx>,
-    pub(crate) line_lookup: IdMap<LineIx>,
-    pub(crate) pfc_lookup: IdMap<PfcIx>,
-    pub(crate) dcdc_lookup: IdMap<DcdcIx>,
+    pub(crate) bus_lookup: IdIndex<BusIx>,
+    pub(crate) line_lookup: IdIndex<LineIx>,
+    pub(crate) pfc_lookup: IdIndex<PfcIx>,
+    pub(crate) dcdc_lookup: IdIndex<DcdcIx>,
     /// (from, to) of each line.
     pub(crate) line_ends: Vec<(BusIx, BusIx)>,
     /// (input, output) of each PFC.
@@ -71,6 +71,30 @@ pub(crate) struct Resolved {
     pub(crate) pfc_control: Vec<Option<(LineIx, BusIx)>>,
     /// (input, output) of each DC/DC converter.
     pub(crate) dcdc_ends: Vec<(BusIx, BusIx)>,
+}
+
+impl Resolved {
+    /// The bus of `buses` (the list the look-up was built from) with id `id`.
+    pub(crate) fn bus(&self, buses: &[Bus], id: &str) -> Option<BusIx> {
+        self.bus_lookup.get(id, |b| buses.get(b.0).map(|x| x.id.as_str()))
+    }
+
+    /// The line of `lines` with id `id`.
+    pub(crate) fn line(&self, lines: &[Line], id: &str) -> Option<LineIx> {
+        self.line_lookup
+            .get(id, |l| lines.get(l.0).map(|x| x.id.as_str()))
+    }
+
+    /// The PFC of `pfcs` with id `id`.
+    pub(crate) fn pfc(&self, pfcs: &[Pfc], id: &str) -> Option<PfcIx> {
+        self.pfc_lookup.get(id, |k| pfcs.get(k.0).map(|x| x.id.as_str()))
+    }
+
+    /// The DC/DC converter of `dcdcs` with id `id`.
+    pub(crate) fn dcdc(&self, dcdcs: &[Dcdc], id: &str) -> Option<DcdcIx> {
+        self.dcdc_lookup
+            .get(id, |d| dcdcs.get(d.0).map(|x| x.id.as_str()))
+    }
 }
 
 /// A validated grid in engineering units. Construct with [`Grid::from_parts`], [`Grid::new`] or
@@ -302,22 +326,22 @@ impl Grid {
 
     /// Index of a bus by id.
     pub fn bus_index(&self, id: &str) -> Option<BusIx> {
-        self.ix.bus_lookup.get(id).copied()
+        self.ix.bus(&self.parts.buses, id)
     }
 
     /// Index of a line by id.
     pub fn line_index(&self, id: &str) -> Option<LineIx> {
-        self.ix.line_lookup.get(id).copied()
+        self.ix.line(&self.parts.lines, id)
     }
 
     /// Index of a PFC by id.
     pub fn pfc_index(&self, id: &str) -> Option<PfcIx> {
-        self.ix.pfc_lookup.get(id).copied()
+        self.ix.pfc(&self.parts.pfcs, id)
     }
 
     /// Index of a DC/DC converter by id.
     pub fn dcdc_index(&self, id: &str) -> Option<DcdcIx> {
-        self.ix.dcdc_lookup.get(id).copied()
+        self.ix.dcdc(&self.parts.dcdcs, id)
     }
 
     /// The (from, to) buses of line `l`.

@@ -467,7 +467,7 @@ pub(crate) fn dynamics(p: &GridParts, r: &crate::model::grid::Resolved) -> Resul
     };
     let k = ElementKind::Bus;
     for (id, b) in &d.buses {
-        if !r.bus_lookup.contains_key(id.as_str()) {
+        if r.bus(&p.buses, id).is_none() {
             return Err(unknown(k, id));
         }
         check_positive_opt(k, id, "dynamics.rating_mva", b.rating_mva)?;
@@ -479,7 +479,7 @@ pub(crate) fn dynamics(p: &GridParts, r: &crate::model::grid::Resolved) -> Resul
     }
     let k = ElementKind::Line;
     for (id, l) in &d.lines {
-        if !r.line_lookup.contains_key(id.as_str()) {
+        if r.line(&p.lines, id).is_none() {
             return Err(unknown(k, id));
         }
         check_positive_opt(k, id, "dynamics.l_mh_per_km", l.l_mh_per_km)?;
@@ -487,7 +487,7 @@ pub(crate) fn dynamics(p: &GridParts, r: &crate::model::grid::Resolved) -> Resul
     }
     let k = ElementKind::Pfc;
     for (id, x) in &d.pfcs {
-        if !r.pfc_lookup.contains_key(id.as_str()) {
+        if r.pfc(&p.pfcs, id).is_none() {
             return Err(unknown(k, id));
         }
         check_non_negative(k, id, "dynamics.m_droop_pu", x.m_droop_pu)?;
@@ -500,7 +500,7 @@ pub(crate) fn dynamics(p: &GridParts, r: &crate::model::grid::Resolved) -> Resul
     }
     let k = ElementKind::Dcdc;
     for (id, x) in &d.dcdcs {
-        if !r.dcdc_lookup.contains_key(id.as_str()) {
+        if r.dcdc(&p.dcdcs, id).is_none() {
             return Err(unknown(k, id));
         }
         check_positive_opt(k, id, "dynamics.tau_s", x.tau_s)?;

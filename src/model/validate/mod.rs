@@ -41,23 +41,35 @@ pub(crate) fn validate(p: &GridParts) -> Result<Resolved, ValidationError> {
     r.dcdc_ends.reserve(p.dcdcs.len());
     for (k, b) in p.buses.iter().enumerate() {
         references::check_id(ElementKind::Bus, k, &b.id)?;
-        references::register(&mut r.bus_lookup, ElementKind::Bus, &b.id, BusIx(k))?;
+        references::register(&mut r.bus_lookup, ElementKind::Bus, &b.id, BusIx(k), |i| {
+            p.buses.get(i.0).map(|x| x.id.as_str())
+        })?;
         fields::bus(p, k)?;
     }
     for (k, l) in p.lines.iter().enumerate() {
         let kind = ElementKind::Line;
         references::check_id(kind, k, &l.id)?;
-        references::register(&mut r.line_lookup, kind, &l.id, LineIx(k))?;
-        let (f, t) = references::two_terminals(&r, kind, &l.id, ("from", &l.from), ("to", &l.to))?;
+        references::register(&mut r.line_lookup, kind, &l.id, LineIx(k), |i| {
+            p.lines.get(i.0).map(|x| x.id.as_str())
+        })?;
+        let (f, t) = references::two_terminals(&r, &p.buses, kind, &l.id, ("from", &l.from), ("to", &l.to))?;
         fields::line(p, l, f.0, t.0)?;
         r.line_ends.push((f, t));
     }
     for (k, pf) in p.pfcs.iter().enumerate() {
         let kind = ElementKind::Pfc;
         references::check_id(kind, k, &pf.id)?;
-        references::register(&mut r.pfc_lookup, kind, &pf.id, PfcIx(k))?;
-        let (i, o) =
-            references::two_terminals(&r, kind, &pf.id, ("input", &pf.input), ("output", &pf.output))?;
+        references::register(&mut r.pfc_lookup, kind, &pf.id, PfcIx(k), |i| {
+            p.pfcs.get(i.0).map(|x| x.id.as_str())
+        })?;
+        let (i, o) = references::two_terminals(
+            &r,
+            &p.buses,
+            kind,
+            &pf.id,
+            ("input", &pf.input),
+            ("output", &pf.output),
+        )?;
         fields::pfc(p, pf)?;
         let control = references::control(&r, &p.lines, pf)?;
         fields::pfc_levels(p, pf, i.0, o.0)?;
@@ -67,8 +79,17 @@ pub(crate) fn validate(p: &GridParts) -> Result<Resolved, ValidationError> {
     for (k, d) in p.dcdcs.iter().enumerate() {
         let kind = ElementKind::Dcdc;
         references::check_id(kind, k, &d.id)?;
-        references::register(&mut r.dcdc_lookup, kind, &d.id, DcdcIx(k))?;
-        let (i, o) = references::two_terminals(&r, kind, &d.id, ("input", &d.input), ("output", &d.output))?;
+        references::register(&mut r.dcdc_lookup, kind, &d.id, DcdcIx(k), |i| {
+            p.dcdcs.get(i.0).map(|x| x.id.as_str())
+        })?;
+        let (i, o) = references::two_terminals(
+            &r,
+            &p.buses,
+            kind,
+            &d.id,
+            ("input", &d.input),
+            ("output", &d.output),
+        )?;
         fields::dcdc(p, d)?;
         r.dcdc_ends.push((i, o));
     }

@@ -2,12 +2,10 @@
 //! kind; every reference to a bus or line names one that exists. Resolves each reference to its
 //! typed index, once.
 
-use std::hash::Hash;
-
 use crate::error::{ElementKind, ValidationError};
-use crate::model::elements::{Line, Pfc};
+use crate::model::elements::{Bus, Line, Pfc};
 use crate::model::grid::Resolved;
-use crate::model::ids::{BusIx, IdMap, LineIx};
+use crate::model::ids::{BusIx, IdIndex, LineIx};
 
 /// An empty or blank id, or one with a control character (or a line or paragraph separator).
 pub(super) fn check_id(kind: ElementKind, position: usize, id: &str) -> Result<(), ValidationError> {
@@ -57,56 +55,52 @@ fn check_ref(
 }
 
 /// Registers `id` as element `ix` of `kind`; a second element of the kind with the id is an error.
-pub(super) fn register<I: Copy + Eq + Hash>(
-    lookup: &mut IdMap<I>,
+/// `id_of` gives the id of an element registered before.
+pub(super) fn register<'a, I: Copy>(
+    lookup: &mut IdIndex<I>,
     kind: ElementKind,
     id: &str,
     ix: I,
+    id_of: impl Fn(I) -> Option<&'a str>,
 ) -> Result<(), ValidationError> {
-    // One hash and one probe: the key is inserted, or found taken.
-    match lookup.entry(id.to_string()) {
-        std::collections::hash_map::Entry::Occupied(_) => Err(ValidationError::DuplicateId {
+    lookup
+        .insert(id, ix, id_of)
+        .map_err(|()| ValidationError::DuplicateId {
             kind,
             id: id.to_string(),
-        }),
-        std::collections::hash_map::Entry::Vacant(slot) => {
-            slot.insert(ix);
-            Ok(())
-        }
-    }
+        })
 }
 
 /// The bus a field names.
 fn find_bus(
     r: &Resolved,
+    buses: &[Bus],
     kind: ElementKind,
     id: &str,
     field: &'static str,
     bus: &str,
 ) -> Result<BusIx, ValidationError> {
     check_ref(kind, id, field, bus, "bus")?;
-    r.bus_lookup
-        .get(bus)
-        .copied()
-        .ok_or_else(|| ValidationError::UnknownBus {
-            kind,
-            id: id.to_string(),
-            field,
-            bus: bus.to_string(),
-        })
+    r.bus(buses, bus).ok_or_else(|| ValidationError::UnknownBus {
+        kind,
+        id: id.to_string(),
+        field,
+        bus: bus.to_string(),
+    })
 }
 
 /// A two-terminal element's buses: both known and distinct.
 pub(super) fn two_terminals(
     r: &Resolved,
+    buses: &[Bus],
     kind: ElementKind,
     id: &str,
     (field_a, a): (&'static str, &str),
     (field_b, b): (&'static str, &str),
 ) -> Result<(BusIx, BusIx), ValidationError> {
     let (ia, ib) = (
-        find_bus(r, kind, id, field_a, a)?,
-        find_bus(r, kind, id, field_b, b)?,
+        find_bus(r, buses, kind, id, field_a, a)?,
+        find_bus(r, buses, kind, id, field_b, b)?,
     );
     if ia == ib {
         return Err(ValidationError::SelfLoop {
@@ -138,9 +132,7 @@ pub(super) fn control(
             check_ref(kind, &p.id, "line", &c.line, "line")?;
             check_ref(kind, &p.id, "at", &c.at, "bus")?;
             let li = r
-                .line_lookup
-                .get(&c.line)
-                .copied()
+                .line(lines, &c.line)
                 .ok_or_else(|| ValidationError::UnknownLine {
                     pfc: p.id.clone(),
                     line: c.line.clone(),
