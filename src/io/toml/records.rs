@@ -18,6 +18,80 @@ use crate::model::{
 };
 use crate::units::{Bases, Configuration, MAX_P_PU};
 
+/// A keyword field's text as written (`type`, `kind`, `mode`, `configuration`), kept inline:
+/// keywords are short, and a heap copy of each (one per bus and per line) cost a tenth of reading
+/// a large case. A longer text (a wrong value, quoted back in the error) is kept on the heap.
+#[derive(Clone, PartialEq, Eq)]
+pub struct Keyword(KeywordText);
+
+/// Where a [`Keyword`]'s text is.
+#[derive(Clone, PartialEq, Eq)]
+enum KeywordText {
+    /// The first `len` bytes, valid UTF-8 (copied from a `str`).
+    Inline { len: u8, bytes: [u8; KEYWORD_INLINE] },
+    /// A text longer than [`KEYWORD_INLINE`] bytes.
+    Heap(String),
+}
+
+/// The longest keyword text kept inline, bytes (the longest keyword has 19).
+const KEYWORD_INLINE: usize = 22;
+
+impl Keyword {
+    /// The keyword's text.
+    pub fn as_str(&self) -> &str {
+        match &self.0 {
+            // Always UTF-8 (a copy of a `str`'s bytes); the check keeps this free of `unsafe`.
+            KeywordText::Inline { len, bytes } => {
+                std::str::from_utf8(&bytes[..usize::from(*len)]).unwrap_or("")
+            }
+            KeywordText::Heap(s) => s,
+        }
+    }
+}
+
+impl From<&str> for Keyword {
+    fn from(s: &str) -> Keyword {
+        let mut bytes = [0u8; KEYWORD_INLINE];
+        match (bytes.get_mut(..s.len()), u8::try_from(s.len())) {
+            (Some(head), Ok(len)) => {
+                head.copy_from_slice(s.as_bytes());
+                Keyword(KeywordText::Inline { len, bytes })
+            }
+            _ => Keyword(KeywordText::Heap(s.to_string())),
+        }
+    }
+}
+
+impl std::fmt::Debug for Keyword {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        std::fmt::Debug::fmt(self.as_str(), f)
+    }
+}
+
+impl<'de> Deserialize<'de> for Keyword {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Keyword, D::Error> {
+        struct Text;
+        impl serde::de::Visitor<'_> for Text {
+            type Value = Keyword;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                // As for a `String` field: the messages of a wrong type stay the same.
+                f.write_str("a string")
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<Keyword, E> {
+                Ok(Keyword::from(s))
+            }
+            fn visit_string<E: serde::de::Error>(self, s: String) -> Result<Keyword, E> {
+                Ok(if s.len() <= KEYWORD_INLINE {
+                    Keyword::from(s.as_str())
+                } else {
+                    Keyword(KeywordText::Heap(s))
+                })
+            }
+        }
+        d.deserialize_str(Text)
+    }
+}
+
 /// The whole file, as written.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -185,7 +259,7 @@ pub struct GridRecord {
     /// `V_base`, kV.
     pub base_voltage_kv: f64,
     /// `bipolar` | `symmetric_monopole` | `asymmetric_monopole`.
-    pub configuration: String,
+    pub configuration: Keyword,
     /// Default lowest bus voltage before a violation, pu (0.9).
     pub v_min_pu: Option<f64>,
     /// Default highest bus voltage before a violation, pu (1.1).
@@ -200,7 +274,7 @@ pub struct BusRecord {
     pub id: String,
     /// `slack` | `p` | `droop`.
     #[serde(rename = "type")]
-    pub kind: String,
+    pub kind: Keyword,
     /// Slack voltage, pu.
     pub v_pu: Option<f64>,
     /// P-bus injection, MW.
@@ -238,7 +312,7 @@ pub struct LineRecord {
     /// To bus.
     pub to: String,
     /// `cable` | `overhead`.
-    pub kind: Option<String>,
+    pub kind: Option<Keyword>,
     /// Length, km.
     pub length_km: Option<f64>,
     /// Ω/km per conductor, per circuit.
@@ -270,7 +344,7 @@ pub struct PfcRecord {
     /// Series terminal bus.
     pub output: String,
     /// `blocked` | `fixed` | `power` | `current`.
-    pub mode: String,
+    pub mode: Keyword,
     /// Ratio (fixed) or initial guess (power, current).
     pub n_h: Option<f64>,
     /// Upper limit of n_H (and −n_h_max the lower one unless n_h_min is given).
@@ -304,7 +378,7 @@ pub struct DcdcRecord {
     /// Output bus.
     pub output: String,
     /// `fixed` | `power`.
-    pub mode: String,
+    pub mode: Keyword,
     /// `V_output / V_input` in kV: fixed ratio, or the initial guess (default: ratio of the bases).
     pub ratio: Option<f64>,
     /// Lower ratio limit.
@@ -580,7 +654,7 @@ impl LineRecord {
     fn into_line(self) -> Result<Line, ValidationError> {
         let k = ElementKind::Line;
         let id = self.id.as_str();
-        let kind = match self.kind.as_deref() {
+        let kind = match self.kind.as_ref().map(Keyword::as_str) {
             None => None,
             Some("cable") => Some(LineKind::Cable),
             Some("overhead") => Some(LineKind::Overhead),
@@ -778,5 +852,58 @@ impl DcdcRecord {
             rating_mw: self.rating_mw,
             in_service: self.in_service.unwrap_or(true),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::CaseError;
+
+    #[test]
+    fn a_keyword_keeps_its_text_inline_or_on_the_heap() {
+        for text in [
+            "",
+            "p",
+            "asymmetric_monopole",
+            "é",
+            &"x".repeat(22),
+            &"x".repeat(23),
+            &format!("{}é", "x".repeat(21)),
+        ] {
+            let k = Keyword::from(text);
+            assert_eq!(k.as_str(), text);
+            assert_eq!(format!("{k:?}"), format!("{text:?}"));
+            let inline = matches!(k.0, KeywordText::Inline { .. });
+            assert_eq!(inline, text.len() <= KEYWORD_INLINE, "{text}");
+        }
+    }
+
+    fn case(bus_type: &str) -> String {
+        format!(
+            "[grid]\nbase_power_mw = 100.0\nbase_voltage_kv = 400.0\nconfiguration = \"bipolar\"\n\n\
+             [[bus]]\nid = \"A\"\ntype = {bus_type}\nv_pu = 1.0\n"
+        )
+    }
+
+    #[test]
+    fn a_wrong_keyword_is_quoted_back_whatever_its_length() {
+        let long = "slack_but_written_far_too_long_for_inline";
+        for word in ["slak", long] {
+            match crate::parse_case(&case(&format!("\"{word}\"")), "k.toml") {
+                Err(CaseError::Invalid {
+                    source: ValidationError::BadKeyword { field, value, .. },
+                    ..
+                }) => {
+                    assert_eq!(field, "type");
+                    assert_eq!(value, word);
+                }
+                other => panic!("{other:?}"),
+            }
+        }
+        // A keyword that is not a string is a syntax error, as for any string field.
+        let err = crate::parse_case(&case("5"), "k.toml").unwrap_err().to_string();
+        assert!(err.contains("expected a string"), "{err}");
+        assert!(crate::parse_case(&case("\"slack\""), "k.toml").is_ok());
     }
 }
