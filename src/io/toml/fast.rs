@@ -254,11 +254,53 @@ fn line_end(rest: &str) -> Option<()> {
     }
 }
 
+/// Byte classes, looked up once per byte (a table instead of the tests' chain of comparisons,
+/// which cost a fifth of the fast path): [`KEY`], [`IN_BASIC`], [`IN_LITERAL`] and [`TOKEN`].
+const CLASS: [u8; 256] = {
+    let mut t = [0u8; 256];
+    let mut b = 0;
+    while b < 256 {
+        let c = b as u8;
+        if c.is_ascii_alphanumeric() || c == b'_' || c == b'-' {
+            t[b] |= KEY;
+        }
+        if c == b'\t' || (c >= b' ' && c != 0x7f && c != b'\\') {
+            if c != b'"' {
+                t[b] |= IN_BASIC;
+            }
+            if c != b'\'' {
+                t[b] |= IN_LITERAL;
+            }
+        }
+        if !matches!(c, b' ' | b'\t' | b'#') {
+            t[b] |= TOKEN;
+        }
+        b += 1;
+    }
+    t
+};
+/// A byte of a bare key: ASCII letter, digit, `_` or `-`.
+const KEY: u8 = 1;
+/// A byte allowed inside a `"…"` string of the subset: not the quote, not a backslash, nor an
+/// ASCII control character other than tab (an escape is read by the `toml` crate, a control
+/// character is an error there; a byte test suffices: the bytes of a multi-byte UTF-8 character
+/// are all at least 0x80, and TOML forbids only ASCII controls).
+const IN_BASIC: u8 = 2;
+/// The same inside a `'…'` string: the quote is `'`.
+const IN_LITERAL: u8 = 8;
+/// A byte of an unquoted value: not a space, a tab or `#`.
+const TOKEN: u8 = 4;
+
+/// The number of bytes at the start of `b` in `class`.
+fn run_of(b: &[u8], class: u8) -> usize {
+    b.iter()
+        .position(|&c| CLASS[usize::from(c)] & class == 0)
+        .unwrap_or(b.len())
+}
+
 /// The length of the bare key at the start of `s` (0 when there is none).
 fn bare_key_len(s: &str) -> usize {
-    s.bytes()
-        .take_while(|b| b.is_ascii_alphanumeric() || *b == b'_' || *b == b'-')
-        .count()
+    run_of(s.as_bytes(), KEY)
 }
 
 /// The section a header line (trimmed at the start, opening with `[`) opens.
@@ -296,30 +338,19 @@ fn key_value(t: &str) -> Option<(&str, Scalar<'_>)> {
     Some((key, value))
 }
 
-/// A byte allowed inside a string of the subset: not a backslash, nor an ASCII control
-/// character other than tab.
-fn string_byte(b: u8) -> bool {
-    b == b'\t' || (b >= b' ' && b != 0x7f && b != b'\\')
-}
-
 /// The scalar at the start of `s`, and what follows it.
 fn scalar(s: &str) -> Option<(Scalar<'_>, &str)> {
     let first = *s.as_bytes().first()?;
     if first == b'"' || first == b'\'' {
         let body = &s[1..];
-        // One scan for the closing quote; an escape is read by the `toml` crate, a control
-        // character is an error there (a byte test suffices: the bytes of a multi-byte UTF-8
-        // character are all at least 0x80, and TOML forbids only ASCII controls).
-        let end = body.bytes().position(|b| b == first || !string_byte(b))?;
-        if body.as_bytes()[end] != first {
+        // One scan for the closing quote: the first byte not of the string's class must be it.
+        let end = run_of(body.as_bytes(), if first == b'"' { IN_BASIC } else { IN_LITERAL });
+        if body.as_bytes().get(end) != Some(&first) {
             return None;
         }
         return Some((Scalar::Str(&body[..end]), &body[end + 1..]));
     }
-    let n = s
-        .bytes()
-        .take_while(|b| !matches!(b, b' ' | b'\t' | b'#'))
-        .count();
+    let n = run_of(s.as_bytes(), TOKEN);
     let (token, rest) = s.split_at(n);
     let value = match token {
         "true" => Scalar::Bool(true),
@@ -343,8 +374,11 @@ fn number(token: &str) -> Option<Scalar<'static>> {
     if int == 0 || (int > 1 && b[i] == b'0') {
         return None;
     }
+    let int_start = i;
     i += int;
     let mut float = false;
+    // The digits after the point, when there is one.
+    let mut fraction = None;
     if b.get(i) == Some(&b'.') {
         let frac = digits(&b[i + 1..]);
         if frac == 0 {
@@ -352,6 +386,13 @@ fn number(token: &str) -> Option<Scalar<'static>> {
         }
         i += 1 + frac;
         float = true;
+        fraction = Some(frac);
+    }
+    if let (Some(frac), true) = (fraction, i == b.len()) {
+        // `±int.frac`, what a case file holds: most take the fast path.
+        if let Some(x) = plain_decimal(&b[int_start..], frac) {
+            return Some(Scalar::Float(if b[0] == b'-' { -x } else { x }));
+        }
     }
     if matches!(b.get(i), Some(b'e' | b'E')) {
         i += 1;
@@ -374,6 +415,28 @@ fn number(token: &str) -> Option<Scalar<'static>> {
     } else {
         token.parse().ok().map(Scalar::Int)
     }
+}
+
+/// The powers of ten that are exact doubles (5²² < 2⁵³).
+const EXACT_POWERS_OF_TEN: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18,
+    1e19, 1e20, 1e21, 1e22,
+];
+
+/// `digits.digits` (ASCII digits and one point, `frac` digits after it) as the nearest double,
+/// when its digits read as an integer m are at most 2⁵³ and `frac` ≤ 22: m and 10^frac are
+/// then exact doubles, and one division, correctly rounded, gives the double nearest
+/// m / 10^frac (Clinger's fast path; the standard library's parser, correctly rounded too, gives
+/// the same bits). `None` for any other number (the caller uses the standard parser).
+fn plain_decimal(b: &[u8], frac: usize) -> Option<f64> {
+    let scale = *EXACT_POWERS_OF_TEN.get(frac)?;
+    let mut m: u64 = 0;
+    for &c in b {
+        if c != b'.' {
+            m = m.checked_mul(10)?.checked_add(u64::from(c.wrapping_sub(b'0')))?;
+        }
+    }
+    (m <= 1 << 53).then(|| m as f64 / scale)
 }
 
 /// Why a record did not deserialize; the details come from the `toml` crate's reading.
@@ -611,6 +674,66 @@ mod tests {
     }
 
     const HEAD: &str = "[grid]\nbase_power_mw = 100\nbase_voltage_kv = 320.0\nconfiguration = \"bipolar\"\n";
+
+    #[test]
+    fn plain_decimals_read_to_the_standard_parsers_bits() {
+        let mut tokens: Vec<String> = [
+            "0.0",
+            "-0.0",
+            "+0.0",
+            "0.1",
+            "-0.1",
+            "1.0",
+            "909.4",
+            "-723.1",
+            "0.07",
+            "123456.789",
+            "9007199254740992.0",
+            "9007199254740993.0",
+            "900719925474099.3",
+            "18446744073709551615.0",
+            "18446744073709551616.0",
+            "0.0000000000000000000001",
+            "0.00000000000000000000001",
+            "1.7976931348623157",
+            "4.9406564584124654",
+            "0.30000000000000004",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        // Pseudo-random mantissas and point positions (a fixed LCG: the same tokens every run).
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        for _ in 0..20_000 {
+            x = x
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            let m = (x >> 11) % 10u64.pow(1 + (x % 17) as u32);
+            let digits = m.to_string();
+            let point = (x >> 7) as usize % (digits.len() + 22);
+            let (int, frac) = if point < digits.len() {
+                (
+                    digits[..digits.len() - point].to_string(),
+                    digits[digits.len() - point..].to_string(),
+                )
+            } else {
+                (
+                    "0".to_string(),
+                    format!("{}{digits}", "0".repeat(point - digits.len())),
+                )
+            };
+            let frac = if frac.is_empty() { "0".to_string() } else { frac };
+            let sign = ["", "-", "+"][(x >> 3) as usize % 3];
+            tokens.push(format!("{sign}{int}.{frac}"));
+        }
+        for t in &tokens {
+            let expected: f64 = t.parse().unwrap();
+            match number(t) {
+                Some(Scalar::Float(v)) => assert_eq!(v.to_bits(), expected.to_bits(), "{t}"),
+                other => panic!("{t}: {other:?}"),
+            }
+        }
+    }
 
     /// Inputs at the edges of the subset: the fast path reads them as the `toml` crate does, or
     /// leaves them to it (`None`), and never accepts a file the `toml` crate rejects.
