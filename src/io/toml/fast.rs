@@ -233,8 +233,7 @@ fn find_lf(b: &[u8]) -> Option<usize> {
 fn skip_ws(s: &str) -> &str {
     // A byte scan: `trim_start_matches` with a character pattern decodes UTF-8 on every call,
     // four calls per line. Spaces and tabs are ASCII, so `n` is on a character boundary.
-    let n = s.bytes().take_while(|&b| b == b' ' || b == b'\t').count();
-    &s[n..]
+    &s[run_of(s.as_bytes(), SPACE)..]
 }
 
 /// A comment's text holds no control character but tab.
@@ -255,7 +254,8 @@ fn line_end(rest: &str) -> Option<()> {
 }
 
 /// Byte classes, looked up once per byte (a table instead of the tests' chain of comparisons,
-/// which cost a fifth of the fast path): [`KEY`], [`IN_BASIC`], [`IN_LITERAL`] and [`TOKEN`].
+/// which cost a fifth of the fast path): [`KEY`], [`IN_BASIC`], [`IN_LITERAL`], [`TOKEN`],
+/// [`SPACE`] and [`DIGIT`].
 const CLASS: [u8; 256] = {
     let mut t = [0u8; 256];
     let mut b = 0;
@@ -275,6 +275,12 @@ const CLASS: [u8; 256] = {
         if !matches!(c, b' ' | b'\t' | b'#') {
             t[b] |= TOKEN;
         }
+        if c == b' ' || c == b'\t' {
+            t[b] |= SPACE;
+        }
+        if c.is_ascii_digit() {
+            t[b] |= DIGIT;
+        }
         b += 1;
     }
     t
@@ -290,6 +296,10 @@ const IN_BASIC: u8 = 2;
 const IN_LITERAL: u8 = 8;
 /// A byte of an unquoted value: not a space, a tab or `#`.
 const TOKEN: u8 = 4;
+/// A space or a tab.
+const SPACE: u8 = 16;
+/// An ASCII digit.
+const DIGIT: u8 = 32;
 
 /// The number of bytes at the start of `b` in `class`.
 fn run_of(b: &[u8], class: u8) -> usize {
@@ -362,7 +372,7 @@ fn scalar(s: &str) -> Option<(Scalar<'_>, &str)> {
 
 /// The number of digits at the start of `b`.
 fn digits(b: &[u8]) -> usize {
-    b.iter().take_while(|c| c.is_ascii_digit()).count()
+    run_of(b, DIGIT)
 }
 
 /// A decimal integer or float of the subset, converted as the `toml` crate converts it.
