@@ -18,47 +18,60 @@ use crate::model::{
 };
 use crate::units::{Bases, Configuration, MAX_P_PU};
 
-/// A keyword field's text as written (`type`, `kind`, `mode`, `configuration`), kept inline:
-/// keywords are short, and a heap copy of each (one per bus and per line) cost a tenth of reading
-/// a large case. A longer text (a wrong value, quoted back in the error) is kept on the heap.
+/// A keyword field's text as written (`type`, `kind`, `mode`, `configuration`): one of the
+/// format's keywords by reference, without a copy (a heap copy of each, one per bus and per line,
+/// cost a tenth of reading a large case); any other text (a wrong value, quoted back in the
+/// error) as written.
 #[derive(Clone, PartialEq, Eq)]
 pub struct Keyword(KeywordText);
 
-/// Where a [`Keyword`]'s text is.
+/// What a [`Keyword`] holds.
 #[derive(Clone, PartialEq, Eq)]
 enum KeywordText {
-    /// The first `len` bytes, valid UTF-8 (copied from a `str`).
-    Inline { len: u8, bytes: [u8; KEYWORD_INLINE] },
-    /// A text longer than [`KEYWORD_INLINE`] bytes.
-    Heap(String),
+    /// One of [`KEYWORDS`].
+    Known(&'static str),
+    /// Any other text.
+    Other(String),
 }
 
-/// The longest keyword text kept inline, bytes (the longest keyword has 19).
-const KEYWORD_INLINE: usize = 22;
+/// Every keyword of the case format's keyword fields, of every field (which words a field takes
+/// is checked when the records become the grid).
+const KEYWORDS: [&str; 12] = [
+    "p",
+    "slack",
+    "droop",
+    "cable",
+    "overhead",
+    "blocked",
+    "fixed",
+    "power",
+    "current",
+    "bipolar",
+    "symmetric_monopole",
+    "asymmetric_monopole",
+];
 
 impl Keyword {
     /// The keyword's text.
     pub fn as_str(&self) -> &str {
         match &self.0 {
-            // Always UTF-8 (a copy of a `str`'s bytes); the check keeps this free of `unsafe`.
-            KeywordText::Inline { len, bytes } => {
-                std::str::from_utf8(&bytes[..usize::from(*len)]).unwrap_or("")
-            }
-            KeywordText::Heap(s) => s,
+            KeywordText::Known(k) => k,
+            KeywordText::Other(s) => s,
         }
+    }
+
+    /// The keyword `s` is, if it is one.
+    fn known(s: &str) -> Option<Keyword> {
+        KEYWORDS
+            .iter()
+            .find(|k| **k == s)
+            .map(|k| Keyword(KeywordText::Known(k)))
     }
 }
 
 impl From<&str> for Keyword {
     fn from(s: &str) -> Keyword {
-        let mut bytes = [0u8; KEYWORD_INLINE];
-        match (bytes.get_mut(..s.len()), u8::try_from(s.len())) {
-            (Some(head), Ok(len)) => {
-                head.copy_from_slice(s.as_bytes());
-                Keyword(KeywordText::Inline { len, bytes })
-            }
-            _ => Keyword(KeywordText::Heap(s.to_string())),
-        }
+        Keyword::known(s).unwrap_or_else(|| Keyword(KeywordText::Other(s.to_string())))
     }
 }
 
@@ -81,11 +94,7 @@ impl<'de> Deserialize<'de> for Keyword {
                 Ok(Keyword::from(s))
             }
             fn visit_string<E: serde::de::Error>(self, s: String) -> Result<Keyword, E> {
-                Ok(if s.len() <= KEYWORD_INLINE {
-                    Keyword::from(s.as_str())
-                } else {
-                    Keyword(KeywordText::Heap(s))
-                })
+                Ok(Keyword::known(&s).unwrap_or(Keyword(KeywordText::Other(s))))
             }
         }
         d.deserialize_str(Text)
@@ -861,21 +870,16 @@ mod tests {
     use crate::error::CaseError;
 
     #[test]
-    fn a_keyword_keeps_its_text_inline_or_on_the_heap() {
-        for text in [
-            "",
-            "p",
-            "asymmetric_monopole",
-            "é",
-            &"x".repeat(22),
-            &"x".repeat(23),
-            &format!("{}é", "x".repeat(21)),
-        ] {
+    fn a_keyword_is_one_of_the_formats_words_or_its_own_text() {
+        for text in ["", "p", "asymmetric_monopole", "é", "P", "slack ", "powerful"] {
             let k = Keyword::from(text);
             assert_eq!(k.as_str(), text);
             assert_eq!(format!("{k:?}"), format!("{text:?}"));
-            let inline = matches!(k.0, KeywordText::Inline { .. });
-            assert_eq!(inline, text.len() <= KEYWORD_INLINE, "{text}");
+            assert_eq!(
+                matches!(k.0, KeywordText::Known(_)),
+                KEYWORDS.contains(&text),
+                "{text}"
+            );
         }
     }
 
