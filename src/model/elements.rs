@@ -285,3 +285,14 @@ impl Pfc {
         self.n_h_min.unwrap_or(-self.n_h_max)
     }
 }
+
+macro_rules! identified {
+    ($($t:ty),*) => {
+        $(impl crate::model::ids::Identified for $t {
+            fn id(&self) -> &str {
+                &self.id
+            }
+        })*
+    };
+}
+identified!(Bus, Line, Pfc, Dcdc);

@@ -11,6 +11,23 @@ use std::fmt;
 /// concern.
 pub type IdMap<I> = std::collections::HashMap<String, I, rustc_hash::FxBuildHasher>;
 
+/// A typed element index ([`BusIx`], [`LineIx`], [`PfcIx`], [`DcdcIx`]) as a position.
+pub(crate) trait ElementIndex: Copy {
+    /// The position in the element list.
+    fn position(self) -> usize;
+}
+
+/// An element with an id.
+pub(crate) trait Identified {
+    /// The element's id.
+    fn id(&self) -> &str;
+}
+
+/// The id of element `ix` of `list`, what an [`IdIndex`] of `list` reads back to confirm a hit.
+pub(crate) fn id_in<'a, T: Identified, I: ElementIndex>(list: &'a [T]) -> impl Fn(I) -> Option<&'a str> + 'a {
+    move |ix| list.get(ix.position()).map(Identified::id)
+}
+
 /// An id look-up that keeps no copy of the ids: the 64-bit FxHash of an id → its element's
 /// index, the id itself read back from the element list (`id_of`) to confirm a hit. Two distinct
 /// ids with the same hash are kept apart: the second goes to a small [`IdMap`] by its text, so a
@@ -89,6 +106,12 @@ macro_rules! index_type {
         impl $name {
             /// The position as a plain index.
             pub fn index(self) -> usize {
+                self.0
+            }
+        }
+
+        impl ElementIndex for $name {
+            fn position(self) -> usize {
                 self.0
             }
         }
