@@ -123,9 +123,6 @@ fn lower_triangle(pattern: &CscPattern) -> (Vec<usize>, Vec<usize>, Vec<usize>) 
 /// indices and values are read once per block.
 const BLOCK: usize = 4;
 
-/// No parent in the elimination tree, no mark.
-const NONE: usize = usize::MAX;
-
 impl Simplicial {
     /// The permuted upper triangle `C`, the elimination tree's reaches and `L`'s structure of the
     /// matrix whose lower triangle is `lower` (`take`: each entry's position in the caller's
@@ -143,6 +140,8 @@ impl Simplicial {
         let n = fwd.len();
         // C = P A Pᵀ, upper: entry (old_i, old_j) of the lower triangle goes to row
         // min(inv[old_i], inv[old_j]) of column max(…), old columns in order (faer's layout).
+        // Column k's count at c_ptr[k + 1], turned into column k's start there; the scatter moves
+        // it on to column k's end, which leaves c_ptr the column pointers (no cursor copy).
         let mut c_ptr = vec![0usize; n + 1];
         for old_j in 0..n {
             let nj = inv[old_j];
@@ -150,19 +149,23 @@ impl Simplicial {
                 c_ptr[inv[old_i].max(nj) + 1] += 1;
             }
         }
-        for k in 0..n {
-            c_ptr[k + 1] += c_ptr[k];
+        let mut start = 0;
+        for c in &mut c_ptr[1..] {
+            start += std::mem::replace(c, start);
         }
-        let mut next = c_ptr[..n].to_vec();
-        let mut c_entries = vec![(0usize, 0usize); lower_idx.len()];
+        // Every place is written below; `n` (no row) until then: a fill that is not a byte
+        // pattern is a plain vector loop, where a zeroed (or all-ones) one goes through
+        // calloc's or memset's `rep stosb`, one instruction per byte under callgrind.
+        let mut c_entries = vec![(n, 0usize); lower_idx.len()];
         for old_j in 0..n {
             let nj = inv[old_j];
             let range = lower_ptr[old_j]..lower_ptr[old_j + 1];
             for (&old_i, &at) in lower_idx[range.clone()].iter().zip(&take[range]) {
                 let ni = inv[old_i];
                 let (col, row) = if ni <= nj { (nj, ni) } else { (ni, nj) };
-                c_entries[next[col]] = (row, at);
-                next[col] += 1;
+                let next = &mut c_ptr[col + 1];
+                c_entries[*next] = (row, at);
+                *next += 1;
             }
         }
         // One walk up the elimination tree per entry C_ik, i < k, as faer's column counts and
@@ -170,10 +173,11 @@ impl Simplicial {
         // (a node without parent yet is a root of the forest so far, and gets k as its parent).
         // ereach stacks the paths from the end of its buffer, each path in the order walked, so
         // that reach(k) lists them last path first; each node met adds one to its L column count.
-        let mut parent = vec![NONE; n];
-        let mut mark = vec![NONE; n];
+        // `n`: no parent (yet), no mark (no node is numbered n); one allocation for the three.
+        let mut tree = vec![n; 3 * n];
+        let (parent, rest) = tree.split_at_mut(n);
+        let (mark, stack) = rest.split_at_mut(n);
         let mut count = vec![1usize; n];
-        let mut stack = vec![0usize; n];
         let mut reach_ptr = Vec::with_capacity(n + 1);
         let mut reach = Vec::with_capacity(2 * lower_idx.len());
         reach_ptr.push(0);
@@ -189,7 +193,7 @@ impl Simplicial {
                     mark[i] = k;
                     count[i] += 1;
                     i = match parent[i] {
-                        NONE => {
+                        p if p == n => {
                             parent[i] = k;
                             k
                         }
@@ -210,14 +214,18 @@ impl Simplicial {
         let mut col_ptr = Vec::with_capacity(n + 1);
         col_ptr.push(0);
         let (mut n_div, mut n_mult) = (0u128, 0u128);
-        for &c in &count {
-            col_ptr.push(col_ptr[col_ptr.len() - 1] + c);
-            n_div += c as u128;
-            n_mult += (c as u128 * (c as u128 + 1)) / 2;
+        // `count` becomes each column's start: the cursor of its rows below.
+        let mut start = 0;
+        for c in &mut count {
+            n_div += *c as u128;
+            n_mult += (*c as u128 * (*c as u128 + 1)) / 2;
+            start += std::mem::replace(c, start);
+            col_ptr.push(start);
         }
         let l_nnz = col_ptr[n];
-        let mut row_idx = vec![0usize; l_nnz];
-        let mut next = col_ptr[..n].to_vec();
+        // Every place is written below (`n` until then, as `c_entries`).
+        let mut row_idx = vec![n; l_nnz];
+        let next = &mut count;
         for k in 0..n {
             row_idx[col_ptr[k]] = k;
             for e in &mut reach[reach_ptr[k]..reach_ptr[k + 1]] {
@@ -236,7 +244,8 @@ impl Simplicial {
             row_idx,
             fwd,
             inv,
-            work: vec![0.0; n],
+            // Written by each solve before it is read (NaN: not a byte pattern, as `c_entries`).
+            work: vec![f64::NAN; n],
             work_many: Vec::new(),
             x: vec![0.0; n],
         };
@@ -486,8 +495,9 @@ impl LinearSolver for SparseLdlt {
         // AMD on the lower triangle, which is sorted: `amd::order` orders the pattern of
         // `A + Aᵀ` as given, without `amd::order_maybe_unsorted`'s sorting copy (the ordering
         // faer's `SymmetricOrdering::Amd` computes through it, of the upper triangle).
-        let mut fwd = vec![0usize; n];
-        let mut inv = vec![0usize; n];
+        // AMD writes every entry (`n` until then: not a byte pattern, unlike a zeroed vector).
+        let mut fwd = vec![n; n];
+        let mut inv = vec![n; n];
         {
             let lower = faer::sparse::SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
             let mut amd_mem = MemBuffer::new(amd::order_scratch::<usize>(n, row_idx.len()));
@@ -507,7 +517,8 @@ impl LinearSolver for SparseLdlt {
             self.l_values = vec![0.0; supernodal.symbolic.len_val()];
             self.supernodal = Some(Box::new(supernodal));
         } else {
-            self.l_values = vec![0.0; self.simplicial.row_idx.len()];
+            // Not factored yet (each factorization writes every entry before it reads it).
+            self.l_values = vec![f64::NAN; self.simplicial.row_idx.len()];
         }
         Ok(())
     }
