@@ -292,10 +292,13 @@ impl Problem {
         let m = self.dim();
         Workspace {
             state,
-            values: vec![0.0; self.system.pattern().nnz()],
-            dx: vec![0.0; m],
-            x: vec![0.0; m],
-            x_try: vec![0.0; m],
+            // Each written before it is read (the Jacobian's values by each fill, the step and
+            // the trial point at each iteration, the start by each solve): NaN until then, a
+            // fill that is not a byte pattern (a zeroed allocation is cleared byte by byte).
+            values: vec![f64::NAN; self.system.pattern().nnz()],
+            dx: vec![f64::NAN; m],
+            x: Vec::with_capacity(m),
+            x_try: vec![f64::NAN; m],
             factorization: Factorization::new(self.factorization_kind(kind)),
             row_scale: vec![1.0; m],
             analyzed: None,
