@@ -160,7 +160,7 @@ impl Index<(usize, usize)> for Conductance {
     }
 }
 
-/// Builds the conductance matrix of eq. 6 from the line list in O(N + lines · log degree); see
+/// Builds the conductance matrix of eq. 6 from the line list in O(N + lines); see
 /// [`Conductance`]. Line ends must be below `n_bus`.
 pub fn conductance_matrix(n_bus: usize, lines: &[PuLine]) -> Conductance {
     // Count the entries of each row: the diagonal plus one per line end.
@@ -195,19 +195,62 @@ pub fn conductance_matrix(n_bus: usize, lines: &[PuLine]) -> Conductance {
         entries[fill[t]] = (f, -l.g_series_pu);
         fill[t] += 1;
     }
-    // Sort each row by column and merge parallel lines.
-    let mut col = Vec::with_capacity(total);
-    let mut val = Vec::with_capacity(total);
-    let mut diag = Vec::with_capacity(n_bus);
-    let mut new_ptr = Vec::with_capacity(n_bus + 1);
-    new_ptr.push(0);
-    for i in 0..n_bus {
-        let d = merge_row(i, &mut entries[row_ptr[i]..row_ptr[i + 1]], &mut col, &mut val);
-        diag.push(d);
-        new_ptr.push(col.len());
+    // Each row sorted by column, parallel lines merged, by one transposition: source rows j
+    // ascending, each row's diagonal when its own turn comes and its line ends to the rows they
+    // name, so that every row receives its columns ascending and a column's parallel lines in
+    // line order (as `merge_row`, which `Conductance::refresh_rows` sums rows with, merges them).
+    // `count` becomes each row's cursor, from its start; every place is written up to the
+    // cursor (`n_bus` and NaN until then: fills that are not byte patterns, which a zeroed
+    // allocation's `rep stosb` would clear at one instruction per byte under callgrind).
+    for (c, &p) in count.iter_mut().zip(&row_ptr) {
+        *c = p;
     }
+    let mut col = vec![n_bus; total];
+    let mut val = vec![f64::NAN; total];
+    let mut diag = Vec::with_capacity(n_bus);
+    let mut merged = false;
+    for j in 0..n_bus {
+        let row = &entries[row_ptr[j]..row_ptr[j + 1]];
+        let d = count[j];
+        col[d] = j;
+        val[d] = row[0].1;
+        count[j] = d + 1;
+        diag.push(d);
+        for &(t, x) in &row[1..] {
+            let c = count[t];
+            if c > row_ptr[t] && col[c - 1] == j {
+                val[c - 1] += x;
+                merged = true;
+            } else {
+                col[c] = j;
+                val[c] = x;
+                count[t] = c + 1;
+            }
+        }
+    }
+    // Parallel lines left places unused at the ends of their rows: close the gaps.
+    let row_ptr = if merged {
+        let mut new_ptr = Vec::with_capacity(n_bus + 1);
+        new_ptr.push(0);
+        let mut w = 0;
+        for t in 0..n_bus {
+            let start = row_ptr[t];
+            diag[t] = diag[t] - start + w;
+            for r in start..count[t] {
+                col[w] = col[r];
+                val[w] = val[r];
+                w += 1;
+            }
+            new_ptr.push(w);
+        }
+        col.truncate(w);
+        val.truncate(w);
+        new_ptr
+    } else {
+        row_ptr
+    };
     Conductance {
-        row_ptr: new_ptr,
+        row_ptr,
         col,
         val,
         diag,
@@ -216,13 +259,14 @@ pub fn conductance_matrix(n_bus: usize, lines: &[PuLine]) -> Conductance {
 }
 
 /// Sorts row `i`'s entries (diagonal first, then one per line end in line order, as
-/// [`conductance_matrix`] lays them out) by column, merges parallel lines and appends the row to
-/// `col`/`val`; returns the position of the diagonal entry. The one place a row is summed, so
-/// that [`Conductance::refresh_rows`] gives the same values bit for bit.
+/// [`conductance_matrix`] lays them out) by column, merges parallel lines (a column's in line
+/// order: the sort is stable) and appends the row to `col`/`val`; returns the position of the
+/// diagonal entry. [`Conductance::refresh_rows`] sums its rows here, in the order
+/// [`conductance_matrix`]'s transposition sums them, so that it gives the same values bit for bit.
 fn merge_row(i: usize, row: &mut [(usize, f64)], col: &mut Vec<usize>, val: &mut Vec<f64>) -> usize {
     let start = col.len();
     let mut diag = start;
-    row.sort_unstable_by_key(|e| e.0);
+    row.sort_by_key(|e| e.0);
     for &(j, x) in row.iter() {
         if col.len() > start && col.last() == Some(&j) {
             if let Some(last) = val.last_mut() {
