@@ -118,7 +118,8 @@ pub struct Layout {
     /// Column of each converter's ratio (by position in [`Network::converters`]' order), for
     /// converters whose ratio is an unknown.
     pub ratio_unknown: Vec<Option<usize>>,
-    /// `ratios[ratio_ptr[b]..ratio_ptr[b + 1]]`: the ratio unknowns on the path root → `b`.
+    /// `ratios[ratio_ptr[b]..ratio_ptr[b + 1]]`: the ratio unknowns on the path root → `b`
+    /// (empty when the layout has no ratio unknowns: every path is empty).
     ratio_ptr: Vec<usize>,
     ratios: Vec<RatioOnPath>,
     /// For a DC/DC converter in power mode (by [`DcdcIx`]): the buses beyond it (see
@@ -172,14 +173,15 @@ impl Layout {
         // At most one unknown and one equation per group and per converter.
         let mut unknowns = Vec::with_capacity(n + ports.len());
         let mut equations = Vec::with_capacity(n + ports.len());
-        let mut group_of = vec![usize::MAX; n];
+        // `n`: no group yet (a fill that is not a byte pattern, unlike `usize::MAX`'s memset).
+        let mut group_of = vec![n; n];
         let mut parent = vec![None; n];
         let mut order = Vec::with_capacity(n);
         let mut groups = Vec::with_capacity(n);
         // First pass: the members of each group (any order), to find its root.
         let mut members = Vec::new();
         for start in 0..n {
-            if group_of[start] != usize::MAX {
+            if group_of[start] != n {
                 continue;
             }
             let gi = groups.len();
@@ -205,7 +207,7 @@ impl Layout {
             while k < members.len() {
                 let u = members[k];
                 for &(w, _, _) in neighbours(u) {
-                    if group_of[w] == usize::MAX {
+                    if group_of[w] == n {
                         group_of[w] = gi;
                         members.push(w);
                     }
@@ -313,8 +315,8 @@ impl Layout {
             }
         }
         let (ratio_ptr, by_bus) = if ratio_unknown.iter().all(Option::is_none) {
-            // No ratio unknowns: every path is empty.
-            (vec![0usize; n + 1], Vec::new())
+            // No ratio unknowns: every path is empty (no pointers; see `ratio_span`).
+            (Vec::new(), Vec::new())
         } else {
             Self::ratios_on_paths(n, &order, &parent, &ratio_unknown)
         };
@@ -421,7 +423,11 @@ impl Layout {
 
     /// Where [`Self::ratios_on_path`] of bus `b` lies in [`Self::ratio_entries`].
     pub(crate) fn ratio_span(&self, b: BusIx) -> std::ops::Range<usize> {
-        self.ratio_ptr[b.0]..self.ratio_ptr[b.0 + 1]
+        match self.ratio_ptr.get(b.0..b.0 + 2) {
+            Some(&[start, end]) => start..end,
+            // No ratio unknowns (no pointers kept), or no such bus.
+            _ => 0..0,
+        }
     }
 
     /// The ratio unknowns on the paths of all buses, bus after bus.

@@ -174,7 +174,7 @@ pub struct System {
     line_ptr: Vec<usize>,
     line_at: Vec<LineIx>,
     /// By bus, the PFC whose set-point fixes the power `V_b·I_b` the bus sends into the network
-    /// at the solution (`NO_PFC` otherwise): the measuring end of a PFC in power mode whose only
+    /// at the solution (`NO_PFC` otherwise; empty when no PFC does): the measuring end of a PFC in power mode whose only
     /// line is the controlled one sends `−P*`. The anticipating Jacobian uses it (see
     /// [`Self::assemble`]); the target is read from the network each time, so that a prepared
     /// problem's new set-points are anticipated too.
@@ -187,20 +187,25 @@ impl System {
     pub fn new(net: &Network) -> System {
         let layout = Layout::new(net);
         let n = net.n_bus();
+        // Bus b's count at line_ptr[b + 1], turned into b's start there; the fill moves it on to
+        // b's end, which leaves line_ptr the pointers (no cursor copy). Every place of line_at is
+        // written (a line past the last until then: a fill that is not a byte pattern, which a
+        // zeroed allocation's `rep stosb` would clear at one instruction per byte under callgrind).
         let mut line_ptr = vec![0usize; n + 1];
         for l in &net.lines {
             line_ptr[l.from.0 + 1] += 1;
             line_ptr[l.to.0 + 1] += 1;
         }
-        for b in 0..n {
-            line_ptr[b + 1] += line_ptr[b];
+        let mut start = 0;
+        for c in &mut line_ptr[1..] {
+            start += std::mem::replace(c, start);
         }
-        let mut fill = line_ptr.clone();
-        let mut line_at = vec![LineIx(0); line_ptr[n]];
+        let mut line_at = vec![LineIx(net.lines.len()); 2 * net.lines.len()];
         for (k, l) in net.lines.iter().enumerate() {
             for b in [l.from.0, l.to.0] {
-                line_at[fill[b]] = LineIx(k);
-                fill[b] += 1;
+                let next = &mut line_ptr[b + 1];
+                line_at[*next] = LineIx(k);
+                *next += 1;
             }
         }
         let mut bus_columns = (0..n)
@@ -249,11 +254,15 @@ impl System {
             line_ptr,
             line_at,
         };
-        let mut fixed_by = vec![NO_PFC; n];
+        // Empty (every bus `NO_PFC`) until a PFC fixes a bus's power.
+        let mut fixed_by = Vec::new();
         for eq in &system.layout.equations {
             if let Equation::Control(p) = *eq {
                 if let PuPfcControl::Power { line, at, .. } = net.pfcs[p.0].control {
                     if system.lines_at(at) == [line] {
+                        if fixed_by.is_empty() {
+                            fixed_by = vec![NO_PFC; n];
+                        }
                         fixed_by[at.0] = u32::try_from(p.0).unwrap_or(NO_PFC);
                     }
                 }

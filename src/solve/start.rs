@@ -28,11 +28,12 @@ pub(crate) fn start_voltages(net: &Network, layout: &Layout) -> Vec<f64> {
     // Per island, numbered in order of its first bus (most grids have one): the first slack's
     // voltage, the sum and count of droop set-points and, for the deadband start, Σ P_sched at
     // V_set, Σ deadband, Σ 1/k and the droops with a band.
-    let mut number = vec![usize::MAX; n];
+    // `n`: not numbered yet (a fill that is not a byte pattern, unlike `usize::MAX`'s memset).
+    let mut number = vec![n; n];
     let mut per_island: Vec<Island> = Vec::new();
     for (b, bus) in net.buses.iter().enumerate() {
         let r = islands.find(b);
-        if number[r] == usize::MAX {
+        if number[r] == n {
             number[r] = per_island.len();
             per_island.push(Island::default());
         }
