@@ -23,6 +23,7 @@ impl UnionFind {
     }
 
     /// The root of `a`'s set.
+    #[inline]
     pub fn find(&mut self, mut a: usize) -> usize {
         while self.parent[a] != a {
             self.parent[a] = self.parent[self.parent[a]];
@@ -32,6 +33,7 @@ impl UnionFind {
     }
 
     /// Joins the sets of `a` and `b`; false if they were already one.
+    #[inline]
     pub fn union(&mut self, a: usize, b: usize) -> bool {
         let (ra, rb) = (self.find(a), self.find(b));
         self.parent[ra] = rb;

@@ -346,6 +346,7 @@ impl Grid {
     }
 
     /// True when line `l` is in the solve: in service, both buses in service.
+    #[inline]
     pub fn line_active(&self, l: LineIx) -> bool {
         let (f, t) = self.line_ends(l);
         self.parts.lines[l.0].in_service && self.bus_in_service(f) && self.bus_in_service(t)
