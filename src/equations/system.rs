@@ -405,11 +405,16 @@ impl System {
         st.t = vec![1.0; e];
         st.m = vec![1.0; n];
         st.v = vec![1.0; n];
-        st.cur = vec![0.0; n];
-        st.size = vec![0.0; n];
+        // The currents (by `state`), the sizes (by `floors`, before the floors read them) and the
+        // net injections (by every residual) are written before they are read: NaN until then, a
+        // fill that is not a byte pattern (a zeroed allocation's `rep stosb` counts one
+        // instruction per byte under callgrind). The residual and the floors start at 0 (the
+        // floors stay so until first computed).
+        st.cur = vec![f64::NAN; n];
+        st.size = vec![f64::NAN; n];
         st.f = vec![0.0; m];
         st.floor = vec![0.0; m];
-        st.p_net = vec![(0.0, 0.0); n];
+        st.p_net = vec![(f64::NAN, f64::NAN); n];
     }
 
     /// Ratios and voltages of all elements at `x`, then `I = G·V` in branch form.
