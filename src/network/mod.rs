@@ -93,6 +93,7 @@ impl PuLine {
     /// Line `l` of `grid` in per unit on its buses' bases ([`crate::Line::conductances_pu`]),
     /// with zero conductances when not `active` (out of the solve). [`Network::from_grid`]
     /// builds its lines with it.
+    #[inline]
     pub fn of(grid: &Grid, l: LineIx, active: bool) -> PuLine {
         let (from, to) = grid.line_ends(l);
         let (g_series_pu, g_shunt_pu) = if active {
