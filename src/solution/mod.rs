@@ -40,7 +40,38 @@ pub fn solve(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow, SolveErro
 pub fn solve_diagnosed(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow, Box<SolveFailure>> {
     let mut prepared = Prepared::new(grid, options);
     prepared.warm_start = false;
-    prepared.solve_diagnosed()
+    prepared.solve()?;
+    // One solve: the workspace (the factorization, its analysis, the scratch) is freed before
+    // the report is made, so that the report reuses its memory instead of touching new pages
+    // (at 100,000 buses, about 45 MB each).
+    let Prepared {
+        problem,
+        ws,
+        flows,
+        held,
+        outcome,
+        ..
+    } = prepared;
+    drop(ws);
+    checked_report(grid, held.as_ref().unwrap_or(&problem), &outcome, &flows)
+}
+
+/// The report of a converged solve, or the failure when a reported quantity is not a finite
+/// number ([`SolveError::NonFiniteResult`]).
+fn checked_report(
+    grid: &Grid,
+    problem: &Problem,
+    outcome: &Outcome,
+    flows: &Flows,
+) -> Result<PowerFlow, Box<SolveFailure>> {
+    let pf = PowerFlow::from_flows(grid, problem, outcome, flows);
+    match pf.first_non_finite() {
+        Some((element, quantity)) => {
+            let error = SolveError::NonFiniteResult { element, quantity };
+            Err(Box::new(SolveFailure::new(grid, problem, outcome, error)))
+        }
+        None => Ok(pf),
+    }
 }
 
 impl Grid {
@@ -265,19 +296,7 @@ impl<'g> Prepared<'g> {
     pub fn solve_diagnosed(&mut self) -> Result<PowerFlow, Box<SolveFailure>> {
         let grid = self.grid;
         let solution = self.solve()?;
-        let pf = solution.report();
-        match pf.first_non_finite() {
-            Some((element, quantity)) => {
-                let error = SolveError::NonFiniteResult { element, quantity };
-                Err(Box::new(SolveFailure::new(
-                    grid,
-                    solution.problem(),
-                    solution.outcome(),
-                    error,
-                )))
-            }
-            None => Ok(pf),
-        }
+        checked_report(grid, solution.problem(), solution.outcome(), solution.flows())
     }
 
     /// Solves with the set-points applied so far, warm-started from the last solution that held
