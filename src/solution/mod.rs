@@ -41,19 +41,12 @@ pub fn solve_diagnosed(grid: &Grid, options: &SolveOptions) -> Result<PowerFlow,
     let mut prepared = Prepared::new(grid, options);
     prepared.warm_start = false;
     prepared.solve()?;
-    // One solve: the workspace (the factorization, its analysis, the scratch) is freed before
-    // the report is made, so that the report reuses its memory instead of touching new pages
-    // (at 100,000 buses, about 45 MB each).
-    let Prepared {
-        problem,
-        ws,
-        flows,
-        held,
-        outcome,
-        ..
-    } = prepared;
-    drop(ws);
-    checked_report(grid, held.as_ref().unwrap_or(&problem), &outcome, &flows)
+    // One solve: the factorization and its analysis are freed before the report is made, so
+    // that the report reuses their memory instead of touching new pages (at 100,000 buses,
+    // about 25 MB).
+    prepared.ws.release_factorization();
+    let problem = prepared.held.as_ref().unwrap_or(&prepared.problem);
+    checked_report(grid, problem, &prepared.outcome, &prepared.flows)
 }
 
 /// The report of a converged solve, or the failure when a reported quantity is not a finite

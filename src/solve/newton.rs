@@ -163,6 +163,16 @@ impl Workspace {
         self.reference = reference;
     }
 
+    /// Frees the factorization and its symbolic analysis (on a sparse path, most of the
+    /// workspace's memory), and the reference factorization; the scratch stays. The next solve
+    /// analyzes the pattern again. For a workspace whose last solve is done, before work that
+    /// wants the memory (the report of a one-shot solve).
+    pub(crate) fn release_factorization(&mut self) {
+        self.factorization = Factorization::new(self.factorization.kind());
+        self.analyzed = None;
+        self.reference = None;
+    }
+
     /// True when a reference factorization is kept ([`Problem::keep_reference`]).
     pub fn has_reference(&self) -> bool {
         self.reference.is_some()
@@ -856,6 +866,26 @@ impl Workspace {
             for col in b.chunks_exact_mut(m) {
                 col.iter_mut().zip(&self.row_scale).for_each(|(x, s)| *x *= s);
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{generate, GenerateOptions, Network, Problem, SolveOptions, SolverKind};
+
+    #[test]
+    fn a_released_factorization_is_analyzed_again_by_the_next_solve() {
+        let grid = generate(&GenerateOptions::new(200, 1).with_pfcs(4)).unwrap();
+        let problem = Problem::from_network(Network::from_grid(&grid));
+        let opts = SolveOptions::default();
+        for kind in [SolverKind::Sparse, SolverKind::Dense] {
+            let mut ws = problem.workspace(kind);
+            let first = problem.solve_in(&mut ws, &opts).clone();
+            ws.release_factorization();
+            let again = problem.solve_in(&mut ws, &opts);
+            assert!(first.converged() && again.converged());
+            assert_eq!(first.x, again.x, "{kind:?}");
         }
     }
 }
