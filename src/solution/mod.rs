@@ -285,7 +285,8 @@ impl<'g> Prepared<'g> {
     }
 
     /// As [`Prepared::solve`], returning the report in engineering units, or the failure with the
-    /// last iterate and the worst equation ([`solve_diagnosed`] is this on a new [`Prepared`]).
+    /// last iterate and the worst equation ([`solve_diagnosed`] is this on a new [`Prepared`],
+    /// its factorization freed before the report).
     pub fn solve_diagnosed(&mut self) -> Result<PowerFlow, Box<SolveFailure>> {
         let grid = self.grid;
         let solution = self.solve()?;
