@@ -10,7 +10,7 @@
 use crate::error::ValidationError;
 use crate::model::dynamics::Dynamics;
 use crate::model::elements::{Bus, Dcdc, Line, Pfc, PfcMode, DEFAULT_V_LIMITS_PU};
-use crate::model::ids::{id_in, BusIx, DcdcIx, IdIndex, LineIx, PfcIx};
+use crate::model::ids::{BusIx, DcdcIx, IdIndex, LineIx, PfcIx};
 use crate::model::overrides::{PfcOverride, PfcSetting};
 use crate::model::validate;
 use crate::units::Bases;
@@ -76,22 +76,22 @@ pub(crate) struct Resolved {
 impl Resolved {
     /// The bus of `buses` (the list the look-up was built from) with id `id`.
     pub(crate) fn bus(&self, buses: &[Bus], id: &str) -> Option<BusIx> {
-        self.bus_lookup.get(id, id_in(buses))
+        self.bus_lookup.get(id, buses)
     }
 
     /// The line of `lines` with id `id`.
     pub(crate) fn line(&self, lines: &[Line], id: &str) -> Option<LineIx> {
-        self.line_lookup.get(id, id_in(lines))
+        self.line_lookup.get(id, lines)
     }
 
     /// The PFC of `pfcs` with id `id`.
     pub(crate) fn pfc(&self, pfcs: &[Pfc], id: &str) -> Option<PfcIx> {
-        self.pfc_lookup.get(id, id_in(pfcs))
+        self.pfc_lookup.get(id, pfcs)
     }
 
     /// The DC/DC converter of `dcdcs` with id `id`.
     pub(crate) fn dcdc(&self, dcdcs: &[Dcdc], id: &str) -> Option<DcdcIx> {
-        self.dcdc_lookup.get(id, id_in(dcdcs))
+        self.dcdc_lookup.get(id, dcdcs)
     }
 }
 

@@ -23,13 +23,8 @@ pub(crate) trait Identified {
     fn id(&self) -> &str;
 }
 
-/// The id of element `ix` of `list`, what an [`IdIndex`] of `list` reads back to confirm a hit.
-pub(crate) fn id_in<'a, T: Identified, I: ElementIndex>(list: &'a [T]) -> impl Fn(I) -> Option<&'a str> + 'a {
-    move |ix| list.get(ix.position()).map(Identified::id)
-}
-
 /// An id look-up that keeps no copy of the ids: the 64-bit FxHash of an id → its element's
-/// index, the id itself read back from the element list (`id_of`) to confirm a hit. Two distinct
+/// index, the id itself read back from the element list it was built from to confirm a hit. Two distinct
 /// ids with the same hash are kept apart: the second goes to a small [`IdMap`] by its text, so a
 /// look-up is exact whatever the ids. What this saves over an [`IdMap`] is one heap copy of every
 /// id (and its free): a 100,000-bus case has about 260,000 ids.
@@ -56,27 +51,27 @@ fn id_hash(id: &str) -> u64 {
     rustc_hash::FxBuildHasher.hash_one(id)
 }
 
-impl<I: Copy> IdIndex<I> {
+/// The id of element `ix` of `list`, what an [`IdIndex`] reads back to confirm a hit.
+fn id_at<T: Identified, I: ElementIndex>(list: &[T], ix: I) -> Option<&str> {
+    list.get(ix.position()).map(Identified::id)
+}
+
+impl<I: ElementIndex> IdIndex<I> {
     /// Room for `n` ids.
     pub(crate) fn reserve(&mut self, n: usize) {
         self.by_hash.reserve(n);
     }
 
-    /// Registers `id` as element `ix`; `Err(())` when an element registered before has the same
-    /// id. `id_of` gives the id of a registered index.
-    pub(crate) fn insert<'a>(
-        &mut self,
-        id: &str,
-        ix: I,
-        id_of: impl Fn(I) -> Option<&'a str>,
-    ) -> Result<(), ()> {
+    /// Registers `id` as element `ix` of `list`; `Err(())` when an element registered before
+    /// has the same id.
+    pub(crate) fn insert<T: Identified>(&mut self, id: &str, ix: I, list: &[T]) -> Result<(), ()> {
         use std::collections::hash_map::Entry;
         match self.by_hash.entry(id_hash(id)) {
             Entry::Vacant(slot) => {
                 slot.insert(ix);
                 Ok(())
             }
-            Entry::Occupied(first) if id_of(*first.get()) == Some(id) => Err(()),
+            Entry::Occupied(first) if id_at(list, *first.get()) == Some(id) => Err(()),
             Entry::Occupied(_) => match self.collided.entry(id.to_string()) {
                 Entry::Occupied(_) => Err(()),
                 Entry::Vacant(slot) => {
@@ -87,10 +82,10 @@ impl<I: Copy> IdIndex<I> {
         }
     }
 
-    /// The index registered for `id`; `id_of` gives the id of a registered index.
-    pub(crate) fn get<'a>(&self, id: &str, id_of: impl Fn(I) -> Option<&'a str>) -> Option<I> {
+    /// The index registered for `id` in `list` (the element list the index was built from).
+    pub(crate) fn get<T: Identified>(&self, id: &str, list: &[T]) -> Option<I> {
         match self.by_hash.get(&id_hash(id)) {
-            Some(&ix) if id_of(ix) == Some(id) => Some(ix),
+            Some(&ix) if id_at(list, ix) == Some(id) => Some(ix),
             _ if self.collided.is_empty() => None,
             _ => self.collided.get(id).copied(),
         }
@@ -173,34 +168,40 @@ pub enum Converter {
 mod tests {
     use super::*;
 
+    /// An id standing for its element.
+    impl Identified for &str {
+        fn id(&self) -> &str {
+            self
+        }
+    }
+
     #[test]
     fn an_id_index_finds_each_id_and_refuses_a_duplicate() {
         let ids = ["B1", "B2", "Bb-A1", "\u{e9}l\u{e9}ment", ""];
-        let id_of = |i: BusIx| ids.get(i.0).copied();
         let mut index = IdIndex::default();
         for (k, id) in ids.iter().enumerate() {
-            assert_eq!(index.insert(id, BusIx(k), id_of), Ok(()));
+            assert_eq!(index.insert(id, BusIx(k), &ids), Ok(()));
         }
         for (k, id) in ids.iter().enumerate() {
-            assert_eq!(index.get(id, id_of), Some(BusIx(k)));
+            assert_eq!(index.get(id, &ids), Some(BusIx(k)));
         }
-        assert_eq!(index.insert("B2", BusIx(9), id_of), Err(()));
-        assert_eq!(index.get("B3", id_of), None);
-        assert_eq!(index.get("B", id_of), None);
+        assert_eq!(index.insert("B2", BusIx(9), &ids), Err(()));
+        assert_eq!(index.get("B3", &ids), None);
+        assert_eq!(index.get("B", &ids), None);
     }
 
     #[test]
     fn ids_that_share_a_hash_are_kept_apart() {
-        // A real 64-bit collision cannot be written down here; `id_of` stands in for one: it says
-        // that index 0 (registered for "A") has the id "Z", so "A" arriving again is a different
-        // id with the same hash as the first.
-        let collide = |i: BusIx| [Some("Z"), Some("A"), Some("A")][i.0];
+        // A real 64-bit collision cannot be written down here; the list stands in for one: it
+        // says that index 0 (registered for "A") has the id "Z", so "A" arriving again is a
+        // different id with the same hash as the first.
+        let collide = ["Z", "A", "A"];
         let mut index = IdIndex::default();
-        assert_eq!(index.insert("A", BusIx(0), collide), Ok(()));
-        assert_eq!(index.insert("A", BusIx(1), collide), Ok(()));
-        assert_eq!(index.get("A", collide), Some(BusIx(1)));
+        assert_eq!(index.insert("A", BusIx(0), &collide), Ok(()));
+        assert_eq!(index.insert("A", BusIx(1), &collide), Ok(()));
+        assert_eq!(index.get("A", &collide), Some(BusIx(1)));
         // A third "A" is a duplicate of the second, found among the collided ids.
-        assert_eq!(index.insert("A", BusIx(2), collide), Err(()));
-        assert_eq!(index.get("Q", collide), None);
+        assert_eq!(index.insert("A", BusIx(2), &collide), Err(()));
+        assert_eq!(index.get("Q", &collide), None);
     }
 }

@@ -892,7 +892,7 @@ mod tests {
 
     #[test]
     fn a_wrong_keyword_is_quoted_back_whatever_its_length() {
-        let long = "slack_but_written_far_too_long_for_inline";
+        let long = "slack_but_written_out_at_some_length_by_hand";
         for word in ["slak", long] {
             match crate::parse_case(&case(&format!("\"{word}\"")), "k.toml") {
                 Err(CaseError::Invalid {

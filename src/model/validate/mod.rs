@@ -22,7 +22,7 @@ pub mod topology;
 
 use crate::error::{ElementKind, ValidationError};
 use crate::model::grid::{GridParts, Resolved};
-use crate::model::ids::{id_in, BusIx, DcdcIx, LineIx, PfcIx};
+use crate::model::ids::{BusIx, DcdcIx, LineIx, PfcIx};
 
 /// Every check, in order; the resolved indices of a valid grid.
 pub(crate) fn validate(p: &GridParts) -> Result<Resolved, ValidationError> {
@@ -41,19 +41,13 @@ pub(crate) fn validate(p: &GridParts) -> Result<Resolved, ValidationError> {
     r.dcdc_ends.reserve(p.dcdcs.len());
     for (k, b) in p.buses.iter().enumerate() {
         references::check_id(ElementKind::Bus, k, &b.id)?;
-        references::register(
-            &mut r.bus_lookup,
-            ElementKind::Bus,
-            &b.id,
-            BusIx(k),
-            id_in(&p.buses),
-        )?;
+        references::register(&mut r.bus_lookup, ElementKind::Bus, &b.id, BusIx(k), &p.buses)?;
         fields::bus(p, k)?;
     }
     for (k, l) in p.lines.iter().enumerate() {
         let kind = ElementKind::Line;
         references::check_id(kind, k, &l.id)?;
-        references::register(&mut r.line_lookup, kind, &l.id, LineIx(k), id_in(&p.lines))?;
+        references::register(&mut r.line_lookup, kind, &l.id, LineIx(k), &p.lines)?;
         let (f, t) = references::two_terminals(&r, &p.buses, kind, &l.id, ("from", &l.from), ("to", &l.to))?;
         fields::line(p, l, f.0, t.0)?;
         r.line_ends.push((f, t));
@@ -61,7 +55,7 @@ pub(crate) fn validate(p: &GridParts) -> Result<Resolved, ValidationError> {
     for (k, pf) in p.pfcs.iter().enumerate() {
         let kind = ElementKind::Pfc;
         references::check_id(kind, k, &pf.id)?;
-        references::register(&mut r.pfc_lookup, kind, &pf.id, PfcIx(k), id_in(&p.pfcs))?;
+        references::register(&mut r.pfc_lookup, kind, &pf.id, PfcIx(k), &p.pfcs)?;
         let (i, o) = references::two_terminals(
             &r,
             &p.buses,
@@ -79,7 +73,7 @@ pub(crate) fn validate(p: &GridParts) -> Result<Resolved, ValidationError> {
     for (k, d) in p.dcdcs.iter().enumerate() {
         let kind = ElementKind::Dcdc;
         references::check_id(kind, k, &d.id)?;
-        references::register(&mut r.dcdc_lookup, kind, &d.id, DcdcIx(k), id_in(&p.dcdcs))?;
+        references::register(&mut r.dcdc_lookup, kind, &d.id, DcdcIx(k), &p.dcdcs)?;
         let (i, o) = references::two_terminals(
             &r,
             &p.buses,

@@ -5,7 +5,7 @@
 use crate::error::{ElementKind, ValidationError};
 use crate::model::elements::{Bus, Line, Pfc};
 use crate::model::grid::Resolved;
-use crate::model::ids::{BusIx, IdIndex, LineIx};
+use crate::model::ids::{BusIx, ElementIndex, IdIndex, Identified, LineIx};
 
 /// An empty or blank id, or one with a control character (or a line or paragraph separator).
 pub(super) fn check_id(kind: ElementKind, position: usize, id: &str) -> Result<(), ValidationError> {
@@ -55,16 +55,16 @@ fn check_ref(
 }
 
 /// Registers `id` as element `ix` of `kind`; a second element of the kind with the id is an error.
-/// `id_of` gives the id of an element registered before.
-pub(super) fn register<'a, I: Copy>(
+/// `list`: the elements of the kind, those registered before among them.
+pub(super) fn register<I: ElementIndex, T: Identified>(
     lookup: &mut IdIndex<I>,
     kind: ElementKind,
     id: &str,
     ix: I,
-    id_of: impl Fn(I) -> Option<&'a str>,
+    list: &[T],
 ) -> Result<(), ValidationError> {
     lookup
-        .insert(id, ix, id_of)
+        .insert(id, ix, list)
         .map_err(|()| ValidationError::DuplicateId {
             kind,
             id: id.to_string(),
